@@ -1,0 +1,34 @@
+//! Command-line interface (DESIGN §6).
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "quadsim",
+    version,
+    about = "Real-time quadcopter simulator for ROS 2"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Cmd,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Cmd {
+    /// Fly a scenario offline, as fast as possible (no DDS), and record it to MCAP.
+    Sim {
+        /// Scenario file (YAML): duration, initial_state, commands.
+        #[arg(long)]
+        scenario: PathBuf,
+        /// Config file (ROS 2 params-file YAML); default: the embedded config/default.yaml.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Where to write the MCAP; default: recordings/quadsim_sim_<UTC timestamp>.mcap.
+        #[arg(long, conflicts_with = "no_record")]
+        out: Option<PathBuf>,
+        /// Do not record.
+        #[arg(long)]
+        no_record: bool,
+    },
+}

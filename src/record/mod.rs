@@ -1,0 +1,7 @@
+//! Session recording: rosbag2-compatible MCAP (profile `ros2`, `ros2msg` schemas, CDR messages,
+//! `offered_qos_profiles`, statistics, chunk and message indexes) that `ros2 bag`, Foxglove and
+//! the Python readers open as it is.
+
+mod writer;
+
+pub use writer::{ChannelId, RecordError, RecordStats, Recorder};

@@ -1,0 +1,109 @@
+//! Simulator outputs → the state messages of DESIGN §3 (REP-103 frames, REP-145 IMU).
+//!
+//! The messages live in one [`StateMessages`] that is updated in place every tick, so a tick
+//! allocates nothing.
+
+use super::msgs::{
+    Header, Imu, Odometry, Pose, PoseStamped, Quaternion, Time, Twist, TwistStamped, Vector3,
+};
+use crate::dynamics::{rotate, rotate_inverse, RigidBody};
+use crate::sim::Outputs;
+use crate::time::SimTime;
+
+/// The fixed world frame (ENU, z up).
+pub const WORLD_FRAME: &str = "world";
+/// The body frame (FLU).
+pub const BODY_FRAME: &str = "base_link";
+
+fn v3(v: &nalgebra::Vector3<f64>) -> Vector3 {
+    Vector3 {
+        x: v.x,
+        y: v.y,
+        z: v.z,
+    }
+}
+
+/// A body state as a `geometry_msgs/Pose`.
+pub fn pose_of(b: &RigidBody) -> Pose {
+    Pose {
+        position: v3(&b.p),
+        orientation: Quaternion {
+            x: b.q.i,
+            y: b.q.j,
+            z: b.q.k,
+            w: b.q.w,
+        },
+    }
+}
+
+/// The four state topics' messages.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StateMessages {
+    pub pose: PoseStamped,
+    pub twist: TwistStamped,
+    pub odom: Odometry,
+    pub imu: Imu,
+}
+
+fn header(frame: &str) -> Header {
+    Header {
+        stamp: Time::default(),
+        frame_id: frame.to_string(),
+    }
+}
+
+impl StateMessages {
+    /// `gyro_var`/`accel_var` fill the IMU covariance diagonals [(rad/s)², (m/s²)²].
+    pub fn new(gyro_var: f64, accel_var: f64) -> Self {
+        let diag = |v: f64| [v, 0.0, 0.0, 0.0, v, 0.0, 0.0, 0.0, v];
+        let odom = Odometry {
+            header: header(WORLD_FRAME),
+            child_frame_id: BODY_FRAME.to_string(),
+            ..Odometry::default()
+        };
+        StateMessages {
+            pose: PoseStamped {
+                header: header(WORLD_FRAME),
+                pose: Pose::default(),
+            },
+            twist: TwistStamped {
+                header: header(WORLD_FRAME),
+                twist: Twist::default(),
+            },
+            odom,
+            imu: Imu {
+                header: header(BODY_FRAME),
+                angular_velocity_covariance: diag(gyro_var),
+                linear_acceleration_covariance: diag(accel_var),
+                ..Imu::default()
+            },
+        }
+    }
+
+    /// Fills every message from the outputs of the tick at `t`.
+    pub fn update(&mut self, t: SimTime, out: &Outputs) {
+        let stamp = Time::from(t);
+        let b = &out.body;
+        let pose = pose_of(b);
+        self.pose.header.stamp = stamp;
+        self.pose.pose = pose;
+
+        self.twist.header.stamp = stamp;
+        self.twist.twist = Twist {
+            linear: v3(&b.v),
+            angular: v3(&rotate(&b.q, &b.w)),
+        };
+
+        self.odom.header.stamp = stamp;
+        self.odom.pose.pose = pose;
+        self.odom.twist.twist = Twist {
+            linear: v3(&rotate_inverse(&b.q, &b.v)),
+            angular: v3(&b.w),
+        };
+
+        self.imu.header.stamp = stamp;
+        self.imu.orientation = pose.orientation;
+        self.imu.angular_velocity = v3(&out.imu.gyro);
+        self.imu.linear_acceleration = v3(&out.imu.accel);
+    }
+}

@@ -1,0 +1,8 @@
+//! The ROS 2 edge: message mirrors (serde, CDR on the wire), their `.msg` schemas, and the
+//! conversion from simulator outputs to the published messages.
+
+pub mod convert;
+pub mod msgs;
+pub mod qos;
+pub mod schema;
+pub mod topics;

@@ -1,0 +1,222 @@
+//! Mirrors of the ROS 2 messages quadsim speaks. Field order is the wire order: these serialize
+//! with `cdr-encoding` to exactly what rmw writes (plain XCDR1, little endian).
+
+use serde::de::{self, SeqAccess, Visitor};
+use serde::ser::SerializeTuple;
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
+use std::fmt;
+
+use crate::time::SimTime;
+
+/// `builtin_interfaces/Time`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Time {
+    pub sec: i32,
+    pub nanosec: u32,
+}
+
+impl From<SimTime> for Time {
+    fn from(t: SimTime) -> Self {
+        let (sec, nanosec) = t.sec_nanosec();
+        Time { sec, nanosec }
+    }
+}
+
+impl Time {
+    pub fn nanos(&self) -> i64 {
+        self.sec as i64 * 1_000_000_000 + self.nanosec as i64
+    }
+}
+
+/// `std_msgs/Header`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Header {
+    pub stamp: Time,
+    pub frame_id: String,
+}
+
+/// `geometry_msgs/Point` and `geometry_msgs/Vector3` share this layout.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Vector3 {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+}
+
+/// `geometry_msgs/Point`.
+pub type Point = Vector3;
+
+/// `geometry_msgs/Quaternion` (wire order x, y, z, w).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Quaternion {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+    pub w: f64,
+}
+
+impl Default for Quaternion {
+    fn default() -> Self {
+        Quaternion {
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+            w: 1.0,
+        }
+    }
+}
+
+/// `geometry_msgs/Pose`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Pose {
+    pub position: Point,
+    pub orientation: Quaternion,
+}
+
+/// `geometry_msgs/PoseStamped`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PoseStamped {
+    pub header: Header,
+    pub pose: Pose,
+}
+
+/// `geometry_msgs/Twist`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Twist {
+    pub linear: Vector3,
+    pub angular: Vector3,
+}
+
+/// `geometry_msgs/TwistStamped`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TwistStamped {
+    pub header: Header,
+    pub twist: Twist,
+}
+
+/// A `float64[N]` that serde can carry for any N (serde's own arrays stop at 32).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct F64Array<const N: usize>(pub [f64; N]);
+
+impl<const N: usize> Default for F64Array<N> {
+    fn default() -> Self {
+        F64Array([0.0; N])
+    }
+}
+
+impl<const N: usize> Serialize for F64Array<N> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut t = s.serialize_tuple(N)?;
+        for x in &self.0 {
+            t.serialize_element(x)?;
+        }
+        t.end()
+    }
+}
+
+impl<'de, const N: usize> Deserialize<'de> for F64Array<N> {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V<const N: usize>;
+        impl<'de, const N: usize> Visitor<'de> for V<N> {
+            type Value = F64Array<N>;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                write!(f, "{N} float64 values")
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+                let mut out = [0.0; N];
+                for (i, slot) in out.iter_mut().enumerate() {
+                    *slot = seq
+                        .next_element()?
+                        .ok_or_else(|| de::Error::invalid_length(i, &self))?;
+                }
+                Ok(F64Array(out))
+            }
+        }
+        d.deserialize_tuple(N, V::<N>)
+    }
+}
+
+/// `geometry_msgs/PoseWithCovariance`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PoseWithCovariance {
+    pub pose: Pose,
+    pub covariance: F64Array<36>,
+}
+
+/// `geometry_msgs/TwistWithCovariance`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TwistWithCovariance {
+    pub twist: Twist,
+    pub covariance: F64Array<36>,
+}
+
+/// `nav_msgs/Odometry`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Odometry {
+    pub header: Header,
+    pub child_frame_id: String,
+    pub pose: PoseWithCovariance,
+    pub twist: TwistWithCovariance,
+}
+
+/// `sensor_msgs/Imu`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Imu {
+    pub header: Header,
+    pub orientation: Quaternion,
+    pub orientation_covariance: [f64; 9],
+    pub angular_velocity: Vector3,
+    pub angular_velocity_covariance: [f64; 9],
+    pub linear_acceleration: Vector3,
+    pub linear_acceleration_covariance: [f64; 9],
+}
+
+/// `quadsim_msgs/Command` (see `msg/Command.msg`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Command {
+    pub header: Header,
+    pub mode: u8,
+    pub u: [f64; 4],
+}
+
+impl Command {
+    pub const MODE_RATES: u8 = 0;
+    pub const MODE_MIXER: u8 = 1;
+    pub const MODE_MOTORS: u8 = 2;
+}
+
+/// The 4-byte encapsulation header of plain little-endian CDR (XCDR1), as rmw writes it.
+pub const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
+
+/// A message serialized as rmw puts it on the wire and rosbag2 stores it: header, then body.
+pub fn to_cdr<T: Serialize>(msg: &T, buf: &mut Vec<u8>) {
+    buf.clear();
+    buf.extend_from_slice(&CDR_LE_HEADER);
+    // Writing into a Vec cannot fail, and every mirror above is plain CDR-serializable.
+    cdr_encoding::to_writer::<T, byteorder::LittleEndian, _>(&mut *buf, msg)
+        .expect("CDR serialization of a message mirror into memory cannot fail");
+}
+
+/// Errors decoding a CDR message (at the DDS and MCAP edges).
+#[derive(Debug, thiserror::Error)]
+pub enum DecodeError {
+    #[error("message shorter than its 4-byte CDR header ({0} bytes)")]
+    TooShort(usize),
+    #[error("unsupported CDR encapsulation {0:02x?} (expected plain CDR, little endian)")]
+    Encapsulation([u8; 2]),
+    #[error("bad CDR body: {0}")]
+    Body(String),
+}
+
+/// Decodes a message written by [`to_cdr`] (or by any rmw): plain CDR, little endian.
+pub fn from_cdr<T: for<'de> Deserialize<'de>>(data: &[u8]) -> Result<T, DecodeError> {
+    if data.len() < 4 {
+        return Err(DecodeError::TooShort(data.len()));
+    }
+    if data[0..2] != [0x00, 0x01] {
+        return Err(DecodeError::Encapsulation([data[0], data[1]]));
+    }
+    cdr_encoding::from_bytes::<T, byteorder::LittleEndian>(&data[4..])
+        .map(|(m, _)| m)
+        .map_err(|e| DecodeError::Body(e.to_string()))
+}

@@ -1,0 +1,211 @@
+//! `.msg` definitions of every type quadsim publishes or records, and the `ros2msg` schema text
+//! that rosbag2 stores for each: the root definition, then each dependency once, after a line of
+//! 80 `=` and `MSG: pkg/Type` (the form Foxglove and `mcap-ros2-support` parse).
+
+/// One message type: its name `pkg/msg/Type`, its `.msg` text, the types it uses, and its
+/// RIHS01 type hash on Jazzy (empty where unknown; rosbag2 accepts that).
+#[derive(Debug)]
+pub struct MsgType {
+    pub name: &'static str,
+    pub text: &'static str,
+    pub deps: &'static [&'static MsgType],
+    pub hash: &'static str,
+}
+
+pub const TIME: MsgType = MsgType {
+    name: "builtin_interfaces/msg/Time",
+    text: "int32 sec\nuint32 nanosec\n",
+    deps: &[],
+    hash: "RIHS01_b106235e25a4c5ed35098aa0a61a3ee9c9b18d197f398b0e4206cea9acf9c197",
+};
+
+pub const HEADER: MsgType = MsgType {
+    name: "std_msgs/msg/Header",
+    text: "builtin_interfaces/Time stamp\nstring frame_id\n",
+    deps: &[&TIME],
+    hash: "RIHS01_f49fb3ae2cf070f793645ff749683ac6b06203e41c891e17701b1cb597ce6a01",
+};
+
+pub const POINT: MsgType = MsgType {
+    name: "geometry_msgs/msg/Point",
+    text: "float64 x\nfloat64 y\nfloat64 z\n",
+    deps: &[],
+    hash: "",
+};
+
+pub const VECTOR3: MsgType = MsgType {
+    name: "geometry_msgs/msg/Vector3",
+    text: "float64 x\nfloat64 y\nfloat64 z\n",
+    deps: &[],
+    hash: "",
+};
+
+pub const QUATERNION: MsgType = MsgType {
+    name: "geometry_msgs/msg/Quaternion",
+    text: "float64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n",
+    deps: &[],
+    hash: "",
+};
+
+pub const POSE: MsgType = MsgType {
+    name: "geometry_msgs/msg/Pose",
+    text: "Point position\nQuaternion orientation\n",
+    deps: &[&POINT, &QUATERNION],
+    hash: "",
+};
+
+pub const POSE_STAMPED: MsgType = MsgType {
+    name: "geometry_msgs/msg/PoseStamped",
+    text: "std_msgs/Header header\nPose pose\n",
+    deps: &[&HEADER, &POSE],
+    hash: "RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8",
+};
+
+pub const TWIST: MsgType = MsgType {
+    name: "geometry_msgs/msg/Twist",
+    text: "Vector3  linear\nVector3  angular\n",
+    deps: &[&VECTOR3],
+    hash: "",
+};
+
+pub const TWIST_STAMPED: MsgType = MsgType {
+    name: "geometry_msgs/msg/TwistStamped",
+    text: "std_msgs/Header header\nTwist twist\n",
+    deps: &[&HEADER, &TWIST],
+    hash: "RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64",
+};
+
+pub const POSE_WITH_COVARIANCE: MsgType = MsgType {
+    name: "geometry_msgs/msg/PoseWithCovariance",
+    text: "Pose pose\nfloat64[36] covariance\n",
+    deps: &[&POSE],
+    hash: "",
+};
+
+pub const TWIST_WITH_COVARIANCE: MsgType = MsgType {
+    name: "geometry_msgs/msg/TwistWithCovariance",
+    text: "Twist twist\nfloat64[36] covariance\n",
+    deps: &[&TWIST],
+    hash: "",
+};
+
+pub const ODOMETRY: MsgType = MsgType {
+    name: "nav_msgs/msg/Odometry",
+    text: "std_msgs/Header header\nstring child_frame_id\n\
+           geometry_msgs/PoseWithCovariance pose\ngeometry_msgs/TwistWithCovariance twist\n",
+    deps: &[&HEADER, &POSE_WITH_COVARIANCE, &TWIST_WITH_COVARIANCE],
+    hash: "RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0",
+};
+
+pub const IMU: MsgType = MsgType {
+    name: "sensor_msgs/msg/Imu",
+    text: "std_msgs/Header header\n\
+           geometry_msgs/Quaternion orientation\nfloat64[9] orientation_covariance\n\
+           geometry_msgs/Vector3 angular_velocity\nfloat64[9] angular_velocity_covariance\n\
+           geometry_msgs/Vector3 linear_acceleration\nfloat64[9] linear_acceleration_covariance\n",
+    deps: &[&HEADER, &QUATERNION, &VECTOR3],
+    hash: "RIHS01_7d9a00ff131080897a5ec7e26e315954b8eae3353c3f995c55faf71574000b5b",
+};
+
+/// `quadsim_msgs/msg/Command`: kept identical to `msg/msg/Command.msg` (a test checks).
+pub const COMMAND: MsgType = MsgType {
+    name: "quadsim_msgs/msg/Command",
+    text: include_str!("../../msg/msg/Command.msg"),
+    deps: &[&HEADER],
+    hash: "",
+};
+
+impl MsgType {
+    /// `pkg/Type`, the short form used after `MSG:` in a schema.
+    pub fn short_name(&self) -> String {
+        self.name.replacen("/msg/", "/", 1)
+    }
+
+    /// The DDS type name rmw uses: `pkg::msg::dds_::Type_`.
+    pub fn dds_name(&self) -> String {
+        let (pkg, ty) = self
+            .name
+            .split_once("/msg/")
+            .expect("names are pkg/msg/Type");
+        format!("{pkg}::msg::dds_::{ty}_")
+    }
+
+    /// The rosbag2 `ros2msg` schema text, built as rosbag2 builds it: this definition, then
+    /// each dependency once, depth first, dependencies of a type in sorted order.
+    pub fn schema_text(&self) -> String {
+        fn visit<'a>(t: &'a MsgType, seen: &mut Vec<&'a str>, out: &mut String) {
+            let mut deps: Vec<&MsgType> = t.deps.to_vec();
+            deps.sort_by_key(|d| d.name);
+            for d in deps {
+                if seen.contains(&d.name) {
+                    continue;
+                }
+                seen.push(d.name);
+                out.push('\n');
+                out.push_str(&"=".repeat(80));
+                out.push_str("\nMSG: ");
+                out.push_str(&d.short_name());
+                out.push('\n');
+                out.push_str(d.text);
+                visit(d, seen, out);
+            }
+        }
+        let mut out = self.text.to_string();
+        visit(self, &mut vec![self.name], &mut out);
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn schema_lists_each_dependency_once_with_short_names() {
+        let s = ODOMETRY.schema_text();
+        assert!(s.starts_with("std_msgs/Header header\n"));
+        for dep in [
+            "std_msgs/Header",
+            "builtin_interfaces/Time",
+            "geometry_msgs/PoseWithCovariance",
+            "geometry_msgs/Pose",
+            "geometry_msgs/Point",
+            "geometry_msgs/Quaternion",
+            "geometry_msgs/TwistWithCovariance",
+            "geometry_msgs/Twist",
+            "geometry_msgs/Vector3",
+        ] {
+            let marker = format!("\nMSG: {dep}\n");
+            assert_eq!(s.matches(&marker).count(), 1, "{dep} in\n{s}");
+        }
+        assert!(!s.contains("MSG: geometry_msgs/msg/"));
+        let sep = format!("\n\n{}\nMSG: ", "=".repeat(80));
+        assert_eq!(s.matches(&sep).count(), 9);
+    }
+
+    #[test]
+    fn dependencies_come_depth_first_in_sorted_order() {
+        // rosbag2's order for PoseStamped: Pose, its Point and Quaternion, then Header, Time.
+        let s = POSE_STAMPED.schema_text();
+        let names: Vec<&str> = s.lines().filter_map(|l| l.strip_prefix("MSG: ")).collect();
+        assert_eq!(
+            names,
+            [
+                "geometry_msgs/Pose",
+                "geometry_msgs/Point",
+                "geometry_msgs/Quaternion",
+                "std_msgs/Header",
+                "builtin_interfaces/Time"
+            ]
+        );
+    }
+
+    #[test]
+    fn dds_names_follow_rmw() {
+        assert_eq!(
+            POSE_STAMPED.dds_name(),
+            "geometry_msgs::msg::dds_::PoseStamped_"
+        );
+        assert_eq!(COMMAND.dds_name(), "quadsim_msgs::msg::dds_::Command_");
+    }
+}

@@ -1,0 +1,3 @@
+//! Drivers that turn the pure simulator into runs: offline (as fast as possible, from a scenario).
+
+pub mod offline;

@@ -1,0 +1,225 @@
+//! Scenario files for offline runs (DESIGN §6): a duration, an optional initial state, and a list
+//! of timed commands, each held from its `t` until the next. Parsed strictly, validated with
+//! errors that name the key.
+
+use nalgebra::{Quaternion, Vector3};
+use serde::Deserialize;
+use std::path::Path;
+
+use crate::command::{Command, Mode};
+use crate::dynamics::RigidBody;
+use crate::time::SimTime;
+use crate::yaml::{parse_strict, Checker, ParseError, Violations};
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ScenarioFile {
+    duration: f64,
+    #[serde(default)]
+    initial_state: InitialState,
+    #[serde(default)]
+    commands: Vec<CommandEntry>,
+}
+
+/// `initial_state`: every field optional; defaults: at the origin, level, at rest.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct InitialState {
+    position: [f64; 3],
+    /// `[w, x, y, z]`, body → world.
+    orientation: [f64; 4],
+    velocity: [f64; 3],
+    body_rates: [f64; 3],
+}
+
+impl Default for InitialState {
+    fn default() -> Self {
+        InitialState {
+            position: [0.0; 3],
+            orientation: [1.0, 0.0, 0.0, 0.0],
+            velocity: [0.0; 3],
+            body_rates: [0.0; 3],
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CommandEntry {
+    t: f64,
+    mode: Mode,
+    u: Vec<f64>,
+}
+
+/// A command that takes effect at `t`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TimedCommand {
+    pub t: SimTime,
+    pub command: Command,
+}
+
+/// A validated scenario.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scenario {
+    pub duration: SimTime,
+    pub initial: RigidBody,
+    /// Strictly increasing in `t`, all within `[0, duration]`.
+    pub commands: Vec<TimedCommand>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    #[error("cannot read scenario {path}: {source}")]
+    Read {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("scenario: {0}")]
+    Parse(#[from] ParseError),
+    #[error("scenario: invalid values:\n{0}")]
+    Invalid(#[from] Violations),
+}
+
+/// Longest scenario accepted [s] (one day of sim time).
+const MAX_DURATION: f64 = 86_400.0;
+
+impl Scenario {
+    pub fn from_yaml(text: &str) -> Result<Scenario, ScenarioError> {
+        let f: ScenarioFile = parse_strict(text)?;
+        let mut c = Checker::default();
+        if c.finite("duration", f.duration) {
+            c.check(
+                f.duration > 0.0 && f.duration <= MAX_DURATION,
+                "duration",
+                format_args!("must be > 0 and <= {MAX_DURATION} s (got {})", f.duration),
+            );
+        }
+        let s = &f.initial_state;
+        let groups: [(&str, &[f64]); 4] = [
+            ("position", &s.position),
+            ("orientation", &s.orientation),
+            ("velocity", &s.velocity),
+            ("body_rates", &s.body_rates),
+        ];
+        for (name, xs) in groups {
+            for (i, x) in xs.iter().enumerate() {
+                c.finite(&format!("initial_state.{name}[{i}]"), *x);
+            }
+        }
+        let [w, x, y, z] = s.orientation;
+        let q = Quaternion::new(w, x, y, z);
+        let norm = q.norm();
+        c.check(
+            !((norm - 1.0).abs() > 1e-6),
+            "initial_state.orientation",
+            format_args!("must be a unit quaternion [w, x, y, z] (norm {norm})"),
+        );
+
+        let mut prev: Option<f64> = None;
+        for (i, e) in f.commands.iter().enumerate() {
+            let key = format!("commands[{i}]");
+            if c.finite(&format!("{key}.t"), e.t) {
+                c.check(
+                    e.t >= 0.0 && e.t <= f.duration,
+                    format!("{key}.t"),
+                    format_args!(
+                        "must be within [0, duration = {}] (got {})",
+                        f.duration, e.t
+                    ),
+                );
+                if let Some(p) = prev {
+                    c.check(
+                        e.t > p,
+                        format!("{key}.t"),
+                        format_args!(
+                            "times must increase: {} is not after commands[{}].t = {p}",
+                            e.t,
+                            i - 1
+                        ),
+                    );
+                }
+                prev = Some(e.t);
+            }
+            c.check(
+                e.u.len() == 4,
+                format!("{key}.u"),
+                format_args!("must have 4 numbers (got {})", e.u.len()),
+            );
+            for (j, x) in e.u.iter().enumerate() {
+                c.finite(&format!("{key}.u[{j}]"), *x);
+            }
+        }
+        c.finish()?;
+
+        let duration = SimTime::from_secs_f64(f.duration).expect("validated");
+        let commands = f
+            .commands
+            .iter()
+            .map(|e| TimedCommand {
+                t: SimTime::from_secs_f64(e.t).expect("validated"),
+                command: Command::new(e.mode, [e.u[0], e.u[1], e.u[2], e.u[3]]),
+            })
+            .collect();
+        Ok(Scenario {
+            duration,
+            initial: RigidBody {
+                p: Vector3::from(s.position),
+                q: q.normalize(),
+                v: Vector3::from(s.velocity),
+                w: Vector3::from(s.body_rates),
+            },
+            commands,
+        })
+    }
+
+    pub fn from_file(path: &Path) -> Result<Scenario, ScenarioError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Scenario::from_yaml(&text)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn design_example_parses() {
+        let s = Scenario::from_yaml(
+            "duration: 10.0\ninitial_state: {position: [0, 0, 2]}\ncommands:\n\
+             - {t: 0.0, mode: mixer, u: [9.86, 0, 0, 0]}\n\
+             - {t: 1.0, mode: mixer, u: [9.86, 0, 0, 10]}\n",
+        )
+        .unwrap();
+        assert_eq!(s.duration.nanos(), 10_000_000_000);
+        assert_eq!(s.initial.p, Vector3::new(0.0, 0.0, 2.0));
+        assert_eq!(s.initial.q, Quaternion::identity());
+        assert_eq!(s.commands.len(), 2);
+        assert_eq!(s.commands[1].t.nanos(), 1_000_000_000);
+        assert_eq!(
+            s.commands[1].command,
+            Command::new(Mode::Mixer, [9.86, 0.0, 0.0, 10.0])
+        );
+    }
+
+    #[test]
+    fn all_violations_are_reported_together() {
+        let e = Scenario::from_yaml(
+            "duration: 1.0\ncommands:\n- {t: 0.5, mode: rates, u: [1, 2, 3]}\n\
+             - {t: 0.2, mode: motors, u: [1, 2, 3, .nan]}\n",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("commands[0].u: must have 4 numbers (got 3)"),
+            "{e}"
+        );
+        assert!(e.contains("commands[1].t: times must increase"), "{e}");
+        assert!(
+            e.contains("commands[1].u[3]: must be a finite number"),
+            "{e}"
+        );
+    }
+}
