@@ -67,17 +67,15 @@ pub struct Scenario {
     pub commands: Vec<TimedCommand>,
 }
 
+/// (The wrapped errors are part of the message, not a `source()`: nothing prints twice.)
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
-    #[error("cannot read scenario {path}: {source}")]
-    Read {
-        path: String,
-        source: std::io::Error,
-    },
+    #[error("cannot read scenario {path}: {err}")]
+    Read { path: String, err: std::io::Error },
     #[error("scenario: {0}")]
-    Parse(#[from] ParseError),
+    Parse(ParseError),
     #[error("scenario: invalid values:\n{0}")]
-    Invalid(#[from] Violations),
+    Invalid(Violations),
 }
 
 /// Longest scenario accepted [s] (one day of sim time).
@@ -110,7 +108,7 @@ impl Scenario {
         let q = Quaternion::new(w, x, y, z);
         let norm = q.norm();
         c.check(
-            !((norm - 1.0).abs() > 1e-6),
+            norm.is_nan() || (norm - 1.0).abs() <= 1e-6,
             "initial_state.orientation",
             format_args!("must be a unit quaternion [w, x, y, z] (norm {norm})"),
         );
@@ -173,11 +171,23 @@ impl Scenario {
     }
 
     pub fn from_file(path: &Path) -> Result<Scenario, ScenarioError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
+        let text = std::fs::read_to_string(path).map_err(|err| ScenarioError::Read {
             path: path.display().to_string(),
-            source,
+            err,
         })?;
         Scenario::from_yaml(&text)
+    }
+}
+
+impl From<ParseError> for ScenarioError {
+    fn from(e: ParseError) -> Self {
+        ScenarioError::Parse(e)
+    }
+}
+
+impl From<Violations> for ScenarioError {
+    fn from(v: Violations) -> Self {
+        ScenarioError::Invalid(v)
     }
 }
 

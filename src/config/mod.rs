@@ -81,19 +81,17 @@ struct NodeSection {
 }
 
 /// A configuration that cannot be used.
+/// (The wrapped errors are part of the message, not a `source()`: nothing prints twice.)
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    #[error("cannot read config {path}: {source}")]
-    Read {
-        path: String,
-        source: std::io::Error,
-    },
+    #[error("cannot read config {path}: {err}")]
+    Read { path: String, err: std::io::Error },
     #[error("config: {0}")]
-    Parse(#[from] ParseError),
+    Parse(ParseError),
     #[error("config: the file needs one top-level section `{NODE_NAME}:` (or `/**:`), found {0}")]
     Section(String),
     #[error("config: invalid values:\n{0}")]
-    Invalid(#[from] Violations),
+    Invalid(Violations),
 }
 
 impl Config {
@@ -112,9 +110,9 @@ impl Config {
 
     /// Reads, parses and validates a params file.
     pub fn from_file(path: &Path) -> Result<Config, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        let text = std::fs::read_to_string(path).map_err(|err| ConfigError::Read {
             path: path.display().to_string(),
-            source,
+            err,
         })?;
         Config::from_yaml(&text)
     }
@@ -158,6 +156,18 @@ impl Config {
             imu: self.imu.clone(),
             seed: self.seed,
         }
+    }
+}
+
+impl From<ParseError> for ConfigError {
+    fn from(e: ParseError) -> Self {
+        ConfigError::Parse(e)
+    }
+}
+
+impl From<Violations> for ConfigError {
+    fn from(v: Violations) -> Self {
+        ConfigError::Invalid(v)
     }
 }
 

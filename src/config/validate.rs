@@ -13,7 +13,7 @@ impl Config {
 
         c.positive(&key("rate_hz"), self.rate_hz);
         c.check(
-            !(self.rate_hz > 100_000.0),
+            self.rate_hz.is_nan() || self.rate_hz <= 100_000.0,
             key("rate_hz"),
             format_args!("must be <= 100000 (got {})", self.rate_hz),
         );
@@ -73,7 +73,7 @@ impl Config {
             let k = key(&format!("rate_controller.gains[{i}]"));
             c.positive(&k, *g);
             c.check(
-                !(*g >= rate),
+                g.is_nan() || *g < rate,
                 k,
                 format_args!("must be below rate_hz = {rate} 1/s to stay stable (got {g})"),
             );

@@ -1,10 +1,11 @@
-//! Fixed-step integrators: the seed's explicit Euler and classic RK4, both followed by
-//! quaternion renormalization.
+//! Fixed-step integrators: the seed's explicit Euler and classic RK4, generic over the state.
+//! [`Model::step`] renormalizes the quaternion after either.
+//!
+//! [`Model::step`]: super::Model::step
 
-use nalgebra::Vector4;
 use serde::{Deserialize, Serialize};
 
-use super::{Derivative, Model, Vehicle};
+use super::state::OdeState;
 
 /// Config key `integrator`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -16,33 +17,19 @@ pub enum Integrator {
     Rk4,
 }
 
-impl Model {
-    /// Advances `x` by `dt` seconds under motor commands `cmd` (held over the step).
-    ///
-    /// Without motor lag the actual thrusts equal the commands for the whole step.
-    #[inline]
-    pub fn step(
-        &self,
-        x: &Vehicle,
-        cmd: &Vector4<f64>,
-        dt: f64,
-        integrator: Integrator,
-    ) -> Vehicle {
-        let mut x0 = *x;
-        if !self.has_motor_lag() {
-            x0.motors = *cmd;
-        }
-        let mut next = match integrator {
-            Integrator::Euler => x0.add_scaled(dt, &self.derivative(&x0, cmd)),
+impl Integrator {
+    /// Advances `x` by `dt` along `f`.
+    #[inline(always)]
+    pub fn advance<S: OdeState>(self, x: &S, dt: f64, f: impl Fn(&S) -> S::D) -> S {
+        match self {
+            Integrator::Euler => x.add_scaled(dt, &f(x)),
             Integrator::Rk4 => {
-                let k1 = self.derivative(&x0, cmd);
-                let k2 = self.derivative(&x0.add_scaled(0.5 * dt, &k1), cmd);
-                let k3 = self.derivative(&x0.add_scaled(0.5 * dt, &k2), cmd);
-                let k4 = self.derivative(&x0.add_scaled(dt, &k3), cmd);
-                x0.add_scaled(dt, &Derivative::rk4_mean(&k1, &k2, &k3, &k4))
+                let k1 = f(x);
+                let k2 = f(&x.add_scaled(0.5 * dt, &k1));
+                let k3 = f(&x.add_scaled(0.5 * dt, &k2));
+                let k4 = f(&x.add_scaled(dt, &k3));
+                x.add_scaled(dt, &S::rk4_mean(&k1, &k2, &k3, &k4))
             }
-        };
-        next.body.q = next.body.q.normalize();
-        next
+        }
     }
 }

@@ -21,4 +21,4 @@ mod state;
 pub use airframe::Airframe;
 pub use integrator::Integrator;
 pub use model::{rotate, rotate_inverse, Model};
-pub use state::{Derivative, RigidBody, Vehicle};
+pub use state::{Derivative, OdeState, RigidBody, Vehicle, VehicleDerivative};

@@ -2,10 +2,11 @@
 
 use nalgebra::{Quaternion, Vector3, Vector4};
 
-use super::{Airframe, Derivative, RigidBody, Vehicle};
+use super::state::{Derivative, VehicleDerivative};
+use super::{Airframe, Integrator, RigidBody, Vehicle};
 
 /// Rotates body-frame `v` into the world frame by unit `q` (the seed's `rot_vec_by_quat`).
-#[inline]
+#[inline(always)]
 pub fn rotate(q: &Quaternion<f64>, v: &Vector3<f64>) -> Vector3<f64> {
     let u = q.imag();
     let t = 2.0 * u.cross(v);
@@ -13,7 +14,7 @@ pub fn rotate(q: &Quaternion<f64>, v: &Vector3<f64>) -> Vector3<f64> {
 }
 
 /// Rotates world-frame `v` into the body frame by unit `q` (rotation by `q⁻¹`).
-#[inline]
+#[inline(always)]
 pub fn rotate_inverse(q: &Quaternion<f64>, v: &Vector3<f64>) -> Vector3<f64> {
     let u = -q.imag();
     let t = 2.0 * u.cross(v);
@@ -73,7 +74,7 @@ impl Model {
 
     /// Non-gravitational acceleration in the body frame [m/s²]: thrust and drag over mass.
     /// This is what an accelerometer measures in free flight (REP-145 specific force).
-    #[inline]
+    #[inline(always)]
     pub fn specific_force_body(&self, body: &RigidBody, thrust: f64) -> Vector3<f64> {
         let mut f = Vector3::new(0.0, 0.0, thrust * self.inv_mass);
         if let Some(d) = &self.drag {
@@ -83,29 +84,64 @@ impl Model {
         f
     }
 
-    /// `ẋ = f(x, F_cmd)`; motor commands are held constant over a step (zero-order hold).
-    #[inline]
-    pub fn derivative(&self, x: &Vehicle, motor_cmd: &Vector4<f64>) -> Derivative {
-        let b = &x.body;
-        let (thrust, torque) = self.wrench(&x.motors);
-        let specific = self.specific_force_body(b, thrust);
-        let mut v_dot = rotate(&b.q, &specific);
+    /// `ẋ` of the rigid body under total thrust [N] and body torque [N·m].
+    #[inline(always)]
+    pub fn body_derivative(&self, b: &RigidBody, thrust: f64, torque: &Vector3<f64>) -> Derivative {
+        let q = &b.q;
+        let mut v_dot = match &self.drag {
+            // R(q)·[0, 0, c] is c times R's third column.
+            None => {
+                let c = thrust * self.inv_mass;
+                Vector3::new(
+                    2.0 * (q.i * q.k + q.w * q.j),
+                    2.0 * (q.j * q.k - q.w * q.i),
+                    1.0 - 2.0 * (q.i * q.i + q.j * q.j),
+                ) * c
+            }
+            Some(_) => rotate(q, &self.specific_force_body(b, thrust)),
+        };
         v_dot.z -= self.gravity;
         let iw = self.inertia.component_mul(&b.w);
         let w_dot = (torque - b.w.cross(&iw)).component_mul(&self.inv_inertia);
-        let q_dot = b.q * Quaternion::from_imag(b.w) * 0.5;
-        let motors = if self.has_motor_lag() {
-            (motor_cmd - x.motors) / self.motor_time_constant
-        } else {
-            Vector4::zeros()
-        };
         Derivative {
             p: b.v,
-            q: q_dot,
+            q: q * Quaternion::from_imag(b.w) * 0.5,
             v: v_dot,
             w: w_dot,
-            motors,
         }
+    }
+
+    /// `ẋ` of the vehicle with lagging motors, commanded to `motor_cmd` [N].
+    #[inline(always)]
+    pub fn vehicle_derivative(&self, x: &Vehicle, motor_cmd: &Vector4<f64>) -> VehicleDerivative {
+        let (thrust, torque) = self.wrench(&x.motors);
+        VehicleDerivative {
+            body: self.body_derivative(&x.body, thrust, &torque),
+            motors: (motor_cmd - x.motors) / self.motor_time_constant,
+        }
+    }
+
+    /// Advances `x` by `dt` seconds under motor commands `cmd` [N], held over the step, then
+    /// renormalizes the quaternion. Without motor lag the thrusts equal the commands throughout.
+    #[inline(always)]
+    pub fn step(
+        &self,
+        x: &Vehicle,
+        cmd: &Vector4<f64>,
+        dt: f64,
+        integrator: Integrator,
+    ) -> Vehicle {
+        let mut next = if self.has_motor_lag() {
+            integrator.advance(x, dt, |v| self.vehicle_derivative(v, cmd))
+        } else {
+            let (thrust, torque) = self.wrench(cmd);
+            Vehicle {
+                body: integrator.advance(&x.body, dt, |b| self.body_derivative(b, thrust, &torque)),
+                motors: *cmd,
+            }
+        };
+        next.body.q = next.body.q.normalize();
+        next
     }
 
     /// World-frame angular momentum `R(q) I ω` [kg·m²/s].

@@ -1,4 +1,4 @@
-//! The integrated state and its time derivative.
+//! The integrated states and their time derivatives.
 
 use nalgebra::{Quaternion, Vector3, Vector4};
 
@@ -39,49 +39,81 @@ impl RigidBody {
     }
 }
 
-/// What the integrator advances: the rigid body plus the actual motor thrusts [N].
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Vehicle {
-    pub body: RigidBody,
-    pub motors: Vector4<f64>,
-}
-
-/// `ẋ` for a [`Vehicle`].
+/// `ẋ` of a [`RigidBody`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Derivative {
     pub p: Vector3<f64>,
     pub q: Quaternion<f64>,
     pub v: Vector3<f64>,
     pub w: Vector3<f64>,
+}
+
+/// The rigid body plus the actual motor thrusts [N], integrated together when motors lag.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Vehicle {
+    pub body: RigidBody,
     pub motors: Vector4<f64>,
 }
 
-impl Vehicle {
-    /// `self + h · d`, component-wise (no renormalization).
-    #[inline]
-    pub fn add_scaled(&self, h: f64, d: &Derivative) -> Vehicle {
-        Vehicle {
-            body: RigidBody {
-                p: self.body.p + d.p * h,
-                q: self.body.q + d.q * h,
-                v: self.body.v + d.v * h,
-                w: self.body.w + d.w * h,
-            },
-            motors: self.motors + d.motors * h,
+/// `ẋ` of a [`Vehicle`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VehicleDerivative {
+    pub body: Derivative,
+    pub motors: Vector4<f64>,
+}
+
+/// A state a fixed-step integrator can advance: `x + h·ẋ`, and RK4's weighted mean of slopes.
+pub trait OdeState: Copy {
+    type D: Copy;
+    fn add_scaled(&self, h: f64, d: &Self::D) -> Self;
+    /// `(a + 2b + 2c + d) / 6`.
+    fn rk4_mean(a: &Self::D, b: &Self::D, c: &Self::D, d: &Self::D) -> Self::D;
+}
+
+impl OdeState for RigidBody {
+    type D = Derivative;
+
+    #[inline(always)]
+    fn add_scaled(&self, h: f64, d: &Derivative) -> Self {
+        RigidBody {
+            p: self.p + d.p * h,
+            q: self.q + d.q * h,
+            v: self.v + d.v * h,
+            w: self.w + d.w * h,
+        }
+    }
+
+    #[inline(always)]
+    fn rk4_mean(a: &Derivative, b: &Derivative, c: &Derivative, d: &Derivative) -> Derivative {
+        Derivative {
+            p: (a.p + (b.p + c.p) * 2.0 + d.p) / 6.0,
+            q: (a.q + (b.q + c.q) * 2.0 + d.q) / 6.0,
+            v: (a.v + (b.v + c.v) * 2.0 + d.v) / 6.0,
+            w: (a.w + (b.w + c.w) * 2.0 + d.w) / 6.0,
         }
     }
 }
 
-impl Derivative {
-    /// `(a + 2b + 2c + d) / 6`, the RK4 weighting.
-    #[inline]
-    pub fn rk4_mean(a: &Self, b: &Self, c: &Self, d: &Self) -> Self {
-        let m = |a, b, c, d| (a + (b + c) * 2.0 + d) / 6.0;
-        Derivative {
-            p: m(a.p, b.p, c.p, d.p),
-            q: (a.q + (b.q + c.q) * 2.0 + d.q) / 6.0,
-            v: m(a.v, b.v, c.v, d.v),
-            w: m(a.w, b.w, c.w, d.w),
+impl OdeState for Vehicle {
+    type D = VehicleDerivative;
+
+    #[inline(always)]
+    fn add_scaled(&self, h: f64, d: &VehicleDerivative) -> Self {
+        Vehicle {
+            body: self.body.add_scaled(h, &d.body),
+            motors: self.motors + d.motors * h,
+        }
+    }
+
+    #[inline(always)]
+    fn rk4_mean(
+        a: &VehicleDerivative,
+        b: &VehicleDerivative,
+        c: &VehicleDerivative,
+        d: &VehicleDerivative,
+    ) -> VehicleDerivative {
+        VehicleDerivative {
+            body: RigidBody::rk4_mean(&a.body, &b.body, &c.body, &d.body),
             motors: (a.motors + (b.motors + c.motors) * 2.0 + d.motors) / 6.0,
         }
     }

@@ -1,0 +1,2 @@
+# expect: quadsim: missing field `ros__parameters`
+quadsim: {}

@@ -1,0 +1,3 @@
+# expect: needs one top-level section `quadsim:`
+talker:
+  ros__parameters: {}

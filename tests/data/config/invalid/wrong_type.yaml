@@ -1,0 +1,4 @@
+# expect: quadsim.ros__parameters.gravity
+quadsim:
+  ros__parameters:
+    gravity: strong

@@ -1,0 +1,3 @@
+# Every key defaults.
+quadsim:
+  ros__parameters: {}

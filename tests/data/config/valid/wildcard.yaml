@@ -1,0 +1,4 @@
+/**:
+  ros__parameters:
+    integrator: euler
+    rate_hz: 500.0

@@ -1,0 +1,3 @@
+# expect: initial_state.orientation: must be a unit quaternion
+duration: 1
+initial_state: {orientation: [2, 0, 0, 0]}

@@ -1,0 +1,2 @@
+# expect: duration: must be > 0
+duration: -1
