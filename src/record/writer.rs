@@ -22,10 +22,25 @@ pub struct ChannelId {
 
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
+    /// An MCAP error with its whole cause chain (the mcap crate hides I/O errors such as a full
+    /// disk behind "Record parse failed").
     #[error("recording: {0}")]
-    Mcap(#[from] mcap::McapError),
+    Mcap(String),
     #[error("recording: {0}")]
     Io(#[from] std::io::Error),
+}
+
+impl From<mcap::McapError> for RecordError {
+    fn from(e: mcap::McapError) -> Self {
+        let mut msg = e.to_string();
+        let mut cause = std::error::Error::source(&e);
+        while let Some(c) = cause {
+            msg.push_str(": ");
+            msg.push_str(&c.to_string());
+            cause = c.source();
+        }
+        RecordError::Mcap(msg)
+    }
 }
 
 /// What a recorder has written so far.
@@ -51,7 +66,8 @@ impl<W: Write + Seek> Recorder<W> {
             .profile("ros2")
             .library(concat!("quadsim ", env!("CARGO_PKG_VERSION")))
             .compression(Some(Compression::Zstd))
-            .compression_level(1);
+            .compression_level(1)
+            .compression_threads(0);
         Ok(Recorder {
             writer: options.create(w)?,
             buf: Vec::with_capacity(1024),

@@ -9,7 +9,9 @@ use std::io::{Seek, Write};
 
 use crate::command::Command;
 use crate::config::Config;
-use crate::record::{ChannelId, RecordError, RecordStats, Recorder};
+use crate::record::{
+    Batch, ChannelId, RecordError, RecordStats, Recorder, RecorderThread, WriterGone,
+};
 use crate::ros::convert::StateMessages;
 use crate::ros::msgs::{self, Header};
 use crate::ros::qos::Qos;
@@ -40,13 +42,18 @@ struct Channels {
     cmd: ChannelId,
 }
 
-/// The recording side of an offline run.
-struct Log<W: Write + Seek> {
-    rec: Recorder<W>,
+/// Ticks per batch handed to the recorder thread.
+const BATCH_TICKS: usize = 250;
+
+/// The recording side of an offline run: messages are serialized here and compressed and
+/// written on the recorder's own thread.
+struct Log<W: Write + Seek + Send + 'static> {
+    th: RecorderThread<W>,
+    batch: Batch,
     ch: Channels,
 }
 
-impl<W: Write + Seek> Log<W> {
+impl<W: Write + Seek + Send + 'static> Log<W> {
     fn new(
         w: W,
         topics: &Topics,
@@ -80,22 +87,36 @@ impl<W: Write + Seek> Log<W> {
             SimTime::ZERO,
             config_yaml.as_bytes(),
         )?;
-        Ok(Log { rec, ch })
+        Ok(Log {
+            th: RecorderThread::spawn(rec, 8)?,
+            batch: Batch::default(),
+            ch,
+        })
     }
 
-    fn state(&mut self, t: SimTime, m: &StateMessages) -> Result<(), RecordError> {
-        self.rec.write(self.ch.pose, t, &m.pose)?;
-        self.rec.write(self.ch.twist, t, &m.twist)?;
-        self.rec.write(self.ch.odom, t, &m.odom)?;
-        self.rec.write(self.ch.imu, t, &m.imu)
+    /// Hands the batch over once it holds `BATCH_TICKS` ticks. `Err` only when the writer
+    /// thread has failed; [`Log::finish`] then returns its error.
+    fn state(&mut self, t: SimTime, m: &StateMessages) -> Result<(), WriterGone> {
+        self.batch.push(self.ch.pose, t, &m.pose);
+        self.batch.push(self.ch.twist, t, &m.twist);
+        self.batch.push(self.ch.odom, t, &m.odom);
+        self.batch.push(self.ch.imu, t, &m.imu);
+        if self.batch.len() >= 4 * BATCH_TICKS {
+            self.th.send(std::mem::take(&mut self.batch))?;
+        }
+        Ok(())
     }
 
-    fn command(
-        &mut self,
-        applied: SimTime,
-        stamp: SimTime,
-        c: &Command,
-    ) -> Result<(), RecordError> {
+    fn finish(self, stats: BTreeMap<String, String>) -> Result<(W, RecordStats), RecordError> {
+        // A failed send means the writer stopped; finish() then reports its error.
+        let _ = self
+            .th
+            .send(self.batch)
+            .and_then(|()| self.th.metadata("quadsim.stats", stats));
+        self.th.finish()
+    }
+
+    fn command(&mut self, applied: SimTime, stamp: SimTime, c: &Command) {
         let msg = msgs::Command {
             header: Header {
                 stamp: stamp.into(),
@@ -104,13 +125,13 @@ impl<W: Write + Seek> Log<W> {
             mode: c.mode.wire(),
             u: c.u,
         };
-        self.rec.write(self.ch.cmd, applied, &msg)
+        self.batch.push(self.ch.cmd, applied, &msg);
     }
 }
 
 /// Runs `scenario` under `config`, recording to `out` when given. `progress(done, total)` is
 /// called every 1000 ticks.
-pub fn run<W: Write + Seek>(
+pub fn run<W: Write + Seek + Send + 'static>(
     config: &Config,
     scenario: &Scenario,
     scenario_text: &str,
@@ -135,13 +156,12 @@ pub fn run<W: Write + Seek>(
         while let Some(tc) = next.next_if(|tc| tc.t.ceil_tick(period) <= tick) {
             *current = tc.command;
             if let Some(l) = log.as_mut() {
-                l.command(SimTime::from_tick(tick, period), tc.t, &tc.command)?;
+                l.command(SimTime::from_tick(tick, period), tc.t, &tc.command);
             }
         }
-        Ok::<(), RecordError>(())
     };
 
-    apply_due(0, &mut current, &mut log)?;
+    apply_due(0, &mut current, &mut log);
     if scenario
         .commands
         .first()
@@ -151,45 +171,45 @@ pub fn run<W: Write + Seek>(
     }
     let mut last = sim.observe(&current, dt);
     let mut saturated_ticks = 0;
+    let mut writer_failed = false;
     if let Some(l) = log.as_mut() {
         msgs.update(SimTime::ZERO, &last);
-        l.state(SimTime::ZERO, &msgs)?;
+        writer_failed |= l.state(SimTime::ZERO, &msgs).is_err();
     }
-    for k in 0..total {
+    let mut ticks = 0;
+    while ticks < total && !writer_failed {
+        let k = ticks;
         if k > 0 {
-            apply_due(k, &mut current, &mut log)?;
+            apply_due(k, &mut current, &mut log);
         }
         last = sim.step(&current, dt);
         saturated_ticks += last.saturated.any() as u64;
         let t = SimTime::from_tick(k + 1, period);
         if let Some(l) = log.as_mut() {
             msgs.update(t, &last);
-            l.state(t, &msgs)?;
+            writer_failed |= l.state(t, &msgs).is_err();
         }
-        if (k + 1) % 1000 == 0 {
-            progress(k + 1, total);
+        ticks = k + 1;
+        if ticks % 1000 == 0 {
+            progress(ticks, total);
         }
     }
 
     let (record, out) = match log {
-        Some(mut l) => {
-            l.rec.metadata(
-                "quadsim.stats",
-                BTreeMap::from([
-                    ("ticks".into(), total.to_string()),
-                    ("sim_time_ns".into(), (total * period).to_string()),
-                    ("saturated_ticks".into(), saturated_ticks.to_string()),
-                ]),
-            )?;
-            let (w, stats) = l.rec.finish()?;
+        Some(l) => {
+            let (w, stats) = l.finish(BTreeMap::from([
+                ("ticks".into(), ticks.to_string()),
+                ("sim_time_ns".into(), (ticks * period).to_string()),
+                ("saturated_ticks".into(), saturated_ticks.to_string()),
+            ]))?;
             (Some(stats), Some(w))
         }
         None => (None, None),
     };
     Ok((
         RunSummary {
-            ticks: total,
-            sim_time: SimTime::from_tick(total, period),
+            ticks,
+            sim_time: SimTime::from_tick(ticks, period),
             last,
             saturated_ticks,
             record,

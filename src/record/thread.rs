@@ -1,0 +1,247 @@
+//! The recorder on its own thread: producers serialize messages into [`Batch`]es and hand them
+//! over a bounded queue, so compression and disk I/O never run on the producer's thread.
+
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::io::{Seek, Write};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
+use std::thread::JoinHandle;
+
+use super::{ChannelId, RecordError, RecordStats, Recorder};
+use crate::ros::msgs::to_cdr;
+use crate::time::SimTime;
+
+#[derive(Clone, Copy, Debug)]
+struct Entry {
+    ch: ChannelId,
+    log_time: SimTime,
+    publish_time: SimTime,
+    end: usize,
+}
+
+/// Serialized messages on their way to the recorder: one buffer, no allocation per message.
+#[derive(Debug, Default)]
+pub struct Batch {
+    entries: Vec<Entry>,
+    data: Vec<u8>,
+    scratch: Vec<u8>,
+}
+
+impl Batch {
+    /// Serializes `msg` as CDR, logged and published at `t`.
+    pub fn push<T: Serialize>(&mut self, ch: ChannelId, t: SimTime, msg: &T) {
+        let mut s = std::mem::take(&mut self.scratch);
+        to_cdr(msg, &mut s);
+        self.push_raw(ch, t, t, &s);
+        self.scratch = s;
+    }
+
+    /// Adds an already serialized message.
+    pub fn push_raw(
+        &mut self,
+        ch: ChannelId,
+        log_time: SimTime,
+        publish_time: SimTime,
+        data: &[u8],
+    ) {
+        self.data.extend_from_slice(data);
+        self.entries.push(Entry {
+            ch,
+            log_time,
+            publish_time,
+            end: self.data.len(),
+        });
+    }
+
+    pub fn len(&self) -> usize {
+        self.entries.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.entries.is_empty()
+    }
+
+    fn write_to<W: Write + Seek>(&self, rec: &mut Recorder<W>) -> Result<(), RecordError> {
+        let mut start = 0;
+        for e in &self.entries {
+            rec.write_raw(e.ch, e.log_time, e.publish_time, &self.data[start..e.end])?;
+            start = e.end;
+        }
+        Ok(())
+    }
+}
+
+enum Job {
+    Batch(Batch),
+    Metadata(String, BTreeMap<String, String>),
+    Flush,
+}
+
+/// The recorder's queue was closed because the writer thread failed; [`RecorderThread::finish`]
+/// returns why.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct WriterGone;
+
+/// A [`Recorder`] running on its own thread behind a bounded queue of batches.
+pub struct RecorderThread<W: Write + Seek + Send + 'static> {
+    tx: SyncSender<Job>,
+    join: JoinHandle<Result<(W, RecordStats), RecordError>>,
+}
+
+fn serve<W: Write + Seek>(
+    mut rec: Recorder<W>,
+    rx: Receiver<Job>,
+) -> Result<(W, RecordStats), RecordError> {
+    for job in rx {
+        match job {
+            Job::Batch(b) => b.write_to(&mut rec)?,
+            Job::Metadata(name, m) => rec.metadata(&name, m)?,
+            Job::Flush => rec.flush()?,
+        }
+    }
+    rec.finish()
+}
+
+impl<W: Write + Seek + Send + 'static> RecorderThread<W> {
+    /// Moves `rec` onto a new thread that accepts up to `depth` queued jobs.
+    pub fn spawn(rec: Recorder<W>, depth: usize) -> std::io::Result<Self> {
+        let (tx, rx) = sync_channel(depth);
+        let join = std::thread::Builder::new()
+            .name("quadsim-recorder".into())
+            .spawn(move || serve(rec, rx))?;
+        Ok(RecorderThread { tx, join })
+    }
+
+    /// Queues a batch, waiting while the queue is full (offline runs lose nothing).
+    pub fn send(&self, batch: Batch) -> Result<(), WriterGone> {
+        self.tx.send(Job::Batch(batch)).map_err(|_| WriterGone)
+    }
+
+    /// Queues a batch without waiting; gives it back when the queue is full.
+    pub fn try_send(&self, batch: Batch) -> Result<(), Result<Batch, WriterGone>> {
+        self.tx.try_send(Job::Batch(batch)).map_err(|e| match e {
+            TrySendError::Full(Job::Batch(b)) => Ok(b),
+            _ => Err(WriterGone),
+        })
+    }
+
+    /// Queues a metadata record.
+    pub fn metadata(
+        &self,
+        name: &str,
+        entries: BTreeMap<String, String>,
+    ) -> Result<(), WriterGone> {
+        self.tx
+            .send(Job::Metadata(name.to_string(), entries))
+            .map_err(|_| WriterGone)
+    }
+
+    /// Asks the writer to close its open chunk (crash safety).
+    pub fn flush(&self) -> Result<(), WriterGone> {
+        self.tx.send(Job::Flush).map_err(|_| WriterGone)
+    }
+
+    /// Writes everything queued, finishes the file, and returns the writer and what was written
+    /// (or the first error the writer met).
+    pub fn finish(self) -> Result<(W, RecordStats), RecordError> {
+        drop(self.tx);
+        self.join
+            .join()
+            .unwrap_or_else(|p| std::panic::resume_unwind(p))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ros::msgs::{PoseStamped, Vector3};
+    use crate::ros::qos::Qos;
+    use crate::ros::schema;
+    use std::io::Cursor;
+
+    #[test]
+    fn batches_arrive_in_order_and_the_file_reads_back() {
+        let mut rec = Recorder::new(Cursor::new(Vec::new())).unwrap();
+        let pose = rec
+            .add_topic("/quad/pose", &schema::POSE_STAMPED, &Qos::STATE)
+            .unwrap();
+        let th = RecorderThread::spawn(rec, 2).unwrap();
+        for k in 0..10u64 {
+            let mut b = Batch::default();
+            for j in 0..100u64 {
+                let mut m = PoseStamped::default();
+                m.pose.position = Vector3 {
+                    x: (k * 100 + j) as f64,
+                    y: 0.0,
+                    z: 0.0,
+                };
+                b.push(pose, SimTime::from_nanos(k * 100 + j), &m);
+            }
+            th.send(b).unwrap();
+        }
+        th.metadata("end", BTreeMap::from([("k".into(), "v".into())]))
+            .unwrap();
+        let (w, stats) = th.finish().unwrap();
+        assert_eq!(stats.messages, 1000);
+        let bytes = w.into_inner();
+        let mut xs = Vec::new();
+        for m in mcap::MessageStream::new(&bytes).unwrap() {
+            let m = m.unwrap();
+            let p: PoseStamped = crate::ros::msgs::from_cdr(&m.data).unwrap();
+            assert_eq!(m.log_time as f64, p.pose.position.x);
+            xs.push(p.pose.position.x);
+        }
+        assert_eq!(xs, (0..1000).map(|i| i as f64).collect::<Vec<_>>());
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        assert_eq!(summary.stats.unwrap().message_count, 1000);
+    }
+
+    /// A disk that fills up after `room` bytes.
+    #[derive(Debug)]
+    struct FullDisk {
+        inner: Cursor<Vec<u8>>,
+        room: usize,
+    }
+    impl Write for FullDisk {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            if self.inner.get_ref().len() + buf.len() > self.room {
+                return Err(std::io::Error::other("no space left on device"));
+            }
+            self.inner.write(buf)
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+    impl Seek for FullDisk {
+        fn seek(&mut self, pos: std::io::SeekFrom) -> std::io::Result<u64> {
+            self.inner.seek(pos)
+        }
+    }
+
+    #[test]
+    fn a_failing_writer_closes_the_queue_and_finish_reports_the_error() {
+        let disk = FullDisk {
+            inner: Cursor::new(Vec::new()),
+            room: 64 * 1024,
+        };
+        let mut rec = Recorder::new(disk).unwrap();
+        let pose = rec
+            .add_topic("/quad/pose", &schema::POSE_STAMPED, &Qos::STATE)
+            .unwrap();
+        let th = RecorderThread::spawn(rec, 4).unwrap();
+        let mut refused = false;
+        for k in 0..10_000u64 {
+            let mut b = Batch::default();
+            b.push(pose, SimTime::from_nanos(k), &PoseStamped::default());
+            th.flush().ok();
+            if th.send(b).is_err() {
+                refused = true;
+                break;
+            }
+        }
+        assert!(refused, "the queue stayed open after the disk filled");
+        let e = th.finish().map(|_| ()).unwrap_err();
+        assert!(e.to_string().contains("no space left"), "{e}");
+    }
+}
