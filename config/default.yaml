@@ -32,3 +32,44 @@ quadsim:
       gyro_bias_random_walk: 0.00001   # [rad/s^2/sqrt(Hz)]
       accel_noise_density: 0.001       # [m/s^2/sqrt(Hz)]
       accel_bias_random_walk: 0.0001   # [m/s^3/sqrt(Hz)]
+
+    initial_state:             # where the node starts and where ~/reset returns
+      position: [0.0, 0.0, 0.0]        # [m] world (on the ground)
+      orientation: [1.0, 0.0, 0.0, 0.0] # [w, x, y, z] body -> world
+      velocity: [0.0, 0.0, 0.0]        # [m/s] world
+      body_rates: [0.0, 0.0, 0.0]      # [rad/s] body
+
+    clock: realtime            # realtime (wall clock) | lockstep (advances on ~/step) | fast (as fast as possible)
+
+    command:                   # the ~/cmd subscription (quadsim_msgs/msg/Command)
+      timeout: 0.5             # [s] of sim time without a valid command -> failsafe
+      failsafe: hover          # hover (zero rates at u_c = g) | cut (motors off) | hold (keep the last)
+      initial: idle            # before the first command: idle (motors off) | hover
+      limits:                  # commands beyond these are rejected and counted
+        collective: 100.0      # [m/s^2] |u_c| in rates and mixer modes
+        rate: 50.0             # [rad/s] |body rate| in rates mode
+        mixer: 10000.0         # |u_p|, |u_q| [N m], |u_r| [N m k^2] in mixer mode
+        motor: 100.0           # [N] |F_i| in motors mode
+
+    qos:                       # reliability: reliable | best_effort; durability: volatile | transient_local
+      state: {reliability: reliable, durability: volatile, depth: 10}       # pose, twist, odom, imu
+      tf: {reliability: reliable, durability: volatile, depth: 100}
+      clock: {reliability: best_effort, durability: volatile, depth: 1}
+      diagnostics: {reliability: reliable, durability: volatile, depth: 10}
+      cmd: {reliability: best_effort, durability: volatile, depth: 1}       # subscription: matches any writer
+
+    realtime:                  # the loop thread (clock: realtime)
+      max_catch_up: 10         # ticks later than this many periods are stepped but not published
+      priority: 80             # SCHED_FIFO priority where permitted (1-99); 0 = normal scheduling
+      lock_memory: true        # mlockall where permitted
+
+    publish:
+      tf_rate_hz: 100.0        # [Hz] /tf world -> base_link
+      clock_rate_hz: 1000.0    # [Hz] /clock in lockstep and fast modes
+      diagnostics_rate_hz: 1.0 # [Hz] /diagnostics
+      queue_depth: 256         # ticks queued between the loop and DDS; oldest dropped (counted) when full
+
+    record:
+      enabled: true            # record every session to MCAP
+      dir: recordings          # recordings/quadsim_<UTC timestamp>.mcap
+      flush_interval: 0.1      # [s] between chunk flushes: the most a SIGKILL can lose (<= 0.25)

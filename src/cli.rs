@@ -24,7 +24,7 @@ pub enum Cmd {
         /// Config file (ROS 2 params-file YAML); default: the embedded config/default.yaml.
         #[arg(long)]
         config: Option<PathBuf>,
-        /// Where to write the MCAP; default: recordings/quadsim_sim_<UTC timestamp>.mcap.
+        /// Where to write the MCAP; default: recordings/quadsim_<UTC timestamp>.mcap.
         #[arg(long, conflicts_with = "no_record")]
         out: Option<PathBuf>,
         /// Do not record.

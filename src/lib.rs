@@ -14,6 +14,7 @@ pub mod command;
 pub mod config;
 pub mod control;
 pub mod dynamics;
+pub mod failsafe;
 pub mod mixer;
 pub mod record;
 pub mod ros;

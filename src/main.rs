@@ -81,7 +81,7 @@ fn sim(
     let out = (!no_record).then(|| {
         out.unwrap_or_else(|| {
             PathBuf::from(format!(
-                "recordings/quadsim_sim_{}.mcap",
+                "recordings/quadsim_{}.mcap",
                 utc_stamp(SystemTime::now())
             ))
         })

@@ -3,7 +3,7 @@
 //! errors that name the key.
 
 use nalgebra::{Quaternion, Vector3};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 use crate::command::{Command, Mode};
@@ -21,15 +21,19 @@ struct ScenarioFile {
     commands: Vec<CommandEntry>,
 }
 
-/// `initial_state`: every field optional; defaults: at the origin, level, at rest.
-#[derive(Debug, Deserialize)]
+/// `initial_state` (in scenarios and in the node's config): every field optional; defaults: at
+/// the origin, level, at rest.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
-struct InitialState {
-    position: [f64; 3],
-    /// `[w, x, y, z]`, body → world.
-    orientation: [f64; 4],
-    velocity: [f64; 3],
-    body_rates: [f64; 3],
+pub struct InitialState {
+    /// [m], world.
+    pub position: [f64; 3],
+    /// `[w, x, y, z]`, body → world, unit norm.
+    pub orientation: [f64; 4],
+    /// [m/s], world.
+    pub velocity: [f64; 3],
+    /// [rad/s], body.
+    pub body_rates: [f64; 3],
 }
 
 impl Default for InitialState {
@@ -39,6 +43,44 @@ impl Default for InitialState {
             orientation: [1.0, 0.0, 0.0, 0.0],
             velocity: [0.0; 3],
             body_rates: [0.0; 3],
+        }
+    }
+}
+
+impl InitialState {
+    /// Adds the violations of this state, keys under `prefix`.
+    pub fn check(&self, c: &mut Checker, prefix: &str) {
+        let groups: [(&str, &[f64]); 4] = [
+            ("position", &self.position),
+            ("orientation", &self.orientation),
+            ("velocity", &self.velocity),
+            ("body_rates", &self.body_rates),
+        ];
+        for (name, xs) in groups {
+            for (i, x) in xs.iter().enumerate() {
+                c.finite(&format!("{prefix}.{name}[{i}]"), *x);
+            }
+        }
+        let norm = self.quaternion().norm();
+        c.check(
+            norm.is_nan() || (norm - 1.0).abs() <= 1e-6,
+            format!("{prefix}.orientation"),
+            format_args!("must be a unit quaternion [w, x, y, z] (norm {norm})"),
+        );
+    }
+
+    fn quaternion(&self) -> Quaternion<f64> {
+        let [w, x, y, z] = self.orientation;
+        Quaternion::new(w, x, y, z)
+    }
+
+    /// The rigid-body state (orientation renormalized); call after [`InitialState::check`].
+    pub fn body(&self) -> RigidBody {
+        RigidBody {
+            p: Vector3::from(self.position),
+            q: self.quaternion().normalize(),
+            v: Vector3::from(self.velocity),
+            w: Vector3::from(self.body_rates),
         }
     }
 }
@@ -92,26 +134,7 @@ impl Scenario {
                 format_args!("must be > 0 and <= {MAX_DURATION} s (got {})", f.duration),
             );
         }
-        let s = &f.initial_state;
-        let groups: [(&str, &[f64]); 4] = [
-            ("position", &s.position),
-            ("orientation", &s.orientation),
-            ("velocity", &s.velocity),
-            ("body_rates", &s.body_rates),
-        ];
-        for (name, xs) in groups {
-            for (i, x) in xs.iter().enumerate() {
-                c.finite(&format!("initial_state.{name}[{i}]"), *x);
-            }
-        }
-        let [w, x, y, z] = s.orientation;
-        let q = Quaternion::new(w, x, y, z);
-        let norm = q.norm();
-        c.check(
-            norm.is_nan() || (norm - 1.0).abs() <= 1e-6,
-            "initial_state.orientation",
-            format_args!("must be a unit quaternion [w, x, y, z] (norm {norm})"),
-        );
+        f.initial_state.check(&mut c, "initial_state");
 
         let mut prev: Option<f64> = None;
         for (i, e) in f.commands.iter().enumerate() {
@@ -160,12 +183,7 @@ impl Scenario {
             .collect();
         Ok(Scenario {
             duration,
-            initial: RigidBody {
-                p: Vector3::from(s.position),
-                q: q.normalize(),
-                v: Vector3::from(s.velocity),
-                w: Vector3::from(s.body_rates),
-            },
+            initial: f.initial_state.body(),
             commands,
         })
     }

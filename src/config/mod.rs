@@ -9,9 +9,13 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
 
+use crate::command::CommandLimits;
 use crate::control::RateControllerParams;
 use crate::dynamics::{Airframe, Integrator};
+use crate::failsafe::{FailsafeAction, InitialCommand};
 use crate::mixer::MotorParams;
+use crate::ros::qos::{Durability, Qos, Reliability};
+use crate::scenario::InitialState;
 use crate::sensors::ImuParams;
 use crate::sim::SimParams;
 use crate::yaml::{parse_strict, ParseError, Violations};
@@ -37,6 +41,147 @@ impl Default for GroundParams {
     }
 }
 
+/// How sim time advances in `quadsim run` (config key `clock`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ClockMode {
+    /// Paced by the wall clock at `rate_hz` (the default).
+    Realtime,
+    /// Time advances only when a client calls `~/step`; `/clock` published.
+    Lockstep,
+    /// As fast as possible; `/clock` published.
+    Fast,
+}
+
+/// Config key `command`: the `cmd` subscription and its watchdog.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CommandParams {
+    /// Seconds of sim time without a valid command before the failsafe acts. Default 0.5.
+    pub timeout: f64,
+    /// `hover` (default), `cut` or `hold`.
+    pub failsafe: FailsafeAction,
+    /// Before the first command: `idle` (default: motors off, resting on the ground) or `hover`.
+    pub initial: InitialCommand,
+    /// Commands beyond these bounds are rejected and counted.
+    pub limits: CommandLimits,
+}
+
+impl Default for CommandParams {
+    fn default() -> Self {
+        CommandParams {
+            timeout: 0.5,
+            failsafe: FailsafeAction::Hover,
+            initial: InitialCommand::Idle,
+            limits: CommandLimits::default(),
+        }
+    }
+}
+
+/// Config key `qos`: the QoS of each publisher and of the `cmd` subscription.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct QosParams {
+    /// pose, twist, odom, imu. Default reliable, volatile, depth 10.
+    pub state: Qos,
+    /// `/tf`. Default reliable, volatile, depth 100.
+    pub tf: Qos,
+    /// `/clock`. Default best effort, volatile, depth 1 (as rclpy's clock subscription expects).
+    pub clock: Qos,
+    /// `/diagnostics`. Default reliable, volatile, depth 10.
+    pub diagnostics: Qos,
+    /// The `cmd` subscription. Default best effort, volatile, depth 1 (matches any publisher).
+    pub cmd: Qos,
+}
+
+impl Default for QosParams {
+    fn default() -> Self {
+        let q = |reliability, depth| Qos {
+            reliability,
+            durability: Durability::Volatile,
+            depth,
+        };
+        QosParams {
+            state: Qos::STATE,
+            tf: q(Reliability::Reliable, 100),
+            clock: q(Reliability::BestEffort, 1),
+            diagnostics: q(Reliability::Reliable, 10),
+            cmd: q(Reliability::BestEffort, 1),
+        }
+    }
+}
+
+/// Config key `realtime`: the loop thread in `clock: realtime`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RealtimeParams {
+    /// Ticks more than this many periods late are stepped but not published. Default 10.
+    pub max_catch_up: u64,
+    /// SCHED_FIFO priority of the loop thread where permitted (1–99); 0 = normal scheduling.
+    /// Default 80.
+    pub priority: u32,
+    /// mlockall where permitted. Default true.
+    pub lock_memory: bool,
+}
+
+impl Default for RealtimeParams {
+    fn default() -> Self {
+        RealtimeParams {
+            max_catch_up: 10,
+            priority: 80,
+            lock_memory: true,
+        }
+    }
+}
+
+/// Config key `publish`: rates of the slower topics and the loop → DDS handoff.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PublishParams {
+    /// `/tf` rate [Hz]; divided down from the tick, so at most `rate_hz`. Default 100.
+    pub tf_rate_hz: f64,
+    /// `/clock` rate in lockstep and fast modes [Hz], at most `rate_hz`. Default 1000.
+    pub clock_rate_hz: f64,
+    /// `/diagnostics` rate [Hz]. Default 1.
+    pub diagnostics_rate_hz: f64,
+    /// Ticks of messages queued between the loop and the DDS thread; the oldest is dropped (and
+    /// counted) when full. Default 256.
+    pub queue_depth: usize,
+}
+
+impl Default for PublishParams {
+    fn default() -> Self {
+        PublishParams {
+            tf_rate_hz: 100.0,
+            clock_rate_hz: 1000.0,
+            diagnostics_rate_hz: 1.0,
+            queue_depth: 256,
+        }
+    }
+}
+
+/// Config key `record`: session recording.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RecordParams {
+    /// Record every session (CLI `--no-record` / `--record PATH` override). Default true.
+    pub enabled: bool,
+    /// Folder for `quadsim_<UTC timestamp>.mcap`. Default `recordings`.
+    pub dir: String,
+    /// Seconds of sim time between chunk flushes: what a SIGKILL can lose at most. Default 0.1.
+    pub flush_interval: f64,
+}
+
+impl Default for RecordParams {
+    fn default() -> Self {
+        RecordParams {
+            enabled: true,
+            dir: "recordings".into(),
+            flush_interval: 0.1,
+        }
+    }
+}
+
 /// Everything under `ros__parameters`. Defaults are those of `config/default.yaml`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -55,6 +200,15 @@ pub struct Config {
     pub ground: GroundParams,
     pub rate_controller: RateControllerParams,
     pub imu: ImuParams,
+    /// Where the node starts (and `~/reset` returns). Default: at the origin, on the ground.
+    pub initial_state: InitialState,
+    /// `realtime` (default), `lockstep` or `fast`.
+    pub clock: ClockMode,
+    pub command: CommandParams,
+    pub qos: QosParams,
+    pub realtime: RealtimeParams,
+    pub publish: PublishParams,
+    pub record: RecordParams,
 }
 
 impl Default for Config {
@@ -69,6 +223,13 @@ impl Default for Config {
             ground: GroundParams::default(),
             rate_controller: RateControllerParams::default(),
             imu: ImuParams::default(),
+            initial_state: InitialState::default(),
+            clock: ClockMode::Realtime,
+            command: CommandParams::default(),
+            qos: QosParams::default(),
+            realtime: RealtimeParams::default(),
+            publish: PublishParams::default(),
+            record: RecordParams::default(),
         }
     }
 }

@@ -1,6 +1,7 @@
 //! Validation rules for [`Config`], kept apart from parsing. Each rule names its key.
 
 use super::Config;
+use crate::ros::qos::Durability;
 use crate::yaml::{Checker, Violations};
 
 const P: &str = "quadsim.ros__parameters";
@@ -86,6 +87,66 @@ impl Config {
         c.non_negative(
             &key("imu.accel_bias_random_walk"),
             imu.accel_bias_random_walk,
+        );
+
+        self.initial_state.check(&mut c, &key("initial_state"));
+
+        let cmd = &self.command;
+        c.positive(&key("command.timeout"), cmd.timeout);
+        let l = &cmd.limits;
+        c.positive(&key("command.limits.collective"), l.collective);
+        c.positive(&key("command.limits.rate"), l.rate);
+        c.positive(&key("command.limits.mixer"), l.mixer);
+        c.positive(&key("command.limits.motor"), l.motor);
+
+        let q = &self.qos;
+        for (name, qos) in [
+            ("state", &q.state),
+            ("tf", &q.tf),
+            ("clock", &q.clock),
+            ("diagnostics", &q.diagnostics),
+            ("cmd", &q.cmd),
+        ] {
+            c.check(
+                qos.depth >= 1,
+                key(&format!("qos.{name}.depth")),
+                format_args!("must be >= 1 (got {})", qos.depth),
+            );
+        }
+        c.check(
+            q.state.durability != Durability::TransientLocal,
+            key("qos.state.durability"),
+            "must be volatile: a transient-local 1 kHz writer keeps thousands of samples",
+        );
+
+        c.check(
+            self.realtime.priority <= 99,
+            key("realtime.priority"),
+            format_args!("must be 0 (off) or 1..=99 (got {})", self.realtime.priority),
+        );
+        let p = &self.publish;
+        for (name, hz) in [
+            ("tf_rate_hz", p.tf_rate_hz),
+            ("clock_rate_hz", p.clock_rate_hz),
+            ("diagnostics_rate_hz", p.diagnostics_rate_hz),
+        ] {
+            c.positive(&key(&format!("publish.{name}")), hz);
+        }
+        c.check(
+            p.queue_depth >= 1,
+            key("publish.queue_depth"),
+            format_args!("must be >= 1 (got {})", p.queue_depth),
+        );
+        let r = &self.record;
+        c.check(!r.dir.is_empty(), key("record.dir"), "must not be empty");
+        c.positive(&key("record.flush_interval"), r.flush_interval);
+        c.check(
+            r.flush_interval.is_nan() || r.flush_interval <= 0.25,
+            key("record.flush_interval"),
+            format_args!(
+                "must be <= 0.25 s so that a crash loses at most 250 ms (got {})",
+                r.flush_interval
+            ),
         );
         c.finish()
     }

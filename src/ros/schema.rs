@@ -107,7 +107,7 @@ pub const IMU: MsgType = MsgType {
     hash: "RIHS01_7d9a00ff131080897a5ec7e26e315954b8eae3353c3f995c55faf71574000b5b",
 };
 
-/// `quadsim_msgs/msg/Command`: kept identical to `msg/msg/Command.msg` (a test checks).
+/// `quadsim_msgs/msg/Command`: the text of `msg/msg/Command.msg` itself.
 pub const COMMAND: MsgType = MsgType {
     name: "quadsim_msgs/msg/Command",
     text: include_str!("../../msg/msg/Command.msg"),
