@@ -3,6 +3,7 @@
 //! name the key and the rule). Every key has a documented default; `config/default.yaml` spells
 //! them all out and is embedded in the binary.
 
+mod overlay;
 mod validate;
 
 use serde::{Deserialize, Serialize};

@@ -1,6 +1,7 @@
 //! The ROS 2 edge: message mirrors (serde, CDR on the wire), their `.msg` schemas, and the
 //! conversion from simulator outputs to the published messages.
 
+pub mod args;
 pub mod convert;
 pub mod msgs;
 pub mod qos;
