@@ -4,7 +4,9 @@
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
+use std::sync::Arc;
 use std::thread::JoinHandle;
 
 use super::{ChannelId, RecordError, RecordStats, Recorder};
@@ -86,11 +88,20 @@ pub struct WriterGone;
 pub struct RecorderThread<W: Write + Seek + Send + 'static> {
     tx: SyncSender<Job>,
     join: JoinHandle<Result<(W, RecordStats), RecordError>>,
+    progress: Arc<Progress>,
+}
+
+/// Written so far, updated by the writer thread after each job.
+#[derive(Debug, Default)]
+struct Progress {
+    messages: AtomicU64,
+    bytes: AtomicU64,
 }
 
 fn serve<W: Write + Seek>(
     mut rec: Recorder<W>,
     rx: Receiver<Job>,
+    progress: &Progress,
 ) -> Result<(W, RecordStats), RecordError> {
     for job in rx {
         match job {
@@ -98,6 +109,9 @@ fn serve<W: Write + Seek>(
             Job::Metadata(name, m) => rec.metadata(&name, m)?,
             Job::Flush => rec.flush()?,
         }
+        let s = rec.stats();
+        progress.messages.store(s.messages, Ordering::Relaxed);
+        progress.bytes.store(s.payload_bytes, Ordering::Relaxed);
     }
     rec.finish()
 }
@@ -106,10 +120,20 @@ impl<W: Write + Seek + Send + 'static> RecorderThread<W> {
     /// Moves `rec` onto a new thread that accepts up to `depth` queued jobs.
     pub fn spawn(rec: Recorder<W>, depth: usize) -> std::io::Result<Self> {
         let (tx, rx) = sync_channel(depth);
+        let progress = Arc::new(Progress::default());
+        let p = progress.clone();
         let join = std::thread::Builder::new()
             .name("quadsim-recorder".into())
-            .spawn(move || serve(rec, rx))?;
-        Ok(RecorderThread { tx, join })
+            .spawn(move || serve(rec, rx, &p))?;
+        Ok(RecorderThread { tx, join, progress })
+    }
+
+    /// (messages, payload bytes) written so far.
+    pub fn progress(&self) -> (u64, u64) {
+        (
+            self.progress.messages.load(Ordering::Relaxed),
+            self.progress.bytes.load(Ordering::Relaxed),
+        )
     }
 
     /// Queues a batch, waiting while the queue is full (offline runs lose nothing).
@@ -139,6 +163,15 @@ impl<W: Write + Seek + Send + 'static> RecorderThread<W> {
     /// Asks the writer to close its open chunk (crash safety).
     pub fn flush(&self) -> Result<(), WriterGone> {
         self.tx.send(Job::Flush).map_err(|_| WriterGone)
+    }
+
+    /// [`RecorderThread::flush`] without waiting; skipped when the queue is full (the next one
+    /// will do).
+    pub fn try_flush(&self) -> Result<(), WriterGone> {
+        match self.tx.try_send(Job::Flush) {
+            Ok(()) | Err(TrySendError::Full(_)) => Ok(()),
+            Err(TrySendError::Disconnected(_)) => Err(WriterGone),
+        }
     }
 
     /// Writes everything queued, finishes the file, and returns the writer and what was written

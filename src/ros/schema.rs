@@ -107,6 +107,56 @@ pub const IMU: MsgType = MsgType {
     hash: "RIHS01_7d9a00ff131080897a5ec7e26e315954b8eae3353c3f995c55faf71574000b5b",
 };
 
+pub const TRANSFORM: MsgType = MsgType {
+    name: "geometry_msgs/msg/Transform",
+    text: "Vector3 translation\nQuaternion rotation\n",
+    deps: &[&VECTOR3, &QUATERNION],
+    hash: "",
+};
+
+pub const TRANSFORM_STAMPED: MsgType = MsgType {
+    name: "geometry_msgs/msg/TransformStamped",
+    text: "std_msgs/Header header\nstring child_frame_id\nTransform transform\n",
+    deps: &[&HEADER, &TRANSFORM],
+    hash: "RIHS01_0a241f87d04668d94099cbb5ba11691d5ad32c2f29682e4eb5653424bd275206",
+};
+
+pub const TF_MESSAGE: MsgType = MsgType {
+    name: "tf2_msgs/msg/TFMessage",
+    text: "geometry_msgs/TransformStamped[] transforms\n",
+    deps: &[&TRANSFORM_STAMPED],
+    hash: "RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087",
+};
+
+pub const CLOCK: MsgType = MsgType {
+    name: "rosgraph_msgs/msg/Clock",
+    text: "builtin_interfaces/Time clock\n",
+    deps: &[&TIME],
+    hash: "RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564",
+};
+
+pub const KEY_VALUE: MsgType = MsgType {
+    name: "diagnostic_msgs/msg/KeyValue",
+    text: "string key\nstring value\n",
+    deps: &[],
+    hash: "",
+};
+
+pub const DIAGNOSTIC_STATUS: MsgType = MsgType {
+    name: "diagnostic_msgs/msg/DiagnosticStatus",
+    text: "byte OK=0\nbyte WARN=1\nbyte ERROR=2\nbyte STALE=3\nbyte level\nstring name\n\
+           string message\nstring hardware_id\nKeyValue[] values\n",
+    deps: &[&KEY_VALUE],
+    hash: "",
+};
+
+pub const DIAGNOSTIC_ARRAY: MsgType = MsgType {
+    name: "diagnostic_msgs/msg/DiagnosticArray",
+    text: "std_msgs/Header header\nDiagnosticStatus[] status\n",
+    deps: &[&HEADER, &DIAGNOSTIC_STATUS],
+    hash: "RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e",
+};
+
 /// `quadsim_msgs/msg/Command`: the text of `msg/msg/Command.msg` itself.
 pub const COMMAND: MsgType = MsgType {
     name: "quadsim_msgs/msg/Command",

@@ -10,6 +10,10 @@ pub struct Topics {
     pub odom: String,
     pub imu: String,
     pub cmd: String,
+    /// Global topics (not namespaced, as tf2 and rclpy expect).
+    pub tf: String,
+    pub clock: String,
+    pub diagnostics: String,
 }
 
 impl Topics {
@@ -29,6 +33,9 @@ impl Topics {
             odom: name("odom"),
             imu: name("imu"),
             cmd: name("cmd"),
+            tf: "/tf".into(),
+            clock: "/clock".into(),
+            diagnostics: "/diagnostics".into(),
         }
     }
 }

@@ -9,13 +9,9 @@ use std::io::{Seek, Write};
 
 use crate::command::Command;
 use crate::config::Config;
-use crate::record::{
-    Batch, ChannelId, RecordError, RecordStats, Recorder, RecorderThread, WriterGone,
-};
+use crate::record::{Extras, RecordError, RecordStats, SessionLog};
 use crate::ros::convert::StateMessages;
 use crate::ros::msgs::{self, Header};
-use crate::ros::qos::Qos;
-use crate::ros::schema;
 use crate::ros::topics::Topics;
 use crate::scenario::Scenario;
 use crate::sim::{Outputs, Simulator};
@@ -34,98 +30,42 @@ pub struct RunSummary {
     pub record: Option<RecordStats>,
 }
 
-struct Channels {
-    pose: ChannelId,
-    twist: ChannelId,
-    odom: ChannelId,
-    imu: ChannelId,
-    cmd: ChannelId,
-}
-
 /// Ticks per batch handed to the recorder thread.
 const BATCH_TICKS: usize = 250;
 
-/// The recording side of an offline run: messages are serialized here and compressed and
-/// written on the recorder's own thread.
-struct Log<W: Write + Seek + Send + 'static> {
-    th: RecorderThread<W>,
-    batch: Batch,
-    ch: Channels,
+fn start_log<W: Write + Seek + Send + 'static>(
+    w: W,
+    topics: &Topics,
+    config: &Config,
+    scenario_text: &str,
+) -> Result<SessionLog<W>, RecordError> {
+    let config_yaml = config.to_yaml();
+    let metadata = BTreeMap::from([
+        ("version".into(), env!("CARGO_PKG_VERSION").into()),
+        ("mode".into(), "sim".into()),
+        ("config".into(), config_yaml.clone()),
+        ("scenario".into(), scenario_text.into()),
+        ("period_ns".into(), config.period_ns().to_string()),
+        ("seed".into(), config.seed.to_string()),
+    ]);
+    SessionLog::start(
+        w,
+        topics,
+        &config.qos,
+        Extras::default(),
+        metadata,
+        &config_yaml,
+    )
 }
 
-impl<W: Write + Seek + Send + 'static> Log<W> {
-    fn new(
-        w: W,
-        topics: &Topics,
-        config: &Config,
-        scenario_text: &str,
-    ) -> Result<Self, RecordError> {
-        let mut rec = Recorder::new(w)?;
-        let q = Qos::STATE;
-        let ch = Channels {
-            pose: rec.add_topic(&topics.pose, &schema::POSE_STAMPED, &q)?,
-            twist: rec.add_topic(&topics.twist, &schema::TWIST_STAMPED, &q)?,
-            odom: rec.add_topic(&topics.odom, &schema::ODOMETRY, &q)?,
-            imu: rec.add_topic(&topics.imu, &schema::IMU, &q)?,
-            cmd: rec.add_topic(&topics.cmd, &schema::COMMAND, &q)?,
-        };
-        let config_yaml = config.to_yaml();
-        rec.metadata(
-            "quadsim",
-            BTreeMap::from([
-                ("version".into(), env!("CARGO_PKG_VERSION").into()),
-                ("mode".into(), "sim".into()),
-                ("config".into(), config_yaml.clone()),
-                ("scenario".into(), scenario_text.into()),
-                ("period_ns".into(), config.period_ns().to_string()),
-                ("seed".into(), config.seed.to_string()),
-            ]),
-        )?;
-        rec.attach(
-            "config.yaml",
-            "application/yaml",
-            SimTime::ZERO,
-            config_yaml.as_bytes(),
-        )?;
-        Ok(Log {
-            th: RecorderThread::spawn(rec, 8)?,
-            batch: Batch::default(),
-            ch,
-        })
-    }
-
-    /// Hands the batch over once it holds `BATCH_TICKS` ticks. `Err` only when the writer
-    /// thread has failed; [`Log::finish`] then returns its error.
-    fn state(&mut self, t: SimTime, m: &StateMessages) -> Result<(), WriterGone> {
-        self.batch.push(self.ch.pose, t, &m.pose);
-        self.batch.push(self.ch.twist, t, &m.twist);
-        self.batch.push(self.ch.odom, t, &m.odom);
-        self.batch.push(self.ch.imu, t, &m.imu);
-        if self.batch.len() >= 4 * BATCH_TICKS {
-            self.th.send(std::mem::take(&mut self.batch))?;
-        }
-        Ok(())
-    }
-
-    fn finish(self, stats: BTreeMap<String, String>) -> Result<(W, RecordStats), RecordError> {
-        // A failed send means the writer stopped; finish() then reports its error.
-        let _ = self
-            .th
-            .send(self.batch)
-            .and_then(|()| self.th.metadata("quadsim.stats", stats));
-        self.th.finish()
-    }
-
-    fn command(&mut self, applied: SimTime, stamp: SimTime, c: &Command) {
-        let msg = msgs::Command {
-            header: Header {
-                stamp: stamp.into(),
-                frame_id: String::new(),
-            },
-            mode: c.mode.wire(),
-            u: c.u,
-        };
-        self.batch.push(self.ch.cmd, applied, &msg);
+fn command_msg(stamp: SimTime, c: &Command) -> msgs::Command {
+    msgs::Command {
+        header: Header {
+            stamp: stamp.into(),
+            frame_id: String::new(),
+        },
+        mode: c.mode.wire(),
+        u: c.u,
     }
 }
 
@@ -143,7 +83,7 @@ pub fn run<W: Write + Seek + Send + 'static>(
     let total = scenario.duration.ceil_tick(period);
     let topics = Topics::default();
     let mut log = out
-        .map(|w| Log::new(w, &topics, config, scenario_text))
+        .map(|w| start_log(w, &topics, config, scenario_text))
         .transpose()?;
 
     let mut sim = Simulator::new(config.sim_params(), scenario.initial);
@@ -152,11 +92,14 @@ pub fn run<W: Write + Seek + Send + 'static>(
 
     let mut current = Command::IDLE;
     let mut next = scenario.commands.iter().peekable();
-    let mut apply_due = |tick: u64, current: &mut Command, log: &mut Option<Log<W>>| {
+    let mut apply_due = |tick: u64, current: &mut Command, log: &mut Option<SessionLog<W>>| {
         while let Some(tc) = next.next_if(|tc| tc.t.ceil_tick(period) <= tick) {
             *current = tc.command;
             if let Some(l) = log.as_mut() {
-                l.command(SimTime::from_tick(tick, period), tc.t, &tc.command);
+                l.command(
+                    SimTime::from_tick(tick, period),
+                    &command_msg(tc.t, &tc.command),
+                );
             }
         }
     };
@@ -174,7 +117,7 @@ pub fn run<W: Write + Seek + Send + 'static>(
     let mut writer_failed = false;
     if let Some(l) = log.as_mut() {
         msgs.update(SimTime::ZERO, &last);
-        writer_failed |= l.state(SimTime::ZERO, &msgs).is_err();
+        l.state(SimTime::ZERO, &msgs);
     }
     let mut ticks = 0;
     while ticks < total && !writer_failed {
@@ -187,7 +130,11 @@ pub fn run<W: Write + Seek + Send + 'static>(
         let t = SimTime::from_tick(k + 1, period);
         if let Some(l) = log.as_mut() {
             msgs.update(t, &last);
-            writer_failed |= l.state(t, &msgs).is_err();
+            l.state(t, &msgs);
+            if l.pending() >= 4 * BATCH_TICKS {
+                // Err only when the writer has failed; finish() below then returns its error.
+                writer_failed |= l.hand_over().is_err();
+            }
         }
         ticks = k + 1;
         if ticks % 1000 == 0 {

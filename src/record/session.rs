@@ -1,0 +1,182 @@
+//! [`SessionLog`]: what a run records (DESIGN §5), shared by offline runs and the node. Messages
+//! are serialized into a batch on the caller's thread and handed to the recorder thread, which
+//! compresses and writes them.
+
+use std::collections::BTreeMap;
+use std::io::{Seek, Write};
+
+use super::{Batch, ChannelId, RecordError, RecordStats, Recorder, RecorderThread, WriterGone};
+use crate::config::QosParams;
+use crate::ros::convert::StateMessages;
+use crate::ros::msgs::{Clock, Command, DiagnosticArray, TfMessage};
+use crate::ros::schema;
+use crate::ros::topics::Topics;
+use crate::time::SimTime;
+
+/// Which of the optional topics a run records besides state and commands.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Extras {
+    pub tf: bool,
+    pub clock: bool,
+    pub diagnostics: bool,
+}
+
+struct Channels {
+    pose: ChannelId,
+    twist: ChannelId,
+    odom: ChannelId,
+    imu: ChannelId,
+    cmd: ChannelId,
+    tf: Option<ChannelId>,
+    clock: Option<ChannelId>,
+    diagnostics: Option<ChannelId>,
+}
+
+/// Batches a producer could not hand over (the writer fell behind) and what they held.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Dropped {
+    pub batches: u64,
+    pub messages: u64,
+}
+
+pub struct SessionLog<W: Write + Seek + Send + 'static> {
+    th: RecorderThread<W>,
+    batch: Batch,
+    ch: Channels,
+    handed: u64,
+    dropped: Dropped,
+}
+
+impl<W: Write + Seek + Send + 'static> SessionLog<W> {
+    /// Starts the recording: channels, the `quadsim` metadata record and the config attachment
+    /// are written before the recorder thread takes over.
+    pub fn start(
+        w: W,
+        topics: &Topics,
+        qos: &QosParams,
+        extras: Extras,
+        metadata: BTreeMap<String, String>,
+        config_yaml: &str,
+    ) -> Result<Self, RecordError> {
+        let mut rec = Recorder::new(w)?;
+        let mut opt = |on: bool, name: &str, ty, q| -> Result<Option<ChannelId>, RecordError> {
+            on.then(|| rec.add_topic(name, ty, q)).transpose()
+        };
+        let tf = opt(extras.tf, &topics.tf, &schema::TF_MESSAGE, &qos.tf)?;
+        let clock = opt(extras.clock, &topics.clock, &schema::CLOCK, &qos.clock)?;
+        let diagnostics = opt(
+            extras.diagnostics,
+            &topics.diagnostics,
+            &schema::DIAGNOSTIC_ARRAY,
+            &qos.diagnostics,
+        )?;
+        let ch = Channels {
+            pose: rec.add_topic(&topics.pose, &schema::POSE_STAMPED, &qos.state)?,
+            twist: rec.add_topic(&topics.twist, &schema::TWIST_STAMPED, &qos.state)?,
+            odom: rec.add_topic(&topics.odom, &schema::ODOMETRY, &qos.state)?,
+            imu: rec.add_topic(&topics.imu, &schema::IMU, &qos.state)?,
+            cmd: rec.add_topic(&topics.cmd, &schema::COMMAND, &qos.cmd)?,
+            tf,
+            clock,
+            diagnostics,
+        };
+        rec.metadata("quadsim", metadata)?;
+        rec.attach(
+            "config.yaml",
+            "application/yaml",
+            SimTime::ZERO,
+            config_yaml.as_bytes(),
+        )?;
+        Ok(SessionLog {
+            th: RecorderThread::spawn(rec, 8)?,
+            batch: Batch::default(),
+            ch,
+            handed: 0,
+            dropped: Dropped::default(),
+        })
+    }
+
+    /// The four state messages of one tick, logged at `t`.
+    pub fn state(&mut self, t: SimTime, m: &StateMessages) {
+        self.batch.push(self.ch.pose, t, &m.pose);
+        self.batch.push(self.ch.twist, t, &m.twist);
+        self.batch.push(self.ch.odom, t, &m.odom);
+        self.batch.push(self.ch.imu, t, &m.imu);
+    }
+
+    /// A command as received, logged at `t` (the tick it was applied at).
+    pub fn command(&mut self, t: SimTime, c: &Command) {
+        self.batch.push(self.ch.cmd, t, c);
+    }
+
+    pub fn tf(&mut self, t: SimTime, m: &TfMessage) {
+        if let Some(ch) = self.ch.tf {
+            self.batch.push(ch, t, m);
+        }
+    }
+
+    pub fn clock(&mut self, t: SimTime, m: &Clock) {
+        if let Some(ch) = self.ch.clock {
+            self.batch.push(ch, t, m);
+        }
+    }
+
+    pub fn diagnostics(&mut self, t: SimTime, m: &DiagnosticArray) {
+        if let Some(ch) = self.ch.diagnostics {
+            self.batch.push(ch, t, m);
+        }
+    }
+
+    /// Messages in the batch not yet handed over.
+    pub fn pending(&self) -> usize {
+        self.batch.len()
+    }
+
+    /// Hands the batch to the writer, waiting while its queue is full (nothing is lost).
+    pub fn hand_over(&mut self) -> Result<(), WriterGone> {
+        self.handed += self.batch.len() as u64;
+        self.th.send(std::mem::take(&mut self.batch))
+    }
+
+    /// Hands the batch to the writer without waiting, then asks it to close its chunk (so that a
+    /// crash loses at most what came after). A full queue drops the batch and counts it.
+    pub fn hand_over_now(&mut self) -> Result<(), WriterGone> {
+        let n = self.batch.len() as u64;
+        match self.th.try_send(std::mem::take(&mut self.batch)) {
+            Ok(()) => {
+                self.handed += n;
+                self.th.try_flush()
+            }
+            Err(Ok(_lost)) => {
+                self.dropped.batches += 1;
+                self.dropped.messages += n;
+                Ok(())
+            }
+            Err(Err(gone)) => Err(gone),
+        }
+    }
+
+    /// Messages handed to the writer so far.
+    pub fn handed(&self) -> u64 {
+        self.handed
+    }
+
+    pub fn dropped(&self) -> Dropped {
+        self.dropped
+    }
+
+    /// What the writer thread has written so far: (messages, compressed bytes).
+    pub fn written(&self) -> (u64, u64) {
+        self.th.progress()
+    }
+
+    /// Hands over what is left, adds the closing `quadsim.stats` metadata, finishes the file.
+    pub fn finish(self, stats: BTreeMap<String, String>) -> Result<(W, RecordStats), RecordError> {
+        // A failed send means the writer stopped; finish() then reports its error.
+        let _ = self
+            .th
+            .send(self.batch)
+            .and_then(|()| self.th.metadata("quadsim.stats", stats));
+        self.th.finish()
+    }
+}
