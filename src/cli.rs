@@ -16,6 +16,22 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Cmd {
+    /// Run the ROS 2 node: 1 kHz loop, DDS topics, session recording. ROS arguments follow
+    /// `--ros-args` (-r __ns:=/x, -r __node:=name, -p key:=value, --params-file FILE).
+    Run {
+        /// Config file (ROS 2 params-file YAML); default: the embedded config/default.yaml.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Stop cleanly after this many seconds of sim time.
+        #[arg(long)]
+        duration: Option<f64>,
+        /// Record to this file instead of record.dir/quadsim_<UTC timestamp>.mcap.
+        #[arg(long, conflicts_with = "no_record")]
+        record: Option<PathBuf>,
+        /// Do not record.
+        #[arg(long)]
+        no_record: bool,
+    },
     /// Fly a scenario offline, as fast as possible (no DDS), and record it to MCAP.
     Sim {
         /// Scenario file (YAML): duration, initial_state, commands.

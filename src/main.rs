@@ -11,14 +11,31 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant, SystemTime};
 
-use quadsim::config::Config;
+use quadsim::config::{Config, NODE_NAME};
+use quadsim::ros::args::RosArgs;
+use quadsim::ros::node::{absolute_namespace, NodeIdentity};
+use quadsim::ros::topics::DEFAULT_NAMESPACE;
+use quadsim::runtime::launch::{self, NodeSetup, NodeSummary};
 use quadsim::runtime::offline;
 use quadsim::scenario::Scenario;
+use quadsim::time::SimTime;
 
 fn main() -> ExitCode {
-    let cli = cli::Cli::parse();
-    match run(cli) {
-        Ok(()) => ExitCode::SUCCESS,
+    // Everything after `--ros-args` is ROS's, not clap's.
+    let mut args: Vec<String> = std::env::args().collect();
+    let ros_args = match args.iter().position(|a| a == "--ros-args") {
+        Some(i) => args.split_off(i),
+        None => Vec::new(),
+    };
+    let cli = cli::Cli::parse_from(args);
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(
+        "warn,quadsim=info,rustdds::network::udp_sender=error,\
+         rustdds::dds::with_key::datawriter=error,ros2_client::distributions=error",
+    ))
+    .format_timestamp_micros()
+    .init();
+    match run(cli, &ros_args) {
+        Ok(code) => code,
         Err(e) => {
             eprintln!("quadsim: error: {e:#}");
             ExitCode::FAILURE
@@ -26,14 +43,140 @@ fn main() -> ExitCode {
     }
 }
 
-fn run(cli: cli::Cli) -> Result<()> {
+fn run(cli: cli::Cli, ros_args: &[String]) -> Result<ExitCode> {
     match cli.command {
+        cli::Cmd::Run {
+            config,
+            duration,
+            record,
+            no_record,
+        } => node(config.as_deref(), duration, record, no_record, ros_args),
         cli::Cmd::Sim {
             scenario,
             config,
             out,
             no_record,
-        } => sim(&scenario, config.as_deref(), out, no_record),
+        } => sim(&scenario, config.as_deref(), out, no_record).map(|()| ExitCode::SUCCESS),
+    }
+}
+
+fn node(
+    config: Option<&Path>,
+    duration: Option<f64>,
+    record: Option<PathBuf>,
+    no_record: bool,
+    ros_args: &[String],
+) -> Result<ExitCode> {
+    let ros = RosArgs::parse(ros_args)?;
+    if !ros.remaps.is_empty() {
+        anyhow::bail!("topic remapping is not supported (got {:?})", ros.remaps);
+    }
+    let mut cfg = load_config(config)?;
+    for f in &ros.params_files {
+        let text = std::fs::read_to_string(f)
+            .with_context(|| format!("cannot read params file {}", f.display()))?;
+        cfg = cfg
+            .overlay_params_file(&text)
+            .with_context(|| format!("params file {}", f.display()))?;
+    }
+    cfg = cfg.overlay_params(&ros.params)?;
+    let domain_id = match std::env::var("ROS_DOMAIN_ID") {
+        Ok(v) if !v.trim().is_empty() => v
+            .trim()
+            .parse::<u16>()
+            .ok()
+            .filter(|d| *d <= 232)
+            .with_context(|| format!("ROS_DOMAIN_ID must be 0..=232 (got {v:?})"))?,
+        _ => 0,
+    };
+    let identity = NodeIdentity {
+        namespace: absolute_namespace(ros.namespace.as_deref().unwrap_or(DEFAULT_NAMESPACE)),
+        name: ros.node_name.unwrap_or_else(|| NODE_NAME.to_string()),
+        domain_id,
+    };
+    let max_ticks = match duration {
+        Some(d) => Some(
+            SimTime::from_secs_f64(d)
+                .filter(|t| t.nanos() > 0)
+                .with_context(|| {
+                    format!("--duration must be a positive number of seconds (got {d})")
+                })?
+                .ceil_tick(cfg.period_ns()),
+        ),
+        None => None,
+    };
+    let record = if no_record || !cfg.record.enabled {
+        None
+    } else {
+        Some(record.unwrap_or_else(|| {
+            Path::new(&cfg.record.dir)
+                .join(format!("quadsim_{}.mcap", utc_stamp(SystemTime::now())))
+        }))
+    };
+    let clock = cfg.clock;
+    let summary = launch::run(
+        NodeSetup {
+            config: cfg,
+            identity,
+            record,
+            max_ticks,
+        },
+        |id, _| {
+            log::info!(
+                "node {} up on domain {} ({:?} clock)",
+                id.fully_qualified(),
+                id.domain_id,
+                clock
+            );
+        },
+    )?;
+    Ok(print_node_summary(&summary))
+}
+
+/// The exit summary; a failed recording makes the exit code non-zero.
+fn print_node_summary(s: &NodeSummary) -> ExitCode {
+    let c = &s.counters;
+    let p = &s.lateness;
+    let us = |ns: u64| ns as f64 / 1000.0;
+    println!(
+        "quadsim run: {} ticks ({:.3} s sim); {}",
+        c.ticks,
+        (c.ticks * s.period_ns) as f64 * 1e-9,
+        s.realtime.notes.join(", ")
+    );
+    if p.count > 0 {
+        println!(
+            "  lateness: p50 {:.1} us, p99 {:.1} us, p99.9 {:.1} us, max {:.1} us; {} ticks late by more than one period; {} publications skipped",
+            us(p.p50_ns), us(p.p99_ns), us(p.p999_ns), us(p.max_ns), c.late_ticks, c.skipped
+        );
+    }
+    println!(
+        "  commands: {} accepted, {} rejected; failsafe engaged {} times; {} resets; DDS: {} published, {} publish errors, {} dropped before publishing",
+        c.accepted, c.rejected, c.failsafe_engaged, c.resets, s.dds.published, s.dds.publish_errors, s.publish_dropped
+    );
+    match (&s.record_path, &s.record) {
+        (Some(path), Some(Ok(stats))) => {
+            let topics: Vec<String> = stats
+                .per_topic
+                .iter()
+                .map(|(t, n)| format!("{t} {n}"))
+                .collect();
+            println!(
+                "  recorded {} messages to {}: {}",
+                stats.messages,
+                path.display(),
+                topics.join(", ")
+            );
+            ExitCode::SUCCESS
+        }
+        (Some(path), Some(Err(e))) => {
+            eprintln!("quadsim: error: recording {} failed: {e}", path.display());
+            ExitCode::FAILURE
+        }
+        _ => {
+            println!("  not recorded");
+            ExitCode::SUCCESS
+        }
     }
 }
 

@@ -4,6 +4,7 @@
 pub mod args;
 pub mod convert;
 pub mod msgs;
+pub mod node;
 pub mod qos;
 pub mod schema;
 pub mod topics;

@@ -278,3 +278,29 @@ pub struct DiagnosticArray {
     pub header: Header,
     pub status: Vec<DiagnosticStatus>,
 }
+
+/// `std_srvs/srv/Trigger` request (an empty request carries rosidl's placeholder byte).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TriggerRequest {
+    pub structure_needs_at_least_one_member: u8,
+}
+
+/// `std_srvs/srv/Trigger` response.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TriggerResponse {
+    pub success: bool,
+    pub message: String,
+}
+
+/// `quadsim_msgs/srv/Step` request (see `msg/srv/Step.srv`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct StepRequest {
+    pub ticks: u32,
+}
+
+/// `quadsim_msgs/srv/Step` response.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct StepResponse {
+    pub success: bool,
+    pub tick: u64,
+}

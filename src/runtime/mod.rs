@@ -1,6 +1,10 @@
 //! Drivers that turn the pure simulator into runs: offline (as fast as possible, from a scenario).
 
+pub mod driver;
+pub mod launch;
+pub mod link;
 pub mod offline;
 pub mod os;
 pub mod pacing;
+pub mod session;
 pub mod stats;

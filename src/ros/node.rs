@@ -1,0 +1,365 @@
+//! The DDS side of `quadsim run` (ros2-client): one thread that owns the node, publishes what
+//! the loop queues, takes commands, and serves `~/reset` and `~/step`. Nothing here runs on the
+//! loop thread: `publish()` and `take()` cost microseconds and a stalled reliable reader could
+//! otherwise block the loop.
+
+use ros2_client::qos::{
+    Durability as DdsDurability, History, Reliability as DdsReliability, WhenFull,
+};
+use ros2_client::{
+    Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, Publisher, QosProfile,
+    Server, ServiceMapping, ServiceTypeName, Subscription,
+};
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use super::msgs::{
+    Clock, Command, DiagnosticArray, Imu, Odometry, PoseStamped, StepRequest, StepResponse,
+    TfMessage, TriggerRequest, TriggerResponse, TwistStamped,
+};
+use super::qos::{Durability, Qos, Reliability};
+use super::topics::Topics;
+use crate::config::QosParams;
+use crate::runtime::link::{DdsEnd, Outgoing, Reply, Request};
+
+macro_rules! messages {
+    ($($t:ty),*) => { $(impl ros2_client::Message for $t {})* };
+}
+messages!(
+    PoseStamped,
+    TwistStamped,
+    Odometry,
+    Imu,
+    Command,
+    TfMessage,
+    Clock,
+    DiagnosticArray,
+    TriggerRequest,
+    TriggerResponse,
+    StepRequest,
+    StepResponse
+);
+
+/// The node's identity in the ROS graph.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct NodeIdentity {
+    /// Absolute namespace, `/quad` by default (`/` for the root).
+    pub namespace: String,
+    pub name: String,
+    pub domain_id: u16,
+}
+
+impl NodeIdentity {
+    pub fn fully_qualified(&self) -> String {
+        if self.namespace == "/" {
+            format!("/{}", self.name)
+        } else {
+            format!("{}/{}", self.namespace, self.name)
+        }
+    }
+}
+
+/// Normalizes a namespace to absolute form without a trailing slash (`quad/` → `/quad`).
+pub fn absolute_namespace(ns: &str) -> String {
+    let t = ns.trim_matches('/');
+    if t.is_empty() {
+        "/".into()
+    } else {
+        format!("/{t}")
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum NodeError {
+    #[error("DDS: {0}")]
+    Dds(String),
+}
+
+fn dds<E: std::fmt::Debug>(what: &str) -> impl FnOnce(E) -> NodeError + '_ {
+    move |e| NodeError::Dds(format!("{what}: {e:?}"))
+}
+
+fn profile(q: &Qos) -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability(match q.reliability {
+            // Fail at once when a stalled reliable reader fills the send window: the DDS
+            // thread counts the error instead of blocking for 100 ms per sample.
+            Reliability::Reliable => DdsReliability::Reliable {
+                when_full: WhenFull::Fail,
+            },
+            Reliability::BestEffort => DdsReliability::BestEffort,
+        })
+        .durability(match q.durability {
+            Durability::Volatile => DdsDurability::Volatile,
+            Durability::TransientLocal => DdsDurability::TransientLocal,
+        })
+        .history(History::KeepLast {
+            depth: q.depth as usize,
+        })
+}
+
+/// Splits `/a/b/name` into (`/a/b`, `name`), `/name` into (`/`, `name`).
+fn split_name(topic: &str) -> (&str, &str) {
+    match topic.rsplit_once('/') {
+        Some(("", base)) => ("/", base),
+        Some((ns, base)) => (ns, base),
+        None => ("/", topic),
+    }
+}
+
+/// Counts of what the DDS thread did, for the exit summary and /diagnostics.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct DdsReport {
+    pub published: u64,
+    /// `publish()` errors (a reliable reader's window was full).
+    pub publish_errors: u64,
+    pub commands_received: u64,
+    pub requests: u64,
+}
+
+struct Entities {
+    pose: Publisher<PoseStamped>,
+    twist: Publisher<TwistStamped>,
+    odom: Publisher<Odometry>,
+    imu: Publisher<Imu>,
+    tf: Publisher<TfMessage>,
+    clock: Publisher<Clock>,
+    diagnostics: Publisher<DiagnosticArray>,
+    cmd: Subscription<Command>,
+    reset: Server<TriggerRequest, TriggerResponse>,
+    step: Server<StepRequest, StepResponse>,
+}
+
+fn create(
+    node: &mut ros2_client::Node,
+    id: &NodeIdentity,
+    topics: &Topics,
+    qos: &QosParams,
+    mapping: ServiceMapping,
+) -> Result<Entities, NodeError> {
+    macro_rules! publisher {
+        ($topic:expr, $pkg:expr, $ty:expr, $q:expr) => {{
+            let (ns, base) = split_name($topic);
+            let p = profile($q);
+            let name = Name::new(ns, base).map_err(dds($topic))?;
+            let t = node
+                .create_topic(&name, MessageTypeName::new($pkg, $ty), &p)
+                .map_err(dds($topic))?;
+            node.create_publisher(&t, Some(p)).map_err(dds($topic))?
+        }};
+    }
+    let fq = id.fully_qualified();
+    let srv_qos = profile(&Qos {
+        reliability: Reliability::Reliable,
+        durability: Durability::Volatile,
+        depth: 10,
+    });
+    let server = |base: &str| Name::new(&fq, base).map_err(dds(&fq));
+    let cmd = {
+        let (ns, base) = split_name(&topics.cmd);
+        let p = profile(&qos.cmd);
+        let name = Name::new(ns, base).map_err(dds(&topics.cmd))?;
+        let t = node
+            .create_topic(&name, MessageTypeName::new("quadsim_msgs", "Command"), &p)
+            .map_err(dds(&topics.cmd))?;
+        node.create_subscription(&t, Some(p))
+            .map_err(dds(&topics.cmd))?
+    };
+    Ok(Entities {
+        pose: publisher!(&topics.pose, "geometry_msgs", "PoseStamped", &qos.state),
+        twist: publisher!(&topics.twist, "geometry_msgs", "TwistStamped", &qos.state),
+        odom: publisher!(&topics.odom, "nav_msgs", "Odometry", &qos.state),
+        imu: publisher!(&topics.imu, "sensor_msgs", "Imu", &qos.state),
+        tf: publisher!(&topics.tf, "tf2_msgs", "TFMessage", &qos.tf),
+        clock: publisher!(&topics.clock, "rosgraph_msgs", "Clock", &qos.clock),
+        diagnostics: publisher!(
+            &topics.diagnostics,
+            "diagnostic_msgs",
+            "DiagnosticArray",
+            &qos.diagnostics
+        ),
+        cmd,
+        reset: node
+            .create_server(
+                mapping,
+                &server("reset")?,
+                &ServiceTypeName::new("std_srvs", "Trigger"),
+                srv_qos.clone(),
+                srv_qos.clone(),
+            )
+            .map_err(dds("reset service"))?,
+        step: node
+            .create_server(
+                mapping,
+                &server("step")?,
+                &ServiceTypeName::new("quadsim_msgs", "Step"),
+                srv_qos.clone(),
+                srv_qos,
+            )
+            .map_err(dds("step service"))?,
+    })
+}
+
+/// The running DDS thread.
+pub struct DdsThread {
+    pub join: JoinHandle<DdsReport>,
+    pub thread: std::thread::Thread,
+}
+
+/// Starts the node on its own thread; returns once every entity exists (or why not).
+pub fn spawn(
+    id: NodeIdentity,
+    topics: Topics,
+    qos: QosParams,
+    mapping: ServiceMapping,
+    link: DdsEnd,
+    stop: Arc<AtomicBool>,
+) -> Result<DdsThread, NodeError> {
+    let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+    let join = std::thread::Builder::new()
+        .name("quadsim-dds".into())
+        .spawn(move || {
+            let setup = (|| {
+                let ctx = Context::with_options(ContextOptions::new().domain_id(id.domain_id))
+                    .map_err(dds("context"))?;
+                let mut node = ctx
+                    .new_node(
+                        NodeName::new(&id.namespace, &id.name).map_err(dds("node name"))?,
+                        NodeOptions::new()
+                            .enable_rosout(true)
+                            .start_parameter_services(false),
+                    )
+                    .map_err(dds("node"))?;
+                let e = create(&mut node, &id, &topics, &qos, mapping)?;
+                Ok::<_, NodeError>((ctx, node, e))
+            })();
+            match setup {
+                Ok((ctx, node, e)) => {
+                    let _ = ready_tx.send(Ok(()));
+                    let report = serve(&e, &link, &stop);
+                    drop(e);
+                    drop(node);
+                    drop(ctx);
+                    report
+                }
+                Err(err) => {
+                    let _ = ready_tx.send(Err(err));
+                    DdsReport::default()
+                }
+            }
+        })
+        .map_err(|e| NodeError::Dds(format!("cannot start the DDS thread: {e}")))?;
+    let thread = join.thread().clone();
+    match ready_rx.recv() {
+        Ok(Ok(())) => Ok(DdsThread { join, thread }),
+        Ok(Err(e)) => Err(e),
+        Err(_) => Err(NodeError::Dds("the DDS thread died while starting".into())),
+    }
+}
+
+enum Pending {
+    Reset(ros2_client::service::RmwRequestId),
+    Step(ros2_client::service::RmwRequestId),
+}
+
+fn serve(e: &Entities, link: &DdsEnd, stop: &AtomicBool) -> DdsReport {
+    let mut r = DdsReport::default();
+    let mut pending: HashMap<u64, Pending> = HashMap::new();
+    let mut next_token = 0u64;
+    let count = |ok: bool, r: &mut DdsReport| {
+        if ok {
+            r.published += 1;
+        } else {
+            r.publish_errors += 1;
+        }
+    };
+    loop {
+        let stopping = stop.load(Ordering::Relaxed);
+        while let Some(o) = link.outgoing.pop() {
+            match o {
+                Outgoing::State(m) => {
+                    let m = *m;
+                    count(e.pose.publish(m.pose).is_ok(), &mut r);
+                    count(e.twist.publish(m.twist).is_ok(), &mut r);
+                    count(e.odom.publish(m.odom).is_ok(), &mut r);
+                    count(e.imu.publish(m.imu).is_ok(), &mut r);
+                }
+                Outgoing::Tf(m) => count(e.tf.publish(m).is_ok(), &mut r),
+                Outgoing::Clock(m) => count(e.clock.publish(m).is_ok(), &mut r),
+                Outgoing::Diagnostics(m) => count(e.diagnostics.publish(m).is_ok(), &mut r),
+            }
+        }
+        if stopping {
+            return r;
+        }
+        while let Ok(Some((cmd, _info))) = e.cmd.take() {
+            r.commands_received += 1;
+            link.commands.push(cmd);
+        }
+        while let Ok(Some((id, _req))) = e.reset.receive_request() {
+            next_token += 1;
+            r.requests += 1;
+            pending.insert(next_token, Pending::Reset(id));
+            let _ = link.requests.send(Request::Reset { token: next_token });
+        }
+        while let Ok(Some((id, req))) = e.step.receive_request() {
+            next_token += 1;
+            r.requests += 1;
+            pending.insert(next_token, Pending::Step(id));
+            let _ = link.requests.send(Request::Step {
+                token: next_token,
+                ticks: req.ticks,
+            });
+        }
+        while let Ok(reply) = link.replies.try_recv() {
+            match (reply, pending.remove(&reply_token(&reply))) {
+                (Reply::Reset { .. }, Some(Pending::Reset(id))) => {
+                    let _ = e.reset.send_response(
+                        id,
+                        TriggerResponse {
+                            success: true,
+                            message: "reset to the initial state".into(),
+                        },
+                    );
+                }
+                (Reply::Step { success, tick, .. }, Some(Pending::Step(id))) => {
+                    let _ = e.step.send_response(id, StepResponse { success, tick });
+                }
+                _ => {}
+            }
+        }
+        // The loop unparks this thread after each tick; the timeout bounds command latency when
+        // nothing is published (lockstep between steps).
+        std::thread::park_timeout(Duration::from_micros(500));
+    }
+}
+
+fn reply_token(r: &Reply) -> u64 {
+    match *r {
+        Reply::Reset { token } | Reply::Step { token, .. } => token,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_resolve_to_absolute_forms() {
+        assert_eq!(absolute_namespace("quad"), "/quad");
+        assert_eq!(absolute_namespace("/quad/"), "/quad");
+        assert_eq!(absolute_namespace("/"), "/");
+        assert_eq!(split_name("/quad/pose"), ("/quad", "pose"));
+        assert_eq!(split_name("/a/b/imu"), ("/a/b", "imu"));
+        assert_eq!(split_name("/tf"), ("/", "tf"));
+        let id = NodeIdentity {
+            namespace: "/".into(),
+            name: "quadsim".into(),
+            domain_id: 0,
+        };
+        assert_eq!(id.fully_qualified(), "/quadsim");
+    }
+}

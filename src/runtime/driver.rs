@@ -1,0 +1,94 @@
+//! The three clock modes of `quadsim run`, driving a [`Session`] tick by tick:
+//! `realtime` (absolute deadlines on a dedicated thread), `lockstep` (ticks on request), `fast`.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use super::os;
+use super::pacing::{Schedule, TickAction};
+use super::session::Session;
+use crate::config::{ClockMode, RealtimeParams};
+
+/// How the real-time setup went (each privileged step can fail without root).
+#[derive(Clone, Debug, Default)]
+pub struct RealtimeSetup {
+    pub notes: Vec<String>,
+}
+
+fn setup_realtime(p: &RealtimeParams) -> RealtimeSetup {
+    let mut notes = Vec::new();
+    match os::set_timer_slack_ns(1) {
+        Ok(()) => notes.push("timer slack 1 ns".to_string()),
+        Err(e) => notes.push(format!("timer slack unchanged ({e})")),
+    }
+    if p.priority > 0 {
+        match os::set_fifo_priority(p.priority) {
+            Ok(()) => notes.push(format!("SCHED_FIFO priority {}", p.priority)),
+            Err(e) => notes.push(format!("SCHED_FIFO not permitted ({e}); normal scheduling")),
+        }
+    }
+    if p.lock_memory {
+        match os::lock_memory() {
+            Ok(()) => notes.push("memory locked (mlockall)".to_string()),
+            Err(e) => notes.push(format!("mlockall not permitted ({e})")),
+        }
+    }
+    RealtimeSetup { notes }
+}
+
+/// Runs `session` until `stop` is set or `max_ticks` steps are done.
+pub fn run(
+    mode: ClockMode,
+    session: &mut Session,
+    stop: &AtomicBool,
+    max_ticks: Option<u64>,
+    rt: &RealtimeParams,
+) -> RealtimeSetup {
+    let done =
+        |s: &Session| stop.load(Ordering::Relaxed) || max_ticks.is_some_and(|m| s.tick() >= m);
+    match mode {
+        ClockMode::Realtime => {
+            let setup = setup_realtime(rt);
+            let sched = Schedule {
+                start_ns: os::monotonic_ns(),
+                period_ns: session.period_ns(),
+                max_catch_up: rt.max_catch_up,
+            };
+            while !done(session) {
+                os::sleep_until(sched.deadline(session.tick() + 1));
+                session.handle_requests();
+                let now = os::monotonic_ns();
+                let due = sched.due_tick(now);
+                while session.tick() < due && !done(session) {
+                    let j = session.tick() + 1;
+                    let publish = sched.action(j, now) == TickAction::Publish;
+                    session.step(Some(sched.lateness(j, now)), publish);
+                }
+            }
+            setup
+        }
+        ClockMode::Lockstep => {
+            while !done(session) {
+                for (token, ticks) in session.wait_requests(Duration::from_millis(20)) {
+                    for _ in 0..ticks {
+                        if done(session) {
+                            break;
+                        }
+                        session.wait_for_dds(stop);
+                        session.step(None, true);
+                    }
+                    session.reply_step(token, true);
+                }
+            }
+            RealtimeSetup::default()
+        }
+        ClockMode::Fast => {
+            while !done(session) {
+                session.handle_requests();
+                session.wait_for_dds(stop);
+                session.step(None, true);
+            }
+            RealtimeSetup::default()
+        }
+    }
+}

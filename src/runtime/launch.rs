@@ -1,0 +1,185 @@
+//! `quadsim run`: assembles the node from its parts (config, recording, DDS thread, loop
+//! thread), runs it until a signal or `--duration`, and tears it down in order so the recording
+//! is finalized and every peer sees the node leave.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{SystemTime, UNIX_EPOCH};
+
+use ros2_client::ServiceMapping;
+
+use super::driver::{self, RealtimeSetup};
+use super::link::link;
+use super::session::{Counters, FailsafeChange, Session};
+use super::stats::Percentiles;
+use crate::config::{ClockMode, Config};
+use crate::record::{Extras, RecordError, RecordStats, SessionLog};
+use crate::ros::node::{self, DdsReport, NodeError, NodeIdentity};
+use crate::ros::topics::Topics;
+
+/// Everything `quadsim run` was asked for, already parsed.
+#[derive(Clone, Debug)]
+pub struct NodeSetup {
+    pub config: Config,
+    pub identity: NodeIdentity,
+    /// Where to record; `None` for no recording.
+    pub record: Option<PathBuf>,
+    /// Stop after this many ticks (`--duration`).
+    pub max_ticks: Option<u64>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum LaunchError {
+    #[error("cannot record to {path}: {err}")]
+    RecordPath { path: String, err: std::io::Error },
+    #[error("{0}")]
+    Record(#[from] RecordError),
+    #[error("{0}")]
+    Node(#[from] NodeError),
+    #[error("cannot start the loop thread: {0}")]
+    Thread(std::io::Error),
+    #[error("cannot install signal handlers: {0}")]
+    Signals(std::io::Error),
+}
+
+/// What a node session did, for the exit summary.
+#[derive(Debug)]
+pub struct NodeSummary {
+    pub counters: Counters,
+    pub lateness: Percentiles,
+    pub period_ns: u64,
+    pub realtime: RealtimeSetup,
+    pub failsafe_changes: Vec<FailsafeChange>,
+    pub dds: DdsReport,
+    pub publish_dropped: u64,
+    pub record_path: Option<PathBuf>,
+    pub record: Option<Result<RecordStats, RecordError>>,
+}
+
+fn open_recording(path: &PathBuf) -> Result<BufWriter<File>, LaunchError> {
+    let err = |err| LaunchError::RecordPath {
+        path: path.display().to_string(),
+        err,
+    };
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(err)?;
+    }
+    Ok(BufWriter::with_capacity(
+        1 << 20,
+        File::create(path).map_err(err)?,
+    ))
+}
+
+/// Runs the node until SIGINT/SIGTERM or `max_ticks`; `on_ready` is called once DDS is up.
+pub fn run(
+    setup: NodeSetup,
+    on_ready: impl FnOnce(&NodeIdentity, &[String]),
+) -> Result<NodeSummary, LaunchError> {
+    let NodeSetup {
+        config,
+        identity,
+        record,
+        max_ticks,
+    } = setup;
+    let stop = Arc::new(AtomicBool::new(false));
+    signal_hook::flag::register(signal_hook::consts::SIGINT, stop.clone())
+        .and_then(|_| signal_hook::flag::register(signal_hook::consts::SIGTERM, stop.clone()))
+        .map_err(LaunchError::Signals)?;
+
+    // The recording is opened first: an unusable path fails before any DDS traffic.
+    let file = record.as_ref().map(open_recording).transpose()?;
+    let topics = Topics::new(&identity.namespace);
+    let stamp_offset_ns = match config.clock {
+        ClockMode::Realtime => SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos() as u64),
+        ClockMode::Lockstep | ClockMode::Fast => 0,
+    };
+    let log = match file {
+        Some(w) => {
+            let yaml = config.to_yaml();
+            let metadata = BTreeMap::from([
+                ("version".into(), env!("CARGO_PKG_VERSION").into()),
+                ("mode".into(), "run".into()),
+                ("config".into(), yaml.clone()),
+                ("period_ns".into(), config.period_ns().to_string()),
+                ("seed".into(), config.seed.to_string()),
+                ("stamp_offset_ns".into(), stamp_offset_ns.to_string()),
+                ("node".into(), identity.fully_qualified()),
+                ("clock".into(), format!("{:?}", config.clock).to_lowercase()),
+            ]);
+            let extras = Extras {
+                tf: true,
+                clock: config.clock != ClockMode::Realtime,
+                diagnostics: true,
+            };
+            Some(SessionLog::start(
+                w,
+                &topics,
+                &config.qos,
+                extras,
+                metadata,
+                &yaml,
+            )?)
+        }
+        None => None,
+    };
+
+    let depth = config.publish.queue_depth;
+    let (mut loop_end, dds_end) = link(depth * 3, 64);
+    let dds_stop = Arc::new(AtomicBool::new(false));
+    let dds = node::spawn(
+        identity.clone(),
+        topics,
+        config.qos.clone(),
+        ServiceMapping::Cyclone,
+        dds_end,
+        dds_stop.clone(),
+    )?;
+    loop_end.dds = Some(dds.thread.clone());
+    let names = vec![identity.fully_qualified()];
+    on_ready(&identity, &names);
+
+    let mut session = Session::new(
+        &config,
+        loop_end,
+        log,
+        stamp_offset_ns,
+        identity.fully_qualified(),
+    );
+    let period_ns = session.period_ns();
+    let (mode, rt, loop_stop) = (config.clock, config.realtime.clone(), stop.clone());
+    let looper = std::thread::Builder::new()
+        .name("quadsim-loop".into())
+        .spawn(move || {
+            let setup = driver::run(mode, &mut session, &loop_stop, max_ticks, &rt);
+            (session, setup)
+        })
+        .map_err(LaunchError::Thread)?;
+    let (session, realtime) = looper
+        .join()
+        .unwrap_or_else(|p| std::panic::resume_unwind(p));
+
+    dds_stop.store(true, Ordering::Relaxed);
+    dds.thread.unpark();
+    let dds_report = dds.join.join().unwrap_or_default();
+    let lateness = session.session_lateness();
+    let publish_dropped = session.publish_dropped();
+    let failsafe_changes = session.failsafe_changes.clone();
+    let (counters, record_result) = session.finish();
+    Ok(NodeSummary {
+        counters,
+        lateness,
+        period_ns,
+        realtime,
+        failsafe_changes,
+        dds: dds_report,
+        publish_dropped,
+        record_path: record,
+        record: record_result,
+    })
+}
