@@ -32,6 +32,13 @@ pub enum Cmd {
         #[arg(long)]
         no_record: bool,
     },
+    /// Rewrite a recording that was cut short (e.g. by SIGKILL) into a finalized MCAP.
+    Salvage {
+        /// The damaged recording.
+        input: PathBuf,
+        /// Where to write the finalized copy.
+        output: PathBuf,
+    },
     /// Fly a scenario offline, as fast as possible (no DDS), and record it to MCAP.
     Sim {
         /// Scenario file (YAML): duration, initial_state, commands.

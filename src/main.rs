@@ -57,7 +57,36 @@ fn run(cli: cli::Cli, ros_args: &[String]) -> Result<ExitCode> {
             out,
             no_record,
         } => sim(&scenario, config.as_deref(), out, no_record).map(|()| ExitCode::SUCCESS),
+        cli::Cmd::Salvage { input, output } => salvage(&input, &output).map(|()| ExitCode::SUCCESS),
     }
+}
+
+fn salvage(input: &Path, output: &Path) -> Result<()> {
+    let data = std::fs::read(input).with_context(|| format!("cannot read {}", input.display()))?;
+    if input.canonicalize().ok() == output.canonicalize().ok() {
+        anyhow::bail!("salvage writes a new file: OUTPUT must differ from INPUT");
+    }
+    let out =
+        File::create(output).with_context(|| format!("cannot create {}", output.display()))?;
+    let (w, report) = quadsim::record::salvage(&data, BufWriter::new(out))?;
+    w.into_inner()
+        .map_err(|e| e.into_error())
+        .and_then(|f| f.sync_all())
+        .with_context(|| format!("cannot write {}", output.display()))?;
+    let last = report
+        .last_log_time
+        .map_or("none".into(), |t| format!("{:.3} s", t as f64 * 1e-9));
+    println!(
+        "salvaged {} messages (last log time {last}) into {}; {}",
+        report.messages,
+        output.display(),
+        match &report.stopped_at {
+            None if report.complete => "the input was already complete".to_string(),
+            None => "the input ended cleanly after its last record".to_string(),
+            Some(why) => format!("the damaged tail was dropped ({why})"),
+        }
+    );
+    Ok(())
 }
 
 fn node(

@@ -1,0 +1,156 @@
+//! Salvage: turn a recording that was cut short (SIGKILL, power loss, full disk) into a
+//! finalized MCAP. Every record up to the first damaged one is copied, in order (schemas and
+//! channels keep their ids); the summary, indexes and statistics are written anew.
+
+use mcap::read::{ChunkFlattener, Options};
+use mcap::records::Record;
+use mcap::{Attachment, Compression, WriteOptions};
+use std::borrow::Cow;
+use std::io::{Seek, Write};
+
+use super::RecordError;
+
+/// What a salvage found and kept.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SalvageReport {
+    pub messages: u64,
+    /// log_time of the last message kept [ns].
+    pub last_log_time: Option<u64>,
+    /// The input had its data-end record: it was finalized already.
+    pub complete: bool,
+    /// Why reading stopped early (the damaged tail), if it did.
+    pub stopped_at: Option<String>,
+}
+
+/// Copies what is readable of `input` into a finalized MCAP written to `out`.
+pub fn salvage<W: Write + Seek>(input: &[u8], out: W) -> Result<(W, SalvageReport), RecordError> {
+    let mut report = SalvageReport::default();
+    let mut records = ChunkFlattener::new_with_options(input, Options::IgnoreEndMagic.into())?;
+    let header = match records.next() {
+        Some(Ok(Record::Header(h))) => h,
+        Some(Err(e)) => return Err(e.into()),
+        _ => {
+            return Err(RecordError::Mcap(
+                "not an MCAP file: it does not start with a header".into(),
+            ))
+        }
+    };
+    let mut w = WriteOptions::new()
+        .profile(header.profile)
+        .library(header.library)
+        .compression(Some(Compression::Zstd))
+        .compression_level(1)
+        .compression_threads(0)
+        .create(out)?;
+    for rec in records {
+        match rec {
+            Ok(Record::Schema { header, data }) => {
+                w.add_schema_with_id(header.id, &header.name, &header.encoding, &data)?;
+            }
+            Ok(Record::Channel(c)) => {
+                w.add_channel_with_id(
+                    c.id,
+                    c.schema_id,
+                    &c.topic,
+                    &c.message_encoding,
+                    &c.metadata,
+                )?;
+            }
+            Ok(Record::Message { header, data }) => {
+                w.write_to_known_channel(&header, &data)?;
+                report.messages += 1;
+                report.last_log_time = Some(report.last_log_time.unwrap_or(0).max(header.log_time));
+            }
+            Ok(Record::Metadata(m)) => w.write_metadata(&m)?,
+            Ok(Record::Attachment { header, data, .. }) => w.attach(&Attachment {
+                log_time: header.log_time,
+                create_time: header.create_time,
+                name: header.name,
+                media_type: header.media_type,
+                data: Cow::Borrowed(&data),
+            })?,
+            Ok(Record::DataEnd(_)) => {
+                report.complete = true;
+                break;
+            }
+            Ok(_) => {}
+            Err(e) => {
+                report.stopped_at = Some(RecordError::from(e).to_string());
+                break;
+            }
+        }
+    }
+    w.finish()?;
+    Ok((w.into_inner(), report))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::record::Recorder;
+    use crate::ros::msgs::PoseStamped;
+    use crate::ros::qos::Qos;
+    use crate::ros::schema;
+    use crate::time::SimTime;
+    use std::io::Cursor;
+
+    /// A recording of `n` poses with a chunk closed every 100, as the node writes them.
+    fn recording(n: u64) -> Vec<u8> {
+        let mut rec = Recorder::new(Cursor::new(Vec::new())).unwrap();
+        let ch = rec
+            .add_topic("/quad/pose", &schema::POSE_STAMPED, &Qos::STATE)
+            .unwrap();
+        rec.metadata("quadsim", [("k".to_string(), "v".to_string())].into())
+            .unwrap();
+        for k in 0..n {
+            rec.write(
+                ch,
+                SimTime::from_nanos(k * 1_000_000),
+                &PoseStamped::default(),
+            )
+            .unwrap();
+            if k % 100 == 99 {
+                rec.flush().unwrap();
+            }
+        }
+        rec.finish().unwrap().0.into_inner()
+    }
+
+    #[test]
+    fn a_file_cut_mid_chunk_keeps_every_closed_chunk() {
+        let full = recording(1000);
+        // Cut inside the data section, as a SIGKILL would: no summary, no footer.
+        let cut = &full[..full.len() * 3 / 4];
+        assert!(mcap::Summary::read(cut).is_err() || mcap::Summary::read(cut).unwrap().is_none());
+        let (out, report) = salvage(cut, Cursor::new(Vec::new())).unwrap();
+        assert!(!report.complete);
+        assert!(
+            report.messages >= 600 && report.messages < 1000,
+            "{report:?}"
+        );
+        assert_eq!(report.messages % 100, 0, "whole chunks only: {report:?}");
+        let bytes = out.into_inner();
+        let summary = mcap::Summary::read(&bytes).unwrap().expect("finalized");
+        assert_eq!(summary.stats.unwrap().message_count, report.messages);
+        let metadata: Vec<_> = summary
+            .metadata_indexes
+            .iter()
+            .map(|m| m.name.clone())
+            .collect();
+        assert_eq!(metadata, ["quadsim"]);
+    }
+
+    #[test]
+    fn a_finalized_file_is_copied_whole() {
+        let full = recording(250);
+        let (_, report) = salvage(&full, Cursor::new(Vec::new())).unwrap();
+        assert!(report.complete && report.stopped_at.is_none());
+        assert_eq!(report.messages, 250);
+        assert_eq!(report.last_log_time, Some(249_000_000));
+    }
+
+    #[test]
+    fn garbage_is_refused() {
+        assert!(salvage(b"not an mcap at all", Cursor::new(Vec::new())).is_err());
+    }
+}
