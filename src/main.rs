@@ -173,6 +173,15 @@ fn print_node_summary(s: &NodeSummary) -> ExitCode {
         (c.ticks * s.period_ns) as f64 * 1e-9,
         s.realtime.notes.join(", ")
     );
+    if s.realtime.elapsed_ns > 0 {
+        println!(
+            "  wall time {:.3} s: {} ticks due, {} run (drift {})",
+            s.realtime.elapsed_ns as f64 * 1e-9,
+            s.realtime.due_ticks,
+            c.ticks,
+            c.ticks as i64 - s.realtime.due_ticks as i64
+        );
+    }
     if p.count > 0 {
         println!(
             "  lateness: p50 {:.1} us, p99 {:.1} us, p99.9 {:.1} us, max {:.1} us; {} ticks late by more than one period; {} publications skipped",

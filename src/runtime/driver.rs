@@ -13,6 +13,10 @@ use crate::config::{ClockMode, RealtimeParams};
 #[derive(Clone, Debug, Default)]
 pub struct RealtimeSetup {
     pub notes: Vec<String>,
+    /// Wall time the real-time loop ran [ns] and the ticks due in it: `ticks − due` is the
+    /// drift (0 or 1 for an exact loop).
+    pub elapsed_ns: u64,
+    pub due_ticks: u64,
 }
 
 fn setup_realtime(p: &RealtimeParams) -> RealtimeSetup {
@@ -33,7 +37,10 @@ fn setup_realtime(p: &RealtimeParams) -> RealtimeSetup {
             Err(e) => notes.push(format!("mlockall not permitted ({e})")),
         }
     }
-    RealtimeSetup { notes }
+    RealtimeSetup {
+        notes,
+        ..RealtimeSetup::default()
+    }
 }
 
 /// Runs `session` until `stop` is set or `max_ticks` steps are done.
@@ -48,7 +55,7 @@ pub fn run(
         |s: &Session| stop.load(Ordering::Relaxed) || max_ticks.is_some_and(|m| s.tick() >= m);
     match mode {
         ClockMode::Realtime => {
-            let setup = setup_realtime(rt);
+            let mut setup = setup_realtime(rt);
             let sched = Schedule {
                 start_ns: os::monotonic_ns(),
                 period_ns: session.period_ns(),
@@ -65,6 +72,9 @@ pub fn run(
                     session.step(Some(sched.lateness(j, now)), publish);
                 }
             }
+            let end = os::monotonic_ns();
+            setup.elapsed_ns = end - sched.start_ns;
+            setup.due_ticks = sched.due_tick(end);
             setup
         }
         ClockMode::Lockstep => {

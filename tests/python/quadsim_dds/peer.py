@@ -1,0 +1,344 @@
+"""A small Cyclone DDS peer of a quadsim node: subscribe, command, call its services.
+
+>>> with Peer(domain_id=7) as peer:                       # doctest: +SKIP
+...     poses = peer.subscribe("pose", PoseStamped_)       # reliable reader on rt/quad/pose
+...     peer.wait_for(lambda: len(poses) > 100, timeout=5)
+...     peer.send_rates([9.81, 0, 0, 0])                   # hover, through the rate controller
+...     peer.call_reset(timeout=2)
+
+One background thread takes every reader's samples every ``poll_interval`` seconds and stores
+them, with their arrival time, in a :class:`Collector`. Names follow ROS 2: a relative name
+(``"pose"``) is under the node's namespace, an absolute one (``"/tf"``) is global; the DDS topic
+is ``rt`` + the absolute name. Services use the rmw_cyclonedds wire form: requests on
+``rq/<ns>/<node>/<srv>Request``, replies on ``rr/<ns>/<node>/<srv>Reply``, each prefixed by
+``{client_guid, seq}``; a reply is ours when it echoes both.
+
+Opening a peer opens a DDS participant on ``domain_id``: run it only where that traffic may go
+(the test suite runs everything inside ``tests/isolated``).
+"""
+
+import itertools
+import random
+import threading
+import time
+from typing import Any, Callable, Generic, Iterable, Optional, Sequence, TypeVar
+
+from cyclonedds.core import Policy, Qos
+from cyclonedds.domain import DomainParticipant
+from cyclonedds.pub import DataWriter
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+from cyclonedds.util import duration
+
+from .types import (
+    MODE_MIXER,
+    MODE_MOTORS,
+    MODE_RATES,
+    Command_,
+    Header_,
+    Odometry_,
+    Imu_,
+    ParticipantEntitiesInfo_,
+    PoseStamped_,
+    Step_Request_,
+    Step_Response_,
+    Time_,
+    Trigger_Request_,
+    Trigger_Response_,
+    TwistStamped_,
+)
+
+T = TypeVar("T")
+
+
+def reliable_qos(depth: int = 10, transient_local: bool = False) -> Qos:
+    """Reliable, volatile (or transient-local), keep-last ``depth``."""
+    durability = Policy.Durability.TransientLocal if transient_local else Policy.Durability.Volatile
+    return Qos(
+        Policy.Reliability.Reliable(duration(seconds=1)), durability, Policy.History.KeepLast(depth)
+    )
+
+
+def best_effort_qos(depth: int = 1) -> Qos:
+    """Best-effort, volatile, keep-last ``depth``."""
+    return Qos(Policy.Reliability.BestEffort, Policy.Durability.Volatile, Policy.History.KeepLast(depth))
+
+
+class Collector(Generic[T]):
+    """The samples one reader received, in arrival order, with their arrival time
+    (``time.monotonic()`` of the poll that took them). Thread-safe."""
+
+    def __init__(self, reader: DataReader, sample_type: type):
+        self.reader = reader
+        self.sample_type = sample_type
+        self._lock = threading.Lock()
+        self._samples: list[tuple[float, T]] = []
+
+    def poll(self) -> int:
+        """Takes what the reader holds; returns how many valid samples that was."""
+        n = 0
+        while True:
+            got = self.reader.take(N=1024)
+            if not got:
+                return n
+            now = time.monotonic()
+            # InvalidSamples (a writer went away, an instance was disposed) are not data.
+            valid = [(now, s) for s in got if isinstance(s, self.sample_type)]
+            with self._lock:
+                self._samples.extend(valid)
+            n += len(valid)
+
+    def __len__(self) -> int:
+        with self._lock:
+            return len(self._samples)
+
+    def values(self) -> list[T]:
+        """A copy of every sample so far."""
+        with self._lock:
+            return [s for _, s in self._samples]
+
+    def timed(self) -> list[tuple[float, T]]:
+        """A copy of every (arrival time, sample) so far."""
+        with self._lock:
+            return list(self._samples)
+
+    def latest(self) -> Optional[T]:
+        with self._lock:
+            return self._samples[-1][1] if self._samples else None
+
+    def clear(self) -> None:
+        with self._lock:
+            self._samples.clear()
+
+
+class ServiceError(RuntimeError):
+    """A service call got no matching reply in time (or found no server)."""
+
+
+class Peer:
+    """A DDS peer of the node ``namespace``/``node`` on ``domain_id``."""
+
+    def __init__(
+        self,
+        domain_id: int,
+        namespace: str = "/quad",
+        node: str = "quadsim",
+        poll_interval: float = 0.002,
+    ):
+        self.domain_id = domain_id
+        self.namespace = "/" + namespace.strip("/") if namespace.strip("/") else ""
+        self.node = node
+        self.poll_interval = poll_interval
+        self.dp = DomainParticipant(domain_id)
+        self._topics: dict[str, Topic] = {}
+        self._collectors: list[Collector] = []
+        self._state: dict[str, Collector] = {}
+        self._cmd_writers: dict[bool, DataWriter] = {}
+        self._services: dict[str, tuple[DataWriter, DataReader]] = {}
+        self._guid = random.getrandbits(63) | 1
+        self._seq = itertools.count(1)
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._discovery = self.subscribe(
+            "/ros_discovery_info",
+            ParticipantEntitiesInfo_,
+            qos=reliable_qos(depth=100, transient_local=True),
+            raw=True,
+        )
+        self._thread = threading.Thread(target=self._run, name="quadsim-peer", daemon=True)
+        self._thread.start()
+
+    # ---- names and entities -------------------------------------------------------------------
+
+    def resolve(self, name: str) -> str:
+        """The absolute ROS name: ``pose`` -> ``/quad/pose``, ``/tf`` -> ``/tf``."""
+        return name if name.startswith("/") else f"{self.namespace}/{name}"
+
+    def _topic(self, dds_name: str, sample_type: type) -> Topic:
+        with self._lock:
+            t = self._topics.get(dds_name)
+            if t is None:
+                t = self._topics[dds_name] = Topic(self.dp, dds_name, sample_type)
+            return t
+
+    def subscribe(
+        self,
+        name: str,
+        sample_type: type,
+        reliable: bool = True,
+        depth: int = 5000,
+        qos: Optional[Qos] = None,
+        raw: bool = False,
+    ) -> Collector:
+        """A new reader on topic ``name`` (ROS name, or the DDS name itself with ``raw``),
+        reliable or best-effort with keep-last ``depth`` unless ``qos`` is given; its samples
+        are collected from now on."""
+        dds_name = name.lstrip("/") if raw else "rt" + self.resolve(name)
+        if qos is None:
+            qos = reliable_qos(depth) if reliable else best_effort_qos(depth)
+        reader = DataReader(self.dp, self._topic(dds_name, sample_type), qos=qos)
+        c = Collector(reader, sample_type)
+        with self._lock:
+            self._collectors.append(c)
+        return c
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            with self._lock:
+                collectors = list(self._collectors)
+            for c in collectors:
+                c.poll()
+            self._stop.wait(self.poll_interval)
+
+    # ---- state --------------------------------------------------------------------------------
+
+    _STATE = {"pose": PoseStamped_, "twist": TwistStamped_, "odom": Odometry_, "imu": Imu_}
+
+    def state(self, which: str) -> Collector:
+        """The peer's own reliable reader of ``pose``, ``twist``, ``odom`` or ``imu`` (created on
+        first use)."""
+        if which not in self._state:
+            self._state[which] = self.subscribe(which, self._STATE[which])
+        return self._state[which]
+
+    def latest_pose(self) -> Optional[PoseStamped_]:
+        return self.state("pose").latest()
+
+    def latest_twist(self) -> Optional[TwistStamped_]:
+        return self.state("twist").latest()
+
+    def latest_odom(self) -> Optional[Odometry_]:
+        return self.state("odom").latest()
+
+    def latest_imu(self) -> Optional[Imu_]:
+        return self.state("imu").latest()
+
+    # ---- commands -----------------------------------------------------------------------------
+
+    def command_writer(self, reliable: bool = True) -> DataWriter:
+        """The peer's writer on ``cmd``: reliable keep-last 10 or best-effort keep-last 1."""
+        if reliable not in self._cmd_writers:
+            qos = reliable_qos(10) if reliable else best_effort_qos(1)
+            t = self._topic("rt" + self.resolve("cmd"), Command_)
+            self._cmd_writers[reliable] = DataWriter(self.dp, t, qos=qos)
+        return self._cmd_writers[reliable]
+
+    def wait_command_matched(self, reliable: bool = True, timeout: float = 5.0) -> bool:
+        """Waits until the node's command subscription matched our writer."""
+        w = self.command_writer(reliable)
+        return self.wait_for(lambda: len(w.get_matched_subscriptions()) > 0, timeout)
+
+    def send(self, mode: int, u: Sequence[float], reliable: bool = True) -> Command_:
+        """Sends one command (stamped with the wall clock); returns it."""
+        cmd = Command_(
+            header=Header_(stamp=Time_.from_nanos(time.time_ns()), frame_id=""),
+            mode=mode,
+            u=[float(x) for x in u],
+        )
+        self.command_writer(reliable).write(cmd)
+        return cmd
+
+    def send_rates(self, u: Sequence[float], reliable: bool = True) -> Command_:
+        """[collective m/s², roll, pitch, yaw rate rad/s (body)]."""
+        return self.send(MODE_RATES, u, reliable)
+
+    def send_mixer(self, u: Sequence[float], reliable: bool = True) -> Command_:
+        """The seed's mixer inputs [u_c, u_p, u_q, u_r]."""
+        return self.send(MODE_MIXER, u, reliable)
+
+    def send_motors(self, u: Sequence[float], reliable: bool = True) -> Command_:
+        """Motor thrusts [F1..F4] in N."""
+        return self.send(MODE_MOTORS, u, reliable)
+
+    # ---- services -----------------------------------------------------------------------------
+
+    def _service(self, srv: str, req_type: type, rep_type: type) -> tuple[DataWriter, DataReader]:
+        if srv not in self._services:
+            base = f"{self.namespace}/{self.node}/{srv}"
+            w = DataWriter(self.dp, self._topic(f"rq{base}Request", req_type), qos=reliable_qos(10))
+            r = DataReader(self.dp, self._topic(f"rr{base}Reply", rep_type), qos=reliable_qos(10))
+            self._services[srv] = (w, r)
+        return self._services[srv]
+
+    def call(self, srv: str, request: Any, reply_type: type, timeout: float) -> Any:
+        """Calls service ``srv`` of the node; ``request`` is a ``*_Request_`` whose id fields are
+        filled in here. Returns the reply that echoes them; raises :class:`ServiceError`."""
+        deadline = time.monotonic() + timeout
+        w, r = self._service(srv, type(request), reply_type)
+        matched = self.wait_for(
+            lambda: w.get_matched_subscriptions() and r.get_matched_publications(), timeout
+        )
+        if not matched:
+            raise ServiceError(f"no server for {self.namespace}/{self.node}/{srv} in {timeout} s")
+        request.client_guid = self._guid
+        request.seq = next(self._seq)
+        w.write(request)
+        while time.monotonic() < deadline:
+            for rep in r.take(N=16):
+                if isinstance(rep, reply_type) and (rep.client_guid, rep.seq) == (
+                    request.client_guid,
+                    request.seq,
+                ):
+                    return rep
+            time.sleep(0.0005)
+        raise ServiceError(f"no reply from {self.namespace}/{self.node}/{srv} in {timeout} s")
+
+    def call_reset(self, timeout: float = 5.0) -> Trigger_Response_:
+        """``~/reset`` (std_srvs/Trigger): the vehicle back to its initial state."""
+        return self.call("reset", Trigger_Request_(), Trigger_Response_, timeout)
+
+    def step(self, ticks: int, timeout: float = 10.0) -> Step_Response_:
+        """``~/step`` (quadsim_msgs/Step): in lockstep, advances ``ticks`` ticks and replies when
+        done with ``success`` and the node's tick."""
+        return self.call("step", Step_Request_(ticks=ticks), Step_Response_, timeout)
+
+    # ---- discovery ----------------------------------------------------------------------------
+
+    def node_names(self, timeout: float = 5.0, expect: Optional[tuple[str, str]] = None) -> set[tuple[str, str]]:
+        """The (namespace, name) pairs that ros_discovery_info announces, as last announced per
+        participant. Waits until some node (``expect``, if given) is announced or ``timeout``
+        passed, then returns what is known."""
+        def current() -> set[tuple[str, str]]:
+            last: dict[bytes, set[tuple[str, str]]] = {}
+            for s in self._discovery.values():
+                last[bytes(s.gid.data)] = {
+                    (n.node_namespace, n.node_name) for n in s.node_entities_info_seq
+                }
+            return set().union(*last.values()) if last else set()
+
+        self.wait_for(lambda: (expect in current()) if expect else bool(current()), timeout)
+        return current()
+
+    # ---- helpers ------------------------------------------------------------------------------
+
+    @staticmethod
+    def wait_for(predicate: Callable[[], Any], timeout: float, interval: float = 0.005) -> bool:
+        """Polls ``predicate`` until it is truthy (returns True) or ``timeout`` s pass (False)."""
+        deadline = time.monotonic() + timeout
+        while True:
+            if predicate():
+                return True
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(interval)
+
+    def close(self) -> None:
+        """Stops the poll thread and deletes every entity (the participant last)."""
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        self._collectors.clear()
+        self._state.clear()
+        self._cmd_writers.clear()
+        self._services.clear()
+        self._discovery = None  # type: ignore[assignment]
+        self._topics.clear()
+        self.dp = None  # type: ignore[assignment]
+        import gc
+
+        gc.collect()
+
+    def __enter__(self) -> "Peer":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
