@@ -1,0 +1,164 @@
+//! `quadsim run` end to end without a peer: fast and lockstep clocks, `--duration`, recording,
+//! and the errors a user meets first. Opens DDS participants, so it refuses to run outside a
+//! private network namespace (`tests/isolated`) unless QUADSIM_ALLOW_HOST_DDS=1.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn quadsim() -> Command {
+    let isolated = std::env::var("QUADSIM_DDS_ISOLATED").as_deref() == Ok("1");
+    let allowed = std::env::var("QUADSIM_ALLOW_HOST_DDS").as_deref() == Ok("1");
+    assert!(
+        isolated || allowed,
+        "REFUSING to open DDS participants on the host network: run this test through \
+         `tests/isolated cargo test` (or set QUADSIM_ALLOW_HOST_DDS=1 to opt in)"
+    );
+    let mut c = Command::new(env!("CARGO_BIN_EXE_quadsim"));
+    // Each test its own domain, so parallel tests never see each other.
+    c.env("ROS_DOMAIN_ID", (100 + std::process::id() % 50).to_string());
+    c
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("quadsim-node-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d.join(name)
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+fn message_counts(path: &PathBuf) -> Vec<(String, u64)> {
+    let bytes = std::fs::read(path).unwrap();
+    let summary = mcap::Summary::read(&bytes)
+        .unwrap()
+        .expect("a finalized MCAP");
+    let stats = summary.stats.expect("statistics");
+    let mut v: Vec<(String, u64)> = summary
+        .channels
+        .values()
+        .map(|c| {
+            (
+                c.topic.clone(),
+                *stats.channel_message_counts.get(&c.id).unwrap_or(&0),
+            )
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn fast_clock_runs_exactly_the_duration_and_records_every_tick() {
+    let rec = tmp("fast.mcap");
+    let o = quadsim()
+        .args(["run", "--duration", "2", "--record"])
+        .arg(&rec)
+        .args([
+            "--ros-args",
+            "-p",
+            "clock:=fast",
+            "-p",
+            "publish.tf_rate_hz:=50",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("quadsim run: 2000 ticks"), "{}", text(&o));
+    let counts = message_counts(&rec);
+    let get = |t: &str| counts.iter().find(|(n, _)| n == t).map(|c| c.1);
+    // Tick 0 plus 2000 steps; /clock every tick, /tf at 50 Hz, /diagnostics at 1 Hz.
+    assert_eq!(get("/quad/pose"), Some(2001), "{counts:?}");
+    assert_eq!(get("/quad/imu"), Some(2001));
+    assert_eq!(get("/clock"), Some(2001));
+    assert_eq!(get("/tf"), Some(101));
+    assert_eq!(get("/diagnostics"), Some(2));
+}
+
+#[test]
+fn namespace_and_node_name_move_the_topics() {
+    let rec = tmp("ns.mcap");
+    let o = quadsim()
+        .args(["run", "--duration", "0.2", "--record"])
+        .arg(&rec)
+        .args([
+            "--ros-args",
+            "-r",
+            "__ns:=/drone1",
+            "-r",
+            "__node:=sim",
+            "-p",
+            "clock:=fast",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("node /drone1/sim up"), "{}", text(&o));
+    let topics: Vec<String> = message_counts(&rec).into_iter().map(|c| c.0).collect();
+    assert!(topics.contains(&"/drone1/pose".to_string()), "{topics:?}");
+    assert!(
+        !topics.iter().any(|t| t.starts_with("/quad/")),
+        "{topics:?}"
+    );
+}
+
+#[test]
+fn an_unwritable_recording_path_fails_before_dds_naming_the_path() {
+    let o = quadsim()
+        .args(["run", "--duration", "1", "--record", "/proc/quadsim/x.mcap"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let t = text(&o);
+    assert!(t.contains("cannot record to /proc/quadsim/x.mcap"), "{t}");
+    assert!(
+        !t.contains("up on domain"),
+        "DDS started before the check: {t}"
+    );
+}
+
+#[test]
+fn bad_parameters_and_arguments_name_the_key() {
+    let o = quadsim()
+        .args([
+            "run",
+            "--no-record",
+            "--ros-args",
+            "-p",
+            "airframe.mass:=-1",
+        ])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(
+        text(&o).contains("quadsim.ros__parameters.airframe.mass: must be > 0"),
+        "{}",
+        text(&o)
+    );
+    let o = quadsim()
+        .args(["run", "--no-record", "--ros-args", "-r", "/quad/pose:=/x"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(
+        text(&o).contains("remapping is not supported"),
+        "{}",
+        text(&o)
+    );
+    let o = quadsim()
+        .args(["run", "--no-record"])
+        .env("ROS_DOMAIN_ID", "999")
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(
+        text(&o).contains("ROS_DOMAIN_ID must be 0..=232"),
+        "{}",
+        text(&o)
+    );
+}
