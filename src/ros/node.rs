@@ -278,6 +278,9 @@ fn serve(e: &Entities, link: &DdsEnd, stop: &AtomicBool) -> DdsReport {
     };
     loop {
         let stopping = stop.load(Ordering::Relaxed);
+        // Replies first, then the queue: whatever the loop queued before a reply (the last
+        // pose of a step) goes out before the reply does.
+        let replies: Vec<Reply> = link.replies.try_iter().collect();
         while let Some(o) = link.outgoing.pop() {
             match o {
                 Outgoing::State(m) => {
@@ -314,7 +317,7 @@ fn serve(e: &Entities, link: &DdsEnd, stop: &AtomicBool) -> DdsReport {
                 ticks: req.ticks,
             });
         }
-        while let Ok(reply) = link.replies.try_recv() {
+        for reply in replies {
             match (reply, pending.remove(&reply_token(&reply))) {
                 (Reply::Reset { .. }, Some(Pending::Reset(id))) => {
                     let _ = e.reset.send_response(
@@ -333,7 +336,7 @@ fn serve(e: &Entities, link: &DdsEnd, stop: &AtomicBool) -> DdsReport {
         }
         // The loop unparks this thread after each tick; the timeout bounds command latency when
         // nothing is published (lockstep between steps).
-        std::thread::park_timeout(Duration::from_micros(500));
+        std::thread::park_timeout(Duration::from_millis(1));
     }
 }
 

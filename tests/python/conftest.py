@@ -234,3 +234,91 @@ def state_array(data: dict[str, TopicData]) -> np.ndarray:
 @pytest.fixture(scope="session")
 def quadsim_bin() -> Path:
     return find_quadsim_bin()
+
+
+# --------------------------------------------------------------------------------------------
+# DDS: the node as a subprocess and a Cyclone DDS peer (tests/python/quadsim_dds)
+# --------------------------------------------------------------------------------------------
+
+DDS_OPT_IN = ("QUADSIM_DDS_ISOLATED", "QUADSIM_ALLOW_HOST_DDS")
+
+
+def require_isolated_dds() -> None:
+    """Fails (never skips) unless DDS traffic is allowed here: ``tests/isolated`` sets
+    ``QUADSIM_DDS_ISOLATED=1`` (a private network namespace); ``QUADSIM_ALLOW_HOST_DDS=1`` is the
+    explicit opt-in to the host network."""
+    if not any(os.environ.get(k) == "1" for k in DDS_OPT_IN):
+        pytest.fail(
+            "refusing to open DDS participants outside a private network namespace: run pytest "
+            "as `tests/isolated .venv/bin/python -m pytest tests/python` (sets "
+            "QUADSIM_DDS_ISOLATED=1), or set QUADSIM_ALLOW_HOST_DDS=1 to put DDS traffic on "
+            "this host's network on purpose",
+            pytrace=False,
+        )
+
+
+# Each test gets its own domain, so a node left over from one test never talks to the next.
+_next_domain = iter(range(int(os.environ.get("QUADSIM_TEST_DOMAIN_BASE", "40")), 233))
+
+
+@pytest.fixture
+def dds_domain() -> int:
+    """A ROS_DOMAIN_ID no other test of this session uses (checks the DDS isolation first)."""
+    require_isolated_dds()
+    try:
+        return next(_next_domain)
+    except StopIteration:
+        pytest.fail("ran out of DDS domain ids (233 per session)", pytrace=False)
+
+
+@pytest.fixture
+def start_node(quadsim_bin: Path, dds_domain: int, tmp_path: Path):
+    """``start_node(params={...}, record=True, ros_args=(), extra_args=(), name="node")`` starts
+    ``quadsim run`` on the test's domain (recording to ``tmp_path/<name>.mcap`` unless
+    ``record=False``), waits until DDS is up and returns the :class:`NodeProcess`. Nodes still
+    running at teardown are killed."""
+    from quadsim_dds.launch import NodeProcess
+
+    nodes: list[NodeProcess] = []
+
+    def start(
+        params: dict[str, Any] | None = None,
+        record: bool = True,
+        ros_args: tuple[str, ...] = (),
+        extra_args: tuple[str, ...] = (),
+        name: str = "node",
+    ) -> NodeProcess:
+        n = NodeProcess(
+            quadsim_bin,
+            dds_domain,
+            tmp_path,
+            params=params or {},
+            record=tmp_path / f"{name}.mcap" if record else None,
+            extra_args=extra_args,
+            ros_args=ros_args,
+            name=name,
+        )
+        nodes.append(n)
+        return n.start()
+
+    yield start
+    for n in nodes:
+        n.kill()
+
+
+@pytest.fixture
+def make_peer(dds_domain: int):
+    """``make_peer(namespace="/quad", node="quadsim")``: a :class:`quadsim_dds.Peer` on the
+    test's domain, closed at teardown."""
+    from quadsim_dds.peer import Peer
+
+    peers: list[Peer] = []
+
+    def make(namespace: str = "/quad", node: str = "quadsim") -> Peer:
+        p = Peer(dds_domain, namespace=namespace, node=node)
+        peers.append(p)
+        return p
+
+    yield make
+    for p in peers:
+        p.close()

@@ -107,7 +107,6 @@ class NodeProcess:
     def start(self, timeout: float = 15.0) -> "NodeProcess":
         """Starts the node and waits for its "up on domain" line (DDS ready)."""
         env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain_id))
-        env.setdefault("RUST_LOG", "info")
         with open(self.stdout_path, "wb") as out, open(self.stderr_path, "wb") as err:
             self.proc = subprocess.Popen(self.args, stdout=out, stderr=err, env=env, cwd=self.workdir)
         deadline = time.monotonic() + timeout

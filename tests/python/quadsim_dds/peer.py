@@ -17,11 +17,12 @@ Opening a peer opens a DDS participant on ``domain_id``: run it only where that 
 (the test suite runs everything inside ``tests/isolated``).
 """
 
+import gc
 import itertools
 import random
 import threading
 import time
-from typing import Any, Callable, Generic, Iterable, Optional, Sequence, TypeVar
+from typing import Any, Callable, Generic, Optional, Sequence, TypeVar
 
 from cyclonedds.core import Policy, Qos
 from cyclonedds.domain import DomainParticipant
@@ -228,27 +229,29 @@ class Peer:
         w = self.command_writer(reliable)
         return self.wait_for(lambda: len(w.get_matched_subscriptions()) > 0, timeout)
 
-    def send(self, mode: int, u: Sequence[float], reliable: bool = True) -> Command_:
-        """Sends one command (stamped with the wall clock); returns it."""
+    def send(
+        self, mode: int, u: Sequence[float], reliable: bool = True, frame_id: str = ""
+    ) -> Command_:
+        """Sends one command (stamped with the wall clock, ``frame_id`` as given); returns it."""
         cmd = Command_(
-            header=Header_(stamp=Time_.from_nanos(time.time_ns()), frame_id=""),
+            header=Header_(stamp=Time_.from_nanos(time.time_ns()), frame_id=frame_id),
             mode=mode,
             u=[float(x) for x in u],
         )
         self.command_writer(reliable).write(cmd)
         return cmd
 
-    def send_rates(self, u: Sequence[float], reliable: bool = True) -> Command_:
+    def send_rates(self, u: Sequence[float], reliable: bool = True, frame_id: str = "") -> Command_:
         """[collective m/s², roll, pitch, yaw rate rad/s (body)]."""
-        return self.send(MODE_RATES, u, reliable)
+        return self.send(MODE_RATES, u, reliable, frame_id)
 
-    def send_mixer(self, u: Sequence[float], reliable: bool = True) -> Command_:
+    def send_mixer(self, u: Sequence[float], reliable: bool = True, frame_id: str = "") -> Command_:
         """The seed's mixer inputs [u_c, u_p, u_q, u_r]."""
-        return self.send(MODE_MIXER, u, reliable)
+        return self.send(MODE_MIXER, u, reliable, frame_id)
 
-    def send_motors(self, u: Sequence[float], reliable: bool = True) -> Command_:
+    def send_motors(self, u: Sequence[float], reliable: bool = True, frame_id: str = "") -> Command_:
         """Motor thrusts [F1..F4] in N."""
-        return self.send(MODE_MOTORS, u, reliable)
+        return self.send(MODE_MOTORS, u, reliable, frame_id)
 
     # ---- services -----------------------------------------------------------------------------
 
@@ -333,8 +336,6 @@ class Peer:
         self._discovery = None  # type: ignore[assignment]
         self._topics.clear()
         self.dp = None  # type: ignore[assignment]
-        import gc
-
         gc.collect()
 
     def __enter__(self) -> "Peer":
