@@ -37,6 +37,8 @@ pub struct Counters {
     pub resets: u64,
     /// Ticks whose state was not finite (the vehicle was reset).
     pub non_finite: u64,
+    /// Messages the recorder could not take (its queue was full); filled in at the end.
+    pub recorder_dropped: u64,
 }
 
 /// A failsafe transition, for the exit summary (and the log's /diagnostics).
@@ -437,6 +439,7 @@ impl Session {
     /// Ends the session: finishes the recording with the closing statistics.
     pub fn finish(mut self) -> (Counters, Option<Result<RecordStats, RecordError>>) {
         let p = self.lateness.percentiles();
+        self.counters.recorder_dropped = self.log.as_ref().map_or(0, |l| l.dropped().messages);
         let c = self.counters.clone();
         let stats = std::collections::BTreeMap::from([
             ("ticks".into(), c.ticks.to_string()),
@@ -458,13 +461,7 @@ impl Session {
                     .collect::<Vec<_>>()
                     .join(","),
             ),
-            (
-                "recorder_dropped".into(),
-                self.log
-                    .as_ref()
-                    .map_or(0, |l| l.dropped().messages)
-                    .to_string(),
-            ),
+            ("recorder_dropped".into(), c.recorder_dropped.to_string()),
         ]);
         let rec = self.log.take().map(|l| l.finish(stats).map(|(_, s)| s));
         (c, rec)
