@@ -205,6 +205,7 @@ fn print_node_summary(s: &NodeSummary) -> ExitCode {
                 path.display(),
                 topics.join(", ")
             );
+            println!("  recorder: {} messages dropped", c.recorder_dropped);
             ExitCode::SUCCESS
         }
         (Some(path), Some(Err(e))) => {

@@ -206,8 +206,14 @@ fn create(
 /// The running DDS thread.
 pub struct DdsThread {
     pub join: JoinHandle<DdsReport>,
-    pub thread: std::thread::Thread,
+    /// Wakes the thread: after each tick, and to make it notice `stop`.
+    pub waker: Arc<mio::Waker>,
 }
+
+const WAKE: mio::Token = mio::Token(0);
+const CMD: mio::Token = mio::Token(1);
+const RESET: mio::Token = mio::Token(2);
+const STEP: mio::Token = mio::Token(3);
 
 /// Starts the node on its own thread; returns once every entity exists (or why not).
 pub fn spawn(
@@ -233,13 +239,20 @@ pub fn spawn(
                             .start_parameter_services(false),
                     )
                     .map_err(dds("node"))?;
-                let e = create(&mut node, &id, &topics, &qos, mapping)?;
-                Ok::<_, NodeError>((ctx, node, e))
+                let mut e = create(&mut node, &id, &topics, &qos, mapping)?;
+                let poll = mio::Poll::new().map_err(dds("poll"))?;
+                let waker = Arc::new(mio::Waker::new(poll.registry(), WAKE).map_err(dds("waker"))?);
+                let r = poll.registry();
+                r.register(&mut e.cmd, CMD, mio::Interest::READABLE)
+                    .and_then(|()| r.register(&mut e.reset, RESET, mio::Interest::READABLE))
+                    .and_then(|()| r.register(&mut e.step, STEP, mio::Interest::READABLE))
+                    .map_err(dds("register"))?;
+                Ok::<_, NodeError>((ctx, node, e, poll, waker))
             })();
             match setup {
-                Ok((ctx, node, e)) => {
-                    let _ = ready_tx.send(Ok(()));
-                    let report = serve(&e, &link, &stop);
+                Ok((ctx, node, e, poll, waker)) => {
+                    let _ = ready_tx.send(Ok(waker));
+                    let report = serve(&e, poll, &link, &stop);
                     drop(e);
                     drop(node);
                     drop(ctx);
@@ -252,9 +265,8 @@ pub fn spawn(
             }
         })
         .map_err(|e| NodeError::Dds(format!("cannot start the DDS thread: {e}")))?;
-    let thread = join.thread().clone();
     match ready_rx.recv() {
-        Ok(Ok(())) => Ok(DdsThread { join, thread }),
+        Ok(Ok(waker)) => Ok(DdsThread { join, waker }),
         Ok(Err(e)) => Err(e),
         Err(_) => Err(NodeError::Dds("the DDS thread died while starting".into())),
     }
@@ -265,8 +277,9 @@ enum Pending {
     Step(ros2_client::service::RmwRequestId),
 }
 
-fn serve(e: &Entities, link: &DdsEnd, stop: &AtomicBool) -> DdsReport {
+fn serve(e: &Entities, mut poll: mio::Poll, link: &DdsEnd, stop: &AtomicBool) -> DdsReport {
     let mut r = DdsReport::default();
+    let mut events = mio::Events::with_capacity(16);
     let mut pending: HashMap<u64, Pending> = HashMap::new();
     let mut next_token = 0u64;
     let count = |ok: bool, r: &mut DdsReport| {
@@ -334,9 +347,9 @@ fn serve(e: &Entities, link: &DdsEnd, stop: &AtomicBool) -> DdsReport {
                 _ => {}
             }
         }
-        // The loop unparks this thread after each tick; the timeout bounds command latency when
-        // nothing is published (lockstep between steps).
-        std::thread::park_timeout(Duration::from_millis(1));
+        // Wakes when a command or request arrives (so it reaches the loop before its next tick)
+        // and when the loop has queued a tick's messages; the timeout is only a safety net.
+        let _ = poll.poll(&mut events, Some(Duration::from_millis(10)));
     }
 }
 

@@ -140,7 +140,7 @@ pub fn run(
         dds_end,
         dds_stop.clone(),
     )?;
-    loop_end.dds = Some(dds.thread.clone());
+    loop_end.dds = Some(dds.waker.clone());
     let names = vec![identity.fully_qualified()];
     on_ready(&identity, &names);
 
@@ -165,7 +165,7 @@ pub fn run(
         .unwrap_or_else(|p| std::panic::resume_unwind(p));
 
     dds_stop.store(true, Ordering::Relaxed);
-    dds.thread.unpark();
+    let _ = dds.waker.wake();
     let dds_report = dds.join.join().unwrap_or_default();
     let lateness = session.session_lateness();
     let publish_dropped = session.publish_dropped();

@@ -5,7 +5,6 @@ use crossbeam_queue::ArrayQueue;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::Arc;
-use std::thread::Thread;
 
 use crate::ros::convert::StateMessages;
 use crate::ros::msgs::{Clock, Command, DiagnosticArray, TfMessage};
@@ -82,8 +81,8 @@ pub struct LoopEnd {
     pub commands: Arc<DropOldest<Command>>,
     pub requests: Receiver<Request>,
     pub replies: Sender<Reply>,
-    /// Unparked after each tick's messages are queued.
-    pub dds: Option<Thread>,
+    /// Woken after each tick's messages are queued.
+    pub dds: Option<Arc<mio::Waker>>,
 }
 
 /// The DDS thread's side.
@@ -119,8 +118,9 @@ pub fn link(out_capacity: usize, cmd_capacity: usize) -> (LoopEnd, DdsEnd) {
 
 impl LoopEnd {
     pub fn wake_dds(&self) {
-        if let Some(t) = &self.dds {
-            t.unpark();
+        if let Some(w) = &self.dds {
+            // Fails only if the DDS thread is gone, which the launcher handles.
+            let _ = w.wake();
         }
     }
 }

@@ -29,11 +29,15 @@ class Recording:
     """A whole recording: per topic the (log_time, decoded message) pairs in log-time order,
     the metadata records, the summary (None for an unfinished file)."""
 
+    def count(self) -> int:
+        return sum(len(v) for v in self.messages.values())
+
     path: Path
     messages: dict[str, list[tuple[int, Any]]]
     metadata: dict[str, dict[str, str]]
     summary: Any
     channels: dict[str, str] = field(default_factory=dict)  # topic -> schema name
+    truncated: str | None = None  # why reading a killed file stopped
 
     def topic(self, name: str) -> list[tuple[int, Any]]:
         return self.messages.get(name, [])
@@ -65,16 +69,33 @@ def read_recording(path: Path, finalized: bool = True) -> Recording:
         else:
             reader = NonSeekingReader(f, decoder_factories=[DecoderFactory()])
             it = reader.iter_decoded_messages()
-        for schema, channel, message, decoded in it:
-            channels[channel.topic] = schema.name
-            messages.setdefault(channel.topic, []).append((message.log_time, decoded))
-    with open(path, "rb") as f:
-        reader = make_reader(f) if finalized else NonSeekingReader(f)
-        metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-        summary = reader.get_summary() if finalized else None
+        try:
+            for schema, channel, message, decoded in it:
+                channels[channel.topic] = schema.name
+                messages.setdefault(channel.topic, []).append((message.log_time, decoded))
+        except Exception as e:  # a killed file ends mid-record
+            if finalized:
+                raise
+            truncated = f"{type(e).__name__}: {e}"
+        else:
+            truncated = None
+    metadata: dict[str, dict[str, str]] = {}
+    summary = None
+    if finalized:
+        with open(path, "rb") as f:
+            reader = make_reader(f)
+            metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+            summary = reader.get_summary()
+    else:
+        with open(path, "rb") as f:
+            try:
+                for rec in NonSeekingReader(f).iter_metadata():
+                    metadata[rec.name] = dict(rec.metadata)
+            except Exception:
+                pass
     for v in messages.values():
         v.sort(key=lambda x: x[0])
-    return Recording(path, messages, metadata, summary, channels)
+    return Recording(path, messages, metadata, summary, channels, truncated)
 
 
 def stamp_ns(msg: Any) -> int:

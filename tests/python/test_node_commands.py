@@ -63,12 +63,6 @@ def test_node_commands_hover_and_yaw_rate_via_reliable_and_best_effort_writers(
     summary = node.stop()  # well within the 0.5 s command timeout: no failsafe
     all_poses = poses.values()
 
-    # Altitude holds within a few cm over the 3 s of hover commands.
-    hover = _between(all_poses, phases[0][1], phases[1][2])
-    assert len(hover) > 2900, f"only {len(hover)} poses during the 3 s hover"
-    z = np.array([p.pose.position.z for p in hover])
-    assert np.all(np.abs(z - 2.0) < 0.03), f"altitude left 2.00 ± 0.03 m: {z.min():.4f}..{z.max():.4f}"
-
     # Yaw rate from the poses, after the 0.1 s time constant: +1.0 then -1.0 rad/s (± 5 %).
     rates = {}
     for name, t0, t1, _ in phases[2:]:
@@ -92,6 +86,18 @@ def test_node_commands_hover_and_yaw_rate_via_reliable_and_best_effort_writers(
     assert summary.accepted == sum(by_writer.values()), summary.text
     assert summary.rejected == 0 and summary.failsafe_engaged == 0, summary.text
 
+    # Altitude holds within a few cm over the 3 s of hover commands (the vehicle starts in the
+    # air with `command.initial: hover`, so it is hovering from tick 0).
+    hover = _between(all_poses, phases[0][1], phases[1][2])
+    assert len(hover) > 2900, f"only {len(hover)} poses during the 3 s hover"
+    z = np.array([p.pose.position.z for p in hover])
+    vz = [t.twist.linear.z for t in twists.values()[:50:10]]
+    print(f"hover altitude {z.min():.4f}..{z.max():.4f} m; first vz {vz}")
+    assert np.all(np.abs(z - 2.0) < 0.03), (
+        f"altitude left 2.00 ± 0.03 m while hovering: {z.min():.4f}..{z.max():.4f} "
+        f"(vertical speed over the first 50 ticks: {vz})"
+    )
+
 
 BAD = [
     ("NaN", MODE_RATES, [math.nan, 0.0, 0.0, 0.0]),
@@ -102,14 +108,16 @@ BAD = [
 
 
 def test_node_commands_bad_ones_are_rejected_counted_and_never_applied(start_node, make_peer):
-    node = start_node(params={**NOISE_OFF, "initial_state.position": [0.0, 0.0, 2.0]})
+    node = start_node(params=NOISE_OFF)  # on the ground
     peer = make_peer()
     poses = peer.state("pose")
     diags = peer.subscribe("/diagnostics", DiagnosticArray_)
     assert peer.wait_for(lambda: len(poses) > 0, 10), "no pose within 10 s"
     assert peer.wait_command_matched(reliable=True)
-    # Hover first (valid), so that a bad command that got through would show.
-    good = _send_for(peer, 0.3, HOVER, True, "good")
+    # Valid hover commands first (thrust = weight: the vehicle stays on the ground; a bad
+    # command that got through would launch it or make the state non-finite). The node may
+    # discover our writer a little after we discovered it: count what it recorded.
+    good_sent = _send_for(peer, 0.3, HOVER, True, "good")
 
     # The burst: each bad kind 50 times, a valid hover between, ~400 Hz (the node's command
     # subscription is keep-last 1, polled every tick: slower than that loses nothing).
@@ -121,10 +129,10 @@ def test_node_commands_bad_ones_are_rejected_counted_and_never_applied(start_nod
             bad += 1
             time.sleep(0.0025)
         peer.send_rates(HOVER, reliable=True, frame_id="good")
-        good += 1
+        good_sent += 1
         time.sleep(0.0025)
     t1, wall1 = time.monotonic(), time.time_ns()
-    good += _send_for(peer, 0.2, HOVER, True, "good")
+    good_sent += _send_for(peer, 0.2, HOVER, True, "good")
 
     # /diagnostics (1 Hz) catches up with the count.
     def rejected_seen() -> bool:
@@ -137,8 +145,12 @@ def test_node_commands_bad_ones_are_rejected_counted_and_never_applied(start_nod
     )
     last_diag = diag_values(diags.latest())
     summary = node.stop()
+    rec = read_recording(node.record)
+    kinds = Counter(m.header.frame_id for _, m in rec.topic("/quad/cmd"))
+    good = kinds["good"]
     assert summary.rejected == bad, summary.text
     assert summary.accepted == good, summary.text
+    assert good_sent - 3 <= good <= good_sent, f"{good_sent} valid commands sent: {kinds}"
     assert last_diag["commands accepted"] == str(good), last_diag
     assert last_diag["non-finite resets"] == "0", last_diag
 
@@ -155,15 +167,13 @@ def test_node_commands_bad_ones_are_rejected_counted_and_never_applied(start_nod
     assert 900 <= arrival_rate <= 1100, f"pose arrival {arrival_rate:.0f}/s during the burst"
     assert len(stamps) == span_ticks, f"ticks missing during the burst: {len(stamps)}/{span_ticks}"
 
-    # The state stayed finite and hovering: nothing bad was applied.
+    # The state stayed finite and on the ground: nothing bad was applied.
     for p in poses.values():
-        v = [p.pose.position.x, p.pose.position.y, p.pose.position.z, p.pose.orientation.w]
+        q = p.pose.orientation
+        v = [p.pose.position.x, p.pose.position.y, p.pose.position.z, q.w, q.x, q.y, q.z]
         assert all(math.isfinite(x) for x in v), p
-    z = np.array([p.pose.position.z for p in poses.values() if stamp_ns(p) >= wall0])
-    assert np.all(np.abs(z - z[0]) < 0.05), f"altitude moved: {z.min():.4f}..{z.max():.4f}"
+        assert max(abs(x) for x in v[:3]) < 0.01 and abs(q.w - 1.0) < 1e-9, p
 
     # The recording holds every command received, rejected ones included.
-    rec = read_recording(node.record)
-    kinds = Counter(m.header.frame_id for _, m in rec.topic("/quad/cmd"))
-    assert kinds == {"good": good, "bad": bad}, kinds
+    assert kinds["bad"] == bad, kinds
     assert rec.stats["commands_rejected"] == str(bad), rec.stats
