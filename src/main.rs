@@ -150,7 +150,7 @@ fn node(
             record,
             max_ticks,
         },
-        |id, _| {
+        |id| {
             log::info!(
                 "node {} up on domain {} ({:?} clock)",
                 id.fully_qualified(),

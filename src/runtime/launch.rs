@@ -77,7 +77,7 @@ fn open_recording(path: &PathBuf) -> Result<BufWriter<File>, LaunchError> {
 /// Runs the node until SIGINT/SIGTERM or `max_ticks`; `on_ready` is called once DDS is up.
 pub fn run(
     setup: NodeSetup,
-    on_ready: impl FnOnce(&NodeIdentity, &[String]),
+    on_ready: impl FnOnce(&NodeIdentity),
 ) -> Result<NodeSummary, LaunchError> {
     let NodeSetup {
         config,
@@ -141,8 +141,7 @@ pub fn run(
         dds_stop.clone(),
     )?;
     loop_end.dds = Some(dds.waker.clone());
-    let names = vec![identity.fully_qualified()];
-    on_ready(&identity, &names);
+    on_ready(&identity);
 
     let mut session = Session::new(
         &config,

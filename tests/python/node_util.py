@@ -68,7 +68,7 @@ def read_recording(path: Path, finalized: bool = True) -> Recording:
             it = reader.iter_decoded_messages(log_time_order=True)
         else:
             reader = NonSeekingReader(f, decoder_factories=[DecoderFactory()])
-            it = reader.iter_decoded_messages()
+            it = reader.iter_decoded_messages(log_time_order=False)  # streams up to the cut
         try:
             for schema, channel, message, decoded in it:
                 channels[channel.topic] = schema.name
