@@ -73,6 +73,9 @@ pub struct Session {
     window: Histogram,
     window_late: u64,
     pub failsafe_changes: Vec<FailsafeChange>,
+    /// Ticks at which the vehicle was reset (by `~/reset` or after a non-finite state), for
+    /// the log: re-simulation needs them.
+    pub reset_ticks: Vec<u64>,
     last_reject_warning: Option<u64>,
     node_name: String,
     clock_mode: ClockMode,
@@ -132,6 +135,7 @@ impl Session {
             window: Histogram::default(),
             window_late: 0,
             failsafe_changes: Vec::new(),
+            reset_ticks: Vec::new(),
             last_reject_warning: None,
             node_name,
             clock_mode: config.clock,
@@ -253,6 +257,7 @@ impl Session {
             Request::Reset { token } => {
                 self.sim.reset();
                 self.counters.resets += 1;
+                self.reset_ticks.push(self.tick);
                 log::info!("reset to the initial state at tick {}", self.tick);
                 let _ = self.link.replies.send(Reply::Reset { token });
                 self.link.wake_dds();
@@ -313,6 +318,7 @@ impl Session {
                 self.tick + 1
             );
             self.sim.reset();
+            self.reset_ticks.push(self.tick + 1);
             out = self.sim.observe(&cmd, self.dt);
         }
         self.tick += 1;
@@ -462,6 +468,14 @@ impl Session {
                     .join(","),
             ),
             ("recorder_dropped".into(), c.recorder_dropped.to_string()),
+            (
+                "reset_ticks".into(),
+                self.reset_ticks
+                    .iter()
+                    .map(u64::to_string)
+                    .collect::<Vec<_>>()
+                    .join(","),
+            ),
         ]);
         let rec = self.log.take().map(|l| l.finish(stats).map(|(_, s)| s));
         (c, rec)

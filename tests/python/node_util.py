@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from mcap.exceptions import McapError
 from mcap.reader import NonSeekingReader, make_reader
 from mcap_ros2.decoder import DecoderFactory
 
@@ -73,7 +74,7 @@ def read_recording(path: Path, finalized: bool = True) -> Recording:
             for schema, channel, message, decoded in it:
                 channels[channel.topic] = schema.name
                 messages.setdefault(channel.topic, []).append((message.log_time, decoded))
-        except Exception as e:  # a killed file ends mid-record
+        except Exception as e:  # a killed file ends mid-record (in any decoder)
             if finalized:
                 raise
             truncated = f"{type(e).__name__}: {e}"
@@ -91,7 +92,7 @@ def read_recording(path: Path, finalized: bool = True) -> Recording:
             try:
                 for rec in NonSeekingReader(f).iter_metadata():
                     metadata[rec.name] = dict(rec.metadata)
-            except Exception:
+            except McapError:  # metadata after the cut is lost with it
                 pass
     for v in messages.values():
         v.sort(key=lambda x: x[0])

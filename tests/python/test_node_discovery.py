@@ -15,14 +15,17 @@ def test_node_discovery_default_name_and_leaving(start_node, make_peer):
     names = peer.node_names(timeout=5, expect=("/quad", "quadsim"))
     assert names == {("/quad", "quadsim")}, names
     node.stop()
-    # On shutdown the node announces it has gone (an empty node list for its participant).
+    # On shutdown the node leaves the graph (its participant is disposed; it also publishes an
+    # empty node list, which need not arrive before the participant goes).
     assert peer.wait_for(lambda: ("/quad", "quadsim") not in peer.node_names(timeout=0), 3), (
         peer.node_names(timeout=0)
     )
 
 
 def test_node_discovery_remapped_namespace_and_name(start_node, make_peer):
-    node = start_node(params={"clock": "lockstep"}, ros_args=("-r", "__ns:=/drone1", "-r", "__node:=sim"))
+    node = start_node(
+        params={"clock": "lockstep"}, ros_args=("-r", "__ns:=/drone1", "-r", "__node:=sim")
+    )
     peer = make_peer(namespace="/drone1", node="sim")
     names = peer.node_names(timeout=5, expect=("/drone1", "sim"))
     assert names == {("/drone1", "sim")}, names
@@ -38,6 +41,5 @@ def test_node_discovery_remapped_namespace_and_name(start_node, make_peer):
     node.stop()
     rec = read_recording(node.record)
     assert rec.metadata["quadsim"]["node"] == "/drone1/sim"
-    assert {"/drone1/pose", "/drone1/twist", "/drone1/odom", "/drone1/imu", "/drone1/cmd"} <= set(
-        rec.summary.channels[c].topic for c in rec.summary.channels
-    )
+    topics = {c.topic for c in rec.summary.channels.values()}
+    assert {"/drone1/pose", "/drone1/twist", "/drone1/odom", "/drone1/imu", "/drone1/cmd"} <= topics

@@ -65,8 +65,10 @@ def test_node_failsafe_engages_after_the_timeout_and_clears(start_node, make_pee
     resumed = min(t for t in cmd_ticks if t >= 2000)
     assert last_before < 1000 and resumed < 2010, (last_before, resumed)
     want = f"{last_before + 500}:Engaged,{resumed}:Cleared"
-    print(f"last command at tick {last_before}, resumed at {resumed}; failsafe_changes "
-          f"{rec.stats['failsafe_changes']}")
+    print(
+        f"last command at tick {last_before}, resumed at {resumed}; failsafe_changes "
+        f"{rec.stats['failsafe_changes']}"
+    )
     assert rec.stats["failsafe_changes"] == want, rec.stats
     assert rec.stats["failsafe_engaged"] == "1", rec.stats
 

@@ -33,7 +33,10 @@ def test_node_lockstep_step_advances_exactly_the_ticks_asked(start_node, make_pe
     assert rep.success and rep.tick == 1001, rep
     # The reply comes after the step's last pose was handed to DDS; wait for delivery, then
     # check that nothing more comes: time stands still between steps.
-    assert peer.wait_for(lambda: len(poses) >= 1000 and len(twists) >= 1000, 3), (len(poses), len(twists))
+    assert peer.wait_for(lambda: len(poses) >= 1000 and len(twists) >= 1000, 3), (
+        len(poses),
+        len(twists),
+    )
     time.sleep(0.3)
     stamps = [stamp_ns(p) for p in poses.values()]
     assert stamps == [(2 + i) * NS_PER_MS for i in range(1000)], (
@@ -41,9 +44,10 @@ def test_node_lockstep_step_advances_exactly_the_ticks_asked(start_node, make_pe
     )
     assert [stamp_ns(t) for t in twists.values()] == stamps
     # /clock follows the ticks (best-effort, so some may drop; the newest is the reply's tick).
-    assert peer.wait_for(lambda: clock.latest() is not None and clock.latest().clock.nanos() == rep.tick * NS_PER_MS, 1), (
-        clock.latest()
-    )
+    assert peer.wait_for(
+        lambda: clock.latest() is not None and clock.latest().clock.nanos() == rep.tick * NS_PER_MS,
+        1,
+    ), clock.latest()
     cl = [c.clock.nanos() for c in clock.values()]
     assert cl == sorted(set(cl)) and all(2 * NS_PER_MS <= t <= rep.tick * NS_PER_MS for t in cl)
     print(f"step(1000) took {took * 1e3:.1f} ms; /clock samples received {len(cl)}/1000")

@@ -3,6 +3,7 @@ reliable and best-effort readers alike, and what arrives is exactly what the nod
 
 from __future__ import annotations
 
+import itertools
 import time
 
 from node_util import NOISE_OFF, NS_PER_MS, delivery, plain, plain_like, read_recording, stamp_ns
@@ -38,9 +39,9 @@ def test_node_realtime_state_topics_reach_reliable_and_best_effort_readers(start
         report[f"{topic} {kind}"] = f"{got}/{span} ({ratio:.4f})"
         assert span >= (RUN_S - 0.5) * 1000, f"{topic} {kind}: stamps span only {span} ticks"
         assert ratio >= 0.99, f"{topic} {kind}: received {got} of {span} ticks ({ratio:.2%})"
-        assert all(
-            (b - a) % NS_PER_MS == 0 for a, b in zip(stamps, stamps[1:])
-        ), f"{topic} {kind}: stamps not on the 1 ms grid"
+        assert all((b - a) % NS_PER_MS == 0 for a, b in itertools.pairwise(stamps)), (
+            f"{topic} {kind}: stamps not on the 1 ms grid"
+        )
 
         # Each received sample equals the recorded message at the same stamp, field by field.
         recorded = {t: m for t, m in rec.topic(f"/quad/{topic}")}

@@ -14,7 +14,15 @@ from rosbags.typesys import Stores, get_typestore
 
 from node_util import NOISE_OFF, read_recording, stamp_ns
 
-TOPICS = {"/tf", "/diagnostics", "/quad/pose", "/quad/twist", "/quad/odom", "/quad/imu", "/quad/cmd"}
+TOPICS = {
+    "/tf",
+    "/diagnostics",
+    "/quad/pose",
+    "/quad/twist",
+    "/quad/odom",
+    "/quad/imu",
+    "/quad/cmd",
+}
 
 
 def _rosbags_counts(path) -> dict[str, int]:
@@ -49,14 +57,23 @@ def test_node_recording_after_sigint_is_finalized(start_node, make_peer):
     s = rec.summary
     assert s is not None and s.statistics is not None, "no summary/statistics: not finalized"
     assert s.chunk_indexes, "no chunk indexes"
-    by_channel = {s.channels[cid].topic: n for cid, n in s.statistics.channel_message_counts.items()}
+    by_channel = {
+        s.channels[cid].topic: n for cid, n in s.statistics.channel_message_counts.items()
+    }
     assert set(by_channel) >= TOPICS, sorted(by_channel)
     assert all(by_channel[t] > 0 for t in TOPICS), by_channel
     assert s.statistics.message_count == rec.count() == summary.recorded, summary.text
-    assert {t: len(v) for t, v in rec.messages.items()} == {t: n for t, n in by_channel.items() if n}
+    assert {t: len(v) for t, v in rec.messages.items()} == {
+        t: n for t, n in by_channel.items() if n
+    }
     assert summary.per_topic == by_channel, summary.text
-    assert {"config", "period_ns", "seed", "stamp_offset_ns", "node", "clock"} <= set(rec.metadata["quadsim"])
-    assert (rec.metadata["quadsim"]["node"], rec.metadata["quadsim"]["clock"]) == ("/quad/quadsim", "realtime")
+    assert {"config", "period_ns", "seed", "stamp_offset_ns", "node", "clock"} <= set(
+        rec.metadata["quadsim"]
+    )
+    assert (rec.metadata["quadsim"]["node"], rec.metadata["quadsim"]["clock"]) == (
+        "/quad/quadsim",
+        "realtime",
+    )
     assert {"ticks", "commands_accepted", "failsafe_changes", "lateness_p99_ns"} <= set(rec.stats)
     assert rec.stats["ticks"] == str(summary.ticks)
     # Ticks 0..N, every one, and the last one the peer saw is in the file.
@@ -81,23 +98,34 @@ def test_node_recording_after_sigkill_loses_little_and_salvages(start_node, make
     killed = read_recording(node.record, finalized=False)
     last_killed = stamp_ns(killed.topic("/quad/pose")[-1][1])
     lost_ms = (last_received - last_killed) / 1e6
-    print(f"SIGKILL: last pose received {last_received}, last in the killed file {last_killed} "
-          f"({lost_ms:.1f} ms lost), {killed.count()} messages readable ({killed.truncated})")
+    print(
+        f"SIGKILL: last pose received {last_received}, last in the killed file {last_killed} "
+        f"({lost_ms:.1f} ms lost), {killed.count()} messages readable ({killed.truncated})"
+    )
     assert lost_ms <= 250, f"the killed file lost {lost_ms:.1f} ms of poses"
 
     out = node.record.with_name("salvaged.mcap")
     res = subprocess.run(
         [str(quadsim_bin), "salvage", str(node.record), str(out)],
-        capture_output=True, text=True, timeout=60,
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=60,
     )
-    assert res.returncode == 0, f"quadsim salvage exited {res.returncode}\n{res.stdout}\n{res.stderr}"
+    assert res.returncode == 0, (
+        f"quadsim salvage exited {res.returncode}\n{res.stdout}\n{res.stderr}"
+    )
     m = re.search(r"salvaged (\d+) messages", res.stdout)
     assert m, f"no 'salvaged N messages' in:\n{res.stdout}"
     rec = read_recording(out)
-    assert rec.summary is not None and rec.summary.statistics is not None, "salvaged file not finalized"
+    assert rec.summary is not None and rec.summary.statistics is not None, (
+        "salvaged file not finalized"
+    )
     n = int(m.group(1))
     assert n == rec.summary.statistics.message_count == rec.count() >= killed.count(), (
-        n, rec.count(), killed.count()
+        n,
+        rec.count(),
+        killed.count(),
     )
     last_salvaged = stamp_ns(rec.topic("/quad/pose")[-1][1])
     assert (last_received - last_salvaged) / 1e6 <= 250, (last_received, last_salvaged)

@@ -9,9 +9,9 @@ import re
 import signal as _signal
 import subprocess
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Mapping, Optional, Sequence
 
 READY = re.compile(r"INFO\s+quadsim\] node (?P<node>\S+) up on domain (?P<domain>\d+)")
 
@@ -25,17 +25,17 @@ class RunSummary:
     rejected: int
     failsafe_engaged: int
     resets: int
-    recorded: Optional[int]
-    record_path: Optional[str]
+    recorded: int | None
+    record_path: str | None
     per_topic: dict[str, int]
     text: str
 
 
-_TICKS = re.compile(r"^quadsim run: (\d+) ticks", re.M)
+_TICKS = re.compile(r"^quadsim run: (\d+) ticks", re.MULTILINE)
 _CMDS = re.compile(
     r"commands: (\d+) accepted, (\d+) rejected; failsafe engaged (\d+) times; (\d+) resets"
 )
-_REC = re.compile(r"recorded (\d+) messages to (.+?): (.*)$", re.M)
+_REC = re.compile(r"recorded (\d+) messages to (.+?): (.*)$", re.MULTILINE)
 
 
 def parse_run_summary(stdout: str) -> RunSummary:
@@ -69,7 +69,11 @@ def params_args(params: Mapping[str, object]) -> list[str]:
         if isinstance(v, bool):
             text = "true" if v else "false"
         elif isinstance(v, (list, tuple)):
-            text = "[" + ",".join(repr(float(x)) if isinstance(x, (int, float)) else str(x) for x in v) + "]"
+            text = (
+                "["
+                + ",".join(repr(float(x)) if isinstance(x, (int, float)) else str(x) for x in v)
+                + "]"
+            )
         else:
             text = str(v)
         out += ["-p", f"{k}:={text}"]
@@ -85,7 +89,7 @@ class NodeProcess:
         domain_id: int,
         workdir: Path,
         params: Mapping[str, object] = {},
-        record: Optional[Path] = None,
+        record: Path | None = None,
         extra_args: Sequence[str] = (),
         ros_args: Sequence[str] = (),
         name: str = "node",
@@ -101,24 +105,27 @@ class NodeProcess:
         workdir.mkdir(parents=True, exist_ok=True)
         self.stdout_path = workdir / f"{name}.stdout"
         self.stderr_path = workdir / f"{name}.stderr"
-        self.proc: Optional[subprocess.Popen] = None
+        self.proc: subprocess.Popen | None = None
         self.workdir = workdir
 
     def start(self, timeout: float = 15.0) -> "NodeProcess":
         """Starts the node and waits for its "up on domain" line (DDS ready)."""
         env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain_id))
         with open(self.stdout_path, "wb") as out, open(self.stderr_path, "wb") as err:
-            self.proc = subprocess.Popen(self.args, stdout=out, stderr=err, env=env, cwd=self.workdir)
+            self.proc = subprocess.Popen(
+                self.args, stdout=out, stderr=err, env=env, cwd=self.workdir
+            )
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             if READY.search(self.stderr()):
                 return self
             if self.proc.poll() is not None:
-                raise AssertionError(
-                    f"quadsim run exited {self.proc.returncode} before DDS was up\n{self.describe()}"
-                )
+                rc = self.proc.returncode
+                raise AssertionError(f"quadsim run exited {rc} early\n{self.describe()}")
             time.sleep(0.01)
-        raise AssertionError(f"quadsim run: no 'up on domain' line in {timeout} s\n{self.describe()}")
+        raise AssertionError(
+            f"quadsim run: no 'up on domain' line in {timeout} s\n{self.describe()}"
+        )
 
     def stdout(self) -> str:
         return self.stdout_path.read_text(errors="replace") if self.stdout_path.exists() else ""

@@ -22,9 +22,11 @@ import itertools
 import random
 import threading
 import time
-from typing import Any, Callable, Generic, Optional, Sequence, TypeVar
+from collections.abc import Callable, Sequence
+from typing import Any, ClassVar, Generic, Self, TypeVar
 
-from cyclonedds.core import Policy, Qos
+from cyclonedds.builtin import BuiltinDataReader, BuiltinTopicDcpsParticipant, DcpsParticipant
+from cyclonedds.core import InstanceState, Policy, Qos
 from cyclonedds.domain import DomainParticipant
 from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
@@ -37,8 +39,8 @@ from .types import (
     MODE_RATES,
     Command_,
     Header_,
-    Odometry_,
     Imu_,
+    Odometry_,
     ParticipantEntitiesInfo_,
     PoseStamped_,
     Step_Request_,
@@ -62,7 +64,9 @@ def reliable_qos(depth: int = 10, transient_local: bool = False) -> Qos:
 
 def best_effort_qos(depth: int = 1) -> Qos:
     """Best-effort, volatile, keep-last ``depth``."""
-    return Qos(Policy.Reliability.BestEffort, Policy.Durability.Volatile, Policy.History.KeepLast(depth))
+    return Qos(
+        Policy.Reliability.BestEffort, Policy.Durability.Volatile, Policy.History.KeepLast(depth)
+    )
 
 
 class Collector(Generic[T]):
@@ -103,7 +107,7 @@ class Collector(Generic[T]):
         with self._lock:
             return list(self._samples)
 
-    def latest(self) -> Optional[T]:
+    def latest(self) -> T | None:
         with self._lock:
             return self._samples[-1][1] if self._samples else None
 
@@ -136,6 +140,7 @@ class Peer:
         self._state: dict[str, Collector] = {}
         self._cmd_writers: dict[bool, DataWriter] = {}
         self._services: dict[str, tuple[DataWriter, DataReader]] = {}
+        self._matched_at: dict[str, float] = {}
         self._guid = random.getrandbits(63) | 1
         self._seq = itertools.count(1)
         self._lock = threading.Lock()
@@ -146,8 +151,17 @@ class Peer:
             qos=reliable_qos(depth=100, transient_local=True),
             raw=True,
         )
+        # Participants come and go here (a leaving one is disposed): a node whose participant
+        # left is gone even if its last ros_discovery_info sample never arrived.
+        self._participants = Collector(
+            BuiltinDataReader(self.dp, BuiltinTopicDcpsParticipant), DcpsParticipant
+        )
+        self._collectors.append(self._participants)
         self._thread = threading.Thread(target=self._run, name="quadsim-peer", daemon=True)
         self._thread.start()
+        # The node's services, discovered from the start so that the first call is quick.
+        self._service("reset", Trigger_Request_, Trigger_Response_)
+        self._service("step", Step_Request_, Step_Response_)
 
     # ---- names and entities -------------------------------------------------------------------
 
@@ -168,7 +182,7 @@ class Peer:
         sample_type: type,
         reliable: bool = True,
         depth: int = 5000,
-        qos: Optional[Qos] = None,
+        qos: Qos | None = None,
         raw: bool = False,
     ) -> Collector:
         """A new reader on topic ``name`` (ROS name, or the DDS name itself with ``raw``),
@@ -193,7 +207,12 @@ class Peer:
 
     # ---- state --------------------------------------------------------------------------------
 
-    _STATE = {"pose": PoseStamped_, "twist": TwistStamped_, "odom": Odometry_, "imu": Imu_}
+    _STATE: ClassVar[dict[str, type]] = {
+        "pose": PoseStamped_,
+        "twist": TwistStamped_,
+        "odom": Odometry_,
+        "imu": Imu_,
+    }
 
     def state(self, which: str) -> Collector:
         """The peer's own reliable reader of ``pose``, ``twist``, ``odom`` or ``imu`` (created on
@@ -202,16 +221,16 @@ class Peer:
             self._state[which] = self.subscribe(which, self._STATE[which])
         return self._state[which]
 
-    def latest_pose(self) -> Optional[PoseStamped_]:
+    def latest_pose(self) -> PoseStamped_ | None:
         return self.state("pose").latest()
 
-    def latest_twist(self) -> Optional[TwistStamped_]:
+    def latest_twist(self) -> TwistStamped_ | None:
         return self.state("twist").latest()
 
-    def latest_odom(self) -> Optional[Odometry_]:
+    def latest_odom(self) -> Odometry_ | None:
         return self.state("odom").latest()
 
-    def latest_imu(self) -> Optional[Imu_]:
+    def latest_imu(self) -> Imu_ | None:
         return self.state("imu").latest()
 
     # ---- commands -----------------------------------------------------------------------------
@@ -249,11 +268,18 @@ class Peer:
         """The seed's mixer inputs [u_c, u_p, u_q, u_r]."""
         return self.send(MODE_MIXER, u, reliable, frame_id)
 
-    def send_motors(self, u: Sequence[float], reliable: bool = True, frame_id: str = "") -> Command_:
+    def send_motors(
+        self, u: Sequence[float], reliable: bool = True, frame_id: str = ""
+    ) -> Command_:
         """Motor thrusts [F1..F4] in N."""
         return self.send(MODE_MOTORS, u, reliable, frame_id)
 
     # ---- services -----------------------------------------------------------------------------
+
+    # Seconds a server must have been matched before the first request: we see the match
+    # when *we* have discovered the server, but its reply writer drops (volatile) any reply
+    # sent before it has discovered our reply reader, which happens at about the same time.
+    SERVICE_SETTLE = 0.1
 
     def _service(self, srv: str, req_type: type, rep_type: type) -> tuple[DataWriter, DataReader]:
         if srv not in self._services:
@@ -268,11 +294,15 @@ class Peer:
         filled in here. Returns the reply that echoes them; raises :class:`ServiceError`."""
         deadline = time.monotonic() + timeout
         w, r = self._service(srv, type(request), reply_type)
-        matched = self.wait_for(
-            lambda: w.get_matched_subscriptions() and r.get_matched_publications(), timeout
-        )
-        if not matched:
-            raise ServiceError(f"no server for {self.namespace}/{self.node}/{srv} in {timeout} s")
+        if srv not in self._matched_at:
+            if not self.wait_for(
+                lambda: w.get_matched_subscriptions() and r.get_matched_publications(), timeout
+            ):
+                raise ServiceError(
+                    f"no server for {self.namespace}/{self.node}/{srv} in {timeout} s"
+                )
+            self._matched_at[srv] = time.monotonic()
+        time.sleep(max(0.0, self._matched_at[srv] + self.SERVICE_SETTLE - time.monotonic()))
         request.client_guid = self._guid
         request.seq = next(self._seq)
         w.write(request)
@@ -297,17 +327,24 @@ class Peer:
 
     # ---- discovery ----------------------------------------------------------------------------
 
-    def node_names(self, timeout: float = 5.0, expect: Optional[tuple[str, str]] = None) -> set[tuple[str, str]]:
+    def node_names(
+        self, timeout: float = 5.0, expect: tuple[str, str] | None = None
+    ) -> set[tuple[str, str]]:
         """The (namespace, name) pairs that ros_discovery_info announces, as last announced per
-        participant. Waits until some node (``expect``, if given) is announced or ``timeout``
-        passed, then returns what is known."""
+        participant, leaving out participants that have left. Waits until some node
+        (``expect``, if given) is announced or ``timeout`` passed, then returns what is known."""
+
         def current() -> set[tuple[str, str]]:
+            alive: dict[bytes, bool] = {}
+            for p in self._participants.values():
+                alive[p.key.bytes] = p.sample_info.instance_state == InstanceState.Alive
             last: dict[bytes, set[tuple[str, str]]] = {}
             for s in self._discovery.values():
                 last[bytes(s.gid.data)] = {
                     (n.node_namespace, n.node_name) for n in s.node_entities_info_seq
                 }
-            return set().union(*last.values()) if last else set()
+            live = [nodes for gid, nodes in last.items() if alive.get(gid, True)]
+            return set().union(*live)
 
         self.wait_for(lambda: (expect in current()) if expect else bool(current()), timeout)
         return current()
@@ -334,11 +371,12 @@ class Peer:
         self._cmd_writers.clear()
         self._services.clear()
         self._discovery = None  # type: ignore[assignment]
+        self._participants = None  # type: ignore[assignment]
         self._topics.clear()
         self.dp = None  # type: ignore[assignment]
         gc.collect()
 
-    def __enter__(self) -> "Peer":
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc: object) -> None:

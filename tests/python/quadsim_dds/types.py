@@ -8,7 +8,6 @@ reply starts with the 16-byte header ``{uint64 client_guid, int64 seq}`` (see
 :mod:`quadsim_dds.peer`).
 """
 
-
 from dataclasses import dataclass, field
 
 from cyclonedds.idl import IdlStruct
