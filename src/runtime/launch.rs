@@ -86,9 +86,19 @@ pub fn run(
         max_ticks,
     } = setup;
     let stop = Arc::new(AtomicBool::new(false));
-    signal_hook::flag::register(signal_hook::consts::SIGINT, stop.clone())
-        .and_then(|_| signal_hook::flag::register(signal_hook::consts::SIGTERM, stop.clone()))
-        .map_err(LaunchError::Signals)?;
+    {
+        use signal_hook::consts::{SIGINT, SIGTERM};
+        use signal_hook::flag;
+        // The first SIGINT/SIGTERM asks for a clean stop; a second one while stopping exits
+        // at once (exit code 1), as users expect from a second Ctrl-C.
+        [SIGINT, SIGTERM]
+            .into_iter()
+            .try_for_each(|sig| {
+                flag::register_conditional_shutdown(sig, 1, stop.clone())?;
+                flag::register(sig, stop.clone()).map(|_| ())
+            })
+            .map_err(LaunchError::Signals)?;
+    }
 
     // The recording is opened first: an unusable path fails before any DDS traffic.
     let file = record.as_ref().map(open_recording).transpose()?;
