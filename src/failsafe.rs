@@ -71,6 +71,11 @@ impl Watchdog {
         self.engaged
     }
 
+    /// The command in force before the first one arrives.
+    pub fn initial(&self) -> Command {
+        self.initial
+    }
+
     /// A valid command arrived at `t`.
     pub fn command(&mut self, t: SimTime, cmd: Command) -> Option<FailsafeEvent> {
         self.last = Some((t, cmd));

@@ -126,7 +126,8 @@ impl Session {
                 .then(|| every(config.publish.clock_rate_hz, config.rate_hz)),
             diag_every: every(config.publish.diagnostics_rate_hz, config.rate_hz),
             flush_every: ((config.record.flush_interval / dt).floor() as u64).max(1),
-            blocking_log: config.clock == ClockMode::Fast,
+            // In sim-time modes time waits for the recorder instead of losing messages.
+            blocking_log: sim_time_modes,
             link,
             log,
             log_failed: false,
@@ -140,7 +141,9 @@ impl Session {
             node_name,
             clock_mode: config.clock,
         };
-        let cmd = s.watchdog.active(SimTime::ZERO).0;
+        let cmd = s.watchdog.initial();
+        // Motors start at the initial command's thrust (hover in the air stays in the air).
+        s.sim.spin_up(&cmd);
         let out = s.sim.observe(&cmd, dt);
         s.msgs.update(s.stamp(0), &out);
         s.publish_state(true);
@@ -256,6 +259,8 @@ impl Session {
         match r {
             Request::Reset { token } => {
                 self.sim.reset();
+                // As at start-up: motors at the initial command's thrust.
+                self.sim.spin_up(&self.watchdog.initial());
                 self.counters.resets += 1;
                 self.reset_ticks.push(self.tick);
                 log::info!("reset to the initial state at tick {}", self.tick);

@@ -128,6 +128,10 @@ def test_node_recording_after_sigkill_loses_little_and_salvages(start_node, make
         killed.count(),
     )
     last_salvaged = stamp_ns(rec.topic("/quad/pose")[-1][1])
+    print(
+        f"salvage: {n} messages (the killed file streams {killed.count()}), last pose "
+        f"{(last_received - last_salvaged) / 1e6:.1f} ms before the last one received"
+    )
     assert (last_received - last_salvaged) / 1e6 <= 250, (last_received, last_salvaged)
     assert "quadsim" in rec.metadata, sorted(rec.metadata)
     counts = _rosbags_counts(out)
