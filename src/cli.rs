@@ -32,6 +32,12 @@ pub enum Cmd {
         #[arg(long)]
         no_record: bool,
     },
+    /// Show what a recording holds: topics, types, counts, rates, duration, config, timing
+    /// statistics, failsafe events. Reads finalized and cut-short files.
+    Info {
+        /// The recording.
+        file: PathBuf,
+    },
     /// Rewrite a recording that was cut short (e.g. by SIGKILL) into a finalized MCAP.
     Salvage {
         /// The damaged recording.

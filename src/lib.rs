@@ -15,6 +15,7 @@ pub mod config;
 pub mod control;
 pub mod dynamics;
 pub mod failsafe;
+pub mod logtools;
 pub mod mixer;
 pub mod record;
 pub mod ros;

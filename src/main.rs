@@ -6,7 +6,7 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::fs::File;
-use std::io::BufWriter;
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant, SystemTime};
@@ -57,6 +57,19 @@ fn run(cli: cli::Cli, ros_args: &[String]) -> Result<ExitCode> {
             out,
             no_record,
         } => sim(&scenario, config.as_deref(), out, no_record).map(|()| ExitCode::SUCCESS),
+        cli::Cmd::Info { file } => {
+            let data =
+                std::fs::read(&file).with_context(|| format!("cannot read {}", file.display()))?;
+            let info = quadsim::logtools::info::LogInfo::read(&data)
+                .with_context(|| file.display().to_string())?;
+            // A closed pipe (`quadsim info f | head`) is not an error worth a panic.
+            let _ = write!(
+                std::io::stdout().lock(),
+                "file:      {}\n{info}",
+                file.display()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
         cli::Cmd::Salvage { input, output } => salvage(&input, &output).map(|()| ExitCode::SUCCESS),
     }
 }

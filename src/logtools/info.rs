@@ -1,0 +1,300 @@
+//! `quadsim info FILE`: topics, types, counts, rates, duration, the recorded config, timing
+//! statistics and failsafe events. One linear pass over the records, so it reads finalized files
+//! and files cut short (before or after `quadsim salvage`) alike.
+
+use mcap::read::{ChunkFlattener, Options};
+use mcap::records::Record;
+use std::collections::BTreeMap;
+use std::fmt;
+
+#[derive(Debug, thiserror::Error)]
+pub enum LogError {
+    #[error("not an MCAP recording: {0}")]
+    NotMcap(String),
+}
+
+/// One topic of a recording.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TopicInfo {
+    pub topic: String,
+    pub type_name: String,
+    pub count: u64,
+    pub first_ns: u64,
+    pub last_ns: u64,
+}
+
+impl TopicInfo {
+    /// Mean rate over the topic's own span [Hz] (None with fewer than two messages).
+    pub fn rate_hz(&self) -> Option<f64> {
+        (self.count > 1 && self.last_ns > self.first_ns)
+            .then(|| (self.count - 1) as f64 / ((self.last_ns - self.first_ns) as f64 * 1e-9))
+    }
+}
+
+/// What `quadsim info` reports.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LogInfo {
+    pub profile: String,
+    pub library: String,
+    /// The file ends with its summary and footer (not cut short).
+    pub finalized: bool,
+    /// Why reading stopped before the end, for a damaged file.
+    pub damaged: Option<String>,
+    pub messages: u64,
+    pub first_ns: Option<u64>,
+    pub last_ns: Option<u64>,
+    /// In order of first appearance.
+    pub topics: Vec<TopicInfo>,
+    /// Metadata records by name (the last one wins).
+    pub metadata: BTreeMap<String, BTreeMap<String, String>>,
+    pub attachments: Vec<String>,
+}
+
+impl LogInfo {
+    pub fn read(bytes: &[u8]) -> Result<LogInfo, LogError> {
+        let mut info = LogInfo::default();
+        let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
+        let mut slot: BTreeMap<u16, usize> = BTreeMap::new();
+        let records = ChunkFlattener::new_with_options(bytes, Options::IgnoreEndMagic.into())
+            .map_err(|e| LogError::NotMcap(e.to_string()))?;
+        let mut in_data = true;
+        for (i, rec) in records.enumerate() {
+            let rec = match rec {
+                Ok(r) => r,
+                Err(e) if i == 0 => return Err(LogError::NotMcap(e.to_string())),
+                Err(e) => {
+                    info.damaged = Some(e.to_string());
+                    break;
+                }
+            };
+            match rec {
+                Record::Header(h) => {
+                    info.profile = h.profile;
+                    info.library = h.library;
+                }
+                _ if i == 0 => return Err(LogError::NotMcap("no header record".into())),
+                Record::Schema { header, .. } if in_data => {
+                    schemas.insert(header.id, header.name);
+                }
+                Record::Channel(c) if in_data && !slot.contains_key(&c.id) => {
+                    slot.insert(c.id, info.topics.len());
+                    info.topics.push(TopicInfo {
+                        topic: c.topic,
+                        type_name: schemas.get(&c.schema_id).cloned().unwrap_or_default(),
+                        count: 0,
+                        first_ns: u64::MAX,
+                        last_ns: 0,
+                    });
+                }
+                Record::Message { header, .. } => {
+                    if let Some(&s) = slot.get(&header.channel_id) {
+                        let t = &mut info.topics[s];
+                        t.count += 1;
+                        t.first_ns = t.first_ns.min(header.log_time);
+                        t.last_ns = t.last_ns.max(header.log_time);
+                    }
+                    info.messages += 1;
+                    info.first_ns = Some(
+                        info.first_ns
+                            .map_or(header.log_time, |f| f.min(header.log_time)),
+                    );
+                    info.last_ns = Some(
+                        info.last_ns
+                            .map_or(header.log_time, |l| l.max(header.log_time)),
+                    );
+                }
+                Record::Metadata(m) if in_data => {
+                    info.metadata.insert(m.name, m.metadata);
+                }
+                Record::Attachment { header, .. } if in_data => info.attachments.push(header.name),
+                Record::DataEnd(_) => in_data = false,
+                Record::Footer(_) => info.finalized = true,
+                _ => {}
+            }
+        }
+        Ok(info)
+    }
+
+    fn stat(&self, key: &str) -> Option<&str> {
+        self.metadata
+            .get("quadsim.stats")
+            .and_then(|m| m.get(key))
+            .map(String::as_str)
+    }
+}
+
+fn secs(ns: u64) -> f64 {
+    ns as f64 * 1e-9
+}
+
+impl fmt::Display for LogInfo {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let state = match (&self.damaged, self.finalized) {
+            (Some(why), _) => format!("cut short, damaged tail ({why}); run `quadsim salvage`"),
+            (None, true) => "finalized".into(),
+            (None, false) => "cut short (no summary); run `quadsim salvage`".into(),
+        };
+        writeln!(f, "state:     {state}")?;
+        writeln!(f, "profile:   {} ({})", self.profile, self.library)?;
+        if let (Some(a), Some(b)) = (self.first_ns, self.last_ns) {
+            writeln!(
+                f,
+                "duration:  {:.3} s (log time {:.9} .. {:.9} s)",
+                secs(b - a),
+                secs(a),
+                secs(b)
+            )?;
+        }
+        writeln!(f, "messages:  {}", self.messages)?;
+        writeln!(f, "topics:")?;
+        let w = self.topics.iter().map(|t| t.topic.len()).max().unwrap_or(0);
+        let wt = self
+            .topics
+            .iter()
+            .map(|t| t.type_name.len())
+            .max()
+            .unwrap_or(0);
+        for t in &self.topics {
+            let rate = t.rate_hz().map_or("-".into(), |r| format!("{r:.2} Hz"));
+            writeln!(
+                f,
+                "  {:w$}  {:wt$}  {:>8} msgs  {rate}",
+                t.topic, t.type_name, t.count
+            )?;
+        }
+        if let Some(m) = self.metadata.get("quadsim") {
+            let get = |k: &str| m.get(k).map_or("?", String::as_str);
+            writeln!(
+                f,
+                "session:   {} mode, node {}, clock {}, period {} ns, seed {}",
+                get("mode"),
+                get("node"),
+                get("clock"),
+                get("period_ns"),
+                get("seed")
+            )?;
+        }
+        if self.metadata.contains_key("quadsim.stats") {
+            let s = |k: &str| self.stat(k).unwrap_or("-");
+            let us = |k: &str| {
+                self.stat(k)
+                    .and_then(|v| v.parse::<f64>().ok())
+                    .map_or("-".into(), |v| format!("{:.1} us", v / 1000.0))
+            };
+            writeln!(f, "timing:    {} ticks; lateness p50 {}, p99 {}, p99.9 {}, max {}; {} late ticks, {} skipped",
+                s("ticks"), us("lateness_p50_ns"), us("lateness_p99_ns"), us("lateness_p999_ns"),
+                us("lateness_max_ns"), s("late_ticks"), s("skipped"))?;
+            writeln!(
+                f,
+                "commands:  {} accepted, {} rejected; recorder dropped {}",
+                s("commands_accepted"),
+                s("commands_rejected"),
+                s("recorder_dropped")
+            )?;
+            let changes = self.stat("failsafe_changes").unwrap_or("");
+            let period: f64 = self
+                .metadata
+                .get("quadsim")
+                .and_then(|m| m.get("period_ns"))
+                .and_then(|p| p.parse().ok())
+                .unwrap_or(1e6);
+            if changes.is_empty() {
+                writeln!(f, "failsafe:  no events")?;
+            } else {
+                writeln!(f, "failsafe:")?;
+                for c in changes.split(',') {
+                    if let Some((tick, what)) = c.split_once(':') {
+                        let t = tick.parse::<f64>().unwrap_or(0.0) * period * 1e-9;
+                        writeln!(f, "  tick {tick} (sim {t:.3} s): {what}")?;
+                    }
+                }
+            }
+        } else {
+            writeln!(
+                f,
+                "timing:    no closing statistics (the session did not finish)"
+            )?;
+        }
+        if let Some(cfg) = self.metadata.get("quadsim").and_then(|m| m.get("config")) {
+            writeln!(f, "config:")?;
+            for line in cfg.lines() {
+                writeln!(f, "  {line}")?;
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::record::Recorder;
+    use crate::ros::msgs::PoseStamped;
+    use crate::ros::qos::Qos;
+    use crate::ros::schema;
+    use crate::time::SimTime;
+    use std::io::Cursor;
+
+    fn recording() -> Vec<u8> {
+        let mut rec = Recorder::new(Cursor::new(Vec::new())).unwrap();
+        let ch = rec
+            .add_topic("/quad/pose", &schema::POSE_STAMPED, &Qos::STATE)
+            .unwrap();
+        rec.metadata(
+            "quadsim",
+            [("period_ns".to_string(), "1000000".to_string())].into(),
+        )
+        .unwrap();
+        for k in 0..=1000u64 {
+            rec.write(
+                ch,
+                SimTime::from_nanos(k * 1_000_000),
+                &PoseStamped::default(),
+            )
+            .unwrap();
+            if k % 100 == 99 {
+                rec.flush().unwrap();
+            }
+        }
+        rec.metadata(
+            "quadsim.stats",
+            [
+                ("ticks".to_string(), "1000".to_string()),
+                (
+                    "failsafe_changes".to_string(),
+                    "500:Engaged,700:Cleared".to_string(),
+                ),
+            ]
+            .into(),
+        )
+        .unwrap();
+        rec.finish().unwrap().0.into_inner()
+    }
+
+    #[test]
+    fn counts_rates_and_events_of_a_finalized_file() {
+        let info = LogInfo::read(&recording()).unwrap();
+        assert!(info.finalized && info.damaged.is_none());
+        assert_eq!(info.profile, "ros2");
+        assert_eq!(info.messages, 1001);
+        let t = &info.topics[0];
+        assert_eq!(
+            (t.topic.as_str(), t.type_name.as_str(), t.count),
+            ("/quad/pose", "geometry_msgs/msg/PoseStamped", 1001)
+        );
+        assert!((t.rate_hz().unwrap() - 1000.0).abs() < 1e-9);
+        let text = info.to_string();
+        assert!(text.contains("tick 500 (sim 0.500 s): Engaged"), "{text}");
+        assert!(text.contains("duration:  1.000 s"), "{text}");
+    }
+
+    #[test]
+    fn a_cut_file_is_read_up_to_its_damage() {
+        let full = recording();
+        let info = LogInfo::read(&full[..full.len() / 2]).unwrap();
+        assert!(!info.finalized);
+        assert!(info.messages > 0 && info.messages < 1001);
+        assert!(info.to_string().contains("quadsim salvage"));
+        assert!(LogInfo::read(b"garbage").is_err());
+    }
+}

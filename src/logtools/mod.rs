@@ -1,0 +1,3 @@
+//! Log tools over quadsim's MCAP recordings: `info` (what a file holds).
+
+pub mod info;
