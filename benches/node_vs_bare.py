@@ -57,11 +57,25 @@ def peak_rss_mb(pid: int) -> float:
     return float("nan")
 
 
+SUBSCRIBER = """
+import sys, time
+sys.path.insert(0, sys.argv[1])
+from quadsim_dds.peer import Peer, reliable_qos
+from quadsim_dds import types as t
+with Peer(domain_id=int(sys.argv[2])) as peer:
+    readers = {n: peer.subscribe(n, ty, qos=reliable_qos()) for n, ty in [
+        ("pose", t.PoseStamped_), ("twist", t.TwistStamped_), ("odom", t.Odometry_),
+        ("/tf", t.TFMessage_), ("/diagnostics", t.DiagnosticArray_)]}
+    time.sleep(float(sys.argv[3]))
+    print({n: len(c) for n, c in readers.items()}, flush=True)
+"""
+
+
 def node_run(seconds: int, binary: Path) -> dict:
     from cyclonedds.core import Listener
     from cyclonedds.sub import DataReader
 
-    from quadsim_dds.peer import Peer, best_effort_qos, reliable_qos
+    from quadsim_dds.peer import Peer, best_effort_qos
     from quadsim_dds import types as t
 
     domain = 42
@@ -81,13 +95,14 @@ def node_run(seconds: int, binary: Path) -> dict:
             [str(binary), "run", "--record", str(rec), "--ros-args", *args],
             env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
         )
+        # Every topic is subscribed once: imu by the latency probe here, the rest by a separate
+        # peer process, so its Python work does not delay the probe's callbacks (one GIL each).
+        sub = subprocess.Popen(
+            [sys.executable, "-c", SUBSCRIBER, str(REPO / "tests" / "python"), str(domain),
+             str(seconds + 3)],
+            env=env, stdout=subprocess.PIPE, text=True,
+        )
         with Peer(domain_id=domain) as peer:
-            readers = {
-                name: peer.subscribe(name, typ, qos=reliable_qos())
-                for name, typ in [("pose", t.PoseStamped_), ("twist", t.TwistStamped_),
-                                  ("odom", t.Odometry_), ("/tf", t.TFMessage_),
-                                  ("/diagnostics", t.DiagnosticArray_)]
-            }
             # The latency probe: a listener timestamps IMU samples as they arrive.
             want = {"u": None, "sent": 0.0}
             lat: list[float] = []
@@ -101,6 +116,7 @@ def node_run(seconds: int, binary: Path) -> dict:
                     for s in reader.take(N=64):
                         if not isinstance(s, t.Imu_):
                             continue
+                        seen["imu"] += 1
                         with lock:
                             u = want["u"]
                             if u is not None and abs(s.linear_acceleration.z - u) < 1e-6:
@@ -109,7 +125,8 @@ def node_run(seconds: int, binary: Path) -> dict:
 
             imu_reader = DataReader(peer.dp, peer._topic("rt/quad/imu", t.Imu_),
                                     qos=best_effort_qos(), listener=OnImu())
-            assert peer.wait_for(lambda: len(readers["pose"]) > 100, timeout=15), "no poses"
+            seen = {"imu": 0}
+            assert peer.wait_for(lambda: seen["imu"] > 100, timeout=15), "no IMU samples"
             peer.wait_command_matched(reliable=True, timeout=5)
             t0 = time.perf_counter()
             c0 = cpu_ticks(node.pid)
@@ -124,8 +141,9 @@ def node_run(seconds: int, binary: Path) -> dict:
             c1 = cpu_ticks(node.pid)
             cpu = (c1 - c0) / os.sysconf("SC_CLK_TCK") / (time.perf_counter() - t0) * 100
             rss = peak_rss_mb(node.pid)
-            received = {n: len(c) for n, c in readers.items()}
+            imu_count = seen["imu"]
             del imu_reader
+        received = sub.communicate(timeout=30)[0].strip()
         node.send_signal(signal.SIGINT)
         out, _ = node.communicate(timeout=10)
     m = LATENESS.search(out)
@@ -139,6 +157,7 @@ def node_run(seconds: int, binary: Path) -> dict:
         "due": int(drift.group(1)), "ran": int(drift.group(2)), "drift": int(drift.group(3)),
         "dropped": int(dropped.group(1)), "cpu": cpu, "rss": rss, "received": received,
         "latency": (statistics.median(lat_ms), q(0.99), max(lat_ms), len(lat_ms), k),
+        "imu": imu_count,
     }
 
 
@@ -164,7 +183,8 @@ def main() -> None:
     print(f"node CPU: {n['cpu']:.1f} % of a core (target <= 25); peak RSS {n['rss']:.1f} MB (target <= 50)")
     print(f"command -> state latency: p50 {p50:.2f} ms, p99 {p99:.2f} ms, max {mx:.2f} ms over {count}/{sent} steps "
           f"(targets 1.5 / 3 ms)")
-    print(f"peer received (reliable readers): {n['received']}")
+    print(f"subscriber peer received (reliable readers, while the node ran): {n['received']}; "
+          f"the probe's best-effort imu reader: {n['imu']}")
 
 
 if __name__ == "__main__":
