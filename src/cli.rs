@@ -38,6 +38,12 @@ pub enum Cmd {
         /// The recording.
         file: PathBuf,
     },
+    /// Re-run the simulation a recording came from (config, initial state, seed, commands at
+    /// their ticks) and compare the state streams; exits non-zero at the first divergence.
+    Resim {
+        /// The recording.
+        file: PathBuf,
+    },
     /// Rewrite a recording that was cut short (e.g. by SIGKILL) into a finalized MCAP.
     Salvage {
         /// The damaged recording.

@@ -70,6 +70,28 @@ fn run(cli: cli::Cli, ros_args: &[String]) -> Result<ExitCode> {
             );
             Ok(ExitCode::SUCCESS)
         }
+        cli::Cmd::Resim { file } => {
+            let data =
+                std::fs::read(&file).with_context(|| format!("cannot read {}", file.display()))?;
+            let r = quadsim::logtools::resim::resim(&data)
+                .with_context(|| file.display().to_string())?;
+            match r.divergence {
+                None => {
+                    println!(
+                        "resim: bit-identical: {} ticks, {} state messages ({} run)",
+                        r.ticks, r.messages, r.mode
+                    );
+                    Ok(ExitCode::SUCCESS)
+                }
+                Some(d) => {
+                    println!(
+                        "resim: DIVERGED at tick {} on {} field {}: recorded {} vs resimulated {} ({} messages identical before it)",
+                        d.tick, d.topic, d.field, d.recorded, d.resimulated, r.messages
+                    );
+                    Ok(ExitCode::FAILURE)
+                }
+            }
+        }
         cli::Cmd::Salvage { input, output } => salvage(&input, &output).map(|()| ExitCode::SUCCESS),
     }
 }

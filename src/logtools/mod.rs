@@ -1,3 +1,4 @@
 //! Log tools over quadsim's MCAP recordings: `info` (what a file holds).
 
 pub mod info;
+pub mod resim;

@@ -154,6 +154,11 @@ impl Session {
         self.tick
     }
 
+    /// The state messages of the current tick (what was published and recorded).
+    pub fn state_messages(&self) -> &StateMessages {
+        &self.msgs
+    }
+
     pub fn period_ns(&self) -> u64 {
         self.period_ns
     }
