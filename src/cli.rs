@@ -38,6 +38,23 @@ pub enum Cmd {
         /// The recording.
         file: PathBuf,
     },
+    /// Republish a recording's topics over DDS with their recorded timing (like ros2 bag play).
+    Replay {
+        /// The recording.
+        file: PathBuf,
+        /// Playback speed (1 = as recorded).
+        #[arg(long, default_value_t = 1.0)]
+        rate: f64,
+        /// Start again at the end, until Ctrl-C.
+        #[arg(long = "loop")]
+        repeat: bool,
+        /// Only these topics (default: all).
+        #[arg(long, num_args = 1..)]
+        topics: Vec<String>,
+        /// Also publish /clock with the recorded time (for use_sim_time subscribers).
+        #[arg(long)]
+        clock: bool,
+    },
     /// Re-run the simulation a recording came from (config, initial state, seed, commands at
     /// their ticks) and compare the state streams; exits non-zero at the first divergence.
     Resim {

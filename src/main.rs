@@ -70,6 +70,42 @@ fn run(cli: cli::Cli, ros_args: &[String]) -> Result<ExitCode> {
             );
             Ok(ExitCode::SUCCESS)
         }
+        cli::Cmd::Replay {
+            file,
+            rate,
+            repeat,
+            topics,
+            clock,
+        } => {
+            anyhow::ensure!(
+                rate.is_finite() && rate > 0.0,
+                "--rate must be a positive number (got {rate})"
+            );
+            let data =
+                std::fs::read(&file).with_context(|| format!("cannot read {}", file.display()))?;
+            let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+            for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+                signal_hook::flag::register(sig, stop.clone())?;
+            }
+            let opts = quadsim::logtools::replay::ReplayOptions {
+                rate,
+                repeat,
+                topics,
+                clock,
+                domain_id: quadsim::ros::node::domain_from_env()?,
+            };
+            let r = quadsim::logtools::replay::replay(&data, &opts, &stop)
+                .with_context(|| file.display().to_string())?;
+            println!(
+                "replay: {} messages published ({} errors) in {} pass(es); lateness p99 {:.1} us, max {:.1} us",
+                r.published,
+                r.errors,
+                r.passes,
+                r.late_p99_ns as f64 / 1000.0,
+                r.late_max_ns as f64 / 1000.0
+            );
+            Ok(ExitCode::SUCCESS)
+        }
         cli::Cmd::Resim { file } => {
             let data =
                 std::fs::read(&file).with_context(|| format!("cannot read {}", file.display()))?;
@@ -144,15 +180,7 @@ fn node(
             .with_context(|| format!("params file {}", f.display()))?;
     }
     cfg = cfg.overlay_params(&ros.params)?;
-    let domain_id = match std::env::var("ROS_DOMAIN_ID") {
-        Ok(v) if !v.trim().is_empty() => v
-            .trim()
-            .parse::<u16>()
-            .ok()
-            .filter(|d| *d <= 232)
-            .with_context(|| format!("ROS_DOMAIN_ID must be 0..=232 (got {v:?})"))?,
-        _ => 0,
-    };
+    let domain_id = quadsim::ros::node::domain_from_env()?;
     let identity = NodeIdentity {
         namespace: absolute_namespace(ros.namespace.as_deref().unwrap_or(DEFAULT_NAMESPACE)),
         name: ros.node_name.unwrap_or_else(|| NODE_NAME.to_string()),

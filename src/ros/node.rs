@@ -76,13 +76,28 @@ pub fn absolute_namespace(ns: &str) -> String {
 pub enum NodeError {
     #[error("DDS: {0}")]
     Dds(String),
+    #[error("ROS_DOMAIN_ID must be 0..=232 (got {0:?})")]
+    DomainId(String),
 }
 
-fn dds<E: std::fmt::Debug>(what: &str) -> impl FnOnce(E) -> NodeError + '_ {
+/// The DDS domain from `ROS_DOMAIN_ID` (0 when unset or empty), as rcl reads it.
+pub fn domain_from_env() -> Result<u16, NodeError> {
+    match std::env::var("ROS_DOMAIN_ID") {
+        Ok(v) if !v.trim().is_empty() => v
+            .trim()
+            .parse::<u16>()
+            .ok()
+            .filter(|d| *d <= 232)
+            .ok_or(NodeError::DomainId(v)),
+        _ => Ok(0),
+    }
+}
+
+pub(crate) fn dds<E: std::fmt::Debug>(what: &str) -> impl FnOnce(E) -> NodeError + '_ {
     move |e| NodeError::Dds(format!("{what}: {e:?}"))
 }
 
-fn profile(q: &Qos) -> QosProfile {
+pub(crate) fn profile(q: &Qos) -> QosProfile {
     QosProfile::publisher_default()
         .reliability(match q.reliability {
             // Fail at once when a stalled reliable reader fills the send window: the DDS
@@ -102,7 +117,7 @@ fn profile(q: &Qos) -> QosProfile {
 }
 
 /// Splits `/a/b/name` into (`/a/b`, `name`), `/name` into (`/`, `name`).
-fn split_name(topic: &str) -> (&str, &str) {
+pub(crate) fn split_name(topic: &str) -> (&str, &str) {
     match topic.rsplit_once('/') {
         Some(("", base)) => ("/", base),
         Some((ns, base)) => (ns, base),

@@ -1,0 +1,264 @@
+//! `quadsim replay FILE`: republishes a recording's topics over DDS with their recorded timing,
+//! like `ros2 bag play`. Messages go out as recorded (their CDR bytes untouched), paced by
+//! absolute deadlines on the monotonic clock: message i at `start + (log_time_i − t0) / rate`.
+
+use mcap::read::{ChunkFlattener, Options};
+use mcap::records::Record;
+use ros2_client::{
+    Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, Publisher,
+};
+use serde::ser::SerializeTuple;
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use crate::ros::msgs::{Clock, Time};
+use crate::ros::node::{dds, profile, split_name, NodeError};
+use crate::ros::qos::{Durability, Qos, Reliability};
+use crate::runtime::os;
+use crate::time::SimTime;
+
+/// A recorded message body, published as is: serializes to exactly its bytes.
+#[derive(Clone, Debug)]
+struct RawCdr(Vec<u8>);
+
+impl serde::Serialize for RawCdr {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        // A tuple of bytes is written byte by byte, without a length: the body itself. It was
+        // aligned from offset 0 when recorded and is written from offset 0 here.
+        let mut t = s.serialize_tuple(self.0.len())?;
+        for b in &self.0 {
+            t.serialize_element(b)?;
+        }
+        t.end()
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for RawCdr {
+    fn deserialize<D: serde::Deserializer<'de>>(_: D) -> Result<Self, D::Error> {
+        Err(serde::de::Error::custom("replay only publishes"))
+    }
+}
+
+impl ros2_client::Message for RawCdr {}
+
+/// What to replay and how.
+#[derive(Clone, Debug)]
+pub struct ReplayOptions {
+    /// Playback speed (1 = recorded timing).
+    pub rate: f64,
+    /// Start again at the end, until stopped.
+    pub repeat: bool,
+    /// Only these topics (all when empty).
+    pub topics: Vec<String>,
+    /// Publish `/clock` with the recorded time (for `use_sim_time` subscribers).
+    pub clock: bool,
+    pub domain_id: u16,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ReplayError {
+    #[error("not a readable MCAP: {0}")]
+    NotMcap(String),
+    #[error("nothing to replay (topics: {0:?})")]
+    Empty(Vec<String>),
+    #[error("{0}")]
+    Node(#[from] NodeError),
+}
+
+/// What was replayed.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ReplayReport {
+    pub published: u64,
+    pub errors: u64,
+    /// Late publications: p99 and max lateness behind their deadline [ns].
+    pub late_p99_ns: u64,
+    pub late_max_ns: u64,
+    pub passes: u64,
+}
+
+struct Channel {
+    topic: String,
+    type_name: String,
+    qos: Qos,
+}
+
+fn qos_of(metadata: &BTreeMap<String, String>) -> Qos {
+    let offered = metadata
+        .get("offered_qos_profiles")
+        .map_or("", String::as_str);
+    Qos {
+        reliability: if offered.contains("reliability: best_effort") {
+            Reliability::BestEffort
+        } else {
+            Reliability::Reliable
+        },
+        durability: Durability::Volatile,
+        depth: 10,
+    }
+}
+
+/// (channel id, log_time, body without its 4-byte encapsulation header), by log_time.
+type Messages = Vec<(u16, u64, Vec<u8>)>;
+
+fn read(bytes: &[u8], only: &[String]) -> Result<(BTreeMap<u16, Channel>, Messages), ReplayError> {
+    let mut schemas = BTreeMap::new();
+    let mut channels = BTreeMap::new();
+    let mut msgs: Messages = Vec::new();
+    let records = ChunkFlattener::new_with_options(bytes, Options::IgnoreEndMagic.into())
+        .map_err(|e| ReplayError::NotMcap(e.to_string()))?;
+    for r in records {
+        match r {
+            Ok(Record::Schema { header, .. }) => {
+                schemas.insert(header.id, header.name);
+            }
+            Ok(Record::Channel(c)) if only.is_empty() || only.contains(&c.topic) => {
+                if let Some(t) = schemas.get(&c.schema_id) {
+                    channels.insert(
+                        c.id,
+                        Channel {
+                            topic: c.topic.clone(),
+                            type_name: t.clone(),
+                            qos: qos_of(&c.metadata),
+                        },
+                    );
+                }
+            }
+            Ok(Record::Message { header, data }) if data.len() >= 4 => {
+                if channels.contains_key(&header.channel_id) {
+                    msgs.push((header.channel_id, header.log_time, data[4..].to_vec()));
+                }
+            }
+            Ok(Record::DataEnd(_)) | Err(_) => break,
+            Ok(_) => {}
+        }
+    }
+    msgs.sort_by_key(|m| m.1);
+    if msgs.is_empty() {
+        return Err(ReplayError::Empty(only.to_vec()));
+    }
+    Ok((channels, msgs))
+}
+
+/// Replays `bytes` until done (or, with `repeat`, until `stop`).
+pub fn replay(
+    bytes: &[u8],
+    opts: &ReplayOptions,
+    stop: &AtomicBool,
+) -> Result<ReplayReport, ReplayError> {
+    let (channels, msgs) = read(bytes, &opts.topics)?;
+    let ctx = Context::with_options(ContextOptions::new().domain_id(opts.domain_id))
+        .map_err(dds("context"))?;
+    let mut node = ctx
+        .new_node(
+            NodeName::new("/", "quadsim_replay").map_err(dds("node name"))?,
+            NodeOptions::new().start_parameter_services(false),
+        )
+        .map_err(dds("node"))?;
+    let mut pubs: BTreeMap<u16, Publisher<RawCdr>> = BTreeMap::new();
+    for (id, c) in &channels {
+        let (pkg, ty) = c
+            .type_name
+            .split_once("/msg/")
+            .ok_or_else(|| NodeError::Dds(format!("type {} is not pkg/msg/Type", c.type_name)))?;
+        let (ns, base) = split_name(&c.topic);
+        let p = profile(&c.qos);
+        let t = node
+            .create_topic(
+                &Name::new(ns, base).map_err(dds(&c.topic))?,
+                MessageTypeName::new(pkg, ty),
+                &p,
+            )
+            .map_err(dds(&c.topic))?;
+        pubs.insert(
+            *id,
+            node.create_publisher(&t, Some(p)).map_err(dds(&c.topic))?,
+        );
+    }
+    let clock_pub: Option<Publisher<Clock>> = if opts.clock {
+        let p = profile(&Qos {
+            reliability: Reliability::BestEffort,
+            durability: Durability::Volatile,
+            depth: 1,
+        });
+        let t = node
+            .create_topic(
+                &Name::new("/", "clock").map_err(dds("/clock"))?,
+                MessageTypeName::new("rosgraph_msgs", "Clock"),
+                &p,
+            )
+            .map_err(dds("/clock"))?;
+        Some(node.create_publisher(&t, Some(p)).map_err(dds("/clock"))?)
+    } else {
+        None
+    };
+    // Give subscribers a moment to match before the first message, as ros2 bag play does.
+    std::thread::sleep(std::time::Duration::from_millis(500));
+
+    let mut report = ReplayReport::default();
+    let mut late = crate::runtime::stats::Histogram::default();
+    let t0 = msgs[0].1;
+    let mut last_clock = None;
+    'passes: loop {
+        let start = os::monotonic_ns();
+        for (id, t, body) in &msgs {
+            if stop.load(Ordering::Relaxed) {
+                break 'passes;
+            }
+            let deadline = start + ((t - t0) as f64 / opts.rate) as u64;
+            os::sleep_until(deadline);
+            late.record(os::monotonic_ns().saturating_sub(deadline));
+            if let Some(c) = &clock_pub {
+                if last_clock != Some(*t) {
+                    let _ = c.publish(Clock {
+                        clock: Time::from(SimTime::from_nanos(*t)),
+                    });
+                    last_clock = Some(*t);
+                }
+            }
+            match pubs[id].publish(RawCdr(body.clone())) {
+                Ok(()) => report.published += 1,
+                Err(_) => report.errors += 1,
+            }
+        }
+        report.passes += 1;
+        if !opts.repeat {
+            break;
+        }
+    }
+    let p = late.percentiles();
+    report.late_p99_ns = p.p99_ns;
+    report.late_max_ns = p.max_ns;
+    // Let reliable readers fetch what was just sent before the writers go.
+    std::thread::sleep(std::time::Duration::from_millis(200));
+    drop(pubs);
+    drop(clock_pub);
+    drop(node);
+    drop(ctx);
+    Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ros::msgs::{from_cdr, to_cdr, Imu, PoseStamped};
+
+    #[test]
+    fn raw_bodies_serialize_to_exactly_their_bytes() {
+        let mut m = PoseStamped::default();
+        m.header.frame_id = "world".into();
+        m.pose.position.z = 2.5;
+        let mut cdr = Vec::new();
+        to_cdr(&m, &mut cdr);
+        let mut again = Vec::new();
+        to_cdr(&RawCdr(cdr[4..].to_vec()), &mut again);
+        assert_eq!(again, cdr);
+        assert_eq!(from_cdr::<PoseStamped>(&again).unwrap(), m);
+        let mut imu = Imu::default();
+        imu.header.frame_id = "base_link".into();
+        let mut a = Vec::new();
+        to_cdr(&imu, &mut a);
+        let mut b = Vec::new();
+        to_cdr(&RawCdr(a[4..].to_vec()), &mut b);
+        assert_eq!(a, b);
+    }
+}
