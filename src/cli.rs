@@ -55,6 +55,21 @@ pub enum Cmd {
         #[arg(long)]
         clock: bool,
     },
+    /// Draw the seed's five-panel figure (position, attitude quaternion, Euler angles, velocity,
+    /// body rates against time) as a PNG, and optionally export the same columns as CSV.
+    Plot {
+        /// The recording.
+        file: PathBuf,
+        /// The PNG to write.
+        #[arg(short = 'o', long = "output")]
+        output: PathBuf,
+        /// Figure size in pixels, WIDTHxHEIGHT.
+        #[arg(long, default_value = "900x800")]
+        size: String,
+        /// Also write the plotted columns to this CSV file.
+        #[arg(long)]
+        csv: Option<PathBuf>,
+    },
     /// Re-run the simulation a recording came from (config, initial state, seed, commands at
     /// their ticks) and compare the state streams; exits non-zero at the first divergence.
     Resim {

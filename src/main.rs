@@ -106,6 +106,36 @@ fn run(cli: cli::Cli, ros_args: &[String]) -> Result<ExitCode> {
             );
             Ok(ExitCode::SUCCESS)
         }
+        cli::Cmd::Plot {
+            file,
+            output,
+            size,
+            csv,
+        } => {
+            use quadsim::logtools::plot;
+            let (w, h) = size
+                .split_once('x')
+                .and_then(|(w, h)| Some((w.parse::<usize>().ok()?, h.parse::<usize>().ok()?)))
+                .with_context(|| {
+                    format!("--size must be WIDTHxHEIGHT, e.g. 900x800 (got {size:?})")
+                })?;
+            let data =
+                std::fs::read(&file).with_context(|| format!("cannot read {}", file.display()))?;
+            let rows = plot::rows(&data, &quadsim::ros::topics::Topics::default())
+                .with_context(|| file.display().to_string())?;
+            std::fs::write(&output, plot::figure(&rows, w, h)?)
+                .with_context(|| format!("cannot write {}", output.display()))?;
+            if let Some(c) = &csv {
+                std::fs::write(c, plot::csv(&rows))
+                    .with_context(|| format!("cannot write {}", c.display()))?;
+            }
+            println!(
+                "plot: {} samples, {w}x{h} -> {}",
+                rows.len(),
+                output.display()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
         cli::Cmd::Resim { file } => {
             let data =
                 std::fs::read(&file).with_context(|| format!("cannot read {}", file.display()))?;

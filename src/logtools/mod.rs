@@ -1,5 +1,8 @@
 //! Log tools over quadsim's MCAP recordings: `info` (what a file holds).
 
+pub mod canvas;
+mod font;
 pub mod info;
+pub mod plot;
 pub mod replay;
 pub mod resim;
