@@ -194,6 +194,9 @@ pub fn replay(
     // Give subscribers a moment to match before the first message, as ros2 bag play does.
     std::thread::sleep(std::time::Duration::from_millis(500));
 
+    // The same pacing tools as the node's loop; without privileges they just stay off.
+    let _ = os::set_timer_slack_ns(1);
+    let _ = os::set_fifo_priority(crate::config::RealtimeParams::default().priority);
     let mut report = ReplayReport::default();
     let mut late = crate::runtime::stats::Histogram::default();
     let t0 = msgs[0].1;
