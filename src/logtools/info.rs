@@ -228,47 +228,16 @@ impl fmt::Display for LogInfo {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::record::Recorder;
-    use crate::ros::msgs::PoseStamped;
-    use crate::ros::qos::Qos;
-    use crate::ros::schema;
-    use crate::time::SimTime;
-    use std::io::Cursor;
 
     fn recording() -> Vec<u8> {
-        let mut rec = Recorder::new(Cursor::new(Vec::new())).unwrap();
-        let ch = rec
-            .add_topic("/quad/pose", &schema::POSE_STAMPED, &Qos::STATE)
-            .unwrap();
-        rec.metadata(
-            "quadsim",
-            [("period_ns".to_string(), "1000000".to_string())].into(),
+        crate::record::pose_recording(
+            1001,
+            &[("period_ns", "1000000")],
+            &[
+                ("ticks", "1000"),
+                ("failsafe_changes", "500:Engaged,700:Cleared"),
+            ],
         )
-        .unwrap();
-        for k in 0..=1000u64 {
-            rec.write(
-                ch,
-                SimTime::from_nanos(k * 1_000_000),
-                &PoseStamped::default(),
-            )
-            .unwrap();
-            if k % 100 == 99 {
-                rec.flush().unwrap();
-            }
-        }
-        rec.metadata(
-            "quadsim.stats",
-            [
-                ("ticks".to_string(), "1000".to_string()),
-                (
-                    "failsafe_changes".to_string(),
-                    "500:Engaged,700:Cleared".to_string(),
-                ),
-            ]
-            .into(),
-        )
-        .unwrap();
-        rec.finish().unwrap().0.into_inner()
     }
 
     #[test]

@@ -11,3 +11,38 @@ pub use salvage::{salvage, SalvageReport};
 pub use session::{Dropped, Extras, SessionLog};
 pub use thread::{Batch, RecorderThread, WriterGone};
 pub use writer::{ChannelId, RecordError, RecordStats, Recorder};
+
+/// Test fixture: `n` PoseStamped on `/quad/pose` at 1 kHz, a chunk closed every 100 messages (as
+/// the node flushes), the `quadsim` metadata first and `quadsim.stats` (when given) last.
+#[cfg(test)]
+pub(crate) fn pose_recording(n: u64, metadata: &[(&str, &str)], stats: &[(&str, &str)]) -> Vec<u8> {
+    use crate::ros::msgs::PoseStamped;
+    use crate::ros::qos::Qos;
+    use crate::ros::schema;
+    use crate::time::SimTime;
+    let map = |kv: &[(&str, &str)]| {
+        kv.iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect()
+    };
+    let mut rec = Recorder::new(std::io::Cursor::new(Vec::new())).unwrap();
+    let ch = rec
+        .add_topic("/quad/pose", &schema::POSE_STAMPED, &Qos::STATE)
+        .unwrap();
+    rec.metadata("quadsim", map(metadata)).unwrap();
+    for k in 0..n {
+        rec.write(
+            ch,
+            SimTime::from_nanos(k * 1_000_000),
+            &PoseStamped::default(),
+        )
+        .unwrap();
+        if k % 100 == 99 {
+            rec.flush().unwrap();
+        }
+    }
+    if !stats.is_empty() {
+        rec.metadata("quadsim.stats", map(stats)).unwrap();
+    }
+    rec.finish().unwrap().0.into_inner()
+}

@@ -87,33 +87,10 @@ pub fn salvage<W: Write + Seek>(input: &[u8], out: W) -> Result<(W, SalvageRepor
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::record::Recorder;
-    use crate::ros::msgs::PoseStamped;
-    use crate::ros::qos::Qos;
-    use crate::ros::schema;
-    use crate::time::SimTime;
     use std::io::Cursor;
 
-    /// A recording of `n` poses with a chunk closed every 100, as the node writes them.
     fn recording(n: u64) -> Vec<u8> {
-        let mut rec = Recorder::new(Cursor::new(Vec::new())).unwrap();
-        let ch = rec
-            .add_topic("/quad/pose", &schema::POSE_STAMPED, &Qos::STATE)
-            .unwrap();
-        rec.metadata("quadsim", [("k".to_string(), "v".to_string())].into())
-            .unwrap();
-        for k in 0..n {
-            rec.write(
-                ch,
-                SimTime::from_nanos(k * 1_000_000),
-                &PoseStamped::default(),
-            )
-            .unwrap();
-            if k % 100 == 99 {
-                rec.flush().unwrap();
-            }
-        }
-        rec.finish().unwrap().0.into_inner()
+        crate::record::pose_recording(n, &[("k", "v")], &[])
     }
 
     #[test]
