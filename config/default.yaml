@@ -52,7 +52,10 @@ quadsim:
         motor: 100.0           # [N] |F_i| in motors mode
 
     qos:                       # reliability: reliable | best_effort; durability: volatile | transient_local
-      state: {reliability: reliable, durability: volatile, depth: 10}       # pose, twist, odom, imu
+      pose: {reliability: reliable, durability: volatile, depth: 10}   # state topics: match reliable
+      twist: {reliability: reliable, durability: volatile, depth: 10}  # and best-effort readers;
+      odom: {reliability: reliable, durability: volatile, depth: 10}   # never transient_local
+      imu: {reliability: reliable, durability: volatile, depth: 10}
       tf: {reliability: reliable, durability: volatile, depth: 100}
       clock: {reliability: best_effort, durability: volatile, depth: 1}
       diagnostics: {reliability: reliable, durability: volatile, depth: 10}

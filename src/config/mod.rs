@@ -83,8 +83,12 @@ impl Default for CommandParams {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct QosParams {
-    /// pose, twist, odom, imu. Default reliable, volatile, depth 10.
-    pub state: Qos,
+    /// The state topics, each: default reliable, volatile, depth 10 (matches reliable and
+    /// best-effort subscribers). Never transient-local at 1 kHz.
+    pub pose: Qos,
+    pub twist: Qos,
+    pub odom: Qos,
+    pub imu: Qos,
     /// `/tf`. Default reliable, volatile, depth 100.
     pub tf: Qos,
     /// `/clock`. Default best effort, volatile, depth 1 (as rclpy's clock subscription expects).
@@ -103,7 +107,10 @@ impl Default for QosParams {
             depth,
         };
         QosParams {
-            state: Qos::STATE,
+            pose: Qos::STATE,
+            twist: Qos::STATE,
+            odom: Qos::STATE,
+            imu: Qos::STATE,
             tf: q(Reliability::Reliable, 100),
             clock: q(Reliability::BestEffort, 1),
             diagnostics: q(Reliability::Reliable, 10),

@@ -101,7 +101,10 @@ impl Config {
 
         let q = &self.qos;
         for (name, qos) in [
-            ("state", &q.state),
+            ("pose", &q.pose),
+            ("twist", &q.twist),
+            ("odom", &q.odom),
+            ("imu", &q.imu),
             ("tf", &q.tf),
             ("clock", &q.clock),
             ("diagnostics", &q.diagnostics),
@@ -113,11 +116,18 @@ impl Config {
                 format_args!("must be >= 1 (got {})", qos.depth),
             );
         }
-        c.check(
-            q.state.durability != Durability::TransientLocal,
-            key("qos.state.durability"),
-            "must be volatile: a transient-local 1 kHz writer keeps thousands of samples",
-        );
+        for (name, qos) in [
+            ("pose", &q.pose),
+            ("twist", &q.twist),
+            ("odom", &q.odom),
+            ("imu", &q.imu),
+        ] {
+            c.check(
+                qos.durability != Durability::TransientLocal,
+                key(&format!("qos.{name}.durability")),
+                "must be volatile: a transient-local 1 kHz writer keeps thousands of samples",
+            );
+        }
 
         c.check(
             self.realtime.priority <= 99,

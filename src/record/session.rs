@@ -71,10 +71,10 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
             &qos.diagnostics,
         )?;
         let ch = Channels {
-            pose: rec.add_topic(&topics.pose, &schema::POSE_STAMPED, &qos.state)?,
-            twist: rec.add_topic(&topics.twist, &schema::TWIST_STAMPED, &qos.state)?,
-            odom: rec.add_topic(&topics.odom, &schema::ODOMETRY, &qos.state)?,
-            imu: rec.add_topic(&topics.imu, &schema::IMU, &qos.state)?,
+            pose: rec.add_topic(&topics.pose, &schema::POSE_STAMPED, &qos.pose)?,
+            twist: rec.add_topic(&topics.twist, &schema::TWIST_STAMPED, &qos.twist)?,
+            odom: rec.add_topic(&topics.odom, &schema::ODOMETRY, &qos.odom)?,
+            imu: rec.add_topic(&topics.imu, &schema::IMU, &qos.imu)?,
             cmd: rec.add_topic(&topics.cmd, &schema::COMMAND, &qos.cmd)?,
             tf,
             clock,

@@ -184,10 +184,10 @@ fn create(
             .map_err(dds(&topics.cmd))?
     };
     Ok(Entities {
-        pose: publisher!(&topics.pose, "geometry_msgs", "PoseStamped", &qos.state),
-        twist: publisher!(&topics.twist, "geometry_msgs", "TwistStamped", &qos.state),
-        odom: publisher!(&topics.odom, "nav_msgs", "Odometry", &qos.state),
-        imu: publisher!(&topics.imu, "sensor_msgs", "Imu", &qos.state),
+        pose: publisher!(&topics.pose, "geometry_msgs", "PoseStamped", &qos.pose),
+        twist: publisher!(&topics.twist, "geometry_msgs", "TwistStamped", &qos.twist),
+        odom: publisher!(&topics.odom, "nav_msgs", "Odometry", &qos.odom),
+        imu: publisher!(&topics.imu, "sensor_msgs", "Imu", &qos.imu),
         tf: publisher!(&topics.tf, "tf2_msgs", "TFMessage", &qos.tf),
         clock: publisher!(&topics.clock, "rosgraph_msgs", "Clock", &qos.clock),
         diagnostics: publisher!(

@@ -1,5 +1,5 @@
-# expect: quadsim.ros__parameters.qos.state.durability: must be volatile
+# expect: quadsim.ros__parameters.qos.imu.durability: must be volatile
 quadsim:
   ros__parameters:
     qos:
-      state: {reliability: reliable, durability: transient_local, depth: 10}
+      imu: {reliability: reliable, durability: transient_local, depth: 10}
