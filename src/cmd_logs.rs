@@ -1,0 +1,132 @@
+//! The log-tool subcommands: info, replay, resim, plot, salvage.
+
+use anyhow::{Context, Result};
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+fn read(file: &Path) -> Result<Vec<u8>> {
+    std::fs::read(file).with_context(|| format!("cannot read {}", file.display()))
+}
+
+pub fn info(file: &Path) -> Result<ExitCode> {
+    let data = read(file)?;
+    let info = quadsim::logtools::info::LogInfo::read(&data)
+        .with_context(|| file.display().to_string())?;
+    // A closed pipe (`quadsim info f | head`) is not an error worth a panic.
+    let _ = write!(
+        std::io::stdout().lock(),
+        "file:      {}\n{info}",
+        file.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn replay(
+    file: &Path,
+    rate: f64,
+    repeat: bool,
+    topics: Vec<String>,
+    clock: bool,
+) -> Result<ExitCode> {
+    anyhow::ensure!(
+        rate.is_finite() && rate > 0.0,
+        "--rate must be a positive number (got {rate})"
+    );
+    let data = read(file)?;
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, stop.clone())?;
+    }
+    let opts = quadsim::logtools::replay::ReplayOptions {
+        rate,
+        repeat,
+        topics,
+        clock,
+        domain_id: quadsim::ros::node::domain_from_env()?,
+    };
+    let r = quadsim::logtools::replay::replay(&data, &opts, &stop)
+        .with_context(|| file.display().to_string())?;
+    println!(
+        "replay: {} messages published ({} errors) in {} pass(es); lateness p99 {:.1} us, max {:.1} us",
+        r.published,
+        r.errors,
+        r.passes,
+        r.late_p99_ns as f64 / 1000.0,
+        r.late_max_ns as f64 / 1000.0
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn plot(file: &Path, output: &Path, size: &str, csv: Option<&PathBuf>) -> Result<ExitCode> {
+    use quadsim::logtools::plot;
+    let (w, h) = size
+        .split_once('x')
+        .and_then(|(w, h)| Some((w.parse::<usize>().ok()?, h.parse::<usize>().ok()?)))
+        .with_context(|| format!("--size must be WIDTHxHEIGHT, e.g. 900x800 (got {size:?})"))?;
+    let data = read(file)?;
+    let rows = plot::rows(&data, &quadsim::ros::topics::Topics::default())
+        .with_context(|| file.display().to_string())?;
+    std::fs::write(output, plot::figure(&rows, w, h)?)
+        .with_context(|| format!("cannot write {}", output.display()))?;
+    if let Some(c) = &csv {
+        std::fs::write(c, plot::csv(&rows))
+            .with_context(|| format!("cannot write {}", c.display()))?;
+    }
+    println!(
+        "plot: {} samples, {w}x{h} -> {}",
+        rows.len(),
+        output.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn resim(file: &Path) -> Result<ExitCode> {
+    let data = read(file)?;
+    let r = quadsim::logtools::resim::resim(&data).with_context(|| file.display().to_string())?;
+    match r.divergence {
+        None => {
+            println!(
+                "resim: bit-identical: {} ticks, {} state messages ({} run)",
+                r.ticks, r.messages, r.mode
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Some(d) => {
+            println!(
+                "resim: DIVERGED at tick {} on {} field {}: recorded {} vs resimulated {} ({} messages identical before it)",
+                d.tick, d.topic, d.field, d.recorded, d.resimulated, r.messages
+            );
+            Ok(ExitCode::FAILURE)
+        }
+    }
+}
+
+pub fn salvage(input: &Path, output: &Path) -> Result<()> {
+    let data = read(input)?;
+    if input.canonicalize().ok() == output.canonicalize().ok() {
+        anyhow::bail!("salvage writes a new file: OUTPUT must differ from INPUT");
+    }
+    let out =
+        File::create(output).with_context(|| format!("cannot create {}", output.display()))?;
+    let (w, report) = quadsim::record::salvage(&data, BufWriter::new(out))?;
+    w.into_inner()
+        .map_err(|e| e.into_error())
+        .and_then(|f| f.sync_all())
+        .with_context(|| format!("cannot write {}", output.display()))?;
+    let last = report
+        .last_log_time
+        .map_or("none".into(), |t| format!("{:.3} s", t as f64 * 1e-9));
+    println!(
+        "salvaged {} messages (last log time {last}) into {}; {}",
+        report.messages,
+        output.display(),
+        match &report.stopped_at {
+            None if report.complete => "the input was already complete".to_string(),
+            None => "the input ended cleanly after its last record".to_string(),
+            Some(why) => format!("the damaged tail was dropped ({why})"),
+        }
+    );
+    Ok(())
+}

@@ -1,0 +1,137 @@
+//! `quadsim run`: ROS arguments and config layering, then the node, then its exit summary.
+
+use anyhow::{Context, Result};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::SystemTime;
+
+use quadsim::config::NODE_NAME;
+use quadsim::ros::args::RosArgs;
+use quadsim::ros::node::{absolute_namespace, NodeIdentity};
+use quadsim::ros::topics::DEFAULT_NAMESPACE;
+use quadsim::runtime::launch::{self, NodeSetup, NodeSummary};
+use quadsim::time::SimTime;
+
+use crate::cmd_sim::{load_config, utc_stamp};
+
+pub fn node(
+    config: Option<&Path>,
+    duration: Option<f64>,
+    record: Option<PathBuf>,
+    no_record: bool,
+    ros_args: &[String],
+) -> Result<ExitCode> {
+    let ros = RosArgs::parse(ros_args)?;
+    if !ros.remaps.is_empty() {
+        anyhow::bail!("topic remapping is not supported (got {:?})", ros.remaps);
+    }
+    let mut cfg = load_config(config)?;
+    for f in &ros.params_files {
+        let text = std::fs::read_to_string(f)
+            .with_context(|| format!("cannot read params file {}", f.display()))?;
+        cfg = cfg
+            .overlay_params_file(&text)
+            .with_context(|| format!("params file {}", f.display()))?;
+    }
+    cfg = cfg.overlay_params(&ros.params)?;
+    let domain_id = quadsim::ros::node::domain_from_env()?;
+    let identity = NodeIdentity {
+        namespace: absolute_namespace(ros.namespace.as_deref().unwrap_or(DEFAULT_NAMESPACE)),
+        name: ros.node_name.unwrap_or_else(|| NODE_NAME.to_string()),
+        domain_id,
+    };
+    let max_ticks = match duration {
+        Some(d) => Some(
+            SimTime::from_secs_f64(d)
+                .filter(|t| t.nanos() > 0)
+                .with_context(|| {
+                    format!("--duration must be a positive number of seconds (got {d})")
+                })?
+                .ceil_tick(cfg.period_ns()),
+        ),
+        None => None,
+    };
+    let record = if no_record || !cfg.record.enabled {
+        None
+    } else {
+        Some(record.unwrap_or_else(|| {
+            Path::new(&cfg.record.dir)
+                .join(format!("quadsim_{}.mcap", utc_stamp(SystemTime::now())))
+        }))
+    };
+    let clock = cfg.clock;
+    let summary = launch::run(
+        NodeSetup {
+            config: cfg,
+            identity,
+            record,
+            max_ticks,
+        },
+        |id| {
+            log::info!(
+                "node {} up on domain {} ({:?} clock)",
+                id.fully_qualified(),
+                id.domain_id,
+                clock
+            );
+        },
+    )?;
+    Ok(print_node_summary(&summary))
+}
+
+/// The exit summary; a failed recording makes the exit code non-zero.
+fn print_node_summary(s: &NodeSummary) -> ExitCode {
+    let c = &s.counters;
+    let p = &s.lateness;
+    let us = |ns: u64| ns as f64 / 1000.0;
+    println!(
+        "quadsim run: {} ticks ({:.3} s sim); {}",
+        c.ticks,
+        (c.ticks * s.period_ns) as f64 * 1e-9,
+        s.realtime.notes.join(", ")
+    );
+    if s.realtime.elapsed_ns > 0 {
+        println!(
+            "  wall time {:.3} s: {} ticks due, {} run (drift {})",
+            s.realtime.elapsed_ns as f64 * 1e-9,
+            s.realtime.due_ticks,
+            c.ticks,
+            c.ticks as i64 - s.realtime.due_ticks as i64
+        );
+    }
+    if p.count > 0 {
+        println!(
+            "  lateness: p50 {:.1} us, p99 {:.1} us, p99.9 {:.1} us, max {:.1} us; {} ticks late by more than one period; {} publications skipped",
+            us(p.p50_ns), us(p.p99_ns), us(p.p999_ns), us(p.max_ns), c.late_ticks, c.skipped
+        );
+    }
+    println!(
+        "  commands: {} accepted, {} rejected; failsafe engaged {} times; {} resets; DDS: {} published, {} publish errors, {} dropped before publishing",
+        c.accepted, c.rejected, c.failsafe_engaged, c.resets, s.dds.published, s.dds.publish_errors, s.publish_dropped
+    );
+    match (&s.record_path, &s.record) {
+        (Some(path), Some(Ok(stats))) => {
+            let topics: Vec<String> = stats
+                .per_topic
+                .iter()
+                .map(|(t, n)| format!("{t} {n}"))
+                .collect();
+            println!(
+                "  recorded {} messages to {}: {}",
+                stats.messages,
+                path.display(),
+                topics.join(", ")
+            );
+            println!("  recorder: {} messages dropped", c.recorder_dropped);
+            ExitCode::SUCCESS
+        }
+        (Some(path), Some(Err(e))) => {
+            eprintln!("quadsim: error: recording {} failed: {e}", path.display());
+            ExitCode::FAILURE
+        }
+        _ => {
+            println!("  not recorded");
+            ExitCode::SUCCESS
+        }
+    }
+}
