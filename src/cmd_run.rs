@@ -68,7 +68,9 @@ pub fn node(
             max_ticks,
         },
         |id| {
+            // Scripts and tests wait for this exact line (target `quadsim`): keep its form.
             log::info!(
+                target: "quadsim",
                 "node {} up on domain {} ({:?} clock)",
                 id.fully_qualified(),
                 id.domain_id,
