@@ -27,6 +27,11 @@ pub const DEFAULT_YAML: &str = include_str!("../../config/default.yaml");
 /// The node's name: the params-file section it reads.
 pub const NODE_NAME: &str = "quadsim";
 
+/// Whether a params-file section is this node's: `quadsim`, `/**` or `/<ns>/quadsim`.
+pub(crate) fn is_node_section(key: &str) -> bool {
+    key == NODE_NAME || key == "/**" || key.ends_with(&format!("/{NODE_NAME}"))
+}
+
 /// Config key `ground`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -268,8 +273,7 @@ impl Config {
     pub fn from_yaml(text: &str) -> Result<Config, ConfigError> {
         let sections: BTreeMap<String, NodeSection> = parse_strict(text)?;
         let keys: Vec<&String> = sections.keys().collect();
-        let ok = |k: &str| k == NODE_NAME || k == "/**" || k.ends_with(&format!("/{NODE_NAME}"));
-        if keys.len() != 1 || !ok(keys[0]) {
+        if keys.len() != 1 || !is_node_section(keys[0]) {
             return Err(ConfigError::Section(format!("{keys:?}")));
         }
         let config = sections.into_values().next().expect("one section").params;

@@ -6,7 +6,7 @@
 use ciborium::Value;
 use serde::de::{Deserialize, Deserializer};
 
-use super::{Config, ConfigError, NODE_NAME};
+use super::{is_node_section, Config, ConfigError, NODE_NAME};
 use crate::yaml::ParseError;
 
 const PREFIX: &str = "quadsim.ros__parameters";
@@ -103,7 +103,7 @@ impl Config {
         let Value::Map(sections) = doc else {
             return Err(ConfigError::Section("a document that is not a map".into()));
         };
-        let ok = |k: &Value| matches!(k, Value::Text(t) if t == NODE_NAME || t == "/**" || t.ends_with(&format!("/{NODE_NAME}")));
+        let ok = |k: &Value| matches!(k, Value::Text(t) if is_node_section(t));
         let mut v = self.to_value();
         let mut found = false;
         for (k, section) in sections {
