@@ -33,6 +33,8 @@ quadsim:
       accel_noise_density: 0.001       # [m/s^2/sqrt(Hz)]
       accel_bias_random_walk: 0.0001   # [m/s^3/sqrt(Hz)]
 
+    on_non_finite: reset       # a step gives a non-finite state: reset (to initial_state, counted) | stop (end the run, exit 1)
+
     initial_state:             # where the node starts and where ~/reset returns
       position: [0.0, 0.0, 0.0]        # [m] world (on the ground)
       orientation: [1.0, 0.0, 0.0, 0.0] # [w, x, y, z] body -> world

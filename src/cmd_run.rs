@@ -111,7 +111,16 @@ fn print_node_summary(s: &NodeSummary) -> ExitCode {
         "  commands: {} accepted, {} rejected; failsafe engaged {} times; {} resets; DDS: {} published, {} publish errors, {} dropped before publishing",
         c.accepted, c.rejected, c.failsafe_engaged, c.resets, s.dds.published, s.dds.publish_errors, s.publish_dropped
     );
-    match (&s.record_path, &s.record) {
+    println!(
+        "  non-finite states: {}{}",
+        c.non_finite,
+        match s.halted_at {
+            Some(t) => format!(" (run stopped at tick {t})"),
+            None if c.non_finite > 0 => " (vehicle reset)".into(),
+            None => String::new(),
+        }
+    );
+    let recorded = match (&s.record_path, &s.record) {
         (Some(path), Some(Ok(stats))) => {
             let topics: Vec<String> = stats
                 .per_topic
@@ -135,5 +144,14 @@ fn print_node_summary(s: &NodeSummary) -> ExitCode {
             println!("  not recorded");
             ExitCode::SUCCESS
         }
+    };
+    match s.halted_at {
+        Some(t) => {
+            eprintln!(
+                "quadsim: error: a step produced a non-finite state at tick {t}; stopped (on_non_finite: stop)"
+            );
+            ExitCode::FAILURE
+        }
+        None => recorded,
     }
 }

@@ -5,6 +5,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
+use std::process::ExitCode;
 use std::time::{Duration, Instant, SystemTime};
 
 use quadsim::config::Config;
@@ -47,7 +48,7 @@ pub fn sim(
     config: Option<&Path>,
     out: Option<PathBuf>,
     no_record: bool,
-) -> Result<()> {
+) -> Result<ExitCode> {
     let config = load_config(config)?;
     let text = std::fs::read_to_string(scenario_path)
         .with_context(|| format!("cannot read scenario {}", scenario_path.display()))?;
@@ -112,7 +113,23 @@ pub fn sim(
         b.p.x, b.p.y, b.p.z, b.q.w, b.q.i, b.q.j, b.q.k, b.v.x, b.v.y, b.v.z, b.w.x, b.w.y, b.w.z,
         summary.saturated_ticks,
     );
-    Ok(())
+    match summary.stopped_at {
+        Some(t) => {
+            eprintln!(
+                "quadsim: error: a step produced a non-finite state at tick {t}; stopped (on_non_finite: stop)"
+            );
+            Ok(ExitCode::FAILURE)
+        }
+        None => {
+            if summary.non_finite > 0 {
+                log::error!(
+                    "{} steps produced a non-finite state; the vehicle was reset each time",
+                    summary.non_finite
+                );
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+    }
 }
 
 #[cfg(test)]

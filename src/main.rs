@@ -46,7 +46,7 @@ fn run(cli: cli::Cli, ros_args: &[String]) -> Result<ExitCode> {
             config,
             out,
             no_record,
-        } => cmd_sim::sim(&scenario, config.as_deref(), out, no_record).map(|()| ExitCode::SUCCESS),
+        } => cmd_sim::sim(&scenario, config.as_deref(), out, no_record),
         Cmd::Info { file } => cmd_logs::info(&file),
         Cmd::Replay {
             file,

@@ -42,6 +42,35 @@ pub struct Outputs {
     pub landed: bool,
 }
 
+impl Outputs {
+    /// Whether every number of the state, the IMU sample and the motors is finite.
+    pub fn is_finite(&self) -> bool {
+        self.body.is_finite()
+            && self
+                .imu
+                .gyro
+                .iter()
+                .chain(self.imu.accel.iter())
+                .all(|x| x.is_finite())
+            && self
+                .motors
+                .iter()
+                .chain(self.motor_cmd.iter())
+                .all(|x| x.is_finite())
+    }
+}
+
+/// What a run does when a step produces a non-finite state (config key `on_non_finite`).
+/// The bad state is never published or recorded either way.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum NonFinitePolicy {
+    /// Put the vehicle back at its initial state and go on (counted and reported).
+    Reset,
+    /// End the run at the last finite state and exit non-zero.
+    Stop,
+}
+
 #[derive(Clone, Debug)]
 pub struct Simulator {
     params: SimParams,

@@ -18,7 +18,7 @@ use crate::mixer::MotorParams;
 use crate::ros::qos::{Durability, Qos, Reliability};
 use crate::scenario::InitialState;
 use crate::sensors::ImuParams;
-use crate::sim::SimParams;
+use crate::sim::{NonFinitePolicy, SimParams};
 use crate::yaml::{parse_strict, ParseError, Violations};
 
 /// The embedded default configuration (`config/default.yaml`).
@@ -213,6 +213,9 @@ pub struct Config {
     pub ground: GroundParams,
     pub rate_controller: RateControllerParams,
     pub imu: ImuParams,
+    /// A step that produces a non-finite state (an absurd config, say): `reset` (default: the
+    /// vehicle back at `initial_state`, counted) or `stop` (the run ends, exit non-zero).
+    pub on_non_finite: NonFinitePolicy,
     /// Where the node starts (and `~/reset` returns). Default: at the origin, on the ground.
     pub initial_state: InitialState,
     /// `realtime` (default), `lockstep` or `fast`.
@@ -236,6 +239,7 @@ impl Default for Config {
             ground: GroundParams::default(),
             rate_controller: RateControllerParams::default(),
             imu: ImuParams::default(),
+            on_non_finite: NonFinitePolicy::Reset,
             initial_state: InitialState::default(),
             clock: ClockMode::Realtime,
             command: CommandParams::default(),

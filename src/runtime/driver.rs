@@ -51,8 +51,11 @@ pub fn run(
     max_ticks: Option<u64>,
     rt: &RealtimeParams,
 ) -> RealtimeSetup {
-    let done =
-        |s: &Session| stop.load(Ordering::Relaxed) || max_ticks.is_some_and(|m| s.tick() >= m);
+    let done = |s: &Session| {
+        stop.load(Ordering::Relaxed)
+            || s.halted_at.is_some()
+            || max_ticks.is_some_and(|m| s.tick() >= m)
+    };
     match mode {
         ClockMode::Realtime => {
             let mut setup = setup_realtime(rt);
@@ -87,7 +90,7 @@ pub fn run(
                         session.wait_for_dds(stop);
                         session.step(None, true);
                     }
-                    session.reply_step(token, true);
+                    session.reply_step(token, session.halted_at.is_none());
                 }
             }
             RealtimeSetup::default()

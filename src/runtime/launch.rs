@@ -54,6 +54,8 @@ pub struct NodeSummary {
     pub period_ns: u64,
     pub realtime: RealtimeSetup,
     pub failsafe_changes: Vec<FailsafeChange>,
+    /// The tick at which a non-finite state stopped the run (`on_non_finite: stop`).
+    pub halted_at: Option<u64>,
     pub dds: DdsReport,
     pub publish_dropped: u64,
     pub record_path: Option<PathBuf>,
@@ -179,6 +181,7 @@ pub fn run(
     let lateness = session.session_lateness();
     let publish_dropped = session.publish_dropped();
     let failsafe_changes = session.failsafe_changes.clone();
+    let halted_at = session.halted_at;
     let (counters, record_result) = session.finish();
     Ok(NodeSummary {
         counters,
@@ -186,6 +189,7 @@ pub fn run(
         period_ns,
         realtime,
         failsafe_changes,
+        halted_at,
         dds: dds_report,
         publish_dropped,
         record_path: record,

@@ -14,7 +14,7 @@ use crate::ros::convert::StateMessages;
 use crate::ros::msgs::{self, Header};
 use crate::ros::topics::Topics;
 use crate::scenario::Scenario;
-use crate::sim::{Outputs, Simulator};
+use crate::sim::{NonFinitePolicy, Outputs, Simulator};
 use crate::time::SimTime;
 
 /// What an offline run did.
@@ -27,6 +27,10 @@ pub struct RunSummary {
     pub last: Outputs,
     /// Ticks on which some motor was saturated.
     pub saturated_ticks: u64,
+    /// Steps that produced a non-finite state (never recorded; see `on_non_finite`).
+    pub non_finite: u64,
+    /// The tick a non-finite state stopped the run at (`on_non_finite: stop`).
+    pub stopped_at: Option<u64>,
     pub record: Option<RecordStats>,
 }
 
@@ -119,13 +123,29 @@ pub fn run<W: Write + Seek + Send + 'static>(
         msgs.update(SimTime::ZERO, &last);
         l.state(SimTime::ZERO, &msgs);
     }
+    let (mut non_finite, mut stopped_at) = (0, None);
     let mut ticks = 0;
     while ticks < total && !writer_failed {
         let k = ticks;
         if k > 0 {
             apply_due(k, &mut current, &mut log);
         }
-        last = sim.step(&current, dt);
+        let out = sim.step(&current, dt);
+        if out.is_finite() {
+            last = out;
+        } else {
+            non_finite += 1;
+            match config.on_non_finite {
+                NonFinitePolicy::Reset => {
+                    sim.reset();
+                    last = sim.observe(&current, dt);
+                }
+                NonFinitePolicy::Stop => {
+                    stopped_at = Some(k + 1);
+                    break;
+                }
+            }
+        }
         saturated_ticks += last.saturated.any() as u64;
         let t = SimTime::from_tick(k + 1, period);
         if let Some(l) = log.as_mut() {
@@ -148,6 +168,7 @@ pub fn run<W: Write + Seek + Send + 'static>(
                 ("ticks".into(), ticks.to_string()),
                 ("sim_time_ns".into(), (ticks * period).to_string()),
                 ("saturated_ticks".into(), saturated_ticks.to_string()),
+                ("non_finite".into(), non_finite.to_string()),
             ]))?;
             (Some(stats), Some(w))
         }
@@ -159,6 +180,8 @@ pub fn run<W: Write + Seek + Send + 'static>(
             sim_time: SimTime::from_tick(ticks, period),
             last,
             saturated_ticks,
+            non_finite,
+            stopped_at,
             record,
         },
         out,

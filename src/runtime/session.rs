@@ -17,7 +17,7 @@ use crate::ros::msgs::{
 use crate::runtime::link::{LoopEnd, Outgoing, Reply, Request};
 use crate::runtime::stats::{Histogram, Percentiles};
 use crate::sensors::Imu;
-use crate::sim::Simulator;
+use crate::sim::{NonFinitePolicy, Simulator};
 use crate::time::SimTime;
 
 pub type FileLog = SessionLog<BufWriter<File>>;
@@ -35,7 +35,7 @@ pub struct Counters {
     pub skipped: u64,
     pub failsafe_engaged: u64,
     pub resets: u64,
-    /// Ticks whose state was not finite (the vehicle was reset).
+    /// Steps that produced a non-finite state (never published; see `on_non_finite`).
     pub non_finite: u64,
     /// Messages the recorder could not take (its queue was full); filled in at the end.
     pub recorder_dropped: u64,
@@ -77,6 +77,12 @@ pub struct Session {
     /// the log: re-simulation needs them.
     pub reset_ticks: Vec<u64>,
     last_reject_warning: Option<u64>,
+    on_non_finite: NonFinitePolicy,
+    /// `counters.non_finite` at the last /diagnostics (a new one since then is a warning).
+    non_finite_reported: u64,
+    /// Set when a non-finite state stopped the run (`on_non_finite: stop`): the tick it would
+    /// have been. The session publishes nothing more; the drivers end the run.
+    pub halted_at: Option<u64>,
     node_name: String,
     clock_mode: ClockMode,
 }
@@ -138,6 +144,9 @@ impl Session {
             failsafe_changes: Vec::new(),
             reset_ticks: Vec::new(),
             last_reject_warning: None,
+            on_non_finite: config.on_non_finite,
+            non_finite_reported: 0,
+            halted_at: None,
             node_name,
             clock_mode: config.clock,
         };
@@ -321,15 +330,27 @@ impl Session {
         let (cmd, ev) = self.watchdog.active(t);
         self.failsafe(ev);
         let mut out = self.sim.step(&cmd, self.dt);
-        if !out.body.is_finite() {
+        if !out.is_finite() {
+            // Caught on the step that made it: the bad state is neither published nor recorded.
             self.counters.non_finite += 1;
-            log::error!(
-                "non-finite state at tick {}: resetting the vehicle",
-                self.tick + 1
-            );
-            self.sim.reset();
-            self.reset_ticks.push(self.tick + 1);
-            out = self.sim.observe(&cmd, self.dt);
+            let at = self.tick + 1;
+            match self.on_non_finite {
+                NonFinitePolicy::Reset => {
+                    log::error!("non-finite state at tick {at}: resetting the vehicle");
+                    self.sim.reset();
+                    self.reset_ticks.push(at);
+                    out = self.sim.observe(&cmd, self.dt);
+                }
+                NonFinitePolicy::Stop => {
+                    log::error!(
+                        "non-finite state at tick {at}: stopping the run (on_non_finite: stop)"
+                    );
+                    self.halted_at = Some(at);
+                    self.diagnostics();
+                    self.link.wake_dds();
+                    return;
+                }
+            }
         }
         self.tick += 1;
         self.counters.ticks += 1;
@@ -411,10 +432,16 @@ impl Session {
             kv("recorder messages dropped", dropped.to_string()),
             kv("recorder bytes", bytes.to_string()),
             kv("recorder failed", self.log_failed.to_string()),
-            kv("non-finite resets", self.counters.non_finite.to_string()),
+            kv("non-finite states", self.counters.non_finite.to_string()),
         ];
-        let (level, message) = if self.log_failed {
+        let new_non_finite = self.counters.non_finite > self.non_finite_reported;
+        self.non_finite_reported = self.counters.non_finite;
+        let (level, message) = if self.halted_at.is_some() {
+            (DiagnosticStatus::ERROR, "stopped: non-finite state")
+        } else if self.log_failed {
             (DiagnosticStatus::ERROR, "recorder failed")
+        } else if new_non_finite {
+            (DiagnosticStatus::ERROR, "non-finite state: vehicle reset")
         } else if engaged {
             (DiagnosticStatus::WARN, "failsafe engaged")
         } else if dropped > 0 || self.window_late > 0 {
@@ -478,6 +505,11 @@ impl Session {
                     .join(","),
             ),
             ("recorder_dropped".into(), c.recorder_dropped.to_string()),
+            ("non_finite".into(), c.non_finite.to_string()),
+            (
+                "halted_at".into(),
+                self.halted_at.map_or(String::new(), |t| t.to_string()),
+            ),
             (
                 "reset_ticks".into(),
                 self.reset_ticks

@@ -152,7 +152,7 @@ def test_node_commands_bad_ones_are_rejected_counted_and_never_applied(start_nod
     assert summary.accepted == good, summary.text
     assert good_sent - 3 <= good <= good_sent, f"{good_sent} valid commands sent: {kinds}"
     assert last_diag["commands accepted"] == str(good), last_diag
-    assert last_diag["non-finite resets"] == "0", last_diag
+    assert last_diag["non-finite states"] == "0", last_diag
 
     # The loop kept 1 kHz through the burst: poses arrived at ~1000/s, no tick missing.
     timed = poses.timed()

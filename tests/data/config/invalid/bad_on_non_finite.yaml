@@ -1,0 +1,4 @@
+# expect: quadsim.ros__parameters.on_non_finite: unknown variant `ignore`
+quadsim:
+  ros__parameters:
+    on_non_finite: ignore
