@@ -77,6 +77,10 @@ pub fn node(
                 clock
             );
         },
+        |err| {
+            // On stdout too, where a script watching the run reads it.
+            println!("quadsim: error: the recorder failed, the simulation goes on without recording: {err}");
+        },
     )?;
     Ok(print_node_summary(&summary))
 }

@@ -9,7 +9,7 @@ mod writer;
 
 pub use salvage::{salvage, SalvageReport};
 pub use session::{Dropped, Extras, SessionLog};
-pub use thread::{Batch, RecorderThread, WriterGone};
+pub use thread::{Batch, RecorderThread, RecorderWatch, WriterGone};
 pub use writer::{ChannelId, RecordError, RecordStats, Recorder};
 
 /// Test fixture: `n` PoseStamped on `/quad/pose` at 1 kHz, a chunk closed every 100 messages (as

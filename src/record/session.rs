@@ -5,7 +5,9 @@
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
 
-use super::{Batch, ChannelId, RecordError, RecordStats, Recorder, RecorderThread, WriterGone};
+use super::{
+    Batch, ChannelId, RecordError, RecordStats, Recorder, RecorderThread, RecorderWatch, WriterGone,
+};
 use crate::config::QosParams;
 use crate::ros::convert::StateMessages;
 use crate::ros::msgs::{Clock, Command, DiagnosticArray, TfMessage};
@@ -163,6 +165,11 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
 
     pub fn dropped(&self) -> Dropped {
         self.dropped
+    }
+
+    /// A handle other threads can use to see whether (and why) the writer failed.
+    pub fn watch(&self) -> RecorderWatch {
+        self.th.watch()
     }
 
     /// What the writer thread has written so far: (messages, compressed bytes).

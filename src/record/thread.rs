@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use std::io::{Seek, Write};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 use std::thread::JoinHandle;
 
 use super::{ChannelId, RecordError, RecordStats, Recorder};
@@ -91,16 +91,42 @@ pub struct RecorderThread<W: Write + Seek + Send + 'static> {
     progress: Arc<Progress>,
 }
 
-/// Written so far, updated by the writer thread after each job.
+/// Written so far, updated by the writer thread after each job, and the writer's error once it
+/// has failed.
 #[derive(Debug, Default)]
 struct Progress {
     messages: AtomicU64,
     bytes: AtomicU64,
+    error: OnceLock<String>,
+}
+
+/// A look at a [`RecorderThread`] from any thread: what it has written and why it failed.
+#[derive(Clone, Debug)]
+pub struct RecorderWatch(Arc<Progress>);
+
+impl RecorderWatch {
+    /// The writer's error (with its causes), once it has failed.
+    pub fn error(&self) -> Option<&str> {
+        self.0.error.get().map(String::as_str)
+    }
 }
 
 fn serve<W: Write + Seek>(
-    mut rec: Recorder<W>,
+    rec: Recorder<W>,
     rx: Receiver<Job>,
+    progress: &Progress,
+) -> Result<(W, RecordStats), RecordError> {
+    // `rx` outlives the error being set: a sender that sees the queue closed finds the error.
+    let r = write_jobs(rec, &rx, progress);
+    if let Err(e) = &r {
+        let _ = progress.error.set(e.to_string());
+    }
+    r
+}
+
+fn write_jobs<W: Write + Seek>(
+    mut rec: Recorder<W>,
+    rx: &Receiver<Job>,
     progress: &Progress,
 ) -> Result<(W, RecordStats), RecordError> {
     for job in rx {
@@ -134,6 +160,10 @@ impl<W: Write + Seek + Send + 'static> RecorderThread<W> {
             self.progress.messages.load(Ordering::Relaxed),
             self.progress.bytes.load(Ordering::Relaxed),
         )
+    }
+
+    pub fn watch(&self) -> RecorderWatch {
+        RecorderWatch(self.progress.clone())
     }
 
     /// Queues a batch, waiting while the queue is full (offline runs lose nothing).
@@ -263,6 +293,8 @@ mod tests {
             .add_topic("/quad/pose", &schema::POSE_STAMPED, &Qos::STATE)
             .unwrap();
         let th = RecorderThread::spawn(rec, 4).unwrap();
+        let watch = th.watch();
+        assert_eq!(watch.error(), None);
         let mut refused = false;
         for k in 0..10_000u64 {
             let mut b = Batch::default();
@@ -274,6 +306,8 @@ mod tests {
             }
         }
         assert!(refused, "the queue stayed open after the disk filled");
+        // Whoever sees the queue closed can already read why.
+        assert!(watch.error().unwrap().contains("no space left"));
         let e = th.finish().map(|_| ()).unwrap_err();
         assert!(e.to_string().contains("no space left"), "{e}");
     }

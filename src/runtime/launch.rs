@@ -76,10 +76,12 @@ fn open_recording(path: &PathBuf) -> Result<BufWriter<File>, LaunchError> {
     ))
 }
 
-/// Runs the node until SIGINT/SIGTERM or `max_ticks`; `on_ready` is called once DDS is up.
+/// Runs the node until SIGINT/SIGTERM or `max_ticks`; `on_ready` is called once DDS is up, and
+/// `on_record_error` (off the loop thread) as soon as the recorder fails, with why.
 pub fn run(
     setup: NodeSetup,
     on_ready: impl FnOnce(&NodeIdentity),
+    on_record_error: impl FnOnce(&str),
 ) -> Result<NodeSummary, LaunchError> {
     let NodeSetup {
         config,
@@ -163,6 +165,7 @@ pub fn run(
         identity.fully_qualified(),
     );
     let period_ns = session.period_ns();
+    let watch = session.recorder_watch();
     let (mode, rt, loop_stop) = (config.clock, config.realtime.clone(), stop.clone());
     let looper = std::thread::Builder::new()
         .name("quadsim-loop".into())
@@ -171,6 +174,16 @@ pub fn run(
             (session, setup)
         })
         .map_err(LaunchError::Thread)?;
+    // This thread has nothing else to do while the loop runs: it reports a failed recorder.
+    let mut on_record_error = Some(on_record_error);
+    while !looper.is_finished() {
+        if let Some(e) = watch.as_ref().and_then(|w| w.error()) {
+            if let Some(report) = on_record_error.take() {
+                report(e);
+            }
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
     let (session, realtime) = looper
         .join()
         .unwrap_or_else(|p| std::panic::resume_unwind(p));

@@ -388,7 +388,10 @@ impl Session {
         };
         if r.is_err() {
             self.log_failed = true;
-            log::error!("the recorder failed; the loop keeps running (see the exit summary)");
+            log::error!(
+                "the recorder failed at tick {}; the loop keeps running without recording",
+                self.tick
+            );
         }
     }
 
@@ -432,6 +435,7 @@ impl Session {
             kv("recorder messages dropped", dropped.to_string()),
             kv("recorder bytes", bytes.to_string()),
             kv("recorder failed", self.log_failed.to_string()),
+            kv("recorder error", self.recorder_error().unwrap_or_default()),
             kv("non-finite states", self.counters.non_finite.to_string()),
         ];
         let new_non_finite = self.counters.non_finite > self.non_finite_reported;
@@ -439,7 +443,10 @@ impl Session {
         let (level, message) = if self.halted_at.is_some() {
             (DiagnosticStatus::ERROR, "stopped: non-finite state")
         } else if self.log_failed {
-            (DiagnosticStatus::ERROR, "recorder failed")
+            (
+                DiagnosticStatus::ERROR,
+                "recorder failed (see recorder error)",
+            )
         } else if new_non_finite {
             (DiagnosticStatus::ERROR, "non-finite state: vehicle reset")
         } else if engaged {
@@ -469,6 +476,17 @@ impl Session {
         self.link.outgoing.push(Outgoing::Diagnostics(msg));
         self.window.clear();
         self.window_late = 0;
+    }
+
+    /// Why the recorder failed, once it has.
+    pub fn recorder_error(&self) -> Option<String> {
+        let w = self.log.as_ref()?.watch();
+        w.error().map(str::to_string)
+    }
+
+    /// For other threads: whether and why the recorder failed.
+    pub fn recorder_watch(&self) -> Option<crate::record::RecorderWatch> {
+        self.log.as_ref().map(|l| l.watch())
     }
 
     pub fn session_lateness(&self) -> Percentiles {
