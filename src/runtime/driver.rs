@@ -43,13 +43,24 @@ fn setup_realtime(p: &RealtimeParams) -> RealtimeSetup {
     }
 }
 
-/// Runs `session` until `stop` is set or `max_ticks` steps are done.
+/// Prepares the calling thread for `mode` (real-time scheduling, timer slack, locked memory in
+/// `realtime`; nothing otherwise). Call it on the loop thread before the session starts.
+pub fn prepare(mode: ClockMode, rt: &RealtimeParams) -> RealtimeSetup {
+    match mode {
+        ClockMode::Realtime => setup_realtime(rt),
+        ClockMode::Lockstep | ClockMode::Fast => RealtimeSetup::default(),
+    }
+}
+
+/// Runs `session` until `stop` is set or `max_ticks` steps are done. In `realtime` the schedule
+/// starts now: tick k is due k periods from this call.
 pub fn run(
     mode: ClockMode,
     session: &mut Session,
     stop: &AtomicBool,
     max_ticks: Option<u64>,
     rt: &RealtimeParams,
+    mut setup: RealtimeSetup,
 ) -> RealtimeSetup {
     let done = |s: &Session| {
         stop.load(Ordering::Relaxed)
@@ -58,7 +69,6 @@ pub fn run(
     };
     match mode {
         ClockMode::Realtime => {
-            let mut setup = setup_realtime(rt);
             let sched = Schedule {
                 start_ns: os::monotonic_ns(),
                 period_ns: session.period_ns(),
@@ -93,7 +103,7 @@ pub fn run(
                     session.reply_step(token, session.halted_at.is_none());
                 }
             }
-            RealtimeSetup::default()
+            setup
         }
         ClockMode::Fast => {
             while !done(session) {
@@ -101,7 +111,7 @@ pub fn run(
                 session.wait_for_dds(stop);
                 session.step(None, true);
             }
-            RealtimeSetup::default()
+            setup
         }
     }
 }

@@ -76,6 +76,34 @@ fn open_recording(path: &PathBuf) -> Result<BufWriter<File>, LaunchError> {
     ))
 }
 
+/// Starts the session's recording: the `quadsim` metadata (effective config, node, clock, the
+/// stamp offset that maps log times to ticks) and the config attachment.
+fn start_log(
+    w: BufWriter<File>,
+    topics: &Topics,
+    config: &Config,
+    node: &str,
+    stamp_offset_ns: u64,
+) -> Result<SessionLog<BufWriter<File>>, RecordError> {
+    let yaml = config.to_yaml();
+    let metadata = BTreeMap::from([
+        ("version".into(), env!("CARGO_PKG_VERSION").into()),
+        ("mode".into(), "run".into()),
+        ("config".into(), yaml.clone()),
+        ("period_ns".into(), config.period_ns().to_string()),
+        ("seed".into(), config.seed.to_string()),
+        ("stamp_offset_ns".into(), stamp_offset_ns.to_string()),
+        ("node".into(), node.to_string()),
+        ("clock".into(), format!("{:?}", config.clock).to_lowercase()),
+    ]);
+    let extras = Extras {
+        tf: true,
+        clock: config.clock != ClockMode::Realtime,
+        diagnostics: true,
+    };
+    SessionLog::start(w, topics, &config.qos, extras, metadata, &yaml)
+}
+
 /// Runs the node until SIGINT/SIGTERM or `max_ticks`; `on_ready` is called once DDS is up, and
 /// `on_record_error` (off the loop thread) as soon as the recorder fails, with why.
 pub fn run(
@@ -107,48 +135,12 @@ pub fn run(
     // The recording is opened first: an unusable path fails before any DDS traffic.
     let file = record.as_ref().map(open_recording).transpose()?;
     let topics = Topics::new(&identity.namespace);
-    let stamp_offset_ns = match config.clock {
-        ClockMode::Realtime => SystemTime::now()
-            .duration_since(UNIX_EPOCH)
-            .map_or(0, |d| d.as_nanos() as u64),
-        ClockMode::Lockstep | ClockMode::Fast => 0,
-    };
-    let log = match file {
-        Some(w) => {
-            let yaml = config.to_yaml();
-            let metadata = BTreeMap::from([
-                ("version".into(), env!("CARGO_PKG_VERSION").into()),
-                ("mode".into(), "run".into()),
-                ("config".into(), yaml.clone()),
-                ("period_ns".into(), config.period_ns().to_string()),
-                ("seed".into(), config.seed.to_string()),
-                ("stamp_offset_ns".into(), stamp_offset_ns.to_string()),
-                ("node".into(), identity.fully_qualified()),
-                ("clock".into(), format!("{:?}", config.clock).to_lowercase()),
-            ]);
-            let extras = Extras {
-                tf: true,
-                clock: config.clock != ClockMode::Realtime,
-                diagnostics: true,
-            };
-            Some(SessionLog::start(
-                w,
-                &topics,
-                &config.qos,
-                extras,
-                metadata,
-                &yaml,
-            )?)
-        }
-        None => None,
-    };
-
     let depth = config.publish.queue_depth;
     let (mut loop_end, dds_end) = link(depth * 3, 64);
     let dds_stop = Arc::new(AtomicBool::new(false));
     let dds = node::spawn(
         identity.clone(),
-        topics,
+        topics.clone(),
         config.qos.clone(),
         ServiceMapping::Cyclone,
         dds_end,
@@ -157,23 +149,52 @@ pub fn run(
     loop_end.dds = Some(dds.waker.clone());
     on_ready(&identity);
 
-    let mut session = Session::new(
-        &config,
-        loop_end,
-        log,
-        stamp_offset_ns,
-        identity.fully_qualified(),
-    );
-    let period_ns = session.period_ns();
-    let watch = session.recorder_watch();
+    // The loop thread prepares itself (real-time scheduling, locked memory), then reads the
+    // wall clock for the stamps and starts the schedule right away, so that header stamps are
+    // the wall-clock time of their tick (not the time DDS setup began).
     let (mode, rt, loop_stop) = (config.clock, config.realtime.clone(), stop.clone());
+    let period_ns = config.period_ns();
+    let (started_tx, started_rx) = std::sync::mpsc::sync_channel(1);
+    let name = identity.fully_qualified();
     let looper = std::thread::Builder::new()
         .name("quadsim-loop".into())
-        .spawn(move || {
-            let setup = driver::run(mode, &mut session, &loop_stop, max_ticks, &rt);
-            (session, setup)
+        .spawn(move || -> Option<(Session, RealtimeSetup)> {
+            let setup = driver::prepare(mode, &rt);
+            let stamp_offset_ns = match mode {
+                ClockMode::Realtime => SystemTime::now()
+                    .duration_since(UNIX_EPOCH)
+                    .map_or(0, |d| d.as_nanos() as u64),
+                ClockMode::Lockstep | ClockMode::Fast => 0,
+            };
+            let log = match file
+                .map(|w| start_log(w, &topics, &config, &name, stamp_offset_ns))
+                .transpose()
+            {
+                Ok(log) => log,
+                Err(e) => {
+                    let _ = started_tx.send(Err(e));
+                    return None;
+                }
+            };
+            let mut session = Session::new(&config, loop_end, log, stamp_offset_ns, name);
+            let _ = started_tx.send(Ok(session.recorder_watch()));
+            let setup = driver::run(mode, &mut session, &loop_stop, max_ticks, &rt, setup);
+            Some((session, setup))
         })
         .map_err(LaunchError::Thread)?;
+    let watch = match started_rx.recv() {
+        Ok(Ok(watch)) => watch,
+        failed => {
+            dds_stop.store(true, Ordering::Relaxed);
+            let _ = dds.waker.wake();
+            let _ = dds.join.join();
+            let _ = looper.join();
+            return Err(match failed {
+                Ok(Err(e)) => e.into(),
+                _ => LaunchError::Thread(std::io::Error::other("the loop thread ended at start")),
+            });
+        }
+    };
     // This thread has nothing else to do while the loop runs: it reports a failed recorder.
     let mut on_record_error = Some(on_record_error);
     while !looper.is_finished() {
@@ -186,7 +207,8 @@ pub fn run(
     }
     let (session, realtime) = looper
         .join()
-        .unwrap_or_else(|p| std::panic::resume_unwind(p));
+        .unwrap_or_else(|p| std::panic::resume_unwind(p))
+        .expect("the loop thread started its session");
 
     dds_stop.store(true, Ordering::Relaxed);
     let _ = dds.waker.wake();
