@@ -93,10 +93,13 @@ class NodeProcess:
         extra_args: Sequence[str] = (),
         ros_args: Sequence[str] = (),
         name: str = "node",
+        prefix: Sequence[str] = (),
     ):
+        """``prefix`` goes before the binary (e.g. ``ip netns exec NS``: it must exec the node,
+        so that signals reach it)."""
         self.domain_id = domain_id
         self.record = record
-        args = [str(binary), "run", *extra_args]
+        args = [*prefix, str(binary), "run", *extra_args]
         args += ["--record", str(record)] if record is not None else ["--no-record"]
         ros = [*ros_args, *params_args(params)]
         if ros:
