@@ -1,0 +1,117 @@
+"""The Python DDS peer of test_node_netfaults, run on the peer host of a netlab link
+(``ip netns exec``, own /dev/shm).
+
+    netlab_peer.py --domain D --out RESULT.json [--rate 100] [--reliable-depth 5000]
+                   [--best-effort-depth 1000]
+
+It subscribes to ``/quad/pose`` with a reliable reader, ``/quad/imu`` with a best-effort reader
+and ``/diagnostics`` (reliable), and streams MODE_RATES hover commands ([9.81, 0, 0, 0]) at
+``--rate`` Hz through a best-effort writer, each tagged ``frame_id = str(seq)`` so that the
+node's recording tells which arrived. It prints ``{"ready": ...}`` on stdout once both state
+readers have data and the command writer is matched, runs until it reads ``stop`` (or EOF) on
+stdin, then writes everything it saw to ``--out`` as JSON, all times wall-clock ns
+(``time.time_ns()``, the clock the node stamps with in real time):
+``pose``/``imu``: ``[arrival, header.stamp]`` per sample in arrival order; ``cmd``:
+``[seq, sent]``; ``diag``: ``[arrival, stamp, failsafe, engagements]``.
+
+Arrival is the time the peer's poll thread (every ``poll_interval``) took the sample: up to
+1 ms late by construction.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import select
+import sys
+import threading
+import time
+
+from quadsim_dds.peer import Peer
+from quadsim_dds.types import MODE_RATES, DiagnosticArray_, Imu_, PoseStamped_
+
+HOVER = [9.81, 0.0, 0.0, 0.0]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--domain", type=int, required=True)
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--rate", type=float, default=100.0)
+    ap.add_argument("--reliable-depth", type=int, default=5000)
+    ap.add_argument("--best-effort-depth", type=int, default=1000)
+    ap.add_argument("--ready-timeout", type=float, default=20.0)
+    ap.add_argument("--max-seconds", type=float, default=120.0)
+    a = ap.parse_args()
+    if os.environ.get("QUADSIM_DDS_ISOLATED") != "1":
+        sys.exit("netlab_peer: refusing to open a DDS participant outside tests/isolated")
+
+    # Collector arrival times are time.monotonic(); the node stamps with the wall clock.
+    offset_ns = time.time_ns() - time.monotonic_ns()
+    peer = Peer(a.domain, poll_interval=0.001)
+    pose = peer.subscribe("pose", PoseStamped_, reliable=True, depth=a.reliable_depth)
+    imu = peer.subscribe("imu", Imu_, reliable=False, depth=a.best_effort_depth)
+    diags = peer.subscribe("/diagnostics", DiagnosticArray_, reliable=True, depth=100)
+    writer = peer.command_writer(reliable=False)
+
+    stop = threading.Event()
+    sent: list[tuple[int, int]] = []
+
+    def commands() -> None:
+        period, seq, t0 = 1.0 / a.rate, 0, time.monotonic()
+        while not stop.is_set():
+            peer.send(MODE_RATES, HOVER, reliable=False, frame_id=str(seq))
+            sent.append((seq, time.time_ns()))
+            seq += 1
+            stop.wait(max(0.0, t0 + seq * period - time.monotonic()))
+
+    cmd_thread = threading.Thread(target=commands, name="commands", daemon=True)
+    cmd_thread.start()
+
+    ok = peer.wait_for(
+        lambda: len(pose) > 0 and len(imu) > 0 and len(writer.get_matched_subscriptions()) > 0,
+        a.ready_timeout,
+    )
+    print(json.dumps({"ready": ok, "pose": len(pose), "imu": len(imu)}), flush=True)
+    if ok:
+        deadline = time.monotonic() + a.max_seconds
+        while time.monotonic() < deadline:
+            r, _, _ = select.select([sys.stdin], [], [], 0.5)
+            if r:
+                line = sys.stdin.readline()
+                if not line or line.strip() == "stop":
+                    break
+    stop.set()
+    cmd_thread.join(2.0)
+    time.sleep(0.3)  # the last samples in flight
+
+    def wall(t: float) -> int:
+        return int(t * 1e9) + offset_ns
+
+    def stamp(s) -> int:
+        return s.header.stamp.sec * 1_000_000_000 + s.header.stamp.nanosec
+
+    def diag_row(t: float, d) -> list:
+        kv = {k.key: k.value for st in d.status for k in st.values}
+        return [wall(t), stamp(d), kv.get("failsafe"), kv.get("failsafe engagements")]
+
+    result = {
+        "ready": ok,
+        "rate": a.rate,
+        "reliable_depth": a.reliable_depth,
+        "best_effort_depth": a.best_effort_depth,
+        "pose": [[wall(t), stamp(s)] for t, s in pose.timed()],
+        "imu": [[wall(t), stamp(s)] for t, s in imu.timed()],
+        "cmd": sent,
+        "diag": [diag_row(t, d) for t, d in diags.timed()],
+        "cmd_matched": len(writer.get_matched_subscriptions()),
+    }
+    peer.close()
+    with open(a.out, "w") as f:
+        json.dump(result, f)
+    print(json.dumps({"done": True}), flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,476 @@
+"""Two hosts with network faults: the node in one network namespace, a Cyclone DDS peer in
+another, joined by a netlab link (tests/python/netlab.py: tc netem where the kernel has it,
+else a user-space L2 forwarder in a third namespace that applies the same faults per frame).
+
+One real-time run goes through five phases while the peer (tests/python/netlab_peer.py)
+streams MODE_RATES hover commands at 100 Hz and reads /quad/pose (reliable) and /quad/imu
+(best effort):
+
+    clean 3 s -> loss 10 % + delay 20 ms, both directions, 5 s -> clean 2 s -> cut 2 s -> clean 3 s
+
+and shows, with the figures printed (``pytest -s``): the node ticks on, 1 ms apart, whatever
+the link does; the reliable reader gets everything, late (the delay, plus head-of-line
+blocking behind each repair), and catches up after the loss and after the cut; the
+best-effort reader loses about the link's loss with the delay added, gets nothing through the
+cut and resumes at once; the failsafe engages ``command.timeout`` after the last command that
+crossed before the cut and clears with the first one after it; the node exits 0.
+
+QoS, chosen on purpose. The node's writers keep their defaults (reliable, volatile, keep-last
+10); the RustDDS writer keeps what a matched reliable reader has not acknowledged (up to 8192
+samples) for repair, so in practice a 2 s cut at 1 kHz loses nothing: measured, every sample
+of the cut arrives within ~0.3 s after it. The peer's reliable reader is keep-last 5000, more
+than the cut's 2000 samples, so that no loss can be the reader cache's own; its best-effort
+reader keeps 1000, so that a busy poll thread loses nothing either. What keep-last
+reliability promises is in-order delivery of what the writer still holds, no more: the bounds
+allow a few samples to be given up (a GAP), and the figures say how many were.
+
+Times: the peer stamps arrivals with the wall clock; the node stamps samples with its own
+(``stamp_offset_ns`` + tick), which can run a constant lag behind the wall clock (20-55 ms
+while the offset was read before the DDS participant and the recorder started; ~1 ms once it
+is read on the loop thread). The test measures that lag from the clean phase (least arrival -
+stamp), reports it, and gives latency from publication (stamp + lag).
+
+Best-effort losses are split into isolated ones (the link's: it drops frames independently)
+and runs of BURST or more consecutive samples (a stall: the node's RustDDS event loop sending
+late, so that the imu writer's keep-last 10 history lets samples go before they are sent;
+measured right after the lossy phase and the cut, while the pose writer repairs at full
+speed, and on a loaded machine).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import netlab
+from conftest import require_isolated_dds
+from node_util import NOISE_OFF, NS_PER_MS, diag_values, read_recording
+from quadsim_dds.launch import NodeProcess
+
+HERE = Path(__file__).resolve().parent
+LOSS, DELAY = 0.10, 0.020
+CMD_RATE = 100.0  # Hz
+BURST = 5  # consecutive missing samples: a stall, not the link's independent losses
+TIMEOUT = 0.5  # command.timeout [s]
+PARAMS = {
+    **NOISE_OFF,
+    "initial_state.position": [0.0, 0.0, 2.0],
+    "command.initial": "hover",
+    "command.timeout": TIMEOUT,
+    "command.failsafe": "hover",
+}
+# (name, seconds, faults)
+PHASES = (
+    ("clean", 3.0, {}),
+    ("loss+delay", 5.0, {"loss": LOSS, "delay": DELAY}),
+    ("clean 2", 2.0, {}),
+    ("cut", 2.0, {"cut": True}),
+    ("after cut", 3.0, {}),
+)
+
+
+@pytest.fixture
+def link(tmp_path: Path):
+    require_isolated_dds()
+    lnk = netlab.make_link(seed=20251213, log_dir=tmp_path)
+    try:
+        yield lnk
+    finally:
+        lnk.close()
+
+
+# --------------------------------------------------------------------------------------------
+# The link alone
+# --------------------------------------------------------------------------------------------
+
+
+def test_netlab_link_loses_delays_and_cuts(link):
+    """UDP probes both ways (one process, a socket on each host, one clock): clean passes
+    everything, 10 % loss + 20 ms loses about 10 % and adds 20 ms, the cut passes nothing."""
+    # Each host has its own /dev/shm: no shared-memory transport can go around the link.
+    subprocess.run([*link.node_exec(), "touch", "/dev/shm/netlab-node"], check=True)
+    seen = subprocess.run(
+        [*link.peer_exec(), "ls", "-A", "/dev/shm"], capture_output=True, text=True, check=True
+    ).stdout.split()
+    assert seen == [] and not Path("/dev/shm/netlab-node").exists(), seen
+    rows = []
+    for name, faults, count in (
+        ("clean", {}, 500),
+        ("loss+delay", {"loss": LOSS, "delay": DELAY}, 3000),
+        ("cut", {"cut": True}, 500),
+        ("clean again", {}, 500),
+    ):
+        link.set_faults(**faults)
+        r = netlab.probe(link, count=count, rate=2000.0)
+        rows.append((name, r))
+    print(f"\nnetlab {link.kind} link, UDP probe at 2000/s each way:")
+    for name, r in rows:
+        for d, v in r.items():
+            p50 = f"{v['p50_ms']:.2f}" if v["p50_ms"] is not None else "-"
+            print(f"  {name:12s} {d:11s} {v['received']:5d}/{v['sent']:<5d} p50 {p50} ms")
+    print("  link counters:", json.dumps(link.stats()))
+    got = dict(rows)
+    for d in (netlab.NODE_TO_PEER, netlab.PEER_TO_NODE):
+        for name in ("clean", "clean again"):
+            v = got[name][d]
+            assert v["received"] >= 0.99 * v["sent"], (name, d, v)
+            assert v["p50_ms"] < 5.0, (name, d, v)
+        v = got["loss+delay"][d]
+        loss = 1 - v["received"] / v["sent"]
+        assert 0.07 <= loss <= 0.13, (d, loss, v)  # binomial sd 0.55 % at n = 3000
+        assert 19.5 <= v["p50_ms"] <= 30.0, (d, v)
+        assert got["cut"][d]["received"] == 0, got["cut"]
+
+
+# --------------------------------------------------------------------------------------------
+# The node and its peer across the link
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class Phase:
+    name: str
+    t0: int  # wall ns, when the faults took effect
+    t1: int
+    faults: dict
+    link: dict = field(default_factory=dict)  # link counters over the phase, per direction
+    kernel: dict = field(default_factory=dict)  # kernel drops over the phase (netlab)
+
+
+def _diff(a: dict, b: dict) -> dict:
+    return {
+        d: {k: b[d][k] - a[d][k] for k in ("frames", "forwarded", "dropped") if k in b[d]}
+        for d in b
+    }
+
+
+def _in(stamps: np.ndarray, t0: int, t1: int) -> np.ndarray:
+    return (stamps >= t0) & (stamps < t1)
+
+
+def _pct(x: np.ndarray, q: float) -> float:
+    return float(np.percentile(x, q)) if len(x) else float("nan")
+
+
+def _rows(rows: list) -> tuple[np.ndarray, np.ndarray]:
+    a = np.array(rows, dtype=np.int64).reshape(-1, 2)
+    return a[:, 0], a[:, 1]
+
+
+def _stamp_lag(imu_rows: list, clean: Phase) -> int:
+    """How far (ns) the node's header.stamp runs behind the wall clock when it publishes: the
+    least ``arrival - stamp`` of the best-effort samples that arrived in the middle of the
+    first clean phase (an overestimate by the fastest transport, ~0.1 ms)."""
+    arrival, stamp = _rows(imu_rows)
+    m = _in(arrival, clean.t0 + 500 * NS_PER_MS, clean.t1 - 200 * NS_PER_MS)
+    assert m.sum() > 100, f"only {m.sum()} best-effort samples in the first clean phase"
+    return int((arrival[m] - stamp[m]).min())
+
+
+def _stream(rows: list, published: np.ndarray, phases: list[Phase], lag: int) -> dict:
+    """One reader's figures. A sample belongs to the phase in which it was published
+    (stamp + lag); per phase: published, received (unique), loss, and latency p50/p99/max
+    [ms] from publication to the peer taking it. Plus what happened around the cut."""
+    arrival, stamp = _rows(rows)
+    sent = stamp + lag
+    _, first = np.unique(stamp, return_index=True)
+    out: dict = {"duplicates": len(stamp) - len(first), "per_phase": {}}
+    for ph in phases:
+        pub = int(_in(published + lag, ph.t0, ph.t1).sum())
+        m = _in(sent[first], ph.t0, ph.t1)
+        lat = (arrival[first][m] - sent[first][m]) * 1e-6
+        # Runs of consecutive missing samples: the link loses frames independently (a run of
+        # BURST at 10 % loss: p = 1e-5), so a longer run is a sender or receiver stall.
+        pubs = published[_in(published + lag, ph.t0, ph.t1)]
+        miss = np.flatnonzero(~np.isin(pubs, stamp))
+        runs = np.diff(np.flatnonzero(np.diff(np.r_[-2, miss, -2]) != 1)) if len(miss) else []
+        burst = int(sum(r for r in runs if r >= BURST))
+        out["per_phase"][ph.name] = {
+            "published": pub,
+            "received": int(m.sum()),
+            "loss": 1 - m.sum() / pub if pub else float("nan"),
+            "isolated_loss": (len(miss) - burst) / pub if pub else float("nan"),
+            "burst_lost": burst,
+            "max_run": int(max(runs, default=0)),
+            "p50": _pct(lat, 50),
+            "p99": _pct(lat, 99),
+            "max": float(lat.max()) if len(lat) else float("nan"),
+        }
+    cut = next(p for p in phases if p.name == "cut")
+    # Arrivals while the link was cut, from 100 ms into it: frames on the wire when it went
+    # down were there for ~0.1 ms (the link is clean before), but the peer stamps a sample
+    # when its poll thread takes it, which a loaded machine can delay by tens of ms.
+    out["arrived_during_cut"] = int(_in(arrival, cut.t0 + 100 * NS_PER_MS, cut.t1).sum())
+    new = sent >= cut.t1
+    out["resume_s"] = (arrival[new].min() - cut.t1) * 1e-9 if new.any() else float("inf")
+    late = arrival >= cut.t1
+    out["first_after_cut_s"] = (arrival[late].min() - cut.t1) * 1e-9 if late.any() else np.inf
+    # Everything the node published from the first sample the peer got to the end.
+    span = (published >= stamp.min()) & (published + lag < phases[-1].t1)
+    out["missing"] = int(span.sum() - np.isin(published[span], stamp).sum())
+    out["span"] = int(span.sum())
+    # Latency p50 over each 0.5 s of the lossy phase: bounded, or growing?
+    lossy = next(p for p in phases if p.name == "loss+delay")
+    series = []
+    for t in range(lossy.t0, lossy.t1 - 250 * NS_PER_MS, 500 * NS_PER_MS):
+        m = _in(sent[first], t, t + 500 * NS_PER_MS)
+        series.append(round(_pct((arrival[first][m] - sent[first][m]) * 1e-6, 50)))
+    out["lossy_series"] = series
+    return out
+
+
+def _fmt(v: dict) -> str:
+    return (
+        f"{v['received']:5d}/{v['published']:<5d} {v['loss']:6.1%} {v['p50']:6.1f} "
+        f"{v['p99']:6.1f} {v['max']:7.1f}"
+    )
+
+
+def test_node_over_a_faulty_link_keeps_ticking_recovers_and_failsafes(
+    link, quadsim_bin, dds_domain, tmp_path
+):
+    node = NodeProcess(
+        quadsim_bin,
+        dds_domain,
+        tmp_path,
+        params=PARAMS,
+        record=tmp_path / "node.mcap",
+        prefix=link.node_exec(),
+    )
+    result_path = tmp_path / "peer.json"
+    env = dict(
+        os.environ,
+        ROS_DOMAIN_ID=str(dds_domain),
+        CYCLONEDDS_URI=link.cyclonedds_uri(),
+        PYTHONPATH=str(HERE),
+    )
+    peer_err_path = tmp_path / "peer.stderr"
+    peer_err = open(peer_err_path, "wb")
+    peer = None
+    t_start = time.monotonic()
+    try:
+        node.start(timeout=20)
+        peer = subprocess.Popen(
+            [
+                *link.peer_exec(),
+                sys.executable,
+                str(HERE / "netlab_peer.py"),
+                "--domain",
+                str(dds_domain),
+                "--out",
+                str(result_path),
+                "--rate",
+                str(CMD_RATE),
+            ],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=peer_err,
+            env=env,
+            cwd=HERE,
+        )
+        ready = json.loads(peer.stdout.readline() or b"{}")
+        assert ready.get("ready"), (
+            f"peer not ready: {ready}\n{peer_err_path.read_text()}\n{node.describe()}"
+        )
+        t_ready = time.monotonic()
+
+        phases: list[Phase] = []
+        for name, secs, faults in PHASES:
+            t0 = link.set_faults(**faults)
+            s0, k0 = link.stats(), link.kernel_drops()
+            time.sleep(secs)
+            t1 = time.time_ns()
+            s1, k1 = link.stats(), link.kernel_drops()
+            kernel = {k: v - k0[k] for k, v in k1.items() if v != k0[k]}
+            phases.append(Phase(name, t0, t1, faults, _diff(s0, s1), kernel))
+        # The node first (the peer's commands go on until it is gone: no failsafe at the end).
+        t_sigint = time.time_ns()
+        summary = node.stop(timeout=5.0)
+        peer.stdin.write(b"stop\n")
+        peer.stdin.flush()
+        assert peer.wait(15) == 0, peer_err_path.read_text()
+        link_total = link.stats()
+    finally:
+        if peer is not None and peer.poll() is None:
+            peer.kill()
+            peer.wait(5)
+        peer_err.close()
+        node.kill()
+    wall = time.monotonic() - t_start
+    res = json.loads(result_path.read_text())
+    rec = read_recording(node.record)
+    offset = rec.stamp_offset_ns
+    stats = rec.stats
+    lag = _stamp_lag(res["imu"], phases[0])
+
+    def tick_wall(tick: int) -> int:  # when the node ran `tick`, on the wall clock
+        return offset + tick * NS_PER_MS + lag
+
+    # ---- the node never stops ticking --------------------------------------------------------
+    pose_t = np.array([t for t, _ in rec.topic("/quad/pose")], dtype=np.int64)
+    steps = np.diff(pose_t)
+    deficit_ms = (t_sigint - offset - lag) / NS_PER_MS - summary.ticks
+    lateness = tuple(
+        int(stats.get(k, 0)) // 1000
+        for k in ("lateness_p50_ns", "lateness_p99_ns", "lateness_p999_ns", "lateness_max_ns")
+    )
+
+    # ---- the two readers ---------------------------------------------------------------------
+    rel = _stream(res["pose"], pose_t, phases, lag)
+    imu_t = np.array([t for t, _ in rec.topic("/quad/imu")], dtype=np.int64)
+    be = _stream(res["imu"], imu_t, phases, lag)
+
+    # ---- commands and the failsafe -----------------------------------------------------------
+    cmds = rec.topic("/quad/cmd")
+    cmd_tick = {int(m.header.frame_id): (t - offset) // NS_PER_MS for t, m in cmds}
+    sent = np.array(res["cmd"], dtype=np.int64).reshape(-1, 2)
+    in_run = _in(sent[:, 1], phases[0].t0, phases[-1].t1)
+    max_send_gap = float(np.diff(sent[in_run, 1]).max()) * 1e-9
+    cmd_rows = {}
+    for ph in phases:  # by send time, less the phase's last 50 ms (in flight at its end)
+        seqs = sent[_in(sent[:, 1], ph.t0, ph.t1 - 50 * NS_PER_MS), 0]
+        cmd_rows[ph.name] = (sum(int(s) in cmd_tick for s in seqs), len(seqs))
+    cut = next(p for p in phases if p.name == "cut")
+    changes = [
+        (int(t), ev) for t, ev in (c.split(":") for c in stats["failsafe_changes"].split(",") if c)
+    ]
+    cmd_ticks = sorted(cmd_tick.values())
+    before = [t for t in cmd_ticks if tick_wall(t) < cut.t0 + 20 * NS_PER_MS]
+    last_before = before[-1] if before else None
+    first_after = min(
+        (t for t in cmd_ticks if tick_wall(t) > cut.t0 + 20 * NS_PER_MS), default=None
+    )
+    engaged_s = (tick_wall(changes[0][0]) - cut.t0) * 1e-9 if changes else float("nan")
+    cleared_s = (tick_wall(changes[1][0]) - cut.t1) * 1e-9 if len(changes) > 1 else float("nan")
+    diag_engaged = [
+        (t - offset) // NS_PER_MS
+        for t, d in rec.topic("/diagnostics")
+        if diag_values(d)["failsafe"] == "engaged"
+    ]
+    peer_engaged = [(r[1] - offset) // NS_PER_MS for r in res["diag"] if r[2] == "engaged"]
+    log_line = "failsafe engaged at tick" in node.stderr()
+
+    # ---- the table ---------------------------------------------------------------------------
+    head = "rx/pub   loss    p50    p99     max"
+    lines = [
+        f"\n== node over a {link.kind} link: {wall:.1f} s wall, peer ready "
+        f"{t_ready - t_start:.1f} s after the start; latency = publication (stamp + lag) to "
+        f"the peer taking the sample, ms",
+        f"{'phase':11s} {'faults':22s} | {'reliable /quad/pose':^38s} | "
+        f"{'best-effort /quad/imu':^38s} | cmds    | frames n->p fwd/drop | p->n fwd/drop",
+        f"{'':11s} {'':22s} | {head:^38s} | {head:^38s} |",
+    ]
+    for ph in phases:
+        n2p, p2n = ph.link[netlab.NODE_TO_PEER], ph.link[netlab.PEER_TO_NODE]
+        lines.append(
+            f"{ph.name:11s} {netlab.Faults(**ph.faults).describe():22s} | "
+            f"{_fmt(rel['per_phase'][ph.name]):^38s} | {_fmt(be['per_phase'][ph.name]):^38s} | "
+            f"{cmd_rows[ph.name][0]:3d}/{cmd_rows[ph.name][1]:<3d} | "
+            f"{n2p['forwarded']:>9d}/{n2p['dropped']:<10d} | "
+            f"{p2n['forwarded']:>6d}/{p2n['dropped']}"
+        )
+    lines += [
+        f"node stamp lag: header.stamp runs {lag / 1e6:.1f} ms behind the wall clock at "
+        f"publication (ticks vs wall at SIGINT agree: {deficit_ms:+.1f} ms left after it)",
+        f"reliable: {rel['missing']} of {rel['span']} published samples never arrived; "
+        f"the cut's {rel['per_phase']['cut']['published']} delivered after it: "
+        f"{rel['per_phase']['cut']['received']}; first arrival "
+        f"{rel['first_after_cut_s'] * 1e3:.0f} ms after the cut, first new sample "
+        f"{rel['resume_s'] * 1e3:.0f} ms; during the cut "
+        f"{rel['arrived_during_cut']} arrivals; duplicates {rel['duplicates']}",
+        f"reliable latency p50 per 0.5 s of the lossy phase: {rel['lossy_series']} ms",
+        "best effort, lost in runs of >= 5 (stalls, not the link) / longest run: "
+        + "; ".join(f"{n} {v['burst_lost']}/{v['max_run']}" for n, v in be["per_phase"].items())
+        + f"; peer's longest gap between commands {max_send_gap * 1e3:.0f} ms",
+        f"best effort: {be['missing']} of {be['span']} missing; new samples "
+        f"{be['resume_s'] * 1e3:.0f} ms after the cut; during the cut {be['arrived_during_cut']} "
+        f"arrivals",
+        f"failsafe: changes {stats['failsafe_changes']}; engaged {engaged_s:.3f} s into the "
+        f"cut (last command before at tick {last_before}), cleared {cleared_s * 1e3:.0f} ms "
+        f"after it (first command at tick {first_after}); /diagnostics engaged at ticks "
+        f"{diag_engaged} (recorded), {peer_engaged} (peer, after repair); log line {log_line}",
+        f"node: {summary.ticks} ticks, {len(pose_t)} poses recorded, steps "
+        f"{steps.min() / 1e6:g}..{steps.max() / 1e6:g} ms; late ticks {stats.get('late_ticks')}, "
+        f"skipped {stats.get('skipped')}; lateness p50/p99/p99.9/max {lateness} us; "
+        f"commands {summary.accepted} accepted, {summary.rejected} rejected; failsafe "
+        f"engaged {summary.failsafe_engaged}; recorder dropped {stats.get('recorder_dropped')}; "
+        f"exit 0 in {node.exit_seconds:.2f} s",
+        "kernel drops per phase (not the link's faults): "
+        + "; ".join(f"{ph.name} {ph.kernel or 0}" for ph in phases),
+        "link totals: " + json.dumps(link_total),
+    ]
+    print("\n".join(lines))
+
+    # ---- assertions --------------------------------------------------------------------------
+    # The rig kept up: the peer's command thread never stalled long (a loaded machine that
+    # starves the peer makes the failsafe fire for reasons of its own).
+    assert max_send_gap <= 0.45, (
+        f"the peer did not send a command for {max_send_gap:.2f} s: the machine is too "
+        "loaded for this test (its figures above are not the link's)"
+    )
+    # The node never stops ticking: every recorded pose 1 ms after the one before (tick 0 to
+    # the last), as many ticks as wall time, none skipped for long.
+    assert steps.min() == steps.max() == NS_PER_MS, (steps.min(), steps.max())
+    assert len(pose_t) in (summary.ticks, summary.ticks + 1), (len(pose_t), summary.ticks)
+    assert -5 <= deficit_ms <= 50, deficit_ms  # SIGINT is taken at the next tick
+    assert 0 <= lag < 300 * NS_PER_MS, lag
+    assert int(stats.get("skipped", "0") or 0) <= 50, stats
+    assert summary.rejected == 0 and summary.accepted == len(cmds), summary.text
+
+    # Traffic really crosses the link: nothing arrives while it is cut.
+    assert rel["arrived_during_cut"] == 0 and be["arrived_during_cut"] == 0, (rel, be)
+
+    clean_rel, clean_be = rel["per_phase"]["clean"], be["per_phase"]["clean"]
+    lossy_rel, lossy_be = rel["per_phase"]["loss+delay"], be["per_phase"]["loss+delay"]
+    # Best effort: about the link's loss, the delay added, nothing through the cut, resumed.
+    assert 0.03 <= lossy_be["loss"] <= 0.20 and lossy_be["isolated_loss"] >= 0.03, lossy_be
+    assert 15.0 <= lossy_be["p50"] - clean_be["p50"] <= 35.0, (clean_be, lossy_be)
+    # Clean phases: the link loses nothing (isolated losses ~0). Stalls of the node's sending
+    # (see the module doc) lose bursts: few before any fault, more while the pose writer
+    # repairs after the lossy phase and the cut (bursts of up to ~140 ms measured).
+    for name, most in (("clean", 0.10), ("clean 2", 0.30), ("after cut", 0.30)):
+        v = be["per_phase"][name]
+        assert v["isolated_loss"] <= 0.01 and v["loss"] <= most, (name, v)
+    assert be["per_phase"]["cut"]["received"] <= 5, be["per_phase"]["cut"]
+    assert be["resume_s"] <= 0.5, be
+    # Reliable: the losses repaired (keep-last: the writer may give a few up), the delay added
+    # (plus, behind each loss, the repair's round trip: delivery is in order), resumed soon
+    # after the cut, and the cut's samples delivered from the writer's history.
+    assert clean_rel["loss"] <= 0.01 and lossy_rel["loss"] <= 0.02, (clean_rel, lossy_rel)
+    assert rel["per_phase"]["after cut"]["loss"] <= 0.02, rel["per_phase"]["after cut"]
+    assert lossy_rel["p50"] - clean_rel["p50"] >= 15.0, (clean_rel, lossy_rel)
+    # Head-of-line blocking behind repairs: p50 0.1-0.7 s, max < 1.2 s measured here; the
+    # bounds say "bounded", and the phase after it says "back to clean latency".
+    assert lossy_rel["p50"] <= 1500.0 and lossy_rel["max"] <= 3000.0, lossy_rel
+    for name in ("clean 2", "after cut"):
+        assert rel["per_phase"][name]["p50"] <= 20.0, (name, rel["per_phase"][name])
+    assert rel["first_after_cut_s"] <= 0.5 and rel["resume_s"] <= 1.5, rel
+    assert rel["missing"] <= 0.02 * rel["span"], rel
+
+    # Commands: ~10 % lost in the lossy phase, none through the cut, all in the clean phases.
+    got, n = cmd_rows["loss+delay"]
+    assert 0.02 <= 1 - got / n <= 0.25, cmd_rows
+    assert cmd_rows["cut"][0] == 0, cmd_rows
+    for name in ("clean", "clean 2", "after cut"):
+        assert cmd_rows[name][0] >= 0.97 * cmd_rows[name][1], cmd_rows
+
+    # Failsafe: once, TIMEOUT after the last command that came through before the cut, and
+    # cleared by the first one after it ("control resumes").
+    assert summary.failsafe_engaged == 1, summary.text
+    assert [ev for _, ev in changes] == ["Engaged", "Cleared"], stats["failsafe_changes"]
+    assert changes[0][0] == last_before + round(TIMEOUT * 1000), (changes, last_before)
+    assert 0.4 <= engaged_s <= 0.6, engaged_s
+    assert changes[1][0] == first_after, (changes, first_after)
+    assert 0.0 <= cleared_s <= 0.3, cleared_s
+    t_on, t_off = changes[0][0], changes[1][0]
+    assert diag_engaged and all(t_on <= t < t_off for t in diag_engaged), (diag_engaged, changes)
+    assert peer_engaged, "the peer never got an /diagnostics sample with the failsafe engaged"
+    assert log_line, node.stderr()[-2000:]
