@@ -197,6 +197,11 @@ class Peer:
             self._collectors.append(c)
         return c
 
+    def reader(self, name: str, sample_type: type, qos: Qos) -> DataReader:
+        """A bare reader on topic ``name`` (ROS name) with ``qos``, not collected: the caller
+        takes its samples."""
+        return DataReader(self.dp, self._topic("rt" + self.resolve(name), sample_type), qos=qos)
+
     def _run(self) -> None:
         while not self._stop.is_set():
             with self._lock:
@@ -249,11 +254,18 @@ class Peer:
         return self.wait_for(lambda: len(w.get_matched_subscriptions()) > 0, timeout)
 
     def send(
-        self, mode: int, u: Sequence[float], reliable: bool = True, frame_id: str = ""
+        self,
+        mode: int,
+        u: Sequence[float],
+        reliable: bool = True,
+        frame_id: str = "",
+        stamp_ns: int | None = None,
     ) -> Command_:
-        """Sends one command (stamped with the wall clock, ``frame_id`` as given); returns it."""
+        """Sends one command (stamped ``stamp_ns``, default the wall clock; ``frame_id`` as
+        given); returns it."""
+        stamp = time.time_ns() if stamp_ns is None else stamp_ns
         cmd = Command_(
-            header=Header_(stamp=Time_.from_nanos(time.time_ns()), frame_id=frame_id),
+            header=Header_(stamp=Time_.from_nanos(stamp), frame_id=frame_id),
             mode=mode,
             u=[float(x) for x in u],
         )
@@ -288,6 +300,12 @@ class Peer:
             r = DataReader(self.dp, self._topic(f"rr{base}Reply", rep_type), qos=reliable_qos(10))
             self._services[srv] = (w, r)
         return self._services[srv]
+
+    def service_matched(self, srv: str) -> bool:
+        """Whether the node's ``srv`` server (``reset`` or ``step``) matched our request writer
+        and reply reader."""
+        w, r = self._services[srv]
+        return bool(w.get_matched_subscriptions() and r.get_matched_publications())
 
     def call(self, srv: str, request: Any, reply_type: type, timeout: float) -> Any:
         """Calls service ``srv`` of the node; ``request`` is a ``*_Request_`` whose id fields are
