@@ -1,0 +1,205 @@
+"""The rclpy backend: a plain rclpy node on ROS 2 Jazzy, with the colcon-built ``quadsim_msgs``.
+
+Needs a sourced Jazzy (``source /opt/ros/jazzy/setup.bash``) and the ``msg/`` package built with
+colcon (``colcon build --base-paths msg && source install/setup.bash``). Importing this module
+imports rclpy; :mod:`quadsim_commander` only does so when this backend is asked for (or ``auto``
+finds rclpy).
+
+* Its own :class:`rclpy.context.Context` (initialized with the commander's domain id, no signal
+  handlers) and node, spun by a :class:`~rclpy.executors.MultiThreadedExecutor` on a background
+  thread, so that a program can use several commanders and keep its own rclpy setup.
+* State subscriptions reliable, volatile, keep-last 1 (DESIGN §3: the node's reliable state
+  writers match them); each callback only stores the message, converted when asked for. The
+  service clients are in their own callback group, so that their replies never wait behind the
+  4 kHz of state callbacks.
+* Command publisher best effort, volatile, keep-last 1 (the node's subscription is best effort).
+* ``<ns>/<node>/reset`` (std_srvs/Trigger) and ``<ns>/<node>/step`` (quadsim_msgs/Step).
+
+**RMW.** The node serves its services in the rmw_cyclonedds request/reply form
+(``rq/…Request``/``rr/…Reply`` with a 16-byte request header). Topics work with any RMW, but
+``reset()``/``step()`` need ``RMW_IMPLEMENTATION=rmw_cyclonedds_cpp``
+(``apt install ros-jazzy-rmw-cyclonedds-cpp``); with another RMW (Jazzy's default is
+rmw_fastrtps_cpp) the calls time out, and this backend warns when it connects.
+"""
+
+from __future__ import annotations
+
+import threading
+import warnings
+from collections.abc import Sequence
+from typing import Any
+
+import rclpy  # noqa: F401  (fails early and clearly when ROS 2 is not sourced)
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped, TwistStamped
+from nav_msgs.msg import Odometry
+from quadsim_msgs.msg import Command
+from quadsim_msgs.srv import Step
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.context import Context
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.utilities import get_rmw_implementation_identifier
+from sensor_msgs.msg import Imu
+from std_srvs.srv import Trigger
+
+from .backend import Backend, StateTopic
+from .state import CONVERT, Mode, diagnostics_from_msg
+
+assert (Command.MODE_RATES, Command.MODE_MIXER, Command.MODE_MOTORS) == (
+    Mode.RATES,
+    Mode.MIXER,
+    Mode.MOTORS,
+), "quadsim_msgs/Command modes differ from quadsim_commander.Mode: rebuild msg/"
+
+STATE_MSGS: dict[str, type] = {
+    "pose": PoseStamped,
+    "twist": TwistStamped,
+    "odom": Odometry,
+    "imu": Imu,
+}
+
+STATE_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+CMD_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+CYCLONE_RMW = "rmw_cyclonedds_cpp"
+
+
+class RclpyBackend(Backend):
+    """See :class:`~quadsim_commander.backend.Backend`; ``node_name`` names our rclpy node
+    (in the root namespace)."""
+
+    name = "rclpy"
+
+    def __init__(self, namespace: str, domain: int, node_name: str, target: str):
+        self.namespace = namespace
+        self.domain = domain
+        self.target = target
+        self._closed = False
+        self._latest: dict[str, Any] = {}
+        self._context = Context()
+        # No ROS arguments of ours: the program's argv is its own business.
+        self._context.init(args=[], domain_id=domain)
+        try:
+            self.rmw = get_rmw_implementation_identifier()
+            if self.rmw != CYCLONE_RMW:
+                warnings.warn(
+                    f"quadsim_commander rclpy backend on {self.rmw}: topics work, but the "
+                    f"node's ~/reset and ~/step use the rmw_cyclonedds wire form; set "
+                    f"RMW_IMPLEMENTATION={CYCLONE_RMW} for reset() and step()",
+                    RuntimeWarning,
+                    stacklevel=3,
+                )
+            self._node = Node(node_name, context=self._context, start_parameter_services=False)
+            state_group = MutuallyExclusiveCallbackGroup()
+            srv_group = MutuallyExclusiveCallbackGroup()
+            self._subs = [
+                self._node.create_subscription(
+                    msg_type,
+                    f"{namespace}/{which}",
+                    self._store(which),
+                    STATE_QOS,
+                    callback_group=state_group,
+                )
+                for which, msg_type in STATE_MSGS.items()
+            ]
+            self._subs.append(
+                self._node.create_subscription(
+                    DiagnosticArray,
+                    "/diagnostics",
+                    self._store("diagnostics"),
+                    STATE_QOS,
+                    callback_group=state_group,
+                )
+            )
+            self._pub = self._node.create_publisher(Command, f"{namespace}/cmd", CMD_QOS)
+            base = f"{namespace}/{target}"
+            self._reset = self._node.create_client(
+                Trigger, f"{base}/reset", callback_group=srv_group
+            )
+            self._step = self._node.create_client(Step, f"{base}/step", callback_group=srv_group)
+            self._executor = MultiThreadedExecutor(num_threads=2, context=self._context)
+            self._executor.add_node(self._node)
+            self._thread = threading.Thread(
+                target=self._executor.spin, name="quadsim-commander-rclpy", daemon=True
+            )
+            self._thread.start()
+        except BaseException:
+            self._context.try_shutdown()
+            raise
+
+    def _store(self, which: str):
+        def callback(msg: Any) -> None:
+            self._latest[which] = msg  # one reference assignment: atomic under the GIL
+
+        return callback
+
+    # ---- Backend ------------------------------------------------------------------------------
+
+    def send(self, mode: int, u: Sequence[float], stamp_ns: int, frame_id: str = "") -> None:
+        m = Command()
+        m.header.stamp = Time(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)
+        m.header.frame_id = frame_id
+        m.mode = int(mode)
+        m.u = [float(x) for x in u]
+        self._pub.publish(m)
+
+    def latest(self, which: StateTopic) -> Any:
+        m = self._latest.get(which)
+        return None if m is None else CONVERT[which](m)
+
+    def diagnostics(self) -> dict[str, str] | None:
+        m = self._latest.get("diagnostics")
+        return None if m is None else diagnostics_from_msg(m)
+
+    def _call(self, client: Any, request: Any, timeout: float) -> Any:
+        if not client.service_is_ready() and not client.wait_for_service(timeout_sec=timeout):
+            raise TimeoutError(f"no server for {client.srv_name} in {timeout} s ({self.rmw})")
+        # Client.call (Jazzy): waits on an Event that the spinning executor sets; None on
+        # timeout (the pending request is dropped).
+        reply = client.call(request, timeout_sec=timeout)
+        if reply is None:
+            hint = "" if self.rmw == CYCLONE_RMW else f"; set RMW_IMPLEMENTATION={CYCLONE_RMW}"
+            raise TimeoutError(f"no reply from {client.srv_name} in {timeout} s{hint}")
+        return reply
+
+    def call_reset(self, timeout: float) -> tuple[bool, str]:
+        rep = self._call(self._reset, Trigger.Request(), timeout)
+        return bool(rep.success), str(rep.message)
+
+    def call_step(self, ticks: int, timeout: float) -> tuple[bool, int]:
+        rep = self._call(self._step, Step.Request(ticks=int(ticks)), timeout)
+        return bool(rep.success), int(rep.tick)
+
+    def node_seen(self) -> bool:
+        return (self.target, self.namespace or "/") in self._node.get_node_names_and_namespaces()
+
+    def ready(self) -> bool:
+        return bool(
+            self._pub.get_subscription_count() > 0
+            and self._reset.service_is_ready()
+            and self._step.service_is_ready()
+        )
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._executor.shutdown(timeout_sec=2.0)
+            self._thread.join(timeout=2.0)
+            self._node.destroy_node()
+        finally:
+            self._context.try_shutdown()
