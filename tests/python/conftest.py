@@ -16,7 +16,7 @@ import re
 import subprocess
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 import pytest
@@ -183,21 +183,29 @@ _EXTRACT: dict[str, dict[str, Callable[[Any], list[float]]]] = {
 }
 
 
-def read_mcap(path: Path, keep_messages: bool = False) -> dict[str, TopicData]:
-    """Decodes every message of ``path`` with ``mcap`` + ``mcap_ros2`` into per-topic arrays
-    (in log-time order)."""
+def read_mcap(
+    path: Path, keep_messages: bool = False, topics: Sequence[str] | None = None
+) -> dict[str, TopicData]:
+    """Decodes the messages of ``path`` (all, or those on ``topics``) with ``mcap`` +
+    ``mcap_ros2`` into per-topic arrays (in log-time order). ``stamp`` is ``header.stamp``, or
+    the log time for a message without a header (/tf, /clock of node recordings)."""
     rows: dict[str, dict[str, list]] = {}
     kept: dict[str, list[Any]] = {}
     with open(path, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        for schema, channel, message, decoded in reader.iter_decoded_messages(log_time_order=True):
+        for schema, channel, message, decoded in reader.iter_decoded_messages(
+            topics=list(topics) if topics is not None else None, log_time_order=True
+        ):
             extract = _EXTRACT.get(schema.name, {})
             r = rows.setdefault(
                 channel.topic, {"log_time": [], "stamp": [], **{k: [] for k in extract}}
             )
             r["log_time"].append(message.log_time)
-            st = decoded.header.stamp
-            r["stamp"].append(st.sec * 1_000_000_000 + st.nanosec)
+            header = getattr(decoded, "header", None)
+            if header is None:
+                r["stamp"].append(message.log_time)
+            else:
+                r["stamp"].append(header.stamp.sec * 1_000_000_000 + header.stamp.nanosec)
             for k, fn in extract.items():
                 r[k].append(fn(decoded))
             if keep_messages:
