@@ -4,5 +4,6 @@ pub mod canvas;
 mod font;
 pub mod info;
 pub mod plot;
+#[cfg(feature = "dds")]
 pub mod replay;
 pub mod resim;

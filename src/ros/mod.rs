@@ -4,6 +4,7 @@
 pub mod args;
 pub mod convert;
 pub mod msgs;
+#[cfg(feature = "dds")]
 pub mod node;
 pub mod qos;
 pub mod schema;
