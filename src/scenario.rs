@@ -127,11 +127,19 @@ impl Scenario {
     pub fn from_yaml(text: &str) -> Result<Scenario, ScenarioError> {
         let f: ScenarioFile = parse_strict(text)?;
         let mut c = Checker::default();
+        // Times are kept in whole nanoseconds: the rules hold for the rounded values too.
+        let ns = |s: f64| SimTime::from_secs_f64(s).map_or(0, SimTime::nanos);
         if c.finite("duration", f.duration) {
+            let in_range = f.duration > 0.0 && f.duration <= MAX_DURATION;
             c.check(
-                f.duration > 0.0 && f.duration <= MAX_DURATION,
+                in_range,
                 "duration",
                 format_args!("must be > 0 and <= {MAX_DURATION} s (got {})", f.duration),
+            );
+            c.check(
+                !in_range || ns(f.duration) > 0,
+                "duration",
+                format_args!("must be at least 1 ns (got {} s)", f.duration),
             );
         }
         f.initial_state.check(&mut c, "initial_state");
@@ -154,6 +162,16 @@ impl Scenario {
                         format!("{key}.t"),
                         format_args!(
                             "times must increase: {} is not after commands[{}].t = {p}",
+                            e.t,
+                            i - 1
+                        ),
+                    );
+                    c.check(
+                        e.t <= p || ns(e.t) > ns(p),
+                        format!("{key}.t"),
+                        format_args!(
+                            "times must increase by at least 1 ns: {} s and commands[{}].t = \
+                             {p} s are the same nanosecond",
                             e.t,
                             i - 1
                         ),
@@ -229,6 +247,40 @@ mod tests {
         assert_eq!(
             s.commands[1].command,
             Command::new(Mode::Mixer, [9.86, 0.0, 0.0, 10.0])
+        );
+    }
+
+    #[test]
+    fn scenario_rejects_duration_that_rounds_to_zero_ns() {
+        // Found by fuzz/ (scenario_yaml): 5e-324 s is > 0, and 0 ns once rounded: a scenario of
+        // no time at all was accepted.
+        for d in ["5e-324", "4e-10"] {
+            let e = Scenario::from_yaml(&format!("duration: {d}\n"))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("duration: must be at least 1 ns"), "{e}");
+        }
+        assert_eq!(
+            Scenario::from_yaml("duration: 6e-10\n")
+                .unwrap()
+                .duration
+                .nanos(),
+            1
+        );
+    }
+
+    #[test]
+    fn scenario_rejects_command_times_that_round_to_the_same_ns() {
+        // Increasing as f64, equal as nanoseconds: the promise "strictly increasing" broke.
+        let e = Scenario::from_yaml(
+            "duration: 1.0\ncommands:\n- {t: 0.5, mode: rates, u: [0, 0, 0, 0]}\n\
+             - {t: 0.5000000000001, mode: rates, u: [0, 0, 0, 0]}\n",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("commands[1].t: times must increase by at least 1 ns"),
+            "{e}"
         );
     }
 

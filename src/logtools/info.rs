@@ -2,7 +2,6 @@
 //! statistics and failsafe events. One linear pass over the records, so it reads finalized files
 //! and files cut short (before or after `quadsim salvage`) alike.
 
-use mcap::read::{ChunkFlattener, Options};
 use mcap::records::Record;
 use std::collections::BTreeMap;
 use std::fmt;
@@ -55,10 +54,8 @@ impl LogInfo {
         let mut info = LogInfo::default();
         let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
         let mut slot: BTreeMap<u16, usize> = BTreeMap::new();
-        let records = ChunkFlattener::new_with_options(bytes, Options::IgnoreEndMagic.into())
-            .map_err(|e| LogError::NotMcap(e.to_string()))?;
         let mut in_data = true;
-        for (i, rec) in records.enumerate() {
+        for (i, rec) in crate::record::records(bytes).enumerate() {
             let rec = match rec {
                 Ok(r) => r,
                 Err(e) if i == 0 => return Err(LogError::NotMcap(e.to_string())),

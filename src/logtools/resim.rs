@@ -3,10 +3,9 @@
 //! and compares the state streams message by message. Same code, same inputs: the CDR bytes must
 //! be identical; the first difference is reported by tick, field and both values.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::io::Cursor;
 
-use mcap::read::{ChunkFlattener, Options};
 use mcap::records::Record;
 
 use crate::config::Config;
@@ -18,6 +17,7 @@ use crate::runtime::link::{link, Request};
 use crate::runtime::offline;
 use crate::runtime::session::Session;
 use crate::scenario::Scenario;
+use crate::time::SimTime;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ResimError {
@@ -69,9 +69,8 @@ fn read(bytes: &[u8], topics: &Topics) -> Result<Recording, ResimError> {
         state: Vec::new(),
         commands: Vec::new(),
     };
-    let records = ChunkFlattener::new_with_options(bytes, Options::IgnoreEndMagic.into())
-        .map_err(|e| ResimError::NotQuadsim(e.to_string()))?;
-    for r in records {
+    let mut damage = None;
+    for r in crate::record::records(bytes) {
         match r {
             Ok(Record::Channel(c)) => {
                 if c.topic == topics.cmd {
@@ -88,14 +87,20 @@ fn read(bytes: &[u8], topics: &Topics) -> Result<Recording, ResimError> {
             }
             Ok(Record::Metadata(m)) if m.name == "quadsim" => rec.meta = m.metadata,
             Ok(Record::Metadata(m)) if m.name == "quadsim.stats" => rec.stats = m.metadata,
-            Ok(Record::DataEnd(_)) | Err(_) => break,
+            Ok(Record::DataEnd(_)) => break,
+            // A damaged tail ends the recording there, as for a file cut short.
+            Err(e) => {
+                damage = Some(e);
+                break;
+            }
             Ok(_) => {}
         }
     }
     if rec.meta.is_empty() {
-        return Err(ResimError::NotQuadsim(
-            "no `quadsim` metadata record".into(),
-        ));
+        return Err(ResimError::NotQuadsim(match damage {
+            None => "no `quadsim` metadata record".into(),
+            Some(e) => format!("no `quadsim` metadata record before the damage ({e})"),
+        }));
     }
     Ok(rec)
 }
@@ -243,18 +248,28 @@ pub fn resim(bytes: &[u8]) -> Result<ResimReport, ResimError> {
         Config::from_yaml(meta(&rec, "config")?).map_err(|e| ResimError::Config(e.to_string()))?;
     let period = config.period_ns();
     let mode = meta(&rec, "mode")?.to_string();
-    let offset: u64 = rec
-        .meta
-        .get("stamp_offset_ns")
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(0);
+    let offset: u64 = match rec.meta.get("stamp_offset_ns") {
+        None => 0,
+        Some(s) => s.parse().map_err(|_| {
+            ResimError::NotQuadsim(format!(
+                "metadata `quadsim` has stamp_offset_ns = {s:?}, not a number of nanoseconds"
+            ))
+        })?,
+    };
     let tick_of = |t: u64| t.saturating_sub(offset) / period;
     let last_tick = rec.state.iter().map(|s| tick_of(s.1)).max().unwrap_or(0);
+    // The comparison is positional, four state messages a tick from tick 0, so it never needs
+    // more ticks than the recording has messages for, however far a (corrupted) log time
+    // points: re-simulate that many, not `last_tick`.
+    // (offset + end_tick · period is at most the last log time: every stamp below fits.)
+    let end_tick = last_tick.min((rec.state.len() as u64).div_ceil(4));
 
     let mut resimulated: Stream = Vec::new();
     if mode == "sim" {
         let text = meta(&rec, "scenario")?;
-        let scenario = Scenario::from_yaml(text).map_err(|e| ResimError::Config(e.to_string()))?;
+        let mut scenario =
+            Scenario::from_yaml(text).map_err(|e| ResimError::Config(e.to_string()))?;
+        scenario.duration = scenario.duration.min(SimTime::from_tick(end_tick, period));
         let (_, out) = offline::run(
             &config,
             &scenario,
@@ -268,13 +283,21 @@ pub fn resim(bytes: &[u8]) -> Result<ResimReport, ResimError> {
         let (loop_end, dds_end) = link(16, rec.commands.len().max(1));
         let mut session = Session::new(&config, loop_end, None, offset, String::new());
         state_stream(offset, session.state_messages(), &mut resimulated);
-        let resets: Vec<u64> = rec
-            .stats
-            .get("reset_ticks")
-            .map(|s| s.split(',').filter_map(|t| t.parse().ok()).collect())
-            .unwrap_or_default();
+        let resets: BTreeSet<u64> = match rec.stats.get("reset_ticks").map(String::as_str) {
+            None | Some("") => BTreeSet::new(),
+            Some(s) => s
+                .split(',')
+                .map(|t| t.parse())
+                .collect::<Result<_, _>>()
+                .map_err(|_| {
+                    ResimError::NotQuadsim(format!(
+                        "metadata `quadsim.stats` has reset_ticks = {s:?}, not ticks separated \
+                         by commas"
+                    ))
+                })?,
+        };
         let mut cmds = rec.commands.iter().peekable();
-        while session.tick() < last_tick {
+        while session.tick() < end_tick {
             let k = session.tick();
             if resets.contains(&k) {
                 let _ = dds_end.requests.send(Request::Reset { token: 0 });
@@ -331,6 +354,54 @@ mod tests {
         assert_eq!(r.ticks, 2000);
         assert_eq!(r.messages, 4 * 2001);
         assert_eq!(r.divergence, None);
+    }
+
+    /// A `run` recording: `quadsim` metadata (default config) with `extra`, poses at `times`.
+    fn run_recording(times: &[u64], extra: &[(&str, &str)], stats: &[(&str, &str)]) -> Vec<u8> {
+        use crate::record::Recorder;
+        use crate::ros::{qos::Qos, schema};
+        let map = |kv: &[(&str, &str)]| {
+            kv.iter()
+                .map(|(k, v)| (k.to_string(), v.to_string()))
+                .collect()
+        };
+        let yaml = Config::default().to_yaml();
+        let mut meta = vec![("mode", "run"), ("config", yaml.as_str())];
+        meta.extend_from_slice(extra);
+        let mut rec = Recorder::new(Cursor::new(Vec::new())).unwrap();
+        let ch = rec
+            .add_topic("/quad/pose", &schema::POSE_STAMPED, &Qos::STATE)
+            .unwrap();
+        rec.metadata("quadsim", map(&meta)).unwrap();
+        for &t in times {
+            rec.write(ch, SimTime::from_nanos(t), &PoseStamped::default())
+                .unwrap();
+        }
+        rec.metadata("quadsim.stats", map(stats)).unwrap();
+        rec.finish().unwrap().0.into_inner()
+    }
+
+    #[test]
+    fn a_log_time_far_ahead_does_not_resimulate_up_to_it() {
+        // Two poses, the second stamped 10⁶ s in: `last_tick` is 10⁹. Re-simulating up to it
+        // took hours and gigabytes; the positional comparison needs one tick.
+        let bytes = run_recording(&[0, 1_000_000_000_000_000], &[], &[]);
+        let r = resim(&bytes).unwrap();
+        assert_eq!((r.mode.as_str(), r.ticks), ("run", 1_000_000_000));
+        let d = r.divergence.expect("the recording is no real run");
+        assert_eq!(d.topic, "/quad/pose");
+    }
+
+    #[test]
+    fn malformed_session_metadata_is_named() {
+        let bytes = run_recording(&[0], &[("stamp_offset_ns", "-1")], &[]);
+        let e = resim(&bytes).unwrap_err().to_string();
+        assert!(e.contains("stamp_offset_ns = \"-1\""), "{e}");
+        let bytes = run_recording(&[0], &[], &[("reset_ticks", "3,x")]);
+        let e = resim(&bytes).unwrap_err().to_string();
+        assert!(e.contains("reset_ticks = \"3,x\""), "{e}");
+        let bytes = run_recording(&[0, 1_000_000], &[], &[("reset_ticks", "")]);
+        assert!(resim(&bytes).is_ok());
     }
 
     #[test]

@@ -2,11 +2,13 @@
 //! `offered_qos_profiles`, statistics, chunk and message indexes) that `ros2 bag`, Foxglove and
 //! the Python readers open as it is.
 
+mod reader;
 mod salvage;
 mod session;
 mod thread;
 mod writer;
 
+pub use reader::{records, ReadError, Records, MAX_RECORD_LEN};
 pub use salvage::{salvage, SalvageReport};
 pub use session::{Dropped, Extras, SessionLog};
 pub use thread::{Batch, RecorderThread, RecorderWatch, WriterGone};
