@@ -2,7 +2,6 @@
 //! position; attitude quaternion; Euler angles in degrees; velocity; body rates — labelled as
 //! the seed labels them (its LaTeX names written out: phi, theta, psi, xdot, ...).
 
-use mcap::read::{ChunkFlattener, Options};
 use mcap::records::Record;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -54,10 +53,9 @@ pub fn rows(bytes: &[u8], topics: &Topics) -> Result<Vec<Row>, PlotError> {
     let mut poses = BTreeMap::new();
     let mut twists = BTreeMap::new();
     let mut odoms = BTreeMap::new();
-    let records = ChunkFlattener::new_with_options(bytes, Options::IgnoreEndMagic.into())
-        .map_err(|e| PlotError::NotMcap(e.to_string()))?;
-    for r in records {
+    for (i, r) in crate::record::records(bytes).enumerate() {
         match r {
+            Err(e) if i == 0 => return Err(PlotError::NotMcap(e.to_string())),
             Ok(Record::Channel(c)) => {
                 let k = [&topics.pose, &topics.twist, &topics.odom]
                     .iter()

@@ -2,7 +2,6 @@
 //! like `ros2 bag play`. Messages go out as recorded (their CDR bytes untouched), paced by
 //! absolute deadlines on the monotonic clock: message i at `start + (log_time_i − t0) / rate`.
 
-use mcap::read::{ChunkFlattener, Options};
 use mcap::records::Record;
 use ros2_client::{
     Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, Publisher,
@@ -104,10 +103,9 @@ fn read(bytes: &[u8], only: &[String]) -> Result<(BTreeMap<u16, Channel>, Messag
     let mut schemas = BTreeMap::new();
     let mut channels = BTreeMap::new();
     let mut msgs: Messages = Vec::new();
-    let records = ChunkFlattener::new_with_options(bytes, Options::IgnoreEndMagic.into())
-        .map_err(|e| ReplayError::NotMcap(e.to_string()))?;
-    for r in records {
+    for (i, r) in crate::record::records(bytes).enumerate() {
         match r {
+            Err(e) if i == 0 => return Err(ReplayError::NotMcap(e.to_string())),
             Ok(Record::Schema { header, .. }) => {
                 schemas.insert(header.id, header.name);
             }

@@ -2,7 +2,6 @@
 //! finalized MCAP. Every record up to the first damaged one is copied, in order (schemas and
 //! channels keep their ids); the summary, indexes and statistics are written anew.
 
-use mcap::read::{ChunkFlattener, Options};
 use mcap::records::Record;
 use mcap::{Attachment, Compression, WriteOptions};
 use std::borrow::Cow;
@@ -25,7 +24,7 @@ pub struct SalvageReport {
 /// Copies what is readable of `input` into a finalized MCAP written to `out`.
 pub fn salvage<W: Write + Seek>(input: &[u8], out: W) -> Result<(W, SalvageReport), RecordError> {
     let mut report = SalvageReport::default();
-    let mut records = ChunkFlattener::new_with_options(input, Options::IgnoreEndMagic.into())?;
+    let mut records = super::records(input);
     let header = match records.next() {
         Some(Ok(Record::Header(h))) => h,
         Some(Err(e)) => return Err(e.into()),

@@ -43,6 +43,15 @@ impl From<mcap::McapError> for RecordError {
     }
 }
 
+impl From<super::reader::ReadError> for RecordError {
+    fn from(e: super::reader::ReadError) -> Self {
+        match e {
+            super::reader::ReadError::Mcap(m) => m.into(),
+            other => RecordError::Mcap(other.to_string()),
+        }
+    }
+}
+
 /// What a recorder has written so far.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct RecordStats {
