@@ -42,15 +42,20 @@ def _all_finite(data) -> None:
             assert all(math.isfinite(x) for x in arr.ravel()), f"{topic} {name} not finite"
 
 
-def test_sim_non_finite_reset_keeps_the_run_finite(quadsim_bin, tmp_path):
-    out = tmp_path / "reset.mcap"
+def _sim(quadsim_bin, tmp_path: Path, policy: str) -> tuple[subprocess.CompletedProcess, Path]:
+    out = tmp_path / f"{policy}.mcap"
     scen = tmp_path / "s.yaml"
     scen.write_text(SCENARIO)
     r = subprocess.run(
-        [quadsim_bin, "sim", "--scenario", scen, "--config", _config(tmp_path, "reset"),
+        [quadsim_bin, "sim", "--scenario", scen, "--config", _config(tmp_path, policy),
          "--out", out],
         capture_output=True, text=True, timeout=60,
     )
+    return r, out
+
+
+def test_sim_non_finite_reset_keeps_the_run_finite(quadsim_bin, tmp_path):
+    r, out = _sim(quadsim_bin, tmp_path, "reset")
     assert r.returncode == 0, r.stderr
     # Ticks 101..500 each overflow and are reset: 400 of them, reported.
     assert "400 steps produced a non-finite state" in r.stderr, r.stderr
@@ -63,14 +68,7 @@ def test_sim_non_finite_reset_keeps_the_run_finite(quadsim_bin, tmp_path):
 
 
 def test_sim_non_finite_stop_ends_the_run_at_the_last_finite_tick(quadsim_bin, tmp_path):
-    out = tmp_path / "stop.mcap"
-    scen = tmp_path / "s.yaml"
-    scen.write_text(SCENARIO)
-    r = subprocess.run(
-        [quadsim_bin, "sim", "--scenario", scen, "--config", _config(tmp_path, "stop"),
-         "--out", out],
-        capture_output=True, text=True, timeout=60,
-    )
+    r, out = _sim(quadsim_bin, tmp_path, "stop")
     assert r.returncode == 1, (r.returncode, r.stdout, r.stderr)
     assert "non-finite state at tick 101; stopped (on_non_finite: stop)" in r.stderr, r.stderr
     assert "quadsim sim: 100 ticks" in r.stdout, r.stdout

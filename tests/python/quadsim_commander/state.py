@@ -85,12 +85,11 @@ def euler(q: Quat) -> Vec3:
 
 
 @dataclass(frozen=True, slots=True)
-class Pose:
-    """``geometry_msgs/PoseStamped`` in frame ``world``."""
+class _Stamped:
+    """A message's ``header.stamp`` [ns] (the node's clock: sim time from 0 in lockstep and fast
+    modes, wall-clock epoch time in realtime)."""
 
     stamp_ns: int
-    position: Vec3
-    orientation: Quat
 
     @property
     def t(self) -> float:
@@ -99,62 +98,50 @@ class Pose:
 
 
 @dataclass(frozen=True, slots=True)
-class Twist:
-    """``geometry_msgs/TwistStamped`` in frame ``world``: v and ω, both in world coordinates."""
+class Pose(_Stamped):
+    """``geometry_msgs/PoseStamped`` in frame ``world``."""
 
-    stamp_ns: int
-    linear: Vec3
-    angular: Vec3
-
-    @property
-    def t(self) -> float:
-        return self.stamp_ns * 1e-9
+    position: Vec3
+    orientation: Quat
 
 
 @dataclass(frozen=True, slots=True)
-class Imu:
+class Twist(_Stamped):
+    """``geometry_msgs/TwistStamped`` in frame ``world``: v and ω, both in world coordinates."""
+
+    linear: Vec3
+    angular: Vec3
+
+
+@dataclass(frozen=True, slots=True)
+class Imu(_Stamped):
     """``sensor_msgs/Imu`` in frame ``base_link``: ω [rad/s] and specific force [m/s²], body."""
 
-    stamp_ns: int
     orientation: Quat
     angular_velocity: Vec3
     linear_acceleration: Vec3
 
-    @property
-    def t(self) -> float:
-        return self.stamp_ns * 1e-9
-
 
 @dataclass(frozen=True, slots=True)
-class State:
+class State(_Stamped):
     """What a controller needs, all of one tick: p [m] and v [m/s] in world, q (w, x, y, z)
     body → world, ω [rad/s] in body."""
 
-    stamp_ns: int
     position: Vec3
     orientation: Quat
     velocity: Vec3
     body_rates: Vec3
 
-    @property
-    def t(self) -> float:
-        return self.stamp_ns * 1e-9
-
 
 @dataclass(frozen=True, slots=True)
-class Odometry:
+class Odometry(_Stamped):
     """``nav_msgs/Odometry``: pose in ``world``, twist in ``base_link`` (REP-105: linear and
     angular velocity in body coordinates)."""
 
-    stamp_ns: int
     position: Vec3
     orientation: Quat
     linear: Vec3
     angular: Vec3
-
-    @property
-    def t(self) -> float:
-        return self.stamp_ns * 1e-9
 
     def state(self) -> State:
         """The :class:`State` of this message (v rotated into world)."""
