@@ -297,7 +297,8 @@ pub fn resim(bytes: &[u8]) -> Result<ResimReport, ResimError> {
                 })?,
         };
         let mut cmds = rec.commands.iter().peekable();
-        while session.tick() < end_tick {
+        // A session that stops on a non-finite state (`on_non_finite: stop`) ends there.
+        while session.tick() < end_tick && session.halted_at.is_none() {
             let k = session.tick();
             if resets.contains(&k) {
                 let _ = dds_end.requests.send(Request::Reset { token: 0 });
@@ -390,6 +391,26 @@ mod tests {
         assert_eq!((r.mode.as_str(), r.ticks), ("run", 1_000_000_000));
         let d = r.divergence.expect("the recording is no real run");
         assert_eq!(d.topic, "/quad/pose");
+    }
+
+    #[test]
+    fn a_session_that_stops_on_a_non_finite_state_ends_the_resim_there() {
+        // Drag on a 1e-300 kg vehicle overflows on the first step; with `on_non_finite: stop`
+        // the session never advances, so resim must not wait for it to reach the last tick.
+        let config = Config::from_yaml(
+            "quadsim:\n  ros__parameters:\n    airframe: {mass: 1.0e-300}\n    \
+             on_non_finite: stop\n    initial_state: {velocity: [1, 0, 0]}\n",
+        )
+        .unwrap()
+        .to_yaml();
+        let times: Vec<u64> = (0..=10).map(|k| k * 1_000_000).collect();
+        let bytes = run_recording(&times, &[("config", config.as_str())], &[]);
+        let r = resim(&bytes).unwrap();
+        assert_eq!(r.ticks, 10);
+        assert!(
+            r.divergence.is_some(),
+            "a recording past the stop cannot match"
+        );
     }
 
     #[test]
