@@ -71,6 +71,17 @@ pub enum NonFinitePolicy {
     Stop,
 }
 
+/// What [`Simulator::step_guarded`] did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Guarded {
+    /// The step's outputs, all finite.
+    Finite(Outputs),
+    /// The step was not finite; the vehicle is back at its initial state (these outputs).
+    Reset(Outputs),
+    /// The step was not finite and `policy` was `stop`: nothing to publish.
+    Stopped,
+}
+
 #[derive(Clone, Debug)]
 pub struct Simulator {
     params: SimParams,
@@ -194,6 +205,22 @@ impl Simulator {
             motor_cmd,
             saturated,
             landed: self.landed,
+        }
+    }
+
+    /// [`Simulator::step`], with a non-finite result (state, IMU or motors) handled as `policy`
+    /// says: never returned as outputs.
+    pub fn step_guarded(&mut self, cmd: &Command, dt: f64, policy: NonFinitePolicy) -> Guarded {
+        let out = self.step(cmd, dt);
+        if out.is_finite() {
+            return Guarded::Finite(out);
+        }
+        match policy {
+            NonFinitePolicy::Reset => {
+                self.reset();
+                Guarded::Reset(self.observe(cmd, dt))
+            }
+            NonFinitePolicy::Stop => Guarded::Stopped,
         }
     }
 

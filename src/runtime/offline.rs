@@ -14,7 +14,7 @@ use crate::ros::convert::StateMessages;
 use crate::ros::msgs::{self, Header};
 use crate::ros::topics::Topics;
 use crate::scenario::Scenario;
-use crate::sim::{NonFinitePolicy, Outputs, Simulator};
+use crate::sim::{Guarded, Outputs, Simulator};
 use crate::time::SimTime;
 
 /// What an offline run did.
@@ -130,20 +130,16 @@ pub fn run<W: Write + Seek + Send + 'static>(
         if k > 0 {
             apply_due(k, &mut current, &mut log);
         }
-        let out = sim.step(&current, dt);
-        if out.is_finite() {
-            last = out;
-        } else {
-            non_finite += 1;
-            match config.on_non_finite {
-                NonFinitePolicy::Reset => {
-                    sim.reset();
-                    last = sim.observe(&current, dt);
-                }
-                NonFinitePolicy::Stop => {
-                    stopped_at = Some(k + 1);
-                    break;
-                }
+        match sim.step_guarded(&current, dt, config.on_non_finite) {
+            Guarded::Finite(out) => last = out,
+            Guarded::Reset(out) => {
+                non_finite += 1;
+                last = out;
+            }
+            Guarded::Stopped => {
+                non_finite += 1;
+                stopped_at = Some(k + 1);
+                break;
             }
         }
         saturated_ticks += last.saturated.any() as u64;

@@ -17,7 +17,7 @@ use crate::ros::msgs::{
 use crate::runtime::link::{LoopEnd, Outgoing, Reply, Request};
 use crate::runtime::stats::{Histogram, Percentiles};
 use crate::sensors::Imu;
-use crate::sim::{NonFinitePolicy, Simulator};
+use crate::sim::{Guarded, NonFinitePolicy, Simulator};
 use crate::time::SimTime;
 
 pub type FileLog = SessionLog<BufWriter<File>>;
@@ -329,29 +329,27 @@ impl Session {
         let t = SimTime::from_tick(self.tick, self.period_ns);
         let (cmd, ev) = self.watchdog.active(t);
         self.failsafe(ev);
-        let mut out = self.sim.step(&cmd, self.dt);
-        if !out.is_finite() {
-            // Caught on the step that made it: the bad state is neither published nor recorded.
-            self.counters.non_finite += 1;
-            let at = self.tick + 1;
-            match self.on_non_finite {
-                NonFinitePolicy::Reset => {
-                    log::error!("non-finite state at tick {at}: resetting the vehicle");
-                    self.sim.reset();
-                    self.reset_ticks.push(at);
-                    out = self.sim.observe(&cmd, self.dt);
-                }
-                NonFinitePolicy::Stop => {
-                    log::error!(
-                        "non-finite state at tick {at}: stopping the run (on_non_finite: stop)"
-                    );
-                    self.halted_at = Some(at);
-                    self.diagnostics();
-                    self.link.wake_dds();
-                    return;
-                }
+        // A non-finite step is caught on the step that made it: neither published nor recorded.
+        let at = self.tick + 1;
+        let out = match self.sim.step_guarded(&cmd, self.dt, self.on_non_finite) {
+            Guarded::Finite(out) => out,
+            Guarded::Reset(out) => {
+                self.counters.non_finite += 1;
+                log::error!("non-finite state at tick {at}: resetting the vehicle");
+                self.reset_ticks.push(at);
+                out
             }
-        }
+            Guarded::Stopped => {
+                self.counters.non_finite += 1;
+                log::error!(
+                    "non-finite state at tick {at}: stopping the run (on_non_finite: stop)"
+                );
+                self.halted_at = Some(at);
+                self.diagnostics();
+                self.link.wake_dds();
+                return;
+            }
+        };
         self.tick += 1;
         self.counters.ticks += 1;
         if let Some(l) = lateness_ns {

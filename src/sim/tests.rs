@@ -299,3 +299,38 @@ fn reset_returns_to_the_initial_state_and_replays_identically() {
     let again: Vec<Outputs> = (0..100).map(|_| sim.step(&cmd, DT)).collect();
     assert_eq!(first, again);
 }
+
+#[test]
+fn a_non_finite_step_is_reset_or_stopped_never_returned() {
+    // Drag on a 1e-300 kg vehicle moving at 1 m/s: the first step overflows.
+    let params = SimParams {
+        airframe: Airframe {
+            mass: 1e-300,
+            ..Airframe::default()
+        },
+        ..default_params()
+    };
+    let start = RigidBody {
+        v: Vector3::new(1.0, 0.0, 0.0),
+        ..at(2.0)
+    };
+    let mut sim = Simulator::new(params.clone(), start);
+    assert!(!sim.clone().step(&Command::IDLE, DT).is_finite());
+    match sim.step_guarded(&Command::IDLE, DT, NonFinitePolicy::Reset) {
+        Guarded::Reset(out) => {
+            assert!(out.is_finite());
+            assert_eq!(out.body, start);
+        }
+        other => panic!("expected a reset, got {other:?}"),
+    }
+    let mut sim = Simulator::new(params, start);
+    assert_eq!(
+        sim.step_guarded(&Command::IDLE, DT, NonFinitePolicy::Stop),
+        Guarded::Stopped
+    );
+    let mut fine = Simulator::new(default_params(), at(2.0));
+    assert!(matches!(
+        fine.step_guarded(&Command::IDLE, DT, NonFinitePolicy::Stop),
+        Guarded::Finite(_)
+    ));
+}
