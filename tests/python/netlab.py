@@ -12,6 +12,9 @@ Bernoulli loss, a fixed one-way delay, and a cut (everything dropped, frames in 
   :func:`wire_main` (``python netlab.py wire``), a user-space L2 forwarder on AF_PACKET
   sockets that applies the same faults with a seeded RNG and counts every frame. The fallback
   where netem is missing (this project's kernel is built without it).
+* :class:`VethLink`: one veth pair and nothing else; its only fault is a cut (the node's end
+  set down, then up). Nothing between the hosts can be slow, so a test of what happens after
+  a cut holds on a loaded machine.
 
 :func:`make_link` probes for netem once and picks one (``QUADSIM_NETLAB_LINK=netem|bridge``
 forces it). Processes run on a host through :meth:`Link.node_exec` / :meth:`Link.peer_exec`:
@@ -390,6 +393,72 @@ class NetemLink(Link):
         return out
 
 
+class VethLink(Link):
+    """node —veth— peer, no forwarder and no qdisc: the only fault is a cut, made by setting the
+    node's end down (every frame dropped, both ways; sends on the node fail at once) and ended
+    by setting it up again with its multicast route and static neighbour (which going down
+    removes). Nothing between the hosts can be slow, so what a test measures after a cut is
+    the node's and the peer's own doing, whatever the machine's load."""
+
+    kind = "veth"
+
+    def __init__(self, tag: str):
+        super().__init__(tag)
+        try:
+            self.node, self.peer = self._netns("n"), self._netns("p")
+            self.node.ip(
+                "link", "add", DEV, "type", "veth", "peer", "name", DEV, "netns", self.peer.name
+            )
+            _host_side(self.node, NODE_IP)
+            _host_side(self.peer, PEER_IP)
+            _static_neighbours(self.node, self.peer)
+            self._peer_mac = self.peer.mac(DEV)
+        except BaseException:
+            self.close()
+            raise
+
+    def _apply(self, f: Faults) -> int:
+        """Returns, for a cut, the time just after the device went down; for its end, the time
+        just before it comes up (both inside the cut: the device is down in between).
+        ``last_call`` holds the times before and after the change, which bound when it took
+        effect."""
+        if f.loss or f.delay:
+            raise NetlabError("a veth link only cuts (loss and delay need netem or the bridge)")
+        t = time.time_ns()
+        if f.cut and not self.faults.cut:
+            self.node.ip("link", "set", DEV, "down")
+            self.last_call = (t, time.time_ns())
+            return self.last_call[1]
+        if not f.cut and self.faults.cut:
+            # One `ip -batch`: up, then the multicast route and the permanent neighbour, which
+            # went with the device (the kernel brings the subnet route back with the address).
+            batch = (
+                f"link set {DEV} up\nroute replace 224.0.0.0/4 dev {DEV}\n"
+                f"neigh replace {PEER_IP} lladdr {self._peer_mac} dev {DEV} nud permanent\n"
+            )
+            subprocess.run(
+                ["ip", "-n", self.node.name, "-batch", "-"],
+                input=batch.encode(),
+                check=True,
+                capture_output=True,
+                timeout=10,
+            )
+            self.last_call = (t, time.time_ns())
+            return t
+        self.last_call = (t, t)
+        return t
+
+    def _counters(self) -> dict[str, dict[str, int]]:
+        out = {}
+        for direction, ns in ((NODE_TO_PEER, self.node), (PEER_TO_NODE, self.peer)):
+            st = ns.ip_json("-s", "link", "show", DEV)[0]["stats64"]
+            out[direction] = {"forwarded": int(st["tx"]["packets"]), "dropped": 0}
+        return out
+
+    def stats(self) -> dict[str, dict[str, int]]:
+        return self._counters()
+
+
 class BridgeLink(Link):
     """node —veth— wire —veth— peer. The wire namespace runs :func:`wire_main`, a user-space
     forwarder that applies the faults; the test drives it over its stdin/stdout (JSON lines)."""
@@ -515,7 +584,7 @@ _links = 0
 
 
 def make_link(kind: str | None = None, seed: int = 0, log_dir: Path | None = None) -> Link:
-    """A new link: ``kind`` ``"netem"`` or ``"bridge"``, by default ``$QUADSIM_NETLAB_LINK`` or
+    """A new link: ``kind`` ``"netem"``, ``"bridge"`` or ``"veth"`` (cuts only), by default ``$QUADSIM_NETLAB_LINK`` or
     netem where the kernel has it, else the bridge. Close it (or use it as a context manager)."""
     global _links
     require_private_namespaces()
@@ -531,7 +600,9 @@ def make_link(kind: str | None = None, seed: int = 0, log_dir: Path | None = Non
         return NetemLink(tag)
     if kind == "bridge":
         return BridgeLink(tag, seed=seed, log_dir=log_dir)
-    raise NetlabError(f"unknown link kind {kind!r} (netem or bridge)")
+    if kind == "veth":
+        return VethLink(tag)
+    raise NetlabError(f"unknown link kind {kind!r} (netem, bridge or veth)")
 
 
 # --------------------------------------------------------------------------------------------

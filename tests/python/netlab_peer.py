@@ -11,7 +11,8 @@ node's recording tells which arrived. It prints ``{"ready": ...}`` on stdout onc
 readers have data and the command writer is matched, runs until it reads ``stop`` (or EOF) on
 stdin, then writes everything it saw to ``--out`` as JSON, all times wall-clock ns
 (``time.time_ns()``, the clock the node stamps with in real time):
-``pose``/``imu``: ``[arrival, header.stamp]`` per sample in arrival order; ``cmd``:
+``pose``/``imu`` (and ``twist``/``odom`` with ``--twist-odom``, reliable): ``[arrival,
+header.stamp]`` per sample in arrival order; ``cmd``:
 ``[seq, sent]``; ``diag``: ``[arrival, stamp, failsafe, engagements]``.
 
 Arrival is the time the peer's poll thread (every ``poll_interval``) took the sample: up to
@@ -29,7 +30,14 @@ import threading
 import time
 
 from quadsim_dds.peer import Peer
-from quadsim_dds.types import MODE_RATES, DiagnosticArray_, Imu_, PoseStamped_
+from quadsim_dds.types import (
+    MODE_RATES,
+    DiagnosticArray_,
+    Imu_,
+    Odometry_,
+    PoseStamped_,
+    TwistStamped_,
+)
 
 HOVER = [9.81, 0.0, 0.0, 0.0]
 
@@ -41,6 +49,9 @@ def main() -> None:
     ap.add_argument("--rate", type=float, default=100.0)
     ap.add_argument("--reliable-depth", type=int, default=5000)
     ap.add_argument("--best-effort-depth", type=int, default=1000)
+    ap.add_argument(
+        "--twist-odom", action="store_true", help="also /quad/twist and /quad/odom (reliable)"
+    )
     ap.add_argument("--ready-timeout", type=float, default=20.0)
     ap.add_argument("--max-seconds", type=float, default=120.0)
     a = ap.parse_args()
@@ -53,6 +64,10 @@ def main() -> None:
     pose = peer.subscribe("pose", PoseStamped_, reliable=True, depth=a.reliable_depth)
     imu = peer.subscribe("imu", Imu_, reliable=False, depth=a.best_effort_depth)
     diags = peer.subscribe("/diagnostics", DiagnosticArray_, reliable=True, depth=100)
+    extra = {}
+    if a.twist_odom:
+        for name, ty in (("twist", TwistStamped_), ("odom", Odometry_)):
+            extra[name] = peer.subscribe(name, ty, reliable=True, depth=a.reliable_depth)
     writer = peer.command_writer(reliable=False)
 
     stop = threading.Event()
@@ -107,6 +122,8 @@ def main() -> None:
         "diag": [diag_row(t, d) for t, d in diags.timed()],
         "cmd_matched": len(writer.get_matched_subscriptions()),
     }
+    for name, c in extra.items():
+        result[name] = [[wall(t), stamp(s)] for t, s in c.timed()]
     peer.close()
     with open(a.out, "w") as f:
         json.dump(result, f)

@@ -16,13 +16,24 @@ cut and resumes at once; the failsafe engages ``command.timeout`` after the last
 crossed before the cut and clears with the first one after it; the node exits 0.
 
 QoS, chosen on purpose. The node's writers keep their defaults (reliable, volatile, keep-last
-10); the RustDDS writer keeps what a matched reliable reader has not acknowledged (up to 8192
-samples) for repair, so in practice a 2 s cut at 1 kHz loses nothing: measured, every sample
-of the cut arrives within ~0.3 s after it. The peer's reliable reader is keep-last 5000, more
-than the cut's 2000 samples, so that no loss can be the reader cache's own; its best-effort
-reader keeps 1000, so that a busy poll thread loses nothing either. What keep-last
-reliability promises is in-order delivery of what the writer still holds, no more: the bounds
-allow a few samples to be given up (a GAP), and the figures say how many were.
+10) but for ``/quad/pose``, which this test gives keep-last 100 (``qos.pose.depth``): a
+keep-last writer repairs only from the samples it still holds, and at 1 kHz ten of them last
+10 ms, less than this link's 40 ms round trip; 100 last 100 ms, enough to repair every loss
+of the lossy phase but a repeated one. After the cut the writer holds its last 100 samples,
+so the reader gets at most those of the cut (and a GAP for the rest) and then new samples at
+once: RustDDS 0.15 without the vendored patch (``vendor/rustdds/QUADSIM_PATCH.md``) kept every
+unacknowledged sample and replayed the whole cut first, stalling the node's DDS side for up
+to 1.4 s in both directions. The peer's reliable reader is keep-last 5000, so that no loss
+can be the reader cache's own; its best-effort reader keeps 1000, so that a busy poll thread
+loses nothing either.
+
+What is asserted is what the node controls: it ticks on; new samples of both topics reach
+the peer within ``RESUME_MS`` of the link's return and so do the peer's commands reach the
+node (plus the forwarder's own worst lateness and any stall of the peer process, both
+measured and printed); the failsafe engages once; the reliable stream is whole within its
+depth. Figures that the machine's load decides (skipped publications in VM stalls, late
+ticks, best-effort bursts, latency percentiles) are printed and bounded only loosely. The
+cut-only checks on a plain veth link, without the forwarder, are in test_node_cuts.py.
 
 Times: the peer stamps arrivals with the wall clock; the node stamps samples with its own
 (``stamp_offset_ns`` + tick), which can run a constant lag behind the wall clock (20-55 ms
@@ -60,8 +71,11 @@ LOSS, DELAY = 0.10, 0.020
 CMD_RATE = 100.0  # Hz
 BURST = 5  # consecutive missing samples: a stall, not the link's independent losses
 TIMEOUT = 0.5  # command.timeout [s]
+POSE_DEPTH = 100  # qos.pose.depth: 100 ms of history at 1 kHz, > the link's round trip
+RESUME_MS = 100.0
 PARAMS = {
     **NOISE_OFF,
+    "qos.pose.depth": POSE_DEPTH,
     "initial_state.position": [0.0, 0.0, 2.0],
     "command.initial": "hover",
     "command.timeout": TIMEOUT,
@@ -358,6 +372,13 @@ def test_node_over_a_faulty_link_keeps_ticking_recovers_and_failsafes(
     peer_engaged = [(r[1] - offset) // NS_PER_MS for r in res["diag"] if r[2] == "engaged"]
     log_line = "failsafe engaged at tick" in node.stderr()
 
+    # What the rig lost to the machine around the link's return: the forwarder's worst
+    # lateness (the bridge link; it reports it) and the peer's longest pause in sending.
+    wire_late_ms = max((v.get("max_late_us", 0) for v in link_total.values()), default=0) / 1e3
+    around = sent[_in(sent[:, 1], cut.t1 - 200 * NS_PER_MS, cut.t1 + 300 * NS_PER_MS), 1]
+    peer_stall_ms = max(0.0, float(np.diff(around).max()) * 1e-6 - 1e3 / CMD_RATE)
+    resume_bound = RESUME_MS + wire_late_ms + peer_stall_ms
+
     # ---- the table ---------------------------------------------------------------------------
     head = "rx/pub   loss    p50    p99     max"
     lines = [
@@ -386,6 +407,9 @@ def test_node_over_a_faulty_link_keeps_ticking_recovers_and_failsafes(
         f"{rel['first_after_cut_s'] * 1e3:.0f} ms after the cut, first new sample "
         f"{rel['resume_s'] * 1e3:.0f} ms; during the cut "
         f"{rel['arrived_during_cut']} arrivals; duplicates {rel['duplicates']}",
+        f"resume bound {resume_bound:.0f} ms = {RESUME_MS:.0f} + forwarder lateness "
+        f"{wire_late_ms:.1f} + peer stall {peer_stall_ms:.1f}; commands reached the node "
+        f"{cleared_s * 1e3:.0f} ms after the return",
         f"reliable latency p50 per 0.5 s of the lossy phase: {rel['lossy_series']} ms",
         "best effort, lost in runs of >= 5 (stalls, not the link) / longest run: "
         + "; ".join(f"{n} {v['burst_lost']}/{v['max_run']}" for n, v in be["per_phase"].items())
@@ -409,7 +433,7 @@ def test_node_over_a_faulty_link_keeps_ticking_recovers_and_failsafes(
     ]
     print("\n".join(lines))
 
-    # ---- assertions --------------------------------------------------------------------------
+    # ---- assertions: what the node controls -------------------------------------------------
     # The rig kept up: the peer's command thread never stalled long (a loaded machine that
     # starves the peer makes the failsafe fire for reasons of its own).
     assert max_send_gap <= 0.45, (
@@ -417,43 +441,47 @@ def test_node_over_a_faulty_link_keeps_ticking_recovers_and_failsafes(
         "loaded for this test (its figures above are not the link's)"
     )
     # The node never stops ticking: every recorded pose 1 ms after the one before (tick 0 to
-    # the last), as many ticks as wall time, none skipped for long.
+    # the last), as many ticks as wall time. (Publications it skipped in VM stalls are the
+    # machine's, printed above.)
     assert steps.min() == steps.max() == NS_PER_MS, (steps.min(), steps.max())
     assert len(pose_t) in (summary.ticks, summary.ticks + 1), (len(pose_t), summary.ticks)
     assert -5 <= deficit_ms <= 50, deficit_ms  # SIGINT is taken at the next tick
     assert 0 <= lag < 300 * NS_PER_MS, lag
-    assert int(stats.get("skipped", "0") or 0) <= 50, stats
     assert summary.rejected == 0 and summary.accepted == len(cmds), summary.text
 
     # Traffic really crosses the link: nothing arrives while it is cut.
     assert rel["arrived_during_cut"] == 0 and be["arrived_during_cut"] == 0, (rel, be)
 
+    # No stall after the cut: new samples of both topics and the peer's commands within
+    # RESUME_MS of the link's return, plus what the rig itself lost to the machine.
+    assert rel["resume_s"] * 1e3 <= resume_bound, (rel["resume_s"], resume_bound)
+    assert be["resume_s"] * 1e3 <= resume_bound, (be["resume_s"], resume_bound)
+    assert cleared_s * 1e3 <= resume_bound + 1e3 / CMD_RATE, (cleared_s, resume_bound)
+    # Keep-last: of the cut's ~2000 poses at most the writer's history comes late.
+    cut_rel = rel["per_phase"]["cut"]
+    assert cut_rel["received"] <= 2 * POSE_DEPTH, cut_rel
+
     clean_rel, clean_be = rel["per_phase"]["clean"], be["per_phase"]["clean"]
     lossy_rel, lossy_be = rel["per_phase"]["loss+delay"], be["per_phase"]["loss+delay"]
-    # Best effort: about the link's loss, the delay added, nothing through the cut, resumed.
-    assert 0.03 <= lossy_be["loss"] <= 0.20 and lossy_be["isolated_loss"] >= 0.03, lossy_be
+    # Best effort: about the link's loss, the delay added, nothing through the cut. Bursts
+    # (the node sending late in a VM stall) are the machine's: printed above.
+    assert 0.03 <= lossy_be["isolated_loss"] <= 0.20, lossy_be
     assert 15.0 <= lossy_be["p50"] - clean_be["p50"] <= 35.0, (clean_be, lossy_be)
-    # Clean phases: the link loses nothing (isolated losses ~0). Stalls of the node's sending
-    # (see the module doc) lose bursts: few before any fault, more while the pose writer
-    # repairs after the lossy phase and the cut (bursts of up to ~140 ms measured).
-    for name, most in (("clean", 0.10), ("clean 2", 0.30), ("after cut", 0.30)):
+    for name in ("clean", "clean 2", "after cut"):
         v = be["per_phase"][name]
-        assert v["isolated_loss"] <= 0.01 and v["loss"] <= most, (name, v)
+        assert v["isolated_loss"] <= 0.01, (name, v)
     assert be["per_phase"]["cut"]["received"] <= 5, be["per_phase"]["cut"]
-    assert be["resume_s"] <= 0.5, be
-    # Reliable: the losses repaired (keep-last: the writer may give a few up), the delay added
-    # (plus, behind each loss, the repair's round trip: delivery is in order), resumed soon
-    # after the cut, and the cut's samples delivered from the writer's history.
-    assert clean_rel["loss"] <= 0.01 and lossy_rel["loss"] <= 0.02, (clean_rel, lossy_rel)
+    # Reliable, whole within its depth: most of the lossy phase's losses repaired from the
+    # writer's 100 ms of history (measured 2.6 % left of the link's 10 %: behind one repair's
+    # head-of-line wait, a second loss may fall out of the history, and is given up with a
+    # GAP), the delay added, back to clean latency after it and after the cut.
+    assert clean_rel["loss"] <= 0.01, clean_rel
+    assert lossy_rel["loss"] <= min(0.05, 0.6 * lossy_be["loss"]), (lossy_rel, lossy_be)
     assert rel["per_phase"]["after cut"]["loss"] <= 0.02, rel["per_phase"]["after cut"]
-    assert lossy_rel["p50"] - clean_rel["p50"] >= 15.0, (clean_rel, lossy_rel)
-    # Head-of-line blocking behind repairs: p50 0.1-0.7 s, max < 1.2 s measured here; the
-    # bounds say "bounded", and the phase after it says "back to clean latency".
-    assert lossy_rel["p50"] <= 1500.0 and lossy_rel["max"] <= 3000.0, lossy_rel
+    assert 15.0 <= lossy_rel["p50"] - clean_rel["p50"] <= 500.0, (clean_rel, lossy_rel)
     for name in ("clean 2", "after cut"):
         assert rel["per_phase"][name]["p50"] <= 20.0, (name, rel["per_phase"][name])
-    assert rel["first_after_cut_s"] <= 0.5 and rel["resume_s"] <= 1.5, rel
-    assert rel["missing"] <= 0.02 * rel["span"], rel
+    assert rel["missing"] <= cut_rel["published"] + 0.02 * rel["span"], rel
 
     # Commands: ~10 % lost in the lossy phase, none through the cut, all in the clean phases.
     got, n = cmd_rows["loss+delay"]
@@ -463,13 +491,12 @@ def test_node_over_a_faulty_link_keeps_ticking_recovers_and_failsafes(
         assert cmd_rows[name][0] >= 0.97 * cmd_rows[name][1], cmd_rows
 
     # Failsafe: once, TIMEOUT after the last command that came through before the cut, and
-    # cleared by the first one after it ("control resumes").
+    # cleared by the first one after it ("control resumes"); never a second time.
     assert summary.failsafe_engaged == 1, summary.text
     assert [ev for _, ev in changes] == ["Engaged", "Cleared"], stats["failsafe_changes"]
     assert changes[0][0] == last_before + round(TIMEOUT * 1000), (changes, last_before)
     assert 0.4 <= engaged_s <= 0.6, engaged_s
     assert changes[1][0] == first_after, (changes, first_after)
-    assert 0.0 <= cleared_s <= 0.3, cleared_s
     t_on, t_off = changes[0][0], changes[1][0]
     assert diag_engaged and all(t_on <= t < t_off for t in diag_engaged), (diag_engaged, changes)
     assert peer_engaged, "the peer never got an /diagnostics sample with the failsafe engaged"
