@@ -85,22 +85,31 @@ pub fn plot(file: &Path, output: &Path, size: &str, csv: Option<&PathBuf>) -> Re
 pub fn resim(file: &Path) -> Result<ExitCode> {
     let data = read(file)?;
     let r = quadsim::logtools::resim::resim(&data).with_context(|| file.display().to_string())?;
-    match r.divergence {
-        None => {
-            println!(
-                "resim: bit-identical: {} ticks, {} state messages ({} run)",
-                r.ticks, r.messages, r.mode
-            );
-            Ok(ExitCode::SUCCESS)
-        }
-        Some(d) => {
-            println!(
-                "resim: DIVERGED at tick {} on {} field {}: recorded {} vs resimulated {} ({} messages identical before it)",
-                d.tick, d.topic, d.field, d.recorded, d.resimulated, r.messages
-            );
-            Ok(ExitCode::FAILURE)
-        }
+    if let Some(c) = &r.command_divergence {
+        println!(
+            "resim: DIVERGED from the scenario at tick {} on {} command {} field {}: recorded {} vs scenario {}",
+            c.tick, c.topic, c.number, c.field, c.recorded, c.scenario
+        );
     }
+    match &r.divergence {
+        None if r.command_divergence.is_none() => println!(
+            "resim: bit-identical: {} ticks, {} state messages, {} commands ({} run)",
+            r.ticks, r.messages, r.commands, r.mode
+        ),
+        None => println!(
+            "resim: the states match the re-simulation of the recorded commands: {} ticks, {} state messages",
+            r.ticks, r.messages
+        ),
+        Some(d) => println!(
+            "resim: DIVERGED at tick {} on {} field {}: recorded {} vs resimulated {} ({} messages identical before it)",
+            d.tick, d.topic, d.field, d.recorded, d.resimulated, r.messages
+        ),
+    }
+    Ok(if r.diverged() {
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
+    })
 }
 
 pub fn salvage(input: &Path, output: &Path) -> Result<()> {

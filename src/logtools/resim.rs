@@ -1,13 +1,20 @@
 //! `quadsim resim FILE`: re-runs the simulation a recording came from (its recorded config,
-//! initial state, seed, and the commands at the ticks they took effect; resets at their ticks)
-//! and compares the state streams message by message. Same code, same inputs: the CDR bytes must
-//! be identical; the first difference is reported by tick, field and both values.
+//! initial state, seed, and the recorded commands at the ticks they took effect; resets at their
+//! ticks) and compares the state streams message by message. Same code, same inputs: the CDR
+//! bytes must be identical; the first difference is reported by tick, field and both values.
+//!
+//! A command's tick is its log time: both recorders log each command at the tick it was applied
+//! (`stamp_offset_ns` + tick · period; the offset is 0 for `sim`), whatever its header stamp
+//! says (the sender's stamp in a `run` recording, the scenario's `t` in a `sim` one). A `sim`
+//! recording also holds its scenario: its commands are checked against the scenario's, as
+//! `quadsim sim` records them, and the first that differs is reported by tick and field.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::io::Cursor;
 
 use mcap::records::Record;
 
+use crate::command::{Command, Mode};
 use crate::config::Config;
 use crate::record::RecordError;
 use crate::ros::convert::StateMessages;
@@ -16,7 +23,7 @@ use crate::ros::topics::Topics;
 use crate::runtime::link::{link, Request};
 use crate::runtime::offline;
 use crate::runtime::session::Session;
-use crate::scenario::Scenario;
+use crate::scenario::{Scenario, TimedCommand};
 use crate::time::SimTime;
 
 #[derive(Debug, thiserror::Error)]
@@ -39,13 +46,39 @@ pub struct Divergence {
     pub resimulated: String,
 }
 
+/// The first recorded command that differs from its scenario's (`sim` recordings).
+#[derive(Clone, Debug, PartialEq)]
+pub struct CommandDivergence {
+    /// The tick it took effect at.
+    pub tick: u64,
+    /// Its place among the recorded commands, from 1.
+    pub number: usize,
+    pub topic: String,
+    pub field: String,
+    pub recorded: String,
+    pub scenario: String,
+}
+
 /// The result of a re-simulation.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ResimReport {
     pub mode: String,
     pub ticks: u64,
+    /// State messages identical before the first divergence (all of them without one).
     pub messages: u64,
+    /// Recorded commands that the re-simulation applied.
+    pub commands: u64,
+    /// The first command that disagrees with the recording's scenario.
+    pub command_divergence: Option<CommandDivergence>,
+    /// The first state message that differs from the re-simulation's.
     pub divergence: Option<Divergence>,
+}
+
+impl ResimReport {
+    /// Whether the recording disagrees with its re-simulation or with its scenario.
+    pub fn diverged(&self) -> bool {
+        self.divergence.is_some() || self.command_divergence.is_some()
+    }
 }
 
 /// (topic index, log_time, data) of the four state topics, in file order.
@@ -112,11 +145,13 @@ fn meta<'a>(rec: &'a Recording, key: &str) -> Result<&'a str, ResimError> {
         .ok_or_else(|| ResimError::NotQuadsim(format!("metadata `quadsim` lacks `{key}`")))
 }
 
-/// The flattened numeric fields of a state message, for naming a divergence.
-fn fields(topic: usize, data: &[u8]) -> Vec<(String, f64)> {
-    fn push(out: &mut Vec<(String, f64)>, name: &str, xs: &[f64]) {
+/// The fields of a state message, flattened, with their values as `{:?}` prints them (shortest
+/// round trip: two floats print alike only if equal, 0.0 and -0.0 apart), for naming a
+/// divergence.
+fn fields(topic: usize, data: &[u8]) -> Vec<(String, String)> {
+    fn push(out: &mut Vec<(String, String)>, name: &str, xs: &[f64]) {
         for (i, x) in xs.iter().enumerate() {
-            out.push((format!("{name}[{i}]"), *x));
+            out.push((format!("{name}[{i}]"), format!("{x:?}")));
         }
     }
     let mut out = Vec::new();
@@ -162,6 +197,55 @@ fn fields(topic: usize, data: &[u8]) -> Vec<(String, f64)> {
     out
 }
 
+/// The fields of a command message (none when it does not decode).
+fn command_fields(data: &[u8]) -> Vec<(String, String)> {
+    let Ok(c) = from_cdr::<msgs::Command>(data) else {
+        return Vec::new();
+    };
+    let mut out = vec![
+        (
+            "header.stamp".to_string(),
+            c.header.stamp.nanos().to_string(),
+        ),
+        (
+            "header.frame_id".to_string(),
+            format!("{:?}", c.header.frame_id),
+        ),
+        ("mode".to_string(), c.mode.to_string()),
+    ];
+    out.extend((0..4).map(|i| (format!("u[{i}]"), format!("{:?}", c.u[i]))));
+    out
+}
+
+/// A command in one line: `mode M, u [..]`, or its size when it does not decode.
+fn describe_command(data: &[u8]) -> String {
+    match from_cdr::<msgs::Command>(data) {
+        Ok(c) => format!("mode {}, u {:?}", c.mode, c.u),
+        Err(_) => format!("{} bytes", data.len()),
+    }
+}
+
+/// The first field whose values differ, as (field, a's value, b's value); the messages' sizes
+/// when no decoded field does (a message that does not decode, or differs elsewhere).
+fn first_difference(
+    fa: &[(String, String)],
+    fb: &[(String, String)],
+    a: &[u8],
+    b: &[u8],
+) -> (String, String, String) {
+    fa.iter()
+        .zip(fb)
+        .find(|(x, y)| x.1 != y.1)
+        .map(|(x, y)| (x.0.clone(), x.1.clone(), y.1.clone()))
+        .unwrap_or_else(|| {
+            (
+                "(message bytes)".into(),
+                format!("{} bytes", a.len()),
+                format!("{} bytes", b.len()),
+            )
+        })
+}
+
 fn compare(
     recorded: &Stream,
     resim: &Stream,
@@ -176,19 +260,7 @@ fn compare(
             continue;
         }
         let tick = tick_of(a.1.min(b.1));
-        let (fa, fb) = (fields(a.0, &a.2), fields(b.0, &b.2));
-        let (field, ra, rb) = fa
-            .iter()
-            .zip(&fb)
-            .find(|(x, y)| x.1.to_bits() != y.1.to_bits())
-            .map(|(x, y)| (x.0.clone(), format!("{:?}", x.1), format!("{:?}", y.1)))
-            .unwrap_or_else(|| {
-                (
-                    "(message bytes)".into(),
-                    format!("{} bytes", a.2.len()),
-                    format!("{} bytes", b.2.len()),
-                )
-            });
+        let (field, ra, rb) = first_difference(&fields(a.0, &a.2), &fields(b.0, &b.2), &a.2, &b.2);
         return (
             compared,
             Some(Divergence {
@@ -214,6 +286,86 @@ fn compare(
         );
     }
     (compared, None)
+}
+
+/// The first of the `recorded` commands that differs from the `scenario`'s (both (log_time,
+/// data), in order), by position: its log time (so its tick), then its fields.
+fn compare_commands(
+    recorded: &[(u64, Vec<u8>)],
+    scenario: &[(u64, Vec<u8>)],
+    topic: &str,
+    tick_of: impl Fn(u64) -> u64,
+) -> Option<CommandDivergence> {
+    (0..recorded.len().max(scenario.len())).find_map(|i| {
+        let (tick, (field, ra, rb)) = match (recorded.get(i), scenario.get(i)) {
+            (Some(a), Some(b)) if a == b => return None,
+            (Some(a), Some(b)) if a.0 != b.0 => (
+                tick_of(a.0.min(b.0)),
+                (
+                    "log_time".into(),
+                    format!("{} ns (tick {})", a.0, tick_of(a.0)),
+                    format!("{} ns (tick {})", b.0, tick_of(b.0)),
+                ),
+            ),
+            (Some(a), Some(b)) => (
+                tick_of(a.0),
+                first_difference(&command_fields(&a.1), &command_fields(&b.1), &a.1, &b.1),
+            ),
+            (Some(a), None) => (
+                tick_of(a.0),
+                ("(command)".into(), describe_command(&a.1), "none".into()),
+            ),
+            (None, Some(b)) => (
+                tick_of(b.0),
+                ("(command)".into(), "none".into(), describe_command(&b.1)),
+            ),
+            (None, None) => unreachable!("i < the longer length"),
+        };
+        Some(CommandDivergence {
+            tick,
+            number: i + 1,
+            topic: topic.to_string(),
+            field,
+            recorded: ra,
+            scenario: rb,
+        })
+    })
+}
+
+/// The recorded `commands` as a scenario's, each at the tick it took effect (`at` its log
+/// time). One that does not decode or names no mode is left out: the offline runner cannot
+/// apply it (and it differs from the scenario's, which says so).
+fn scenario_commands(
+    commands: &[(u64, Vec<u8>)],
+    at: impl Fn(u64) -> SimTime,
+) -> Vec<TimedCommand> {
+    commands
+        .iter()
+        .filter_map(|(t, data)| {
+            let c = from_cdr::<msgs::Command>(data).ok()?;
+            Some(TimedCommand {
+                t: at(*t),
+                command: Command::new(Mode::from_wire(c.mode)?, c.u),
+            })
+        })
+        .collect()
+}
+
+/// What `quadsim sim` records of `scenario` (its text only goes into the metadata).
+fn simulate(
+    config: &Config,
+    scenario: &Scenario,
+    text: &str,
+    topics: &Topics,
+) -> Result<Recording, ResimError> {
+    let (_, out) = offline::run(
+        config,
+        scenario,
+        text,
+        Some(Cursor::new(Vec::new())),
+        |_, _| {},
+    )?;
+    read(&out.expect("recorded").into_inner(), topics)
 }
 
 fn cdr<T: serde::Serialize>(m: &T) -> Vec<u8> {
@@ -265,20 +417,26 @@ pub fn resim(bytes: &[u8]) -> Result<ResimReport, ResimError> {
     let end_tick = last_tick.min((rec.state.len() as u64).div_ceil(4));
 
     let mut resimulated: Stream = Vec::new();
+    let (mut command_divergence, mut applied) = (None, 0);
     if mode == "sim" {
         let text = meta(&rec, "scenario")?;
         let mut scenario =
             Scenario::from_yaml(text).map_err(|e| ResimError::Config(e.to_string()))?;
         scenario.duration = scenario.duration.min(SimTime::from_tick(end_tick, period));
-        let (_, out) = offline::run(
-            &config,
-            &scenario,
-            text,
-            Some(Cursor::new(Vec::new())),
-            |_, _| {},
-        )?;
-        let again = read(&out.expect("recorded").into_inner(), &topics)?;
-        resimulated = again.state;
+        // The offline runner applies (and logs) commands in ticks 0 .. max(total, 1): later
+        // ones, in a recording cut short, could change nothing.
+        let total = scenario.duration.ceil_tick(period).max(1);
+        let recorded: Vec<_> = (rec.commands.iter())
+            .filter(|c| tick_of(c.0) < total)
+            .cloned()
+            .collect();
+        let expected = simulate(&config, &scenario, text, &topics)?;
+        command_divergence = compare_commands(&recorded, &expected.commands, &topics.cmd, tick_of);
+        // The inputs are the recorded commands, not the scenario's.
+        scenario.commands =
+            scenario_commands(&recorded, |t| SimTime::from_tick(tick_of(t), period));
+        applied = scenario.commands.len() as u64;
+        resimulated = simulate(&config, &scenario, text, &topics)?.state;
     } else {
         let (loop_end, dds_end) = link(16, rec.commands.len().max(1));
         let mut session = Session::new(&config, loop_end, None, offset, String::new());
@@ -307,6 +465,7 @@ pub fn resim(bytes: &[u8]) -> Result<ResimReport, ResimError> {
             while let Some((_, data)) = cmds.next_if(|(t, _)| tick_of(*t) <= k) {
                 if let Ok(c) = from_cdr::<msgs::Command>(data) {
                     dds_end.commands.push(c);
+                    applied += 1;
                 }
             }
             session.step(None, false);
@@ -323,6 +482,8 @@ pub fn resim(bytes: &[u8]) -> Result<ResimReport, ResimError> {
         mode,
         ticks: last_tick,
         messages,
+        commands: applied,
+        command_divergence,
         divergence,
     })
 }
@@ -353,8 +514,8 @@ mod tests {
         let r = resim(&offline_recording()).unwrap();
         assert_eq!(r.mode, "sim");
         assert_eq!(r.ticks, 2000);
-        assert_eq!(r.messages, 4 * 2001);
-        assert_eq!(r.divergence, None);
+        assert_eq!((r.messages, r.commands), (4 * 2001, 2));
+        assert_eq!((r.command_divergence, r.divergence), (None, None));
     }
 
     /// A `run` recording: `quadsim` metadata (default config) with `extra`, poses at `times`.
