@@ -9,3 +9,5 @@ pub mod node;
 pub mod qos;
 pub mod schema;
 pub mod topics;
+#[cfg(test)]
+mod type_hash;

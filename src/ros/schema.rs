@@ -3,7 +3,9 @@
 //! 80 `=` and `MSG: pkg/Type` (the form Foxglove and `mcap-ros2-support` parse).
 
 /// One message type: its name `pkg/msg/Type`, its `.msg` text, the types it uses, and its
-/// RIHS01 type hash on Jazzy (empty where unknown; rosbag2 accepts that).
+/// RIHS01 type hash on Jazzy, which a recording's channel carries as `topic_type_hash` (empty
+/// only for types that are never a channel's own; the tests of `type_hash` recompute every other
+/// one from `text`).
 #[derive(Debug)]
 pub struct MsgType {
     pub name: &'static str,
@@ -162,7 +164,9 @@ pub const COMMAND: MsgType = MsgType {
     name: "quadsim_msgs/msg/Command",
     text: include_str!("../../msg/msg/Command.msg"),
     deps: &[&HEADER],
-    hash: "",
+    // As rosidl_generator_type_description (Jazzy) computes it from msg/msg/Command.msg; checked
+    // by the tests of `type_hash`, which recompute it from `text`.
+    hash: "RIHS01_cbd615bf61118ec517c59c9d6c7ffd960315240e63073227d31f1839bb8c81fc",
 };
 
 impl MsgType {
