@@ -48,3 +48,30 @@ pub(crate) fn pose_recording(n: u64, metadata: &[(&str, &str)], stats: &[(&str, 
     }
     rec.finish().unwrap().0.into_inner()
 }
+
+/// Test check of a finalized recording: the summary's statistics count its chunks, and every
+/// chunk holds at least one message. Returns each topic's sequence numbers in file order.
+#[cfg(test)]
+pub(crate) fn sequences_checking_chunks(
+    bytes: &[u8],
+) -> std::collections::BTreeMap<String, Vec<u32>> {
+    let summary = mcap::Summary::read(bytes).unwrap().expect("finalized");
+    let stats = summary.stats.as_ref().expect("statistics");
+    assert_eq!(stats.chunk_count as usize, summary.chunk_indexes.len());
+    for (i, index) in summary.chunk_indexes.iter().enumerate() {
+        let n = summary.stream_chunk(bytes, index).unwrap().count();
+        assert!(
+            n > 0,
+            "chunk {i} of {} holds no message",
+            summary.chunk_indexes.len()
+        );
+    }
+    let mut seqs = std::collections::BTreeMap::<String, Vec<u32>>::new();
+    for m in mcap::MessageStream::new(bytes).unwrap() {
+        let m = m.unwrap();
+        seqs.entry(m.channel.topic.clone())
+            .or_default()
+            .push(m.sequence);
+    }
+    seqs
+}

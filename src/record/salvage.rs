@@ -1,12 +1,15 @@
 //! Salvage: turn a recording that was cut short (SIGKILL, power loss, full disk) into a
 //! finalized MCAP. Every record up to the first damaged one is copied, in order (schemas and
-//! channels keep their ids); the summary, indexes and statistics are written anew.
+//! channels keep their ids, messages their sequence numbers); the summary, indexes and
+//! statistics are written anew, and no chunk without a message (as older recordings began
+//! with) is carried over.
 
 use mcap::records::Record;
 use mcap::{Attachment, Compression, WriteOptions};
 use std::borrow::Cow;
 use std::io::{Seek, Write};
 
+use super::writer::McapOut;
 use super::RecordError;
 
 /// What a salvage found and kept.
@@ -34,33 +37,28 @@ pub fn salvage<W: Write + Seek>(input: &[u8], out: W) -> Result<(W, SalvageRepor
             ))
         }
     };
-    let mut w = WriteOptions::new()
-        .profile(header.profile)
-        .library(header.library)
-        .compression(Some(Compression::Zstd))
-        .compression_level(1)
-        .compression_threads(0)
-        .create(out)?;
+    let mut w = McapOut::new(
+        WriteOptions::new()
+            .profile(header.profile)
+            .library(header.library)
+            .compression(Some(Compression::Zstd))
+            .compression_level(1)
+            .compression_threads(0)
+            .create(out)?,
+    );
     for rec in records {
         match rec {
             Ok(Record::Schema { header, data }) => {
-                w.add_schema_with_id(header.id, &header.name, &header.encoding, &data)?;
+                w.schema(header.id, &header.name, &header.encoding, &data)?;
             }
-            Ok(Record::Channel(c)) => {
-                w.add_channel_with_id(
-                    c.id,
-                    c.schema_id,
-                    &c.topic,
-                    &c.message_encoding,
-                    &c.metadata,
-                )?;
-            }
+            Ok(Record::Channel(c)) => w.channel(c)?,
             Ok(Record::Message { header, data }) => {
-                w.write_to_known_channel(&header, &data)?;
+                // The header as read: channel, sequence and times are kept.
+                w.message(&header, &data)?;
                 report.messages += 1;
                 report.last_log_time = Some(report.last_log_time.unwrap_or(0).max(header.log_time));
             }
-            Ok(Record::Metadata(m)) => w.write_metadata(&m)?,
+            Ok(Record::Metadata(m)) => w.metadata(&m)?,
             Ok(Record::Attachment { header, data, .. }) => w.attach(&Attachment {
                 log_time: header.log_time,
                 create_time: header.create_time,
@@ -79,8 +77,7 @@ pub fn salvage<W: Write + Seek>(input: &[u8], out: W) -> Result<(W, SalvageRepor
             }
         }
     }
-    w.finish()?;
-    Ok((w.into_inner(), report))
+    Ok((w.finish()?, report))
 }
 
 #[cfg(test)]
@@ -123,6 +120,58 @@ mod tests {
         assert!(report.complete && report.stopped_at.is_none());
         assert_eq!(report.messages, 250);
         assert_eq!(report.last_log_time, Some(249_000_000));
+    }
+
+    #[test]
+    fn sequences_are_kept_and_a_chunk_without_messages_is_dropped() {
+        // An older recording: its schema and channel alone in a first chunk (closed by the
+        // metadata record), then messages numbered as their publisher numbered them.
+        let mut w = mcap::WriteOptions::new()
+            .profile("ros2")
+            .create(Cursor::new(Vec::new()))
+            .unwrap();
+        let schema = w.add_schema("p/msg/T", "ros2msg", b"int32 x\n").unwrap();
+        let ch = w
+            .add_channel(schema, "/t", "cdr", &Default::default())
+            .unwrap();
+        let meta = mcap::records::Metadata {
+            name: "quadsim".into(),
+            metadata: Default::default(),
+        };
+        w.write_metadata(&meta).unwrap();
+        for (k, sequence) in [7u32, 8, 10].into_iter().enumerate() {
+            let header = mcap::records::MessageHeader {
+                channel_id: ch,
+                sequence,
+                log_time: k as u64,
+                publish_time: k as u64,
+            };
+            w.write_to_known_channel(&header, &[0, 1, 0, 0, 1, 0, 0, 0])
+                .unwrap();
+        }
+        w.finish().unwrap();
+        let old = w.into_inner().into_inner();
+        let first = &mcap::Summary::read(&old).unwrap().unwrap().chunk_indexes[0];
+        assert_eq!(
+            first.message_index_length, 0,
+            "the fixture starts with an empty chunk"
+        );
+
+        let (out, report) = salvage(&old, Cursor::new(Vec::new())).unwrap();
+        assert!(report.complete);
+        let seqs = crate::record::sequences_checking_chunks(&out.into_inner());
+        assert_eq!(seqs["/t"], [7, 8, 10]);
+    }
+
+    #[test]
+    fn a_salvaged_recording_keeps_its_sequences() {
+        let full = recording(1000);
+        let cut = &full[..full.len() / 2];
+        let (out, report) = salvage(cut, Cursor::new(Vec::new())).unwrap();
+        let seqs = crate::record::sequences_checking_chunks(&out.into_inner());
+        let n = report.messages as u32;
+        assert!(n >= 100, "{report:?}");
+        assert_eq!(seqs["/quad/pose"], (1..=n).collect::<Vec<u32>>());
     }
 
     #[test]

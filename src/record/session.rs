@@ -187,3 +187,86 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
         self.th.finish()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::Cursor;
+
+    #[test]
+    fn a_session_numbers_each_topic_from_one_and_writes_no_chunk_without_messages() {
+        let topics = Topics::default();
+        let extras = Extras {
+            tf: true,
+            clock: true,
+            diagnostics: true,
+        };
+        let mut log = SessionLog::start(
+            Cursor::new(Vec::new()),
+            &topics,
+            &QosParams::default(),
+            extras,
+            BTreeMap::from([("mode".into(), "sim".into())]),
+            "a: 1\n",
+        )
+        .unwrap();
+        log.hand_over_now().unwrap(); // a tick boundary before anything was recorded
+        let state = StateMessages {
+            pose: Default::default(),
+            twist: Default::default(),
+            odom: Default::default(),
+            imu: Default::default(),
+        };
+        for k in 0..300u64 {
+            let t = SimTime::from_nanos(k * 1_000_000);
+            log.state(t, &state);
+            log.tf(t, &TfMessage::default());
+            log.clock(t, &Clock::default());
+            if k % 100 == 0 {
+                log.diagnostics(t, &DiagnosticArray::default());
+            }
+            if k % 30 == 0 {
+                log.command(t, &Command::default());
+            }
+            log.hand_over().unwrap();
+            if k % 100 == 99 {
+                log.th.flush().unwrap();
+            }
+        }
+        let (w, _) = log.finish(BTreeMap::new()).unwrap();
+        let bytes = w.into_inner();
+        let seqs = crate::record::sequences_checking_chunks(&bytes);
+        let counts = |n: u32| (1..=n).collect::<Vec<u32>>();
+        for topic in [
+            &topics.pose,
+            &topics.twist,
+            &topics.odom,
+            &topics.imu,
+            &topics.tf,
+            &topics.clock,
+        ] {
+            assert_eq!(seqs[topic], counts(300), "{topic}");
+        }
+        assert_eq!(seqs[&topics.diagnostics], counts(3));
+        assert_eq!(seqs[&topics.cmd], counts(10));
+        // Every channel carries its type's Jazzy hash; /quad/cmd the one rosidl gives Command.
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        for ch in summary.channels.values() {
+            let hash = &ch.metadata["topic_type_hash"];
+            assert!(
+                hash.starts_with("RIHS01_") && hash.len() == 71,
+                "{}: {hash:?}",
+                ch.topic
+            );
+        }
+        let cmd = summary
+            .channels
+            .values()
+            .find(|c| c.topic == topics.cmd)
+            .unwrap();
+        assert_eq!(
+            cmd.metadata["topic_type_hash"],
+            "RIHS01_cbd615bf61118ec517c59c9d6c7ffd960315240e63073227d31f1839bb8c81fc"
+        );
+    }
+}

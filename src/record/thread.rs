@@ -252,6 +252,11 @@ mod tests {
             let m = m.unwrap();
             let p: PoseStamped = crate::ros::msgs::from_cdr(&m.data).unwrap();
             assert_eq!(m.log_time as f64, p.pose.position.x);
+            assert_eq!(
+                m.sequence as usize,
+                xs.len() + 1,
+                "numbered in the order written"
+            );
             xs.push(p.pose.position.x);
         }
         assert_eq!(xs, (0..1000).map(|i| i as f64).collect::<Vec<_>>());

@@ -1,8 +1,12 @@
 //! [`Recorder`]: an MCAP writer over any `Write + Seek`, with typed channels. Errors are
 //! returned, never swallowed: call [`Recorder::finish`].
+//!
+//! Each channel numbers its messages 1, 2, 3, … in the order written (the MCAP `sequence`, as
+//! rosbag2 fills it from the publisher). No chunk is ever closed without a message in it:
+//! [`McapOut`] holds schema and channel records back until a message follows them.
 
-use mcap::records::{MessageHeader, Metadata};
-use mcap::{Attachment, Compression, WriteOptions, Writer};
+use mcap::records::{Channel, MessageHeader, Metadata};
+use mcap::{Attachment, Compression, McapResult, WriteOptions, Writer};
 use serde::Serialize;
 use std::borrow::Cow;
 use std::collections::BTreeMap;
@@ -62,10 +66,130 @@ pub struct RecordStats {
     pub per_topic: Vec<(String, u64)>,
 }
 
-pub struct Recorder<W: Write + Seek> {
+/// A schema or channel record that no message has followed yet.
+enum Held {
+    Schema {
+        id: u16,
+        name: String,
+        encoding: String,
+        data: Vec<u8>,
+    },
+    Channel(Channel),
+}
+
+/// An mcap [`Writer`] that never closes a chunk without a message in it. The writer puts schema
+/// and channel records into the open chunk (opening one), and metadata, attachments and flushes
+/// close it: a recording that declares its topics and then writes its config would begin with a
+/// chunk of schemas and channels alone. So records declared while no chunk is open wait here for
+/// the chunk of the next message; those that no message follows are never written.
+pub(super) struct McapOut<W: Write + Seek> {
     writer: Writer<W>,
+    held: Vec<Held>,
+    /// A chunk is open, and so holds at least one message.
+    chunk_open: bool,
+}
+
+impl<W: Write + Seek> McapOut<W> {
+    pub(super) fn new(writer: Writer<W>) -> Self {
+        McapOut {
+            writer,
+            held: Vec::new(),
+            chunk_open: false,
+        }
+    }
+
+    pub(super) fn schema(
+        &mut self,
+        id: u16,
+        name: &str,
+        encoding: &str,
+        data: &[u8],
+    ) -> McapResult<()> {
+        if self.chunk_open {
+            self.writer.add_schema_with_id(id, name, encoding, data)?;
+        } else {
+            self.held.push(Held::Schema {
+                id,
+                name: name.to_string(),
+                encoding: encoding.to_string(),
+                data: data.to_vec(),
+            });
+        }
+        Ok(())
+    }
+
+    pub(super) fn channel(&mut self, c: Channel) -> McapResult<()> {
+        if self.chunk_open {
+            self.add_channel(&c)?;
+        } else {
+            self.held.push(Held::Channel(c));
+        }
+        Ok(())
+    }
+
+    fn add_channel(&mut self, c: &Channel) -> McapResult<()> {
+        self.writer.add_channel_with_id(
+            c.id,
+            c.schema_id,
+            &c.topic,
+            &c.message_encoding,
+            &c.metadata,
+        )?;
+        Ok(())
+    }
+
+    /// Writes the held records, then the message, into the open chunk (or a new one).
+    pub(super) fn message(&mut self, header: &MessageHeader, data: &[u8]) -> McapResult<()> {
+        for h in std::mem::take(&mut self.held) {
+            match h {
+                Held::Schema {
+                    id,
+                    name,
+                    encoding,
+                    data,
+                } => {
+                    self.writer
+                        .add_schema_with_id(id, &name, &encoding, &data)?;
+                }
+                Held::Channel(c) => self.add_channel(&c)?,
+            }
+        }
+        self.writer.write_to_known_channel(header, data)?;
+        self.chunk_open = true;
+        Ok(())
+    }
+
+    pub(super) fn metadata(&mut self, m: &Metadata) -> McapResult<()> {
+        self.chunk_open = false;
+        self.writer.write_metadata(m)
+    }
+
+    pub(super) fn attach(&mut self, a: &Attachment) -> McapResult<()> {
+        self.chunk_open = false;
+        self.writer.attach(a)
+    }
+
+    /// Closes the open chunk (if any) and flushes the file.
+    pub(super) fn flush(&mut self) -> McapResult<()> {
+        self.chunk_open = false;
+        self.writer.flush()
+    }
+
+    /// Writes the summary and the footer; returns the inner writer.
+    pub(super) fn finish(mut self) -> McapResult<W> {
+        self.writer.finish()?;
+        Ok(self.writer.into_inner())
+    }
+}
+
+pub struct Recorder<W: Write + Seek> {
+    out: McapOut<W>,
     buf: Vec<u8>,
     stats: RecordStats,
+    /// Schema ids by type name (ids from 1, as the mcap writer gives them).
+    schemas: BTreeMap<String, u16>,
+    /// The last sequence number written on each channel, by slot.
+    sequences: Vec<u32>,
 }
 
 impl<W: Write + Seek> Recorder<W> {
@@ -78,9 +202,11 @@ impl<W: Write + Seek> Recorder<W> {
             .compression_level(1)
             .compression_threads(0);
         Ok(Recorder {
-            writer: options.create(w)?,
+            out: McapOut::new(options.create(w)?),
             buf: Vec::with_capacity(1024),
             stats: RecordStats::default(),
+            schemas: BTreeMap::new(),
+            sequences: Vec::new(),
         })
     }
 
@@ -91,19 +217,32 @@ impl<W: Write + Seek> Recorder<W> {
         ty: &MsgType,
         qos: &Qos,
     ) -> Result<ChannelId, RecordError> {
-        let schema = self
-            .writer
-            .add_schema(ty.name, "ros2msg", ty.schema_text().as_bytes())?;
-        let metadata = BTreeMap::from([
-            ("offered_qos_profiles".to_string(), qos.rosbag2_yaml()),
-            ("topic_type_hash".to_string(), ty.hash.to_string()),
-        ]);
-        let mcap = self.writer.add_channel(schema, topic, "cdr", &metadata)?;
+        let schema_id = match self.schemas.get(ty.name) {
+            Some(&id) => id,
+            None => {
+                let id = self.schemas.len() as u16 + 1;
+                self.out
+                    .schema(id, ty.name, "ros2msg", ty.schema_text().as_bytes())?;
+                self.schemas.insert(ty.name.to_string(), id);
+                id
+            }
+        };
+        let slot = self.stats.per_topic.len();
+        let mcap =
+            u16::try_from(slot + 1).map_err(|_| RecordError::Mcap("too many channels".into()))?;
+        self.out.channel(Channel {
+            id: mcap,
+            schema_id,
+            topic: topic.to_string(),
+            message_encoding: "cdr".to_string(),
+            metadata: BTreeMap::from([
+                ("offered_qos_profiles".to_string(), qos.rosbag2_yaml()),
+                ("topic_type_hash".to_string(), ty.hash.to_string()),
+            ]),
+        })?;
         self.stats.per_topic.push((topic.to_string(), 0));
-        Ok(ChannelId {
-            mcap,
-            slot: self.stats.per_topic.len() - 1,
-        })
+        self.sequences.push(0);
+        Ok(ChannelId { mcap, slot })
     }
 
     /// Writes `msg` as CDR, logged and published at `t`.
@@ -120,7 +259,8 @@ impl<W: Write + Seek> Recorder<W> {
         r
     }
 
-    /// Writes an already serialized message (CDR with its encapsulation header).
+    /// Writes an already serialized message (CDR with its encapsulation header), the channel's
+    /// next in sequence.
     pub fn write_raw(
         &mut self,
         ch: ChannelId,
@@ -128,13 +268,15 @@ impl<W: Write + Seek> Recorder<W> {
         publish_time: SimTime,
         data: &[u8],
     ) -> Result<(), RecordError> {
+        let sequence = self.sequences[ch.slot].wrapping_add(1);
         let header = MessageHeader {
             channel_id: ch.mcap,
-            sequence: 0,
+            sequence,
             log_time: log_time.nanos(),
             publish_time: publish_time.nanos(),
         };
-        self.writer.write_to_known_channel(&header, data)?;
+        self.out.message(&header, data)?;
+        self.sequences[ch.slot] = sequence;
         self.stats.messages += 1;
         self.stats.payload_bytes += data.len() as u64;
         self.stats.per_topic[ch.slot].1 += 1;
@@ -147,7 +289,7 @@ impl<W: Write + Seek> Recorder<W> {
         name: &str,
         entries: BTreeMap<String, String>,
     ) -> Result<(), RecordError> {
-        self.writer.write_metadata(&Metadata {
+        self.out.metadata(&Metadata {
             name: name.to_string(),
             metadata: entries,
         })?;
@@ -162,7 +304,7 @@ impl<W: Write + Seek> Recorder<W> {
         t: SimTime,
         data: &[u8],
     ) -> Result<(), RecordError> {
-        self.writer.attach(&Attachment {
+        self.out.attach(&Attachment {
             log_time: t.nanos(),
             create_time: t.nanos(),
             name: name.to_string(),
@@ -174,7 +316,7 @@ impl<W: Write + Seek> Recorder<W> {
 
     /// Closes the open chunk so that everything written so far survives a crash.
     pub fn flush(&mut self) -> Result<(), RecordError> {
-        self.writer.flush()?;
+        self.out.flush()?;
         Ok(())
     }
 
@@ -183,9 +325,124 @@ impl<W: Write + Seek> Recorder<W> {
     }
 
     /// Writes the summary (statistics, indexes) and the footer; returns the inner writer.
-    pub fn finish(mut self) -> Result<(W, RecordStats), RecordError> {
-        self.writer.finish()?;
-        let stats = std::mem::take(&mut self.stats);
-        Ok((self.writer.into_inner(), stats))
+    /// Topics that no message followed (in a recording without messages, all of them) are left
+    /// out rather than written into a chunk of their own.
+    pub fn finish(self) -> Result<(W, RecordStats), RecordError> {
+        Ok((self.out.finish()?, self.stats))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ros::msgs::{Command, PoseStamped};
+    use crate::ros::schema;
+    use std::io::Cursor;
+
+    fn recorder() -> (Recorder<Cursor<Vec<u8>>>, ChannelId, ChannelId) {
+        let mut rec = Recorder::new(Cursor::new(Vec::new())).unwrap();
+        let pose = rec
+            .add_topic("/quad/pose", &schema::POSE_STAMPED, &Qos::STATE)
+            .unwrap();
+        let cmd = rec
+            .add_topic("/quad/cmd", &schema::COMMAND, &Qos::STATE)
+            .unwrap();
+        (rec, pose, cmd)
+    }
+
+    fn ms(k: u64) -> SimTime {
+        SimTime::from_nanos(k * 1_000_000)
+    }
+
+    #[test]
+    fn no_chunk_is_closed_without_a_message_and_each_channel_counts_from_one() {
+        let (mut rec, pose, cmd) = recorder();
+        // As a session starts: topics, then the config as metadata and attachment, then a flush
+        // at the first tick boundary before anything was recorded.
+        rec.metadata("quadsim", BTreeMap::from([("k".into(), "v".into())]))
+            .unwrap();
+        rec.attach("config.yaml", "application/yaml", SimTime::ZERO, b"a: 1\n")
+            .unwrap();
+        rec.flush().unwrap();
+        let mut cmds = 0;
+        for k in 0..1000u64 {
+            rec.write(pose, ms(k), &PoseStamped::default()).unwrap();
+            if k % 7 == 3 {
+                rec.write(cmd, ms(k), &Command::default()).unwrap();
+                cmds += 1;
+            }
+            if k % 100 == 99 {
+                rec.flush().unwrap();
+                rec.flush().unwrap(); // twice: nothing new in between
+            }
+            if k == 500 {
+                rec.metadata("mid", BTreeMap::new()).unwrap();
+            }
+        }
+        rec.metadata("quadsim.stats", BTreeMap::new()).unwrap();
+        let (w, stats) = rec.finish().unwrap();
+        assert_eq!(stats.messages, 1000 + cmds);
+        let bytes = w.into_inner();
+        let seqs = crate::record::sequences_checking_chunks(&bytes);
+        assert_eq!(seqs["/quad/pose"], (1..=1000).collect::<Vec<u32>>());
+        assert_eq!(seqs["/quad/cmd"], (1..=cmds as u32).collect::<Vec<u32>>());
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        assert_eq!(summary.chunk_indexes.len(), 11); // 10 flushes with news, and the metadata
+        let names: Vec<_> = summary.metadata_indexes.iter().map(|m| &m.name).collect();
+        assert_eq!(names, ["quadsim", "mid", "quadsim.stats"]);
+        assert_eq!(summary.attachment_indexes.len(), 1);
+        // The channels carry rosbag2's metadata, the type hash included.
+        let cmd_ch = summary
+            .channels
+            .values()
+            .find(|c| c.topic == "/quad/cmd")
+            .unwrap();
+        assert_eq!(
+            cmd_ch.metadata["topic_type_hash"],
+            "RIHS01_cbd615bf61118ec517c59c9d6c7ffd960315240e63073227d31f1839bb8c81fc"
+        );
+        assert_eq!(
+            cmd_ch.schema.as_ref().unwrap().name,
+            "quadsim_msgs/msg/Command"
+        );
+        assert!(cmd_ch.metadata["offered_qos_profiles"].contains("reliability:"));
+    }
+
+    #[test]
+    fn a_topic_added_between_chunks_waits_for_the_next_message() {
+        let (mut rec, pose, _) = recorder();
+        rec.write(pose, ms(0), &PoseStamped::default()).unwrap();
+        // While a chunk is open the channel goes into it; after a flush it waits.
+        let twist = rec
+            .add_topic("/quad/twist", &schema::TWIST_STAMPED, &Qos::STATE)
+            .unwrap();
+        rec.flush().unwrap();
+        let imu = rec
+            .add_topic("/quad/imu", &schema::IMU, &Qos::STATE)
+            .unwrap();
+        rec.metadata("m", BTreeMap::new()).unwrap();
+        rec.flush().unwrap();
+        rec.write(imu, ms(1), &crate::ros::msgs::Imu::default())
+            .unwrap();
+        rec.write(twist, ms(1), &crate::ros::msgs::TwistStamped::default())
+            .unwrap();
+        rec.write(pose, ms(1), &PoseStamped::default()).unwrap();
+        let bytes = rec.finish().unwrap().0.into_inner();
+        let seqs = crate::record::sequences_checking_chunks(&bytes);
+        assert_eq!(seqs["/quad/pose"], [1, 2]);
+        assert_eq!(seqs["/quad/twist"], [1]);
+        assert_eq!(seqs["/quad/imu"], [1]);
+    }
+
+    #[test]
+    fn a_recording_without_messages_has_no_chunk() {
+        let (mut rec, _, _) = recorder();
+        rec.metadata("quadsim", BTreeMap::new()).unwrap();
+        rec.flush().unwrap();
+        let bytes = rec.finish().unwrap().0.into_inner();
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        assert!(summary.chunk_indexes.is_empty());
+        assert_eq!(summary.stats.unwrap().message_count, 0);
+        assert_eq!(summary.metadata_indexes.len(), 1);
     }
 }

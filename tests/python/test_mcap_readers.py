@@ -1,10 +1,11 @@
 """A default-config `quadsim sim` recording of the seed's yaw scenario opens with both independent
 readers that DESIGN §5 names (Python `mcap` + `mcap-ros2-support`, and `rosbags`' AnyReader with
-the ROS2_JAZZY typestore) and is rosbag2-shaped."""
+the ROS2_JAZZY typestore) and is rosbag2-shaped: Jazzy type hashes on the channels, each channel's
+messages numbered 1, 2, 3, … in the order written, and no chunk without messages."""
 
 from __future__ import annotations
 
-from collections import Counter
+from collections import Counter, defaultdict
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -12,6 +13,8 @@ from typing import Any
 import numpy as np
 import pytest
 from mcap.reader import make_reader
+from mcap.records import Channel, Chunk, Message
+from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
@@ -27,6 +30,16 @@ EXPECTED_TYPES = {
     "/quad/odom": "nav_msgs/msg/Odometry",
     "/quad/imu": "sensor_msgs/msg/Imu",
     CMD_TOPIC: "quadsim_msgs/msg/Command",
+}
+# Jazzy's RIHS01 hashes: the published ones (the wheels' share/<pkg>/msg/<T>.json), and for
+# Command the one rosidl_adapter + rosidl_generator_type_description (Jazzy wheels) compute from
+# msg/msg/Command.msg.
+EXPECTED_HASHES = {
+    "/quad/pose": "RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8",
+    "/quad/twist": "RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64",
+    "/quad/odom": "RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0",
+    "/quad/imu": "RIHS01_7d9a00ff131080897a5ec7e26e315954b8eae3353c3f995c55faf71574000b5b",
+    CMD_TOPIC: "RIHS01_cbd615bf61118ec517c59c9d6c7ffd960315240e63073227d31f1839bb8c81fc",
 }
 
 
@@ -124,6 +137,37 @@ def test_channels_are_rosbag2_shaped(rec: Recording) -> None:
                 assert "/msg/" not in line, f"{topic}: {line!r}"
         if topic != CMD_TOPIC:
             assert "=" * 80 + "\nMSG: std_msgs/Header" in text, topic
+
+
+def test_channels_carry_the_jazzy_type_hashes(rec: Recording) -> None:
+    hashes = {ch.topic: ch.metadata.get("topic_type_hash") for ch in rec.summary.channels.values()}
+    assert hashes == EXPECTED_HASHES
+
+
+def test_every_chunk_holds_a_message(rec: Recording) -> None:
+    # The chunks as they are in the data section, not as the summary describes them.
+    with open(rec.path, "rb") as f:
+        chunks = [r for r in StreamReader(f, emit_chunks=True).records if isinstance(r, Chunk)]
+    assert len(chunks) == len(rec.summary.chunk_indexes) == rec.summary.statistics.chunk_count
+    for i, chunk in enumerate(chunks):
+        n = sum(isinstance(r, Message) for r in breakup_chunk(chunk, validate_crc=True))
+        assert n >= 1, f"chunk {i} of {len(chunks)} holds no message"
+    for i, index in enumerate(rec.summary.chunk_indexes):
+        assert index.message_index_offsets, f"the index of chunk {i} lists no channel"
+
+
+def test_each_channel_numbers_its_messages_from_one(rec: Recording) -> None:
+    topics: dict[int, str] = {}
+    sequences: defaultdict[str, list[int]] = defaultdict(list)
+    with open(rec.path, "rb") as f:  # in file order: the order written
+        for r in StreamReader(f).records:
+            if isinstance(r, Channel):
+                topics[r.id] = r.topic
+            elif isinstance(r, Message):
+                sequences[topics[r.channel_id]].append(r.sequence)
+    assert {t: len(s) for t, s in sequences.items()} == _stat_counts(rec)
+    for topic, seq in sequences.items():
+        assert seq == list(range(1, len(seq) + 1)), topic
 
 
 def test_statistics_match_the_run(rec: Recording) -> None:
