@@ -305,6 +305,11 @@ def test_node_over_a_faulty_link_keeps_ticking_recovers_and_failsafes(
             s1, k1 = link.stats(), link.kernel_drops()
             kernel = {k: v - k0[k] for k, v in k1.items() if v != k0[k]}
             phases.append(Phase(name, t0, t1, faults, _diff(s0, s1), kernel))
+        # A phase lasts until the next one's faults take effect: the counters read at its
+        # end take time (several `ip` processes; ~1 s on a loaded machine), and the link
+        # stays as it was meanwhile, cut included.
+        for ph, nxt in zip(phases, phases[1:]):
+            ph.t1 = nxt.t0
         # The node first (the peer's commands go on until it is gone: no failsafe at the end).
         t_sigint = time.time_ns()
         summary = node.stop(timeout=5.0)
