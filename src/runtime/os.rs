@@ -63,6 +63,75 @@ pub fn set_fifo_priority(priority: u32) -> io::Result<()> {
     }
 }
 
+/// Puts thread `tid` of this process (a kernel thread id, as in `/proc/self/task`) under
+/// SCHED_FIFO at `priority` (1–99).
+pub fn set_thread_fifo_priority(tid: i32, priority: u32) -> io::Result<()> {
+    let param = libc::sched_param {
+        sched_priority: priority as libc::c_int,
+    };
+    // SAFETY: plain syscall; `param` is valid for the call.
+    let r = unsafe { libc::sched_setscheduler(tid, libc::SCHED_FIFO, &param) };
+    if r == 0 {
+        Ok(())
+    } else {
+        Err(io::Error::last_os_error())
+    }
+}
+
+/// The kernel thread ids of this process's threads whose name (`comm`, at most 15 bytes)
+/// starts with `prefix`.
+pub fn threads_named(prefix: &str) -> Vec<i32> {
+    let Ok(dir) = std::fs::read_dir("/proc/self/task") else {
+        return Vec::new();
+    };
+    let mut tids: Vec<i32> = dir
+        .filter_map(|e| {
+            let e = e.ok()?;
+            let tid = e.file_name().to_str()?.parse().ok()?;
+            let comm = std::fs::read_to_string(e.path().join("comm")).ok()?;
+            comm.trim_end().starts_with(prefix).then_some(tid)
+        })
+        .collect();
+    tids.sort_unstable();
+    tids
+}
+
+/// The CPUs the calling thread may run on (its affinity mask), ascending; empty if unreadable.
+pub fn allowed_cpus() -> Vec<usize> {
+    // SAFETY: `set` is a valid, zeroed cpu_set_t of the size passed; CPU_ISSET reads within it.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        if libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) != 0 {
+            return Vec::new();
+        }
+        (0..libc::CPU_SETSIZE as usize)
+            .filter(|&c| libc::CPU_ISSET(c, &set))
+            .collect()
+    }
+}
+
+/// Restricts the calling thread to CPU `cpu`.
+pub fn pin_to_cpu(cpu: usize) -> io::Result<()> {
+    set_thread_affinity(0, &[cpu])
+}
+
+/// Restricts thread `tid` of this process (0: the calling thread) to `cpus` (each below
+/// `CPU_SETSIZE`).
+pub fn set_thread_affinity(tid: i32, cpus: &[usize]) -> io::Result<()> {
+    // SAFETY: `set` is a valid, zeroed cpu_set_t; CPU_SET stays within it for c < CPU_SETSIZE.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        for &c in cpus {
+            libc::CPU_SET(c, &mut set);
+        }
+        if libc::sched_setaffinity(tid, std::mem::size_of::<libc::cpu_set_t>(), &set) == 0 {
+            Ok(())
+        } else {
+            Err(io::Error::last_os_error())
+        }
+    }
+}
+
 /// Locks every page in memory once it is touched (MCL_ONFAULT): nothing the process uses is
 /// paged out, and reserved-but-unused memory (thread stacks, malloc arenas) is not made resident
 /// (measured: plain MCL_CURRENT | MCL_FUTURE costs about 16 MB more RSS).
@@ -88,6 +157,40 @@ mod tests {
             sleep_until(deadline);
             assert!(monotonic_ns() >= deadline);
         }
+    }
+
+    #[test]
+    fn a_thread_pinned_to_an_allowed_cpu_runs_only_there() {
+        let cpus = allowed_cpus();
+        assert!(!cpus.is_empty());
+        let cpu = *cpus.last().unwrap();
+        let got = std::thread::spawn(move || {
+            pin_to_cpu(cpu).unwrap();
+            // SAFETY: no arguments.
+            (allowed_cpus(), unsafe { libc::sched_getcpu() })
+        })
+        .join()
+        .unwrap();
+        assert_eq!(got, (vec![cpu], cpu as i32));
+    }
+
+    #[test]
+    fn threads_are_found_by_name() {
+        let (started, up) = std::sync::mpsc::channel();
+        let (stop, stopped) = std::sync::mpsc::channel::<()>();
+        // The name is set before the closure runs.
+        let t = std::thread::Builder::new()
+            .name("quadsim-os-test".into())
+            .spawn(move || {
+                started.send(()).unwrap();
+                let _ = stopped.recv();
+            })
+            .unwrap();
+        up.recv().unwrap();
+        assert_eq!(threads_named("quadsim-os-tes").len(), 1);
+        assert!(threads_named("no such thread").is_empty());
+        drop(stop);
+        t.join().unwrap();
     }
 
     #[test]
