@@ -115,6 +115,23 @@ fn print_node_summary(s: &NodeSummary) -> ExitCode {
         "  commands: {} accepted, {} rejected; failsafe engaged {} times; {} resets; DDS: {} published, {} publish errors, {} dropped before publishing",
         c.accepted, c.rejected, c.failsafe_engaged, c.resets, s.dds.published, s.dds.publish_errors, s.publish_dropped
     );
+    let h = &s.dds.handoff;
+    if h.publish.count() > 0 {
+        let f = |h: &quadsim::runtime::stats::Histogram| {
+            let p = h.percentiles();
+            format!(
+                "{:.1}/{:.1}/{:.1}/{:.1}",
+                us(p.p50_ns),
+                us(p.p99_ns),
+                us(p.p999_ns),
+                us(p.max_ns)
+            )
+        };
+        println!(
+            "  DDS handoff p50/p99/p99.9/max [us]: stamp -> queued {}; queued -> DDS thread {}; publish() of a tick {}",
+            f(&h.stamp_to_queued), f(&h.queued_to_taken), f(&h.publish)
+        );
+    }
     println!(
         "  non-finite states: {}{}",
         c.non_finite,

@@ -24,6 +24,8 @@ use super::qos::{Durability, Qos, Reliability};
 use super::topics::Topics;
 use crate::config::QosParams;
 use crate::runtime::link::{DdsEnd, Outgoing, Reply, Request};
+use crate::runtime::os;
+use crate::runtime::stats::Histogram;
 
 macro_rules! messages {
     ($($t:ty),*) => { $(impl ros2_client::Message for $t {})* };
@@ -126,13 +128,74 @@ pub(crate) fn split_name(topic: &str) -> (&str, &str) {
 }
 
 /// Counts of what the DDS thread did, for the exit summary and /diagnostics.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Debug, Default)]
 pub struct DdsReport {
     pub published: u64,
     /// `publish()` errors (a reliable reader's window was full).
     pub publish_errors: u64,
     pub commands_received: u64,
     pub requests: u64,
+    pub handoff: Handoff,
+}
+
+/// Where a tick's state spends its time on the way out [ns], per published tick: from its
+/// header stamp (the tick's wall-clock due time) until the loop queued it (the loop's wake-up
+/// lateness and the step), from there until the DDS thread took it (its wake-up), and the
+/// `publish()` calls of the tick (each stamps its sample's RTPS source timestamp as it starts).
+#[derive(Clone, Debug, Default)]
+pub struct Handoff {
+    pub stamp_to_queued: Histogram,
+    pub queued_to_taken: Histogram,
+    pub publish: Histogram,
+}
+
+fn wall_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
+/// The DDS thread's real-time setup (see `runtime::driver::ThreadPlan`): SCHED_FIFO at
+/// `priority`, below the loop's, on the loop's CPU; RustDDS's event loop at
+/// `event_loop_priority` on any CPU.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct DdsRealtime {
+    pub priority: u32,
+    pub cpu: Option<usize>,
+    pub event_loop_priority: Option<u32>,
+}
+
+/// Applies `rt` to the calling thread and the participant's event loop; says what took effect.
+fn setup_realtime(rt: DdsRealtime) -> Vec<String> {
+    let mut notes = Vec::new();
+    let p = rt.priority;
+    match os::set_fifo_priority(p) {
+        Ok(()) => {
+            notes.push(format!("DDS thread SCHED_FIFO priority {p}"));
+            if let Some(cpu) = rt.cpu {
+                match os::pin_to_cpu(cpu) {
+                    Ok(()) => notes.push(format!("on CPU {cpu}")),
+                    Err(e) => notes.push(format!("not pinned to CPU {cpu} ({e})")),
+                }
+            }
+        }
+        Err(e) => notes.push(format!("DDS thread SCHED_FIFO not permitted ({e})")),
+    }
+    let Some(ep) = rt.event_loop_priority else {
+        return notes;
+    };
+    // RustDDS names it "RustDDS Participant <n> event loop" (`comm` keeps 15 bytes).
+    let event_loops = os::threads_named("RustDDS Partici");
+    if event_loops.is_empty() {
+        notes.push("RustDDS event loop not found (normal scheduling)".into());
+    }
+    for tid in event_loops {
+        match os::set_thread_fifo_priority(tid, ep) {
+            Ok(()) => notes.push(format!("RustDDS event loop SCHED_FIFO priority {ep}")),
+            Err(e) => notes.push(format!("RustDDS event loop SCHED_FIFO not permitted ({e})")),
+        }
+    }
+    notes
 }
 
 struct Entities {
@@ -223,6 +286,8 @@ pub struct DdsThread {
     pub join: JoinHandle<DdsReport>,
     /// Wakes the thread: after each tick, and to make it notice `stop`.
     pub waker: Arc<mio::Waker>,
+    /// What its real-time setup did (empty without one).
+    pub notes: Vec<String>,
 }
 
 const WAKE: mio::Token = mio::Token(0);
@@ -230,7 +295,9 @@ const CMD: mio::Token = mio::Token(1);
 const RESET: mio::Token = mio::Token(2);
 const STEP: mio::Token = mio::Token(3);
 
-/// Starts the node on its own thread; returns once every entity exists (or why not).
+/// Starts the node on its own thread; returns once every entity exists (or why not). With `rt`
+/// the thread (and RustDDS's event loop) runs under SCHED_FIFO where permitted, set once the
+/// participant's own threads exist so that they do not inherit it.
 pub fn spawn(
     id: NodeIdentity,
     topics: Topics,
@@ -238,6 +305,7 @@ pub fn spawn(
     mapping: ServiceMapping,
     link: DdsEnd,
     stop: Arc<AtomicBool>,
+    rt: Option<DdsRealtime>,
 ) -> Result<DdsThread, NodeError> {
     let (ready_tx, ready_rx) = std::sync::mpsc::channel();
     let join = std::thread::Builder::new()
@@ -266,7 +334,8 @@ pub fn spawn(
             })();
             match setup {
                 Ok((ctx, node, e, poll, waker)) => {
-                    let _ = ready_tx.send(Ok(waker));
+                    let notes = rt.map(setup_realtime).unwrap_or_default();
+                    let _ = ready_tx.send(Ok((waker, notes)));
                     let report = serve(&e, poll, &link, &stop);
                     drop(e);
                     drop(node);
@@ -281,7 +350,7 @@ pub fn spawn(
         })
         .map_err(|e| NodeError::Dds(format!("cannot start the DDS thread: {e}")))?;
     match ready_rx.recv() {
-        Ok(Ok(waker)) => Ok(DdsThread { join, waker }),
+        Ok(Ok((waker, notes))) => Ok(DdsThread { join, waker, notes }),
         Ok(Err(e)) => Err(e),
         Err(_) => Err(NodeError::Dds("the DDS thread died while starting".into())),
     }
@@ -311,14 +380,30 @@ fn serve(e: &Entities, mut poll: mio::Poll, link: &DdsEnd, stop: &AtomicBool) ->
         let replies: Vec<Reply> = link.replies.try_iter().collect();
         while let Some(o) = link.outgoing.pop() {
             match o {
-                Outgoing::State(m) => {
-                    let m = *m;
-                    count(e.pose.publish(m.pose).is_ok(), &mut r);
-                    count(e.twist.publish(m.twist).is_ok(), &mut r);
-                    count(e.odom.publish(m.odom).is_ok(), &mut r);
-                    count(e.imu.publish(m.imu).is_ok(), &mut r);
+                Outgoing::State(b) => {
+                    let (taken, wall) = (os::monotonic_ns(), wall_ns());
+                    let st = b.msgs.pose.header.stamp;
+                    let stamp = st.sec as i64 * 1_000_000_000 + st.nanosec as i64;
+                    let waited = taken.saturating_sub(b.queued_ns);
+                    let h = &mut r.handoff;
+                    h.queued_to_taken.record(waited);
+                    h.stamp_to_queued
+                        .record((wall as i64 - stamp - waited as i64).max(0) as u64);
+                    // `publish()` takes its message: the copies are made here, and the box
+                    // goes back to the loop to be refilled.
+                    let m = &b.msgs;
+                    count(e.pose.publish(m.pose.clone()).is_ok(), &mut r);
+                    count(e.twist.publish(m.twist.clone()).is_ok(), &mut r);
+                    count(e.odom.publish(m.odom.clone()).is_ok(), &mut r);
+                    count(e.imu.publish(m.imu.clone()).is_ok(), &mut r);
+                    if b.has_tf {
+                        count(e.tf.publish(b.tf.clone()).is_ok(), &mut r);
+                    }
+                    r.handoff
+                        .publish
+                        .record(os::monotonic_ns().saturating_sub(taken));
+                    let _ = link.spare.push(b);
                 }
-                Outgoing::Tf(m) => count(e.tf.publish(m).is_ok(), &mut r),
                 Outgoing::Clock(m) => count(e.clock.publish(m).is_ok(), &mut r),
                 Outgoing::Diagnostics(m) => count(e.diagnostics.publish(m).is_ok(), &mut r),
             }

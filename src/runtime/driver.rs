@@ -17,9 +17,55 @@ pub struct RealtimeSetup {
     /// drift (0 or 1 for an exact loop).
     pub elapsed_ns: u64,
     pub due_ticks: u64,
+    /// When tick 0 is due (CLOCK_MONOTONIC [ns]); `None`: when [`run`] starts.
+    pub start_ns: Option<u64>,
 }
 
-fn setup_realtime(p: &RealtimeParams) -> RealtimeSetup {
+/// Where the node's threads run in `realtime` when the loop asks for SCHED_FIFO `p`: the loop
+/// at `p` and the DDS thread at `p − 1`, both on `cpu`, so that the DDS thread, woken by the
+/// loop after a tick, runs as soon as the loop sleeps instead of waiting for an idle CPU to wake
+/// up (measured here: queued → DDS thread 7 µs p50 / 26 µs p99 on one CPU, 27 / 60–120 µs
+/// across two); RustDDS's event loop (which sends what the DDS thread publishes) at `p − 2` and
+/// the recorder at `p − 3`, on any CPU. Below the loop, never beside it: a thread at the
+/// loop's priority is not preempted by it (the recorder used to inherit the loop's 80, and its
+/// chunk compression held back the DDS thread). Priorities that would reach 0 are left out
+/// (normal scheduling).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ThreadPlan {
+    pub loop_priority: u32,
+    pub dds_priority: Option<u32>,
+    pub event_loop_priority: Option<u32>,
+    pub recorder_priority: Option<u32>,
+    /// The highest CPU this process may run on; `None` if that cannot be read.
+    pub cpu: Option<usize>,
+}
+
+/// The plan in `realtime` with `rt.priority` > 0; `None` otherwise (nothing is changed).
+pub fn thread_plan(mode: ClockMode, rt: &RealtimeParams) -> Option<ThreadPlan> {
+    (mode == ClockMode::Realtime && rt.priority > 0).then(|| {
+        let below = |n: u32| rt.priority.checked_sub(n).filter(|p| *p > 0);
+        ThreadPlan {
+            loop_priority: rt.priority,
+            dds_priority: below(1),
+            event_loop_priority: below(2),
+            recorder_priority: below(3),
+            cpu: os::allowed_cpus().last().copied(),
+        }
+    })
+}
+
+/// Gives the calling thread the recorder's priority, so that the recorder thread it starts next
+/// inherits it; call it on the loop thread before starting the recording (and [`prepare`] after).
+pub fn prepare_recorder(plan: Option<&ThreadPlan>) -> Option<String> {
+    let p = plan?.recorder_priority?;
+
+    Some(match os::set_fifo_priority(p) {
+        Ok(()) => format!("recorder SCHED_FIFO priority {p}"),
+        Err(e) => format!("recorder SCHED_FIFO not permitted ({e})"),
+    })
+}
+
+fn setup_realtime(p: &RealtimeParams, plan: Option<&ThreadPlan>) -> RealtimeSetup {
     let mut notes = Vec::new();
     match os::set_timer_slack_ns(1) {
         Ok(()) => notes.push("timer slack 1 ns".to_string()),
@@ -27,7 +73,16 @@ fn setup_realtime(p: &RealtimeParams) -> RealtimeSetup {
     }
     if p.priority > 0 {
         match os::set_fifo_priority(p.priority) {
-            Ok(()) => notes.push(format!("SCHED_FIFO priority {}", p.priority)),
+            Ok(()) => {
+                notes.push(format!("SCHED_FIFO priority {}", p.priority));
+                // Only under SCHED_FIFO: two normal threads on one CPU would take turns.
+                if let Some(cpu) = plan.and_then(|t| t.cpu) {
+                    match os::pin_to_cpu(cpu) {
+                        Ok(()) => notes.push(format!("on CPU {cpu}")),
+                        Err(e) => notes.push(format!("not pinned to CPU {cpu} ({e})")),
+                    }
+                }
+            }
             Err(e) => notes.push(format!("SCHED_FIFO not permitted ({e}); normal scheduling")),
         }
     }
@@ -43,17 +98,18 @@ fn setup_realtime(p: &RealtimeParams) -> RealtimeSetup {
     }
 }
 
-/// Prepares the calling thread for `mode` (real-time scheduling, timer slack, locked memory in
-/// `realtime`; nothing otherwise). Call it on the loop thread before the session starts.
-pub fn prepare(mode: ClockMode, rt: &RealtimeParams) -> RealtimeSetup {
+/// Prepares the calling thread for `mode` (real-time scheduling on the plan's CPU, timer slack,
+/// locked memory in `realtime`; nothing otherwise). Call it on the loop thread before the
+/// session starts.
+pub fn prepare(mode: ClockMode, rt: &RealtimeParams, plan: Option<&ThreadPlan>) -> RealtimeSetup {
     match mode {
-        ClockMode::Realtime => setup_realtime(rt),
+        ClockMode::Realtime => setup_realtime(rt, plan),
         ClockMode::Lockstep | ClockMode::Fast => RealtimeSetup::default(),
     }
 }
 
-/// Runs `session` until `stop` is set or `max_ticks` steps are done. In `realtime` the schedule
-/// starts now: tick k is due k periods from this call.
+/// Runs `session` until `stop` is set or `max_ticks` steps are done. In `realtime` tick k is due
+/// k periods after `setup.start_ns` (after this call when that is `None`).
 pub fn run(
     mode: ClockMode,
     session: &mut Session,
@@ -70,7 +126,7 @@ pub fn run(
     match mode {
         ClockMode::Realtime => {
             let sched = Schedule {
-                start_ns: os::monotonic_ns(),
+                start_ns: setup.start_ns.unwrap_or_else(os::monotonic_ns),
                 period_ns: session.period_ns(),
                 max_catch_up: rt.max_catch_up,
             };
@@ -86,7 +142,7 @@ pub fn run(
                 }
             }
             let end = os::monotonic_ns();
-            setup.elapsed_ns = end - sched.start_ns;
+            setup.elapsed_ns = end.saturating_sub(sched.start_ns);
             setup.due_ticks = sched.due_tick(end);
             setup
         }
@@ -113,5 +169,41 @@ pub fn run(
             }
             setup
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rt(priority: u32) -> RealtimeParams {
+        RealtimeParams {
+            priority,
+            ..RealtimeParams::default()
+        }
+    }
+
+    #[test]
+    fn the_other_threads_run_below_the_loop_on_its_cpu() {
+        let p = thread_plan(ClockMode::Realtime, &rt(80)).unwrap();
+        assert_eq!(
+            (
+                p.loop_priority,
+                p.dds_priority,
+                p.event_loop_priority,
+                p.recorder_priority
+            ),
+            (80, Some(79), Some(78), Some(77))
+        );
+        assert_eq!(p.cpu, os::allowed_cpus().last().copied());
+        // Never at or above the loop: what would reach 0 stays under normal scheduling.
+        let p = thread_plan(ClockMode::Realtime, &rt(2)).unwrap();
+        assert_eq!(
+            (p.dds_priority, p.event_loop_priority, p.recorder_priority),
+            (Some(1), None, None)
+        );
+        assert_eq!(thread_plan(ClockMode::Realtime, &rt(0)), None);
+        assert_eq!(thread_plan(ClockMode::Lockstep, &rt(80)), None);
+        assert_eq!(thread_plan(ClockMode::Fast, &rt(80)), None);
     }
 }

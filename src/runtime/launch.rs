@@ -104,6 +104,21 @@ fn start_log(
     SessionLog::start(w, topics, &config.qos, extras, metadata, &yaml)
 }
 
+/// How long after the loop thread reads the clocks tick 0 is due in `realtime` [ns]: time for
+/// the recording's start and the session's setup.
+const EPOCH_LEAD_NS: u64 = 5_000_000;
+
+/// CLOCK_REALTIME [ns since the Unix epoch] and CLOCK_MONOTONIC [ns] at (nearly) one instant:
+/// the wall clock read between two monotonic reads, paired with their midpoint.
+fn wall_and_monotonic_ns() -> (u64, u64) {
+    let m0 = super::os::monotonic_ns();
+    let wall = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64);
+    let m1 = super::os::monotonic_ns();
+    (wall, m0 + (m1 - m0) / 2)
+}
+
 /// Runs the node until SIGINT/SIGTERM or `max_ticks`; `on_ready` is called once DDS is up, and
 /// `on_record_error` (off the loop thread) as soon as the recorder fails, with why.
 pub fn run(
@@ -138,6 +153,7 @@ pub fn run(
     let depth = config.publish.queue_depth;
     let (mut loop_end, dds_end) = link(depth * 3, 64);
     let dds_stop = Arc::new(AtomicBool::new(false));
+    let plan = driver::thread_plan(config.clock, &config.realtime);
     let dds = node::spawn(
         identity.clone(),
         topics.clone(),
@@ -145,13 +161,24 @@ pub fn run(
         ServiceMapping::Cyclone,
         dds_end,
         dds_stop.clone(),
+        plan.and_then(|p| {
+            Some(node::DdsRealtime {
+                priority: p.dds_priority?,
+                cpu: p.cpu,
+                event_loop_priority: p.event_loop_priority,
+            })
+        }),
     )?;
     loop_end.dds = Some(dds.waker.clone());
     on_ready(&identity);
 
-    // The loop thread prepares itself (real-time scheduling, locked memory), then reads the
-    // wall clock for the stamps and starts the schedule right away, so that header stamps are
-    // the wall-clock time of their tick (not the time DDS setup began).
+    // The loop thread reads the wall clock and the monotonic clock together and puts tick 0
+    // `EPOCH_LEAD_NS` after that on both, so that header stamps are the wall-clock due time of
+    // their tick: the recording's start, the session's setup (about 0.5 ms here) and the
+    // real-time setup happen before tick 1 is due, instead of between the stamps' epoch and the
+    // schedule's (every stamp was that much early). The recorder thread inherits the loop
+    // thread's scheduling when the recording starts: the loop thread takes the recorder's
+    // priority first and its own after (see `driver::ThreadPlan`).
     let (mode, rt, loop_stop) = (config.clock, config.realtime.clone(), stop.clone());
     let period_ns = config.period_ns();
     let (started_tx, started_rx) = std::sync::mpsc::sync_channel(1);
@@ -159,13 +186,17 @@ pub fn run(
     let looper = std::thread::Builder::new()
         .name("quadsim-loop".into())
         .spawn(move || -> Option<(Session, RealtimeSetup)> {
-            let setup = driver::prepare(mode, &rt);
-            let stamp_offset_ns = match mode {
-                ClockMode::Realtime => SystemTime::now()
-                    .duration_since(UNIX_EPOCH)
-                    .map_or(0, |d| d.as_nanos() as u64),
-                ClockMode::Lockstep | ClockMode::Fast => 0,
+            let (stamp_offset_ns, start_ns) = match mode {
+                ClockMode::Realtime => {
+                    let (wall, mono) = wall_and_monotonic_ns();
+                    (wall + EPOCH_LEAD_NS, Some(mono + EPOCH_LEAD_NS))
+                }
+                ClockMode::Lockstep | ClockMode::Fast => (0, None),
             };
+            let recorder_note = file
+                .is_some()
+                .then(|| driver::prepare_recorder(plan.as_ref()))
+                .flatten();
             let log = match file
                 .map(|w| start_log(w, &topics, &config, &name, stamp_offset_ns))
                 .transpose()
@@ -177,6 +208,9 @@ pub fn run(
                 }
             };
             let mut session = Session::new(&config, loop_end, log, stamp_offset_ns, name);
+            let mut setup = driver::prepare(mode, &rt, plan.as_ref());
+            setup.start_ns = start_ns;
+            setup.notes.extend(recorder_note);
             let _ = started_tx.send(Ok(session.recorder_watch()));
             let setup = driver::run(mode, &mut session, &loop_stop, max_ticks, &rt, setup);
             Some((session, setup))
@@ -205,10 +239,11 @@ pub fn run(
         }
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
-    let (session, realtime) = looper
+    let (session, mut realtime) = looper
         .join()
         .unwrap_or_else(|p| std::panic::resume_unwind(p))
         .expect("the loop thread started its session");
+    realtime.notes.extend(dds.notes);
 
     dds_stop.store(true, Ordering::Relaxed);
     let _ = dds.waker.wake();

@@ -15,6 +15,7 @@ use crate::ros::msgs::{
     TransformStamped,
 };
 use crate::runtime::link::{LoopEnd, Outgoing, Reply, Request};
+use crate::runtime::os;
 use crate::runtime::stats::{Histogram, Percentiles};
 use crate::sensors::Imu;
 use crate::sim::{Guarded, NonFinitePolicy, Simulator};
@@ -156,6 +157,7 @@ impl Session {
         let out = s.sim.observe(&cmd, dt);
         s.msgs.update(s.stamp(0), &out);
         s.publish_state(true);
+        s.link.wake_dds();
         s
     }
 
@@ -178,25 +180,22 @@ impl Session {
 
     fn publish_state(&mut self, publish: bool) {
         let t = self.stamp(self.tick);
-        if publish {
-            self.link
-                .outgoing
-                .push(Outgoing::State(Box::new(self.msgs.clone())));
-        }
-        if let Some(log) = &mut self.log {
-            log.state(t, &self.msgs);
-        }
-        if self.tick.is_multiple_of(self.tf_every) {
+        let has_tf = self.tick.is_multiple_of(self.tf_every);
+        if has_tf {
             let tf = &mut self.tf.transforms[0];
             tf.header.stamp = t.into();
             tf.transform = Transform {
                 translation: self.msgs.pose.pose.position,
                 rotation: self.msgs.pose.pose.orientation,
             };
-            if publish {
-                self.link.outgoing.push(Outgoing::Tf(self.tf.clone()));
-            }
-            if let Some(log) = &mut self.log {
+        }
+        if publish {
+            self.link
+                .push_state(&self.msgs, has_tf.then_some(&self.tf), os::monotonic_ns());
+        }
+        if let Some(log) = &mut self.log {
+            log.state(t, &self.msgs);
+            if has_tf {
                 log.tf(t, &self.tf);
             }
         }
