@@ -166,7 +166,10 @@ def main() -> None:
         os.execv(str(REPO / "tests" / "isolated"), [str(REPO / "tests" / "isolated"), sys.executable, *sys.argv])
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=int, default=20)
-    ap.add_argument("--bin", type=Path, default=REPO / "target" / "release" / "quadsim")
+    target = Path(os.environ.get("CARGO_TARGET_DIR", "target"))
+    default_bin = os.environ.get("QUADSIM_BIN") or (target if target.is_absolute() else REPO / target) / "release" / "quadsim"
+    ap.add_argument("--bin", type=Path, default=Path(default_bin),
+                    help="the node ($QUADSIM_BIN, else $CARGO_TARGET_DIR/release/quadsim)")
     a = ap.parse_args()
 
     bare, bare_late = bare_loop(a.seconds)
