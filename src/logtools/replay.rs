@@ -11,7 +11,7 @@ use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::ros::msgs::{Clock, Time};
-use crate::ros::node::{dds, profile, split_name, NodeError};
+use crate::ros::node::{dds, profile, split_name, NodeError, WriterFlow};
 use crate::ros::qos::{Durability, Qos, Reliability};
 use crate::runtime::os;
 use crate::time::SimTime;
@@ -159,7 +159,8 @@ pub fn replay(
             .split_once("/msg/")
             .ok_or_else(|| NodeError::Dds(format!("type {} is not pkg/msg/Type", c.type_name)))?;
         let (ns, base) = split_name(&c.topic);
-        let p = profile(&c.qos);
+        // Replay keeps the recorded timing, as the node did in real time.
+        let p = profile(&c.qos, WriterFlow::KeepLast);
         let t = node
             .create_topic(
                 &Name::new(ns, base).map_err(dds(&c.topic))?,
@@ -173,11 +174,14 @@ pub fn replay(
         );
     }
     let clock_pub: Option<Publisher<Clock>> = if opts.clock {
-        let p = profile(&Qos {
-            reliability: Reliability::BestEffort,
-            durability: Durability::Volatile,
-            depth: 1,
-        });
+        let p = profile(
+            &Qos {
+                reliability: Reliability::BestEffort,
+                durability: Durability::Volatile,
+                depth: 1,
+            },
+            WriterFlow::KeepLast,
+        );
         let t = node
             .create_topic(
                 &Name::new("/", "clock").map_err(dds("/clock"))?,

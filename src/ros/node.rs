@@ -99,13 +99,30 @@ pub(crate) fn dds<E: std::fmt::Debug>(what: &str) -> impl FnOnce(E) -> NodeError
     move |e| NodeError::Dds(format!("{what}: {e:?}"))
 }
 
-pub(crate) fn profile(q: &Qos) -> QosProfile {
+/// What a reliable writer does when a reader has not acknowledged what it holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WriterFlow {
+    /// Never waits: keep-last keeps the newest `depth` samples, acknowledged or not, and a
+    /// reader that fell behind (an outage) is repaired from those (real time: the newest state
+    /// matters, and the repair after any outage is bounded by the depth).
+    KeepLast,
+    /// Keeps every unacknowledged sample (up to RustDDS's 8192) and waits up to 100 ms for
+    /// acknowledgements when that window is full: every sample reaches a matched reader
+    /// (lockstep and fast: time waits for the subscribers instead of losing states).
+    Lossless,
+}
+
+pub(crate) fn profile(q: &Qos, flow: WriterFlow) -> QosProfile {
     QosProfile::publisher_default()
         .reliability(match q.reliability {
-            // Fail at once when a stalled reliable reader fills the send window: the DDS
-            // thread counts the error instead of blocking for 100 ms per sample.
             Reliability::Reliable => DdsReliability::Reliable {
-                when_full: WhenFull::Fail,
+                when_full: match flow {
+                    // max_blocking_time 0: the vendored RustDDS replaces the oldest sample
+                    // (vendor/rustdds/QUADSIM_PATCH.md); a full send backlog fails at once
+                    // and the DDS thread counts it.
+                    WriterFlow::KeepLast => WhenFull::Fail,
+                    WriterFlow::Lossless => WhenFull::Wait(Duration::from_millis(100)),
+                },
             },
             Reliability::BestEffort => DdsReliability::BestEffort,
         })
@@ -217,11 +234,12 @@ fn create(
     topics: &Topics,
     qos: &QosParams,
     mapping: ServiceMapping,
+    flow: WriterFlow,
 ) -> Result<Entities, NodeError> {
     macro_rules! publisher {
         ($topic:expr, $pkg:expr, $ty:expr, $q:expr) => {{
             let (ns, base) = split_name($topic);
-            let p = profile($q);
+            let p = profile($q, flow);
             let name = Name::new(ns, base).map_err(dds($topic))?;
             let t = node
                 .create_topic(&name, MessageTypeName::new($pkg, $ty), &p)
@@ -230,15 +248,18 @@ fn create(
         }};
     }
     let fq = id.fully_qualified();
-    let srv_qos = profile(&Qos {
-        reliability: Reliability::Reliable,
-        durability: Durability::Volatile,
-        depth: 10,
-    });
+    let srv_qos = profile(
+        &Qos {
+            reliability: Reliability::Reliable,
+            durability: Durability::Volatile,
+            depth: 10,
+        },
+        WriterFlow::KeepLast,
+    );
     let server = |base: &str| Name::new(&fq, base).map_err(dds(&fq));
     let cmd = {
         let (ns, base) = split_name(&topics.cmd);
-        let p = profile(&qos.cmd);
+        let p = profile(&qos.cmd, flow);
         let name = Name::new(ns, base).map_err(dds(&topics.cmd))?;
         let t = node
             .create_topic(&name, MessageTypeName::new("quadsim_msgs", "Command"), &p)
@@ -303,6 +324,7 @@ pub fn spawn(
     topics: Topics,
     qos: QosParams,
     mapping: ServiceMapping,
+    flow: WriterFlow,
     link: DdsEnd,
     stop: Arc<AtomicBool>,
     rt: Option<DdsRealtime>,
@@ -322,7 +344,7 @@ pub fn spawn(
                             .start_parameter_services(false),
                     )
                     .map_err(dds("node"))?;
-                let mut e = create(&mut node, &id, &topics, &qos, mapping)?;
+                let mut e = create(&mut node, &id, &topics, &qos, mapping, flow)?;
                 let poll = mio::Poll::new().map_err(dds("poll"))?;
                 let waker = Arc::new(mio::Waker::new(poll.registry(), WAKE).map_err(dds("waker"))?);
                 let r = poll.registry();

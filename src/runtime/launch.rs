@@ -159,6 +159,10 @@ pub fn run(
         topics.clone(),
         config.qos.clone(),
         ServiceMapping::Cyclone,
+        match config.clock {
+            ClockMode::Realtime => node::WriterFlow::KeepLast,
+            ClockMode::Lockstep | ClockMode::Fast => node::WriterFlow::Lossless,
+        },
         dds_end,
         dds_stop.clone(),
         plan.and_then(|p| {
