@@ -13,7 +13,8 @@ stdin, then writes everything it saw to ``--out`` as JSON, all times wall-clock 
 (``time.time_ns()``, the clock the node stamps with in real time):
 ``pose``/``imu`` (and ``twist``/``odom`` with ``--twist-odom``, reliable): ``[arrival,
 header.stamp]`` per sample in arrival order; ``cmd``:
-``[seq, sent]``; ``diag``: ``[arrival, stamp, failsafe, engagements]``.
+``[seq, sent]``; ``polls``: when each poll of the readers began (a gap is the peer's own
+delay); ``diag``: ``[arrival, stamp, failsafe, engagements]``.
 
 Arrival is the time the peer's poll thread (every ``poll_interval``) took the sample: up to
 1 ms late by construction.
@@ -122,6 +123,7 @@ def main() -> None:
         "diag": [diag_row(t, d) for t, d in diags.timed()],
         "cmd_matched": len(writer.get_matched_subscriptions()),
     }
+    result["polls"] = [wall(t) for t in list(peer.poll_starts)]
     for name, c in extra.items():
         result[name] = [[wall(t), stamp(s)] for t, s in c.timed()]
     peer.close()

@@ -94,8 +94,10 @@ class RssSampler(threading.Thread):
                 status = Path(f"/proc/{self.pid}/status").read_text()
             except OSError:
                 return
-            kb = next(int(ln.split()[1]) for ln in status.splitlines() if ln.startswith("VmRSS"))
-            self.samples.append((time.time_ns(), kb / 1024))
+            kb = [int(ln.split()[1]) for ln in status.splitlines() if ln.startswith("VmRSS")]
+            if not kb:  # exiting: no memory left to count
+                return
+            self.samples.append((time.time_ns(), kb[0] / 1024))
 
     def between(self, t0: int, t1: int) -> list[float]:
         return [mb for t, mb in self.samples if t0 <= t < t1]
@@ -192,9 +194,16 @@ def test_node_recovers_at_once_after_each_cut(veth, quadsim_bin, dds_domain, tmp
     # return means the peer, not the node, was descheduled.
     sent = np.array(res["cmd"], dtype=np.int64).reshape(-1, 2)
 
+    polls = np.array(res["polls"], dtype=np.int64)
+
     def peer_stall_ms(t: int) -> float:
+        """The peer's longest pause around `t`: between two commands of its 100 Hz thread, or
+        between two polls of its readers (an arrival time is when a poll took the sample)."""
         w = sent[(sent[:, 1] >= t - 200 * NS_PER_MS) & (sent[:, 1] < t + 300 * NS_PER_MS), 1]
-        return float(np.diff(w).max()) * 1e-6 - 10.0 if len(w) > 1 else float("inf")
+        p = polls[(polls >= t - 50 * NS_PER_MS) & (polls < t + 300 * NS_PER_MS)]
+        cmd = float(np.diff(w).max()) * 1e-6 - 10.0 if len(w) > 1 else float("inf")
+        poll = float(np.diff(p).max()) * 1e-6 if len(p) > 1 else float("inf")
+        return max(cmd, poll)
 
     published = {
         t: np.array([lt for lt, _ in rec.topic(f"/quad/{t}")], dtype=np.int64)
@@ -225,7 +234,9 @@ def test_node_recovers_at_once_after_each_cut(veth, quadsim_bin, dds_domain, tmp
             arrival, stamp = _rows(res[topic])
             new = stamp + lag >= t1
             resume = (arrival[new].min() - up_done) * 1e-6 if new.any() else float("inf")
-            during = int(((arrival >= t0 + 100 * NS_PER_MS) & (arrival < t1)).sum())
+            # Samples published in the cut that arrived before its end: traffic that crossed.
+            # (An older sample a late poll took in the cut is the peer's delay, not that.)
+            during = int(((stamp + lag >= t0 + 5 * NS_PER_MS) & (arrival < t1)).sum())
             row[f"{topic}_resume_ms"] = round(resume, 1)
             row[f"{topic}_during"] = during
             if resume > bound:

@@ -219,10 +219,10 @@ def _stream(rows: list, published: np.ndarray, phases: list[Phase], lag: int) ->
             "max": float(lat.max()) if len(lat) else float("nan"),
         }
     cut = next(p for p in phases if p.name == "cut")
-    # Arrivals while the link was cut, from 100 ms into it: frames on the wire when it went
-    # down were there for ~0.1 ms (the link is clean before), but the peer stamps a sample
-    # when its poll thread takes it, which a loaded machine can delay by tens of ms.
-    out["arrived_during_cut"] = int(_in(arrival, cut.t0 + 100 * NS_PER_MS, cut.t1).sum())
+    # Samples published in the cut (from 5 ms into it) that arrived before its end: traffic
+    # that crossed it. (The peer stamps a sample when its poll thread takes it, which a loaded
+    # machine can delay, so an older sample taken in the cut says nothing about the link.)
+    out["arrived_during_cut"] = int(((sent >= cut.t0 + 5 * NS_PER_MS) & (arrival < cut.t1)).sum())
     new = sent >= cut.t1
     out["resume_s"] = (arrival[new].min() - cut.t1) * 1e-9 if new.any() else float("inf")
     late = arrival >= cut.t1
@@ -381,7 +381,13 @@ def test_node_over_a_faulty_link_keeps_ticking_recovers_and_failsafes(
     # lateness (the bridge link; it reports it) and the peer's longest pause in sending.
     wire_late_ms = max((v.get("max_late_us", 0) for v in link_total.values()), default=0) / 1e3
     around = sent[_in(sent[:, 1], cut.t1 - 200 * NS_PER_MS, cut.t1 + 300 * NS_PER_MS), 1]
-    peer_stall_ms = max(0.0, float(np.diff(around).max()) * 1e-6 - 1e3 / CMD_RATE)
+    polls = np.array(res["polls"], dtype=np.int64)
+    polls = polls[_in(polls, cut.t1 - 50 * NS_PER_MS, cut.t1 + 300 * NS_PER_MS)]
+    peer_stall_ms = max(
+        0.0,
+        float(np.diff(around).max()) * 1e-6 - 1e3 / CMD_RATE,  # its 100 Hz sender
+        float(np.diff(polls).max()) * 1e-6 if len(polls) > 1 else 0.0,  # its readers' poll
+    )
     resume_bound = RESUME_MS + wire_late_ms + peer_stall_ms
 
     # ---- the table ---------------------------------------------------------------------------
@@ -440,11 +446,13 @@ def test_node_over_a_faulty_link_keeps_ticking_recovers_and_failsafes(
 
     # ---- assertions: what the node controls -------------------------------------------------
     # The rig kept up: the peer's command thread never stalled long (a loaded machine that
-    # starves the peer makes the failsafe fire for reasons of its own).
-    assert max_send_gap <= 0.45, (
-        f"the peer did not send a command for {max_send_gap:.2f} s: the machine is too "
-        "loaded for this test (its figures above are not the link's)"
-    )
+    # starves the peer makes the failsafe fire for reasons of its own). If it did, the run
+    # says nothing about the node: skipped, with the reason (`pytest -rs` prints it).
+    if max_send_gap > 0.45:
+        pytest.skip(
+            f"the peer did not send a command for {max_send_gap:.2f} s: the machine was too "
+            "loaded for this run to say anything about the node (figures printed above)"
+        )
     # The node never stops ticking: every recorded pose 1 ms after the one before (tick 0 to
     # the last), as many ticks as wall time. (Publications it skipped in VM stalls are the
     # machine's, printed above.)

@@ -17,6 +17,7 @@ Opening a peer opens a DDS participant on ``domain_id``: run it only where that 
 (the test suite runs everything inside ``tests/isolated``).
 """
 
+import collections
 import gc
 import itertools
 import random
@@ -145,6 +146,9 @@ class Peer:
         self._seq = itertools.count(1)
         self._lock = threading.Lock()
         self._stop = threading.Event()
+        # When each poll of the readers began (time.monotonic(), the last ~10 minutes): a
+        # gap between two is the poll thread's own delay, which every arrival time carries.
+        self.poll_starts: collections.deque[float] = collections.deque(maxlen=600_000)
         self._discovery = self.subscribe(
             "/ros_discovery_info",
             ParticipantEntitiesInfo_,
@@ -204,6 +208,7 @@ class Peer:
 
     def _run(self) -> None:
         while not self._stop.is_set():
+            self.poll_starts.append(time.monotonic())
             with self._lock:
                 collectors = list(self._collectors)
             for c in collectors:
