@@ -474,6 +474,10 @@ def test_node_over_a_faulty_link_keeps_ticking_recovers_and_failsafes(
     cut_rel = rel["per_phase"]["cut"]
     assert cut_rel["received"] <= 2 * POSE_DEPTH, cut_rel
 
+    # Ticks the loop stepped but did not publish (more than `max_catch_up` late: VM stalls)
+    # are the machine's; each reader may miss that many without it being the link's.
+    skipped = int(stats.get("skipped", "0") or 0)
+
     clean_rel, clean_be = rel["per_phase"]["clean"], be["per_phase"]["clean"]
     lossy_rel, lossy_be = rel["per_phase"]["loss+delay"], be["per_phase"]["loss+delay"]
     # Best effort: about the link's loss, the delay added, nothing through the cut. Bursts
@@ -488,13 +492,16 @@ def test_node_over_a_faulty_link_keeps_ticking_recovers_and_failsafes(
     # writer's 100 ms of history (measured 2.6 % left of the link's 10 %: behind one repair's
     # head-of-line wait, a second loss may fall out of the history, and is given up with a
     # GAP), the delay added, back to clean latency after it and after the cut.
-    assert clean_rel["loss"] <= 0.01, clean_rel
-    assert lossy_rel["loss"] <= min(0.05, 0.6 * lossy_be["loss"]), (lossy_rel, lossy_be)
-    assert rel["per_phase"]["after cut"]["loss"] <= 0.02, rel["per_phase"]["after cut"]
+    def lost(v: dict) -> float:  # less what the node itself skipped
+        return max(0, v["published"] - v["received"] - skipped) / v["published"]
+
+    assert lost(clean_rel) <= 0.01, (clean_rel, skipped)
+    assert lost(lossy_rel) <= min(0.05, 0.6 * lossy_be["loss"]), (lossy_rel, lossy_be, skipped)
+    assert lost(rel["per_phase"]["after cut"]) <= 0.02, (rel["per_phase"]["after cut"], skipped)
     assert 15.0 <= lossy_rel["p50"] - clean_rel["p50"] <= 500.0, (clean_rel, lossy_rel)
     for name in ("clean 2", "after cut"):
         assert rel["per_phase"][name]["p50"] <= 20.0, (name, rel["per_phase"][name])
-    assert rel["missing"] <= cut_rel["published"] + 0.02 * rel["span"], rel
+    assert rel["missing"] <= cut_rel["published"] + 0.02 * rel["span"] + skipped, rel
 
     # Commands: ~10 % lost in the lossy phase, none through the cut, all in the clean phases.
     got, n = cmd_rows["loss+delay"]
