@@ -228,14 +228,26 @@ struct Entities {
     step: Server<StepRequest, StepResponse>,
 }
 
+/// What the node's topics and services are, and how its writers behave.
+pub struct Endpoints {
+    pub topics: Topics,
+    pub qos: QosParams,
+    pub mapping: ServiceMapping,
+    pub flow: WriterFlow,
+}
+
 fn create(
     node: &mut ros2_client::Node,
     id: &NodeIdentity,
-    topics: &Topics,
-    qos: &QosParams,
-    mapping: ServiceMapping,
-    flow: WriterFlow,
+    endpoints: &Endpoints,
 ) -> Result<Entities, NodeError> {
+    let Endpoints {
+        topics,
+        qos,
+        mapping,
+        flow,
+    } = endpoints;
+    let (mapping, flow) = (*mapping, *flow);
     macro_rules! publisher {
         ($topic:expr, $pkg:expr, $ty:expr, $q:expr) => {{
             let (ns, base) = split_name($topic);
@@ -321,10 +333,7 @@ const STEP: mio::Token = mio::Token(3);
 /// participant's own threads exist so that they do not inherit it.
 pub fn spawn(
     id: NodeIdentity,
-    topics: Topics,
-    qos: QosParams,
-    mapping: ServiceMapping,
-    flow: WriterFlow,
+    endpoints: Endpoints,
     link: DdsEnd,
     stop: Arc<AtomicBool>,
     rt: Option<DdsRealtime>,
@@ -344,7 +353,7 @@ pub fn spawn(
                             .start_parameter_services(false),
                     )
                     .map_err(dds("node"))?;
-                let mut e = create(&mut node, &id, &topics, &qos, mapping, flow)?;
+                let mut e = create(&mut node, &id, &endpoints)?;
                 let poll = mio::Poll::new().map_err(dds("poll"))?;
                 let waker = Arc::new(mio::Waker::new(poll.registry(), WAKE).map_err(dds("waker"))?);
                 let r = poll.registry();

@@ -156,12 +156,14 @@ pub fn run(
     let plan = driver::thread_plan(config.clock, &config.realtime);
     let dds = node::spawn(
         identity.clone(),
-        topics.clone(),
-        config.qos.clone(),
-        ServiceMapping::Cyclone,
-        match config.clock {
-            ClockMode::Realtime => node::WriterFlow::KeepLast,
-            ClockMode::Lockstep | ClockMode::Fast => node::WriterFlow::Lossless,
+        node::Endpoints {
+            topics: topics.clone(),
+            qos: config.qos.clone(),
+            mapping: ServiceMapping::Cyclone,
+            flow: match config.clock {
+                ClockMode::Realtime => node::WriterFlow::KeepLast,
+                ClockMode::Lockstep | ClockMode::Fast => node::WriterFlow::Lossless,
+            },
         },
         dds_end,
         dds_stop.clone(),
