@@ -9,6 +9,7 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant, SystemTime};
 
 use quadsim::config::Config;
+use quadsim::files::FromFile;
 use quadsim::runtime::offline;
 use quadsim::scenario::Scenario;
 

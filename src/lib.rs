@@ -1,27 +1,25 @@
 //! quadsim: a real-time quadcopter simulator that speaks ROS 2 over DDS and records every session
 //! to MCAP.
 //!
-//! Layers, dependencies pointing down (the core never does I/O or reads a clock):
+//! Two crates, dependencies pointing down. The pure core is the `quadsim-core` crate (no I/O, no
+//! clock: the compiler and its `tests/layers.rs` hold it to that); this crate re-exports its
+//! modules under their old paths (`quadsim::sim`, `quadsim::config`, ...) and adds the edges and
+//! the drivers:
 //!
-//! | layer | modules |
-//! |---|---|
-//! | drivers | [`runtime`] |
-//! | edges | [`ros`] (messages, schemas, QoS), [`record`] (MCAP), [`config`], [`scenario`], [`yaml`] |
-//! | simulator | [`sim`] |
-//! | pure core | [`dynamics`], [`mixer`], [`control`], [`sensors`], [`command`], [`time`] |
+//! | crate | layer | modules |
+//! |---|---|---|
+//! | quadsim | drivers | [`runtime`], [`logtools`] |
+//! | quadsim | edges | [`ros`] (messages, schemas, QoS on the wire), [`record`] (MCAP), [`files`] (reading config and scenario files) |
+//! | quadsim-core | text in, checked values out | [`config`], [`scenario`], [`yaml`], `qos` (re-exported as [`ros::qos`]) |
+//! | quadsim-core | simulator | [`sim`] |
+//! | quadsim-core | pure core | [`dynamics`], [`mixer`], [`control`], [`sensors`], [`command`], [`failsafe`], [`time`] |
 
-pub mod command;
-pub mod config;
-pub mod control;
-pub mod dynamics;
-pub mod failsafe;
+pub use quadsim_core::{
+    command, config, control, dynamics, failsafe, mixer, scenario, sensors, sim, time, yaml,
+};
+
+pub mod files;
 pub mod logtools;
-pub mod mixer;
 pub mod record;
 pub mod ros;
 pub mod runtime;
-pub mod scenario;
-pub mod sensors;
-pub mod sim;
-pub mod time;
-pub mod yaml;

@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use quadsim::config::Config;
+use quadsim::files::FromFile;
 use quadsim::scenario::Scenario;
 
 fn yaml_files(dirs: &[&str]) -> Vec<PathBuf> {

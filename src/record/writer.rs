@@ -13,7 +13,7 @@ use std::collections::BTreeMap;
 use std::io::{Seek, Write};
 
 use crate::ros::msgs::to_cdr;
-use crate::ros::qos::Qos;
+use crate::ros::qos::{Qos, Rosbag2Qos};
 use crate::ros::schema::MsgType;
 use crate::time::SimTime;
 

@@ -1,41 +1,17 @@
-//! QoS profiles of quadsim's topics, and their rosbag2 `offered_qos_profiles` form.
+//! QoS profiles of quadsim's topics (the types are the core's, [`quadsim_core::qos`]), and their
+//! rosbag2 `offered_qos_profiles` form.
 
-use serde::{Deserialize, Serialize};
+pub use quadsim_core::qos::{Durability, Qos, Reliability};
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Reliability {
-    Reliable,
-    BestEffort,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Durability {
-    Volatile,
-    TransientLocal,
-}
-
-/// A topic's QoS: keep-last `depth`, with reliability and durability.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Qos {
-    pub reliability: Reliability,
-    pub durability: Durability,
-    pub depth: u32,
-}
-
-impl Qos {
-    /// State topics: reliable, volatile, keep last 10 (matches reliable and best-effort readers).
-    pub const STATE: Qos = Qos {
-        reliability: Reliability::Reliable,
-        durability: Durability::Volatile,
-        depth: 10,
-    };
-
+/// A [`Qos`] as rosbag2 writes it into a recording.
+pub trait Rosbag2Qos {
     /// The `offered_qos_profiles` channel metadata rosbag2 (Jazzy) writes: a YAML list of one
     /// profile, policies as strings, infinite durations as `RMW_DURATION_INFINITE`.
-    pub fn rosbag2_yaml(&self) -> String {
+    fn rosbag2_yaml(&self) -> String;
+}
+
+impl Rosbag2Qos for Qos {
+    fn rosbag2_yaml(&self) -> String {
         let reliability = match self.reliability {
             Reliability::Reliable => "reliable",
             Reliability::BestEffort => "best_effort",

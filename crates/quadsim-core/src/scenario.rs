@@ -4,7 +4,6 @@
 
 use nalgebra::{Quaternion, Vector3};
 use serde::{Deserialize, Serialize};
-use std::path::Path;
 
 use crate::command::{Command, Mode};
 use crate::dynamics::RigidBody;
@@ -112,6 +111,7 @@ pub struct Scenario {
 /// (The wrapped errors are part of the message, not a `source()`: nothing prints twice.)
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
+    /// The file could not be read (`quadsim::files` reads files; the core only parses).
     #[error("cannot read scenario {path}: {err}")]
     Read { path: String, err: std::io::Error },
     #[error("scenario: {0}")]
@@ -204,14 +204,6 @@ impl Scenario {
             initial: f.initial_state.body(),
             commands,
         })
-    }
-
-    pub fn from_file(path: &Path) -> Result<Scenario, ScenarioError> {
-        let text = std::fs::read_to_string(path).map_err(|err| ScenarioError::Read {
-            path: path.display().to_string(),
-            err,
-        })?;
-        Scenario::from_yaml(&text)
     }
 }
 

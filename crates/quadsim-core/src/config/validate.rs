@@ -1,7 +1,7 @@
 //! Validation rules for [`Config`], kept apart from parsing. Each rule names its key.
 
 use super::Config;
-use crate::ros::qos::Durability;
+use crate::qos::Durability;
 use crate::yaml::{Checker, Violations};
 
 const P: &str = "quadsim.ros__parameters";

@@ -8,21 +8,20 @@ mod validate;
 
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use std::path::Path;
 
 use crate::command::CommandLimits;
 use crate::control::RateControllerParams;
 use crate::dynamics::{Airframe, Integrator};
 use crate::failsafe::{FailsafeAction, InitialCommand};
 use crate::mixer::MotorParams;
-use crate::ros::qos::{Durability, Qos, Reliability};
+use crate::qos::{Durability, Qos, Reliability};
 use crate::scenario::InitialState;
 use crate::sensors::ImuParams;
 use crate::sim::{NonFinitePolicy, SimParams};
 use crate::yaml::{parse_strict, ParseError, Violations};
 
 /// The embedded default configuration (`config/default.yaml`).
-pub const DEFAULT_YAML: &str = include_str!("../../config/default.yaml");
+pub const DEFAULT_YAML: &str = include_str!("../../../../config/default.yaml");
 
 /// The node's name: the params-file section it reads.
 pub const NODE_NAME: &str = "quadsim";
@@ -262,6 +261,7 @@ struct NodeSection {
 /// (The wrapped errors are part of the message, not a `source()`: nothing prints twice.)
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
+    /// The file could not be read (`quadsim::files` reads files; the core only parses).
     #[error("cannot read config {path}: {err}")]
     Read { path: String, err: std::io::Error },
     #[error("config: {0}")]
@@ -283,15 +283,6 @@ impl Config {
         let config = sections.into_values().next().expect("one section").params;
         config.validate()?;
         Ok(config)
-    }
-
-    /// Reads, parses and validates a params file.
-    pub fn from_file(path: &Path) -> Result<Config, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|err| ConfigError::Read {
-            path: path.display().to_string(),
-            err,
-        })?;
-        Config::from_yaml(&text)
     }
 
     /// The embedded `config/default.yaml`.

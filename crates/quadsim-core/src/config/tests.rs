@@ -7,11 +7,8 @@ fn embedded_default_yaml_is_exactly_the_documented_defaults() {
 
 #[test]
 fn seed_yaml_is_the_seed() {
-    let c = Config::from_file(Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/config/seed.yaml"
-    )))
-    .unwrap();
+    // The core reads no files: the repository's config/seed.yaml, embedded at build time.
+    let c = Config::from_yaml(include_str!("../../../../config/seed.yaml")).unwrap();
     assert_eq!(c.integrator, Integrator::Euler);
     assert_eq!(c.period_ns(), 1_000_000);
     assert!(!c.ground.enabled && !c.motors.saturation);

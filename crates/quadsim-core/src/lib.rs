@@ -1,0 +1,27 @@
+//! quadsim-core: the pure core of quadsim, the quadcopter simulator. No I/O, no clock, no
+//! threads: it turns text into checked values and a state and a command into the next state.
+//! The `quadsim` crate (drivers, DDS, recording, log tools, CLI) depends on it, never the other
+//! way, and re-exports these modules under its own name (`quadsim::sim`, `quadsim::config`, ...).
+//! `tests/layers.rs` holds it to that: no source file or manifest here names ros2-client, mcap,
+//! clap, tokio, libc, anyhow or `std::{fs, time, thread, net, process}`.
+//!
+//! Layers, dependencies pointing down:
+//!
+//! | layer | modules |
+//! |---|---|
+//! | text in, checked values out | [`config`] (types, parsing, overlays, validation), [`scenario`], [`yaml`] (key-path errors), [`qos`] (the config's QoS types) |
+//! | simulator | [`sim`] |
+//! | model | [`dynamics`], [`mixer`], [`control`], [`sensors`], [`command`], [`failsafe`], [`time`] |
+
+pub mod command;
+pub mod config;
+pub mod control;
+pub mod dynamics;
+pub mod failsafe;
+pub mod mixer;
+pub mod qos;
+pub mod scenario;
+pub mod sensors;
+pub mod sim;
+pub mod time;
+pub mod yaml;

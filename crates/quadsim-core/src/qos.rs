@@ -1,0 +1,37 @@
+//! QoS profiles of quadsim's topics, as the config holds them (`qos.<topic>`). What they mean
+//! on the wire (ros2-client's policies) and in a recording (rosbag2's `offered_qos_profiles`) is
+//! the `quadsim` crate's (`quadsim::ros::qos`).
+
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Reliability {
+    Reliable,
+    BestEffort,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Durability {
+    Volatile,
+    TransientLocal,
+}
+
+/// A topic's QoS: keep-last `depth`, with reliability and durability.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Qos {
+    pub reliability: Reliability,
+    pub durability: Durability,
+    pub depth: u32,
+}
+
+impl Qos {
+    /// State topics: reliable, volatile, keep last 10 (matches reliable and best-effort readers).
+    pub const STATE: Qos = Qos {
+        reliability: Reliability::Reliable,
+        durability: Durability::Volatile,
+        depth: 10,
+    };
+}
