@@ -12,11 +12,13 @@
 FROM rust:1.95-slim-bookworm AS build
 WORKDIR /src
 # What `cargo build` reads: the manifest and lock file, the sources (src/ and the workspace's
-# core crate, crates/quadsim-core), the bench targets Cargo.toml declares, and the files the
-# sources embed (config/default.yaml, msg/msg/Command.msg).
+# core crate, crates/quadsim-core), the vendored RustDDS that `[patch.crates-io]` points at, the
+# bench targets Cargo.toml declares, and the files the sources embed (config/default.yaml,
+# msg/msg/Command.msg).
 COPY Cargo.toml Cargo.lock ./
 COPY src/ src/
 COPY crates/ crates/
+COPY vendor/ vendor/
 COPY benches/ benches/
 COPY config/ config/
 COPY msg/ msg/
