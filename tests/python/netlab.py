@@ -250,6 +250,16 @@ class Link:
         self._namespaces.append(ns)
         return ns
 
+    def _veth_hosts(self) -> None:
+        """The node and peer hosts, joined directly by one veth pair (``lnk0`` on each)."""
+        self.node, self.peer = self._netns("n"), self._netns("p")
+        self.node.ip(
+            "link", "add", DEV, "type", "veth", "peer", "name", DEV, "netns", self.peer.name
+        )
+        _host_side(self.node, NODE_IP)
+        _host_side(self.peer, PEER_IP)
+        _static_neighbours(self.node, self.peer)
+
     # ---- running things on the hosts ----------------------------------------------------------
 
     node: Netns
@@ -347,13 +357,7 @@ class NetemLink(Link):
     def __init__(self, tag: str):
         super().__init__(tag)
         try:
-            self.node, self.peer = self._netns("n"), self._netns("p")
-            self.node.ip(
-                "link", "add", DEV, "type", "veth", "peer", "name", DEV, "netns", self.peer.name
-            )
-            _host_side(self.node, NODE_IP)
-            _host_side(self.peer, PEER_IP)
-            _static_neighbours(self.node, self.peer)
+            self._veth_hosts()
             self._apply(Faults())
         except BaseException:
             self.close()
@@ -405,13 +409,7 @@ class VethLink(Link):
     def __init__(self, tag: str):
         super().__init__(tag)
         try:
-            self.node, self.peer = self._netns("n"), self._netns("p")
-            self.node.ip(
-                "link", "add", DEV, "type", "veth", "peer", "name", DEV, "netns", self.peer.name
-            )
-            _host_side(self.node, NODE_IP)
-            _host_side(self.peer, PEER_IP)
-            _static_neighbours(self.node, self.peer)
+            self._veth_hosts()
             self._peer_mac = self.peer.mac(DEV)
         except BaseException:
             self.close()

@@ -26,6 +26,7 @@ import argparse
 import json
 import os
 import select
+import subprocess
 import sys
 import threading
 import time
@@ -41,6 +42,53 @@ from quadsim_dds.types import (
 )
 
 HOVER = [9.81, 0.0, 0.0, 0.0]
+
+
+class PeerProcess:
+    """This script as a child process of a test: ``start()`` waits for its ready line,
+    ``stop()`` tells it to stop and returns what it saw (the ``--out`` JSON); ``kill()`` in a
+    ``finally``. ``prefix`` runs it on a netlab host; ``env`` carries ROS_DOMAIN_ID and any
+    CYCLONEDDS_URI."""
+
+    def __init__(self, domain: int, workdir, env: dict, prefix=(), args=()):
+        here = os.path.dirname(os.path.abspath(__file__))
+        self.out = os.path.join(workdir, "peer.json")
+        self.stderr_path = os.path.join(workdir, "peer.stderr")
+        self.args = [*prefix, sys.executable, os.path.join(here, "netlab_peer.py")]
+        self.args += ["--domain", str(domain), "--out", self.out, *args]
+        self.env = dict(env, ROS_DOMAIN_ID=str(domain), PYTHONPATH=here)
+        self.cwd = here
+        self.proc = None
+
+    def stderr(self) -> str:
+        with open(self.stderr_path, errors="replace") as f:
+            return f.read()
+
+    def start(self) -> dict:
+        with open(self.stderr_path, "wb") as err:
+            self.proc = subprocess.Popen(
+                self.args,
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                stderr=err,
+                env=self.env,
+                cwd=self.cwd,
+            )
+        ready = json.loads(self.proc.stdout.readline() or b"{}")
+        assert ready.get("ready"), f"peer not ready: {ready}\n{self.stderr()}"
+        return ready
+
+    def stop(self) -> dict:
+        self.proc.stdin.write(b"stop\n")
+        self.proc.stdin.flush()
+        assert self.proc.wait(15) == 0, self.stderr()
+        with open(self.out) as f:
+            return json.load(f)
+
+    def kill(self) -> None:
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait(5)
 
 
 def main() -> None:

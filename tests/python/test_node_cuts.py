@@ -28,10 +28,7 @@ resume bound grows by that gap, and the table says so.
 
 from __future__ import annotations
 
-import json
 import os
-import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
@@ -41,10 +38,10 @@ import pytest
 
 import netlab
 from conftest import require_isolated_dds
+from netlab_peer import PeerProcess
 from node_util import NOISE_OFF, NS_PER_MS, read_recording
 from quadsim_dds.launch import NodeProcess
 
-HERE = Path(__file__).resolve().parent
 TIMEOUT = 0.5  # command.timeout [s]
 DEPTH = 10  # the node's keep-last depth on state topics (its default)
 RESUME_MS = 100.0
@@ -123,39 +120,18 @@ def test_node_recovers_at_once_after_each_cut(veth, quadsim_bin, dds_domain, tmp
         record=tmp_path / "node.mcap",
         prefix=veth.node_exec(),
     )
-    out = tmp_path / "peer.json"
-    env = dict(
-        os.environ,
-        ROS_DOMAIN_ID=str(dds_domain),
-        CYCLONEDDS_URI=_peer_uri(),
-        PYTHONPATH=str(HERE),
+    peer = PeerProcess(
+        dds_domain,
+        tmp_path,
+        env=dict(os.environ, CYCLONEDDS_URI=_peer_uri()),
+        prefix=veth.peer_exec(),
+        args=["--twist-odom"],
     )
-    peer_err = tmp_path / "peer.stderr"
-    peer = None
     cuts: list[tuple[int, int]] = []  # (down, up) wall ns: the device is down in between
     calls: list[tuple[int, int]] = []  # (down called, up done): it is up outside
     try:
         node.start(timeout=20)
-        with open(peer_err, "wb") as err:
-            peer = subprocess.Popen(
-                [
-                    *veth.peer_exec(),
-                    sys.executable,
-                    str(HERE / "netlab_peer.py"),
-                    "--domain",
-                    str(dds_domain),
-                    "--out",
-                    str(out),
-                    "--twist-odom",
-                ],
-                stdin=subprocess.PIPE,
-                stdout=subprocess.PIPE,
-                stderr=err,
-                env=env,
-                cwd=HERE,
-            )
-        ready = json.loads(peer.stdout.readline() or b"{}")
-        assert ready.get("ready"), f"peer not ready: {ready}\n{peer_err.read_text()}"
+        peer.start()
         rss = RssSampler(node.proc.pid)
         rss.start()
         time.sleep(2.0)  # clean: the stamp lag and the RSS before
@@ -171,15 +147,10 @@ def test_node_recovers_at_once_after_each_cut(veth, quadsim_bin, dds_domain, tmp
         t_end = time.time_ns()
         summary = node.stop(timeout=5.0)
         rss.stop.set()
-        peer.stdin.write(b"stop\n")
-        peer.stdin.flush()
-        assert peer.wait(15) == 0, peer_err.read_text()
+        res = peer.stop()
     finally:
-        if peer is not None and peer.poll() is None:
-            peer.kill()
-            peer.wait(5)
+        peer.kill()
         node.kill()
-    res = json.loads(out.read_text())
     rec = read_recording(node.record)
     offset, stats = rec.stamp_offset_ns, rec.stats
 

@@ -14,20 +14,16 @@ the node must keep delivering poses and taking its commands, and the failsafe ne
 
 from __future__ import annotations
 
-import json
 import os
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
 from conftest import require_isolated_dds
+from netlab_peer import PeerProcess
 from node_util import NOISE_OFF, NS_PER_MS, read_recording
 from quadsim_dds.launch import NodeProcess
 
-HERE = Path(__file__).resolve().parent
 LEASE_S, SPDP_S, RUN_S = 2, 30, 8.0
 
 
@@ -40,44 +36,30 @@ def test_peer_with_rare_spdp_stays_matched_while_it_talks(quadsim_bin, dds_domai
         params={**NOISE_OFF, "command.initial": "hover", "command.timeout": 0.5},
         record=tmp_path / "node.mcap",
     )
-    env = dict(
-        os.environ,
-        ROS_DOMAIN_ID=str(dds_domain),
-        PYTHONPATH=str(HERE),
-        CYCLONEDDS_URI=(
-            "<CycloneDDS><Domain id='any'><Discovery>"
-            f"<LeaseDuration>{LEASE_S} s</LeaseDuration><SPDPInterval>{SPDP_S} s</SPDPInterval>"
-            "</Discovery></Domain></CycloneDDS>"
+    peer = PeerProcess(
+        dds_domain,
+        tmp_path,
+        env=dict(
+            os.environ,
+            CYCLONEDDS_URI=(
+                "<CycloneDDS><Domain id='any'><Discovery>"
+                f"<LeaseDuration>{LEASE_S} s</LeaseDuration>"
+                f"<SPDPInterval>{SPDP_S} s</SPDPInterval>"
+                "</Discovery></Domain></CycloneDDS>"
+            ),
         ),
     )
-    out = tmp_path / "peer.json"
-    peer = None
     try:
         node.start(timeout=20)
-        peer = subprocess.Popen(
-            [sys.executable, str(HERE / "netlab_peer.py"), "--domain", str(dds_domain),
-             "--out", str(out)],
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            stderr=open(tmp_path / "peer.stderr", "wb"),
-            env=env,
-            cwd=HERE,
-        )
-        ready = json.loads(peer.stdout.readline() or b"{}")
-        assert ready.get("ready"), (ready, (tmp_path / "peer.stderr").read_text())
+        peer.start()
         t_ready = time.time_ns()
         time.sleep(RUN_S)
         t_end = time.time_ns()
         summary = node.stop(timeout=5.0)
-        peer.stdin.write(b"stop\n")
-        peer.stdin.flush()
-        assert peer.wait(15) == 0
+        res = peer.stop()
     finally:
-        if peer is not None and peer.poll() is None:
-            peer.kill()
-            peer.wait(5)
+        peer.kill()
         node.kill()
-    res = json.loads(out.read_text())
     rec = read_recording(node.record)
 
     arrivals = np.array([a for a, _ in res["pose"]], dtype=np.int64)

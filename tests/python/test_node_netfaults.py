@@ -53,7 +53,6 @@ from __future__ import annotations
 import json
 import os
 import subprocess
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -63,10 +62,10 @@ import pytest
 
 import netlab
 from conftest import require_isolated_dds
+from netlab_peer import PeerProcess
 from node_util import NOISE_OFF, NS_PER_MS, diag_values, read_recording
 from quadsim_dds.launch import NodeProcess
 
-HERE = Path(__file__).resolve().parent
 LOSS, DELAY = 0.10, 0.020
 CMD_RATE = 100.0  # Hz
 BURST = 5  # consecutive missing samples: a stall, not the link's independent losses
@@ -259,41 +258,17 @@ def test_node_over_a_faulty_link_keeps_ticking_recovers_and_failsafes(
         record=tmp_path / "node.mcap",
         prefix=link.node_exec(),
     )
-    result_path = tmp_path / "peer.json"
-    env = dict(
-        os.environ,
-        ROS_DOMAIN_ID=str(dds_domain),
-        CYCLONEDDS_URI=link.cyclonedds_uri(),
-        PYTHONPATH=str(HERE),
+    peer = PeerProcess(
+        dds_domain,
+        tmp_path,
+        env=dict(os.environ, CYCLONEDDS_URI=link.cyclonedds_uri()),
+        prefix=link.peer_exec(),
+        args=["--rate", str(CMD_RATE)],
     )
-    peer_err_path = tmp_path / "peer.stderr"
-    peer_err = open(peer_err_path, "wb")
-    peer = None
     t_start = time.monotonic()
     try:
         node.start(timeout=20)
-        peer = subprocess.Popen(
-            [
-                *link.peer_exec(),
-                sys.executable,
-                str(HERE / "netlab_peer.py"),
-                "--domain",
-                str(dds_domain),
-                "--out",
-                str(result_path),
-                "--rate",
-                str(CMD_RATE),
-            ],
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            stderr=peer_err,
-            env=env,
-            cwd=HERE,
-        )
-        ready = json.loads(peer.stdout.readline() or b"{}")
-        assert ready.get("ready"), (
-            f"peer not ready: {ready}\n{peer_err_path.read_text()}\n{node.describe()}"
-        )
+        peer.start()
         t_ready = time.monotonic()
 
         phases: list[Phase] = []
@@ -313,18 +288,12 @@ def test_node_over_a_faulty_link_keeps_ticking_recovers_and_failsafes(
         # The node first (the peer's commands go on until it is gone: no failsafe at the end).
         t_sigint = time.time_ns()
         summary = node.stop(timeout=5.0)
-        peer.stdin.write(b"stop\n")
-        peer.stdin.flush()
-        assert peer.wait(15) == 0, peer_err_path.read_text()
+        res = peer.stop()
         link_total = link.stats()
     finally:
-        if peer is not None and peer.poll() is None:
-            peer.kill()
-            peer.wait(5)
-        peer_err.close()
+        peer.kill()
         node.kill()
     wall = time.monotonic() - t_start
-    res = json.loads(result_path.read_text())
     rec = read_recording(node.record)
     offset = rec.stamp_offset_ns
     stats = rec.stats
