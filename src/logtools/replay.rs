@@ -60,7 +60,7 @@ pub enum ReplayError {
     NotMcap(String),
     #[error("nothing to replay (topics: {0:?})")]
     Empty(Vec<String>),
-    #[error("{0}")]
+    #[error(transparent)]
     Node(#[from] NodeError),
 }
 
@@ -157,7 +157,7 @@ pub fn replay(
         let (pkg, ty) = c
             .type_name
             .split_once("/msg/")
-            .ok_or_else(|| NodeError::Dds(format!("type {} is not pkg/msg/Type", c.type_name)))?;
+            .ok_or_else(|| NodeError::TypeName(c.type_name.clone()))?;
         let (ns, base) = split_name(&c.topic);
         // Replay keeps the recorded timing, as the node did in real time.
         let p = profile(&c.qos, WriterFlow::KeepLast);

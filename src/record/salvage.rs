@@ -31,11 +31,7 @@ pub fn salvage<W: Write + Seek>(input: &[u8], out: W) -> Result<(W, SalvageRepor
     let header = match records.next() {
         Some(Ok(Record::Header(h))) => h,
         Some(Err(e)) => return Err(e.into()),
-        _ => {
-            return Err(RecordError::Mcap(
-                "not an MCAP file: it does not start with a header".into(),
-            ))
-        }
+        _ => return Err(RecordError::NotMcap),
     };
     let mut w = McapOut::new(
         WriteOptions::new()

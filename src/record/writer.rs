@@ -26,24 +26,36 @@ pub struct ChannelId {
 
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
-    /// An MCAP error with its whole cause chain (the mcap crate hides I/O errors such as a full
-    /// disk behind "Record parse failed").
+    /// An MCAP error, shown with its whole cause chain (the mcap crate hides I/O errors such
+    /// as a full disk behind "Record parse failed").
+    #[error("recording: {}", with_causes(.0))]
+    Mcap(mcap::McapError),
+    /// A record that the MCAP reader would accept but that does not fit its own lengths.
     #[error("recording: {0}")]
-    Mcap(String),
+    Read(super::reader::ReadError),
+    #[error("recording: not an MCAP file: it does not start with a header")]
+    NotMcap,
+    #[error("recording: too many channels")]
+    TooManyChannels,
     #[error("recording: {0}")]
     Io(#[from] std::io::Error),
 }
 
+/// `e` and its sources, joined by `: `.
+fn with_causes(e: &dyn std::error::Error) -> String {
+    let mut msg = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        msg.push_str(": ");
+        msg.push_str(&c.to_string());
+        cause = c.source();
+    }
+    msg
+}
+
 impl From<mcap::McapError> for RecordError {
     fn from(e: mcap::McapError) -> Self {
-        let mut msg = e.to_string();
-        let mut cause = std::error::Error::source(&e);
-        while let Some(c) = cause {
-            msg.push_str(": ");
-            msg.push_str(&c.to_string());
-            cause = c.source();
-        }
-        RecordError::Mcap(msg)
+        RecordError::Mcap(e)
     }
 }
 
@@ -51,7 +63,7 @@ impl From<super::reader::ReadError> for RecordError {
     fn from(e: super::reader::ReadError) -> Self {
         match e {
             super::reader::ReadError::Mcap(m) => m.into(),
-            other => RecordError::Mcap(other.to_string()),
+            other => RecordError::Read(other),
         }
     }
 }
@@ -228,8 +240,7 @@ impl<W: Write + Seek> Recorder<W> {
             }
         };
         let slot = self.stats.per_topic.len();
-        let mcap =
-            u16::try_from(slot + 1).map_err(|_| RecordError::Mcap("too many channels".into()))?;
+        let mcap = u16::try_from(slot + 1).map_err(|_| RecordError::TooManyChannels)?;
         self.out.channel(Channel {
             id: mcap,
             schema_id,
@@ -338,6 +349,17 @@ mod tests {
     use crate::ros::msgs::{Command, PoseStamped};
     use crate::ros::schema;
     use std::io::Cursor;
+
+    #[test]
+    fn mcap_errors_show_their_causes() {
+        let e = RecordError::from(mcap::McapError::Io(std::io::Error::other("disk full")));
+        assert!(matches!(e, RecordError::Mcap(_)));
+        assert!(e.to_string().contains("disk full"), "{e}");
+        assert_eq!(
+            RecordError::NotMcap.to_string(),
+            "recording: not an MCAP file: it does not start with a header"
+        );
+    }
 
     fn recorder() -> (Recorder<Cursor<Vec<u8>>>, ChannelId, ChannelId) {
         let mut rec = Recorder::new(Cursor::new(Vec::new())).unwrap();

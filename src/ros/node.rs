@@ -76,10 +76,35 @@ pub fn absolute_namespace(ns: &str) -> String {
 
 #[derive(Debug, thiserror::Error)]
 pub enum NodeError {
-    #[error("DDS: {0}")]
-    Dds(String),
+    /// Creating `what` (an entity, or the topic or service it is for) failed.
+    #[error("DDS: {what}")]
+    Dds {
+        what: String,
+        #[source]
+        source: DdsCause,
+    },
+    /// A recorded channel's type name is not `pkg/msg/Type`.
+    #[error("DDS: type {0} is not pkg/msg/Type")]
+    TypeName(String),
+    #[error("DDS: cannot start the DDS thread")]
+    Thread(#[source] std::io::Error),
+    #[error("DDS: the DDS thread died while starting")]
+    ThreadDied,
     #[error("ROS_DOMAIN_ID must be 0..=232 (got {0:?})")]
     DomainId(String),
+}
+
+/// The ros2-client (or mio) error behind a [`NodeError::Dds`].
+#[derive(Debug, thiserror::Error)]
+pub enum DdsCause {
+    #[error(transparent)]
+    Create(#[from] ros2_client::CreateError),
+    #[error(transparent)]
+    Node(#[from] ros2_client::NodeCreateError),
+    #[error("invalid name: {0}")]
+    Name(#[from] ros2_client::names::NameError),
+    #[error(transparent)]
+    Io(#[from] std::io::Error),
 }
 
 /// The DDS domain from `ROS_DOMAIN_ID` (0 when unset or empty), as rcl reads it.
@@ -95,8 +120,12 @@ pub fn domain_from_env() -> Result<u16, NodeError> {
     }
 }
 
-pub(crate) fn dds<E: std::fmt::Debug>(what: &str) -> impl FnOnce(E) -> NodeError + '_ {
-    move |e| NodeError::Dds(format!("{what}: {e:?}"))
+/// `map_err(dds(what))`: the error of creating `what`, with its cause.
+pub(crate) fn dds<E: Into<DdsCause>>(what: &str) -> impl FnOnce(E) -> NodeError + '_ {
+    move |e| NodeError::Dds {
+        what: what.to_owned(),
+        source: e.into(),
+    }
 }
 
 /// What a reliable writer does when a reader has not acknowledged what it holds.
@@ -151,7 +180,14 @@ pub struct DdsReport {
     /// `publish()` errors (a reliable reader's window was full).
     pub publish_errors: u64,
     pub commands_received: u64,
+    /// Commands that arrived but failed to decode (`take()` errors); the session counts them
+    /// as rejected (they reach it through [`DdsEnd::undecodable`]).
+    pub command_errors: u64,
     pub requests: u64,
+    /// Service requests that failed to decode (`receive_request()` errors).
+    pub request_errors: u64,
+    /// Service replies that could not be sent (`send_response()` errors).
+    pub reply_errors: u64,
     pub handoff: Handoff,
 }
 
@@ -379,11 +415,11 @@ pub fn spawn(
                 }
             }
         })
-        .map_err(|e| NodeError::Dds(format!("cannot start the DDS thread: {e}")))?;
+        .map_err(NodeError::Thread)?;
     match ready_rx.recv() {
         Ok(Ok((waker, notes))) => Ok(DdsThread { join, waker, notes }),
         Ok(Err(e)) => Err(e),
-        Err(_) => Err(NodeError::Dds("the DDS thread died while starting".into())),
+        Err(_) => Err(NodeError::ThreadDied),
     }
 }
 
@@ -404,6 +440,8 @@ fn serve(e: &Entities, mut poll: mio::Poll, link: &DdsEnd, stop: &AtomicBool) ->
             r.publish_errors += 1;
         }
     };
+    let mut warn_reply = RateLimit::default();
+    let mut warn_request = RateLimit::default();
     loop {
         let stopping = stop.load(Ordering::Relaxed);
         // Replies first, then the queue: whatever the loop queued before a reply (the last
@@ -442,45 +480,137 @@ fn serve(e: &Entities, mut poll: mio::Poll, link: &DdsEnd, stop: &AtomicBool) ->
         if stopping {
             return r;
         }
-        while let Ok(Some((cmd, _info))) = e.cmd.take() {
-            r.commands_received += 1;
-            link.commands.push(cmd);
+        let (mut received, mut undecodable) = (0, 0);
+        let mut more = drain(
+            || e.cmd.take(),
+            |(cmd, _info)| {
+                received += 1;
+                link.commands.push(cmd);
+            },
+            |_| undecodable += 1,
+        );
+        r.commands_received += received;
+        r.command_errors += undecodable;
+        // The session counts these as rejected commands, and warns.
+        link.undecodable.fetch_add(undecodable, Ordering::Relaxed);
+        let mut request_error = |what: &str, err: ros2_client::ReadError, r: &mut DdsReport| {
+            r.request_errors += 1;
+            if warn_request.ready() {
+                log::warn!(
+                    "~/{what} request failed to decode ({err}); {} so far",
+                    r.request_errors
+                );
+            }
+        };
+        let mut reset_errors = Vec::new();
+        more |= drain(
+            || e.reset.receive_request(),
+            |(id, _req)| {
+                next_token += 1;
+                r.requests += 1;
+                pending.insert(next_token, Pending::Reset(id));
+                let _ = link.requests.send(Request::Reset { token: next_token });
+            },
+            |err| reset_errors.push(err),
+        );
+        for err in reset_errors {
+            request_error("reset", err, &mut r);
         }
-        while let Ok(Some((id, _req))) = e.reset.receive_request() {
-            next_token += 1;
-            r.requests += 1;
-            pending.insert(next_token, Pending::Reset(id));
-            let _ = link.requests.send(Request::Reset { token: next_token });
-        }
-        while let Ok(Some((id, req))) = e.step.receive_request() {
-            next_token += 1;
-            r.requests += 1;
-            pending.insert(next_token, Pending::Step(id));
-            let _ = link.requests.send(Request::Step {
-                token: next_token,
-                ticks: req.ticks,
-            });
+        let mut step_errors = Vec::new();
+        more |= drain(
+            || e.step.receive_request(),
+            |(id, req)| {
+                next_token += 1;
+                r.requests += 1;
+                pending.insert(next_token, Pending::Step(id));
+                let _ = link.requests.send(Request::Step {
+                    token: next_token,
+                    ticks: req.ticks,
+                });
+            },
+            |err| step_errors.push(err),
+        );
+        for err in step_errors {
+            request_error("step", err, &mut r);
         }
         for reply in replies {
-            match (reply, pending.remove(&reply_token(&reply))) {
-                (Reply::Reset { .. }, Some(Pending::Reset(id))) => {
-                    let _ = e.reset.send_response(
+            let sent = match (reply, pending.remove(&reply_token(&reply))) {
+                (Reply::Reset { .. }, Some(Pending::Reset(id))) => e
+                    .reset
+                    .send_response(
                         id,
                         TriggerResponse {
                             success: true,
                             message: "reset to the initial state".into(),
                         },
+                    )
+                    .map_err(|err| ("reset", err.to_string())),
+                (Reply::Step { success, tick, .. }, Some(Pending::Step(id))) => e
+                    .step
+                    .send_response(id, StepResponse { success, tick })
+                    .map_err(|err| ("step", err.to_string())),
+                _ => Ok(()),
+            };
+            if let Err((what, err)) = sent {
+                r.reply_errors += 1;
+                if warn_reply.ready() {
+                    log::warn!(
+                        "~/{what} reply not sent ({err}); {} failed replies so far",
+                        r.reply_errors
                     );
                 }
-                (Reply::Step { success, tick, .. }, Some(Pending::Step(id))) => {
-                    let _ = e.step.send_response(id, StepResponse { success, tick });
-                }
-                _ => {}
             }
         }
         // Wakes when a command or request arrives (so it reaches the loop before its next tick)
         // and when the loop has queued a tick's messages; the timeout is only a safety net.
-        let _ = poll.poll(&mut events, Some(Duration::from_millis(10)));
+        // A reader left with samples after `MAX_TAKES` is drained again at once.
+        let timeout = if more {
+            Duration::ZERO
+        } else {
+            Duration::from_millis(10)
+        };
+        let _ = poll.poll(&mut events, Some(timeout));
+    }
+}
+
+/// The most samples (or errors) taken from one reader per wake-up: a reader that keeps
+/// failing cannot hold the thread, and what it still holds is taken on the next pass.
+const MAX_TAKES: usize = 256;
+
+/// Takes from `take` until it has nothing (`Ok(None)`) or `MAX_TAKES` times, passing each
+/// sample to `ok` and each error to `err` (an error does not stop the draining). Says whether
+/// it stopped at the bound (the reader may hold more).
+fn drain<T, E>(
+    mut take: impl FnMut() -> Result<Option<T>, E>,
+    mut ok: impl FnMut(T),
+    mut err: impl FnMut(E),
+) -> bool {
+    for _ in 0..MAX_TAKES {
+        match take() {
+            Ok(Some(x)) => ok(x),
+            Ok(None) => return false,
+            Err(e) => err(e),
+        }
+    }
+    true
+}
+
+/// Lets a warning through at most once a second.
+#[derive(Default)]
+struct RateLimit {
+    last: Option<std::time::Instant>,
+}
+
+impl RateLimit {
+    fn ready(&mut self) -> bool {
+        let now = std::time::Instant::now();
+        let ready = self
+            .last
+            .is_none_or(|t| now.duration_since(t) >= Duration::from_secs(1));
+        if ready {
+            self.last = Some(now);
+        }
+        ready
     }
 }
 
@@ -508,5 +638,54 @@ mod tests {
             domain_id: 0,
         };
         assert_eq!(id.fully_qualified(), "/quadsim");
+    }
+
+    #[test]
+    fn drain_counts_errors_and_keeps_going() {
+        let mut script = vec![Ok(Some(1)), Err("bad"), Ok(Some(2)), Err("bad"), Ok(None)];
+        script.reverse();
+        let (mut got, mut errors) = (Vec::new(), 0);
+        let more = drain(
+            || script.pop().unwrap_or(Ok(None)),
+            |x| got.push(x),
+            |_| errors += 1,
+        );
+        assert!(!more);
+        assert_eq!(got, [1, 2]);
+        assert_eq!(errors, 2);
+        assert!(script.is_empty());
+    }
+
+    #[test]
+    fn drain_is_bounded_under_persistent_errors() {
+        let mut calls = 0;
+        let more = drain(
+            || {
+                calls += 1;
+                Err::<Option<()>, _>("bad")
+            },
+            |_| {},
+            |_| {},
+        );
+        assert!(more);
+        assert_eq!(calls, MAX_TAKES);
+    }
+
+    #[test]
+    fn rate_limit_lets_one_warning_a_second_through() {
+        let mut w = RateLimit::default();
+        assert!(w.ready());
+        assert!(!w.ready());
+        w.last = w.last.and_then(|t| t.checked_sub(Duration::from_secs(2)));
+        assert!(w.ready());
+    }
+
+    #[test]
+    fn errors_name_what_failed_and_keep_the_cause() {
+        let e = dds::<ros2_client::names::NameError>("/quad/pose")(
+            ros2_client::names::NameError::Empty,
+        );
+        assert!(e.to_string().contains("/quad/pose"), "{e}");
+        assert!(std::error::Error::source(&e).is_some());
     }
 }

@@ -36,9 +36,9 @@ pub struct NodeSetup {
 pub enum LaunchError {
     #[error("cannot record to {path}: {err}")]
     RecordPath { path: String, err: std::io::Error },
-    #[error("{0}")]
+    #[error(transparent)]
     Record(#[from] RecordError),
-    #[error("{0}")]
+    #[error(transparent)]
     Node(#[from] NodeError),
     #[error("cannot start the loop thread: {0}")]
     Thread(std::io::Error),

@@ -205,6 +205,9 @@ pub struct LoopEnd {
     pub replies: Sender<Reply>,
     /// Woken after each tick's messages are queued.
     pub dds: Option<Arc<mio::Waker>>,
+    /// Commands the DDS thread received but could not decode, so far: the session counts
+    /// them as rejected.
+    pub undecodable: Arc<AtomicU64>,
 }
 
 /// The DDS thread's side.
@@ -215,6 +218,8 @@ pub struct DdsEnd {
     pub commands: Arc<DropOldest<Command>>,
     pub requests: Sender<Request>,
     pub replies: Receiver<Reply>,
+    /// Counts the commands that failed to decode, for the loop's [`LoopEnd::undecodable`].
+    pub undecodable: Arc<AtomicU64>,
 }
 
 /// Both ends; `out_capacity` messages may wait for DDS, `cmd_capacity` commands for the loop.
@@ -224,6 +229,7 @@ pub fn link(out_capacity: usize, cmd_capacity: usize) -> (LoopEnd, DdsEnd) {
     let commands = Arc::new(DropOldest::new(cmd_capacity));
     let (req_tx, req_rx) = channel();
     let (rep_tx, rep_rx) = channel();
+    let undecodable = Arc::new(AtomicU64::new(0));
     (
         LoopEnd {
             outgoing: outgoing.clone(),
@@ -232,6 +238,7 @@ pub fn link(out_capacity: usize, cmd_capacity: usize) -> (LoopEnd, DdsEnd) {
             requests: req_rx,
             replies: rep_tx,
             dds: None,
+            undecodable: undecodable.clone(),
         },
         DdsEnd {
             outgoing,
@@ -239,6 +246,7 @@ pub fn link(out_capacity: usize, cmd_capacity: usize) -> (LoopEnd, DdsEnd) {
             commands,
             requests: req_tx,
             replies: rep_rx,
+            undecodable,
         },
     )
 }

@@ -4,6 +4,7 @@
 
 use std::fs::File;
 use std::io::BufWriter;
+use std::sync::atomic::Ordering;
 
 use crate::command::{Command as CoreCommand, CommandLimits};
 use crate::config::{ClockMode, Config};
@@ -78,6 +79,8 @@ pub struct Session {
     /// the log: re-simulation needs them.
     pub reset_ticks: Vec<u64>,
     last_reject_warning: Option<u64>,
+    /// `link.undecodable` as last counted into `counters.rejected`.
+    undecodable_seen: u64,
     on_non_finite: NonFinitePolicy,
     /// `counters.non_finite` at the last /diagnostics (a new one since then is a warning).
     non_finite_reported: u64,
@@ -145,6 +148,7 @@ impl Session {
             failsafe_changes: Vec::new(),
             reset_ticks: Vec::new(),
             last_reject_warning: None,
+            undecodable_seen: 0,
             on_non_finite: config.on_non_finite,
             non_finite_reported: 0,
             halted_at: None,
@@ -229,6 +233,13 @@ impl Session {
     }
 
     fn take_commands(&mut self) {
+        // Commands that failed to decode on the DDS thread count as rejected too.
+        let undecodable = self.link.undecodable.load(Ordering::Relaxed);
+        let new = undecodable.saturating_sub(self.undecodable_seen);
+        if new > 0 {
+            self.undecodable_seen = undecodable;
+            self.reject(format_args!("{new} failed to decode"), new);
+        }
         let t = SimTime::from_tick(self.tick, self.period_ns);
         let stamp = self.stamp(self.tick);
         while let Some(c) = self.link.commands.pop() {
@@ -241,21 +252,23 @@ impl Session {
                     let ev = self.watchdog.command(t, cmd);
                     self.failsafe(ev);
                 }
-                Err(why) => {
-                    self.counters.rejected += 1;
-                    // At most one warning a second.
-                    let quiet = self
-                        .last_reject_warning
-                        .is_some_and(|w| (self.tick - w) * self.period_ns < 1_000_000_000);
-                    if !quiet {
-                        log::warn!(
-                            "rejected command ({why}); {} rejected so far",
-                            self.counters.rejected
-                        );
-                        self.last_reject_warning = Some(self.tick);
-                    }
-                }
+                Err(why) => self.reject(format_args!("{why}"), 1),
             }
+        }
+    }
+
+    /// Counts `n` rejected commands; warns at most once a second.
+    fn reject(&mut self, why: std::fmt::Arguments<'_>, n: u64) {
+        self.counters.rejected += n;
+        let quiet = self
+            .last_reject_warning
+            .is_some_and(|w| (self.tick - w) * self.period_ns < 1_000_000_000);
+        if !quiet {
+            log::warn!(
+                "rejected command ({why}); {} rejected so far",
+                self.counters.rejected
+            );
+            self.last_reject_warning = Some(self.tick);
         }
     }
 
@@ -536,5 +549,33 @@ impl Session {
         ]);
         let rec = self.log.take().map(|l| l.finish(stats).map(|(_, s)| s));
         (c, rec)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ros::msgs::Command;
+    use crate::runtime::link::link;
+
+    #[test]
+    fn commands_that_failed_to_decode_count_as_rejected() {
+        let (loop_end, dds_end) = link(16, 16);
+        let mut s = Session::new(&Config::default(), loop_end, None, 0, "quadsim".into());
+        dds_end.commands.push(Command {
+            mode: 99,
+            ..Command::default()
+        });
+        dds_end.undecodable.fetch_add(3, Ordering::Relaxed);
+        s.step(None, false);
+        assert_eq!((s.counters.accepted, s.counters.rejected), (0, 4));
+        // Counted once: a later tick adds only what is new.
+        s.step(None, false);
+        assert_eq!(s.counters.rejected, 4);
+        dds_end.undecodable.fetch_add(1, Ordering::Relaxed);
+        s.step(None, false);
+        let (c, rec) = s.finish();
+        assert_eq!(c.rejected, 5);
+        assert!(rec.is_none());
     }
 }
