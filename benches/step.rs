@@ -3,6 +3,8 @@
 //!
 //! `cargo bench --bench step`; figures per iteration (steps/s = 1 / time).
 
+#![allow(clippy::unwrap_used)] // a test (or bench) helper may unwrap
+
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::{Quaternion, Vector3, Vector4};
 use std::hint::black_box;

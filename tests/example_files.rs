@@ -1,6 +1,8 @@
 //! Walks the valid and invalid config and scenario files: every valid one loads, every invalid
 //! one fails with a message containing its `# expect:` line (which names the key).
 
+#![allow(clippy::unwrap_used)] // a test (or bench) helper may unwrap
+
 use std::path::{Path, PathBuf};
 
 use quadsim::config::Config;

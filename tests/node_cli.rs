@@ -2,6 +2,8 @@
 //! and the errors a user meets first. Opens DDS participants, so it refuses to run outside a
 //! private network namespace (`tests/isolated`) unless QUADSIM_ALLOW_HOST_DDS=1.
 
+#![allow(clippy::unwrap_used)] // a test (or bench) helper may unwrap
+
 use std::path::PathBuf;
 use std::process::{Command, Output};
 

@@ -4,6 +4,8 @@
 //! CDR decoded and re-encoded with quadsim's own message type); resim must name that command
 //! and its tick, and the first state tick it changes. The unchanged copy stays bit-identical.
 
+#![allow(clippy::unwrap_used)] // a test (or bench) helper may unwrap
+
 use std::io::Cursor;
 use std::process::Command as Process;
 

@@ -2,6 +2,8 @@
 //! sleeps, timer slack, SCHED_FIFO and mlockall. Each privileged one reports why it failed, so
 //! the caller can fall back and say so.
 
+#![allow(unsafe_code)]
+
 use std::io;
 
 /// CLOCK_MONOTONIC [ns].

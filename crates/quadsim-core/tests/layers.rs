@@ -3,6 +3,8 @@
 //! clap, tokio, libc or anyhow, or `std::{fs, time, thread, net, process}`, and `Cargo.toml` may
 //! not name those crates. Comments are not code: they may mention them.
 
+#![allow(clippy::unwrap_used)] // a test (or bench) helper may unwrap
+
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
