@@ -10,12 +10,12 @@
 //! |---|---|---|
 //! | quadsim | drivers | [`runtime`], [`logtools`] |
 //! | quadsim | edges | [`ros`] (messages, schemas, QoS on the wire), [`record`] (MCAP), [`files`] (reading config and scenario files) |
-//! | quadsim-core | text in, checked values out | [`config`], [`scenario`], [`yaml`], `qos` (re-exported as [`ros::qos`]) |
+//! | quadsim-core | text in, checked values out | [`config`], [`scenario`], [`keypath`], `qos` (re-exported as [`ros::qos`]) |
 //! | quadsim-core | simulator | [`sim`] |
 //! | quadsim-core | pure core | [`dynamics`], [`mixer`], [`control`], [`sensors`], [`command`], [`failsafe`], [`time`] |
 
 pub use quadsim_core::{
-    command, config, control, dynamics, failsafe, mixer, scenario, sensors, sim, time, yaml,
+    command, config, control, dynamics, failsafe, keypath, mixer, scenario, sensors, sim, time,
 };
 
 pub mod files;

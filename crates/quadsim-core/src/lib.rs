@@ -9,7 +9,7 @@
 //!
 //! | layer | modules |
 //! |---|---|
-//! | text in, checked values out | [`config`] (types, parsing, overlays, validation), [`scenario`], [`yaml`] (key-path errors), [`qos`] (the config's QoS types) |
+//! | text in, checked values out | [`config`] (types, parsing, overlays, validation), [`scenario`], [`keypath`] (strict parsing and validation with key-path errors), [`qos`] (the config's QoS types) |
 //! | simulator | [`sim`] |
 //! | model | [`dynamics`], [`mixer`], [`control`], [`sensors`], [`command`], [`failsafe`], [`time`] |
 
@@ -18,10 +18,10 @@ pub mod config;
 pub mod control;
 pub mod dynamics;
 pub mod failsafe;
+pub mod keypath;
 pub mod mixer;
 pub mod qos;
 pub mod scenario;
 pub mod sensors;
 pub mod sim;
 pub mod time;
-pub mod yaml;

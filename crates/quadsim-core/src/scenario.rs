@@ -7,8 +7,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::command::{Command, Mode};
 use crate::dynamics::RigidBody;
+use crate::keypath::{parse_strict, Checker, ParseError, Violations};
 use crate::time::SimTime;
-use crate::yaml::{parse_strict, Checker, ParseError, Violations};
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]

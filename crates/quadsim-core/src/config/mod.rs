@@ -13,12 +13,12 @@ use crate::command::CommandLimits;
 use crate::control::RateControllerParams;
 use crate::dynamics::{Airframe, Integrator};
 use crate::failsafe::{FailsafeAction, InitialCommand};
+use crate::keypath::{parse_strict, ParseError, Violations};
 use crate::mixer::MotorParams;
 use crate::qos::{Durability, Qos, Reliability};
 use crate::scenario::InitialState;
 use crate::sensors::ImuParams;
 use crate::sim::{NonFinitePolicy, SimParams};
-use crate::yaml::{parse_strict, ParseError, Violations};
 
 /// The embedded default configuration (`config/default.yaml`).
 pub const DEFAULT_YAML: &str = include_str!("../../../../config/default.yaml");

@@ -7,7 +7,7 @@ use ciborium::Value;
 use serde::de::{Deserialize, Deserializer};
 
 use super::{is_node_section, Config, ConfigError, NODE_NAME};
-use crate::yaml::ParseError;
+use crate::keypath::ParseError;
 
 const PREFIX: &str = "quadsim.ros__parameters";
 

@@ -1,8 +1,8 @@
 //! Validation rules for [`Config`], kept apart from parsing. Each rule names its key.
 
 use super::Config;
+use crate::keypath::{Checker, Violations};
 use crate::qos::Durability;
-use crate::yaml::{Checker, Violations};
 
 const P: &str = "quadsim.ros__parameters";
 
