@@ -202,12 +202,6 @@ pub struct Handoff {
     pub publish: Histogram,
 }
 
-fn wall_ns() -> u64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos() as u64)
-}
-
 /// The DDS thread's real-time setup (see `runtime::driver::ThreadPlan`): SCHED_FIFO at
 /// `priority`, below the loop's, on the loop's CPU; RustDDS's event loop at
 /// `event_loop_priority` on any CPU.
@@ -450,9 +444,8 @@ fn serve(e: &Entities, mut poll: mio::Poll, link: &DdsEnd, stop: &AtomicBool) ->
         while let Some(o) = link.outgoing.pop() {
             match o {
                 Outgoing::State(b) => {
-                    let (taken, wall) = (os::monotonic_ns(), wall_ns());
-                    let st = b.msgs.pose.header.stamp;
-                    let stamp = st.sec as i64 * 1_000_000_000 + st.nanosec as i64;
+                    let (taken, wall) = (os::monotonic_ns(), os::realtime_ns());
+                    let stamp = b.msgs.pose.header.stamp.nanos();
                     let waited = taken.saturating_sub(b.queued_ns);
                     let h = &mut r.handoff;
                     h.queued_to_taken.record(waited);

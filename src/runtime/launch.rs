@@ -8,7 +8,6 @@ use std::io::BufWriter;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
-use std::time::{SystemTime, UNIX_EPOCH};
 
 use ros2_client::ServiceMapping;
 
@@ -112,9 +111,7 @@ const EPOCH_LEAD_NS: u64 = 5_000_000;
 /// the wall clock read between two monotonic reads, paired with their midpoint.
 fn wall_and_monotonic_ns() -> (u64, u64) {
     let m0 = super::os::monotonic_ns();
-    let wall = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos() as u64);
+    let wall = super::os::realtime_ns();
     let m1 = super::os::monotonic_ns();
     (wall, m0 + (m1 - m0) / 2)
 }

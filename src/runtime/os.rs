@@ -1,4 +1,4 @@
-//! The few OS calls the real-time loop needs (Linux): a monotonic clock, absolute-deadline
+//! The few OS calls the real-time loop needs (Linux): the monotonic and wall clocks, absolute-deadline
 //! sleeps, timer slack, SCHED_FIFO and mlockall. Each privileged one reports why it failed, so
 //! the caller can fall back and say so.
 
@@ -15,6 +15,13 @@ pub fn monotonic_ns() -> u64 {
     // SAFETY: `ts` is a valid out-pointer; CLOCK_MONOTONIC always exists on Linux.
     unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+/// The wall clock [ns since the Unix epoch] (0 before 1970).
+pub fn realtime_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
 }
 
 /// Sleeps until CLOCK_MONOTONIC reaches `deadline_ns` (TIMER_ABSTIME: no drift from wake-up

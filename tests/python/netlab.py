@@ -446,15 +446,13 @@ class VethLink(Link):
         self.last_call = (t, t)
         return t
 
-    def _counters(self) -> dict[str, dict[str, int]]:
+    def stats(self) -> dict[str, dict[str, int]]:
+        """Frames each host's link device sent (the link itself drops nothing)."""
         out = {}
         for direction, ns in ((NODE_TO_PEER, self.node), (PEER_TO_NODE, self.peer)):
             st = ns.ip_json("-s", "link", "show", DEV)[0]["stats64"]
             out[direction] = {"forwarded": int(st["tx"]["packets"]), "dropped": 0}
         return out
-
-    def stats(self) -> dict[str, dict[str, int]]:
-        return self._counters()
 
 
 class BridgeLink(Link):
