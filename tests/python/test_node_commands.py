@@ -133,16 +133,20 @@ def test_node_commands_bad_ones_are_rejected_counted_and_never_applied(start_nod
         time.sleep(0.0025)
     t1, wall1 = time.monotonic(), time.time_ns()
     good_sent += _send_for(peer, 0.2, HOVER, True, "good")
+    sent_end = time.time_ns()
 
-    # /diagnostics (1 Hz) catches up with the count.
-    def rejected_seen() -> bool:
+    # /diagnostics (1 Hz) catches up with the counts: wait for the first report stamped well
+    # after the last command was sent (a report between the burst and the trailing valid
+    # commands shows every rejection but not yet every acceptance).
+    def settled_report_seen() -> bool:
         d = diags.latest()
-        return d is not None and diag_values(d)["commands rejected"] == str(bad)
+        return d is not None and stamp_ns(d) > sent_end + 100_000_000
 
-    assert peer.wait_for(rejected_seen, 2.5), (
-        f"diagnostics never showed {bad} rejected: "
+    assert peer.wait_for(settled_report_seen, 2.5), (
+        f"no diagnostics report after the commands within 2.5 s: "
         f"{diag_values(diags.latest()) if diags.latest() else None}"
     )
+    assert diag_values(diags.latest())["commands rejected"] == str(bad), diags.latest()
     last_diag = diag_values(diags.latest())
     summary = node.stop()
     rec = read_recording(node.record)
