@@ -5,7 +5,7 @@
 //! bench (`benches/node_vs_bare.py`) runs it side by side with the node.
 
 use quadsim::config::RealtimeParams;
-use quadsim::runtime::os;
+use quadsim::os;
 use quadsim::runtime::stats::Histogram;
 
 fn main() {

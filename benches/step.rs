@@ -11,11 +11,10 @@ use std::hint::black_box;
 
 use quadsim::command::{Command, Mode};
 use quadsim::config::Config;
+use quadsim::convert::StateMessages;
 use quadsim::dynamics::{Integrator, Model, RigidBody, Vehicle};
-use quadsim::ros::convert::StateMessages;
 use quadsim::ros::msgs::to_cdr;
 use quadsim::sim::Simulator;
-use quadsim::time::SimTime;
 
 const DT: f64 = 1e-3;
 
@@ -121,7 +120,7 @@ fn bench_cdr(c: &mut Criterion) {
     let mut sim = Simulator::new(Config::default().sim_params(), start());
     let out = sim.step(&Command::new(Mode::Rates, [9.81, 0.1, 0.0, 0.2]), DT);
     let mut msgs = StateMessages::new(1e-6, 1e-4);
-    msgs.update(SimTime::from_nanos(1_000_000), &out);
+    msgs.update(quadsim::time::Stamp::from_nanos(1_000_000), &out);
     let mut buf = Vec::with_capacity(1024);
     let mut g = c.benchmark_group("cdr");
     g.bench_function("pose", |b| {

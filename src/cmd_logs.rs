@@ -44,7 +44,7 @@ pub fn replay(
         repeat,
         topics,
         clock,
-        domain_id: quadsim::ros::node::domain_from_env()?,
+        domain_id: quadsim::dds::node::domain_from_env()?,
     };
     let r = quadsim::logtools::replay::replay(&data, &opts, &stop)
         .with_context(|| file.display().to_string())?;

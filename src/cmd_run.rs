@@ -6,8 +6,8 @@ use std::process::ExitCode;
 use std::time::SystemTime;
 
 use quadsim::config::NODE_NAME;
+use quadsim::dds::node::{absolute_namespace, NodeIdentity};
 use quadsim::ros::args::RosArgs;
-use quadsim::ros::node::{absolute_namespace, NodeIdentity};
 use quadsim::ros::topics::DEFAULT_NAMESPACE;
 use quadsim::runtime::launch::{self, NodeSetup, NodeSummary};
 use quadsim::time::SimTime;
@@ -34,7 +34,7 @@ pub fn node(
             .with_context(|| format!("params file {}", f.display()))?;
     }
     cfg = cfg.overlay_params(&ros.params)?;
-    let domain_id = quadsim::ros::node::domain_from_env()?;
+    let domain_id = quadsim::dds::node::domain_from_env()?;
     let identity = NodeIdentity {
         namespace: absolute_namespace(ros.namespace.as_deref().unwrap_or(DEFAULT_NAMESPACE)),
         name: ros.node_name.unwrap_or_else(|| NODE_NAME.to_string()),

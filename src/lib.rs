@@ -15,11 +15,14 @@
 //! | quadsim-core | pure core | [`dynamics`], [`mixer`], [`control`], [`sensors`], [`command`], [`failsafe`], [`time`] |
 
 pub use quadsim_core::{
-    command, config, control, dynamics, failsafe, keypath, mixer, scenario, sensors, sim, time,
+    command, config, control, convert, dynamics, engine, failsafe, keypath, mixer, scenario,
+    sensors, sim, time,
 };
 
+pub mod dds;
 pub mod files;
 pub mod logtools;
+pub mod os;
 pub mod record;
 pub mod ros;
 pub mod runtime;

@@ -6,39 +6,15 @@ use mcap::records::Record;
 use ros2_client::{
     Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, Publisher,
 };
-use serde::ser::SerializeTuple;
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use crate::ros::msgs::{Clock, Time};
-use crate::ros::node::{dds, profile, split_name, NodeError, WriterFlow};
+use crate::dds::node::{dds, profile, split_name, NodeError, WriterFlow};
+use crate::dds::raw::RawCdr;
+use crate::os;
+use crate::ros::msgs::{to_cdr, Clock, Time};
 use crate::ros::qos::{Durability, Qos, Reliability};
-use crate::runtime::os;
-use crate::time::SimTime;
-
-/// A recorded message body, published as is: serializes to exactly its bytes.
-#[derive(Clone, Debug)]
-struct RawCdr(Vec<u8>);
-
-impl serde::Serialize for RawCdr {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        // A tuple of bytes is written byte by byte, without a length: the body itself. It was
-        // aligned from offset 0 when recorded and is written from offset 0 here.
-        let mut t = s.serialize_tuple(self.0.len())?;
-        for b in &self.0 {
-            t.serialize_element(b)?;
-        }
-        t.end()
-    }
-}
-
-impl<'de> serde::Deserialize<'de> for RawCdr {
-    fn deserialize<D: serde::Deserializer<'de>>(_: D) -> Result<Self, D::Error> {
-        Err(serde::de::Error::custom("replay only publishes"))
-    }
-}
-
-impl ros2_client::Message for RawCdr {}
+use crate::time::Stamp;
 
 /// What to replay and how.
 #[derive(Clone, Debug)]
@@ -173,7 +149,7 @@ pub fn replay(
             node.create_publisher(&t, Some(p)).map_err(dds(&c.topic))?,
         );
     }
-    let clock_pub: Option<Publisher<Clock>> = if opts.clock {
+    let clock_pub: Option<Publisher<RawCdr>> = if opts.clock {
         let p = profile(
             &Qos {
                 reliability: Reliability::BestEffort,
@@ -198,6 +174,7 @@ pub fn replay(
 
     // The same pacing tools as the node's loop; without privileges they just stay off.
     let _ = os::set_timer_slack_ns(1);
+    let mut clock_cdr = Vec::new();
     let _ = os::set_fifo_priority(crate::config::RealtimeParams::default().priority);
     let mut report = ReplayReport::default();
     let mut late = crate::runtime::stats::Histogram::default();
@@ -214,9 +191,11 @@ pub fn replay(
             late.record(os::monotonic_ns().saturating_sub(deadline));
             if let Some(c) = &clock_pub {
                 if last_clock != Some(*t) {
-                    let _ = c.publish(Clock {
-                        clock: Time::from(SimTime::from_nanos(*t)),
-                    });
+                    let clock = Clock {
+                        clock: Time::from(Stamp::from_nanos(*t)),
+                    };
+                    to_cdr(&clock, &mut clock_cdr);
+                    let _ = c.publish(RawCdr::of(&clock_cdr));
                     last_clock = Some(*t);
                 }
             }

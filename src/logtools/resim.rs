@@ -10,20 +10,19 @@
 //! `quadsim sim` records them, and the first that differs is reported by tick and field.
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::io::Cursor;
 
 use mcap::records::Record;
 
-use crate::command::{Command, Mode};
+use crate::command::Mode;
 use crate::config::Config;
+use crate::engine::{Engine, EngineSpec, Inputs, Tick, VehicleCommand, VehicleSpec};
 use crate::record::RecordError;
-use crate::ros::convert::StateMessages;
+use crate::ros::encoded::Encoded;
 use crate::ros::msgs::{self, from_cdr, to_cdr, Imu, Odometry, PoseStamped, TwistStamped};
-use crate::ros::topics::Topics;
-use crate::runtime::link::{link, Request};
+use crate::ros::topics::{Topic, Topics};
 use crate::runtime::offline;
-use crate::runtime::session::Session;
-use crate::scenario::{Scenario, TimedCommand};
+use crate::runtime::sink::{Collected, Collector, Frame, Sink};
+use crate::scenario::Scenario;
 use crate::time::SimTime;
 
 #[derive(Debug, thiserror::Error)]
@@ -81,8 +80,8 @@ impl ResimReport {
     }
 }
 
-/// (topic index, log_time, data) of the four state topics, in file order.
-type Stream = Vec<(usize, u64, Vec<u8>)>;
+/// (topic, log_time, data) of the four state topics, in file order.
+type Stream = Vec<Collected>;
 
 struct Recording {
     meta: BTreeMap<String, String>,
@@ -93,8 +92,7 @@ struct Recording {
 }
 
 fn read(bytes: &[u8], topics: &Topics) -> Result<Recording, ResimError> {
-    let names = [&topics.pose, &topics.twist, &topics.odom, &topics.imu];
-    let mut channels: BTreeMap<u16, Option<usize>> = BTreeMap::new();
+    let mut channels: BTreeMap<u16, Option<Topic>> = BTreeMap::new();
     let mut cmd_channel = None;
     let mut rec = Recording {
         meta: BTreeMap::new(),
@@ -109,7 +107,8 @@ fn read(bytes: &[u8], topics: &Topics) -> Result<Recording, ResimError> {
                 if c.topic == topics.cmd {
                     cmd_channel = Some(c.id);
                 }
-                channels.insert(c.id, names.iter().position(|n| **n == c.topic));
+                let state = topics.topic(&c.topic).filter(|t| Topic::STATE.contains(t));
+                channels.insert(c.id, state);
             }
             Ok(Record::Message { header, data }) => {
                 if Some(header.channel_id) == cmd_channel {
@@ -148,7 +147,7 @@ fn meta<'a>(rec: &'a Recording, key: &str) -> Result<&'a str, ResimError> {
 /// The fields of a state message, flattened, with their values as `{:?}` prints them (shortest
 /// round trip: two floats print alike only if equal, 0.0 and -0.0 apart), for naming a
 /// divergence.
-fn fields(topic: usize, data: &[u8]) -> Vec<(String, String)> {
+fn fields(topic: Topic, data: &[u8]) -> Vec<(String, String)> {
     fn push(out: &mut Vec<(String, String)>, name: &str, xs: &[f64]) {
         for (i, x) in xs.iter().enumerate() {
             out.push((format!("{name}[{i}]"), format!("{x:?}")));
@@ -157,7 +156,7 @@ fn fields(topic: usize, data: &[u8]) -> Vec<(String, String)> {
     let mut out = Vec::new();
     let stamp = |h: &msgs::Header| h.stamp.nanos() as f64;
     match topic {
-        0 => {
+        Topic::Pose => {
             if let Ok(m) = from_cdr::<PoseStamped>(data) {
                 let (p, q) = (m.pose.position, m.pose.orientation);
                 push(&mut out, "header.stamp", &[stamp(&m.header)]);
@@ -165,7 +164,7 @@ fn fields(topic: usize, data: &[u8]) -> Vec<(String, String)> {
                 push(&mut out, "pose.orientation", &[q.x, q.y, q.z, q.w]);
             }
         }
-        1 => {
+        Topic::Twist => {
             if let Ok(m) = from_cdr::<TwistStamped>(data) {
                 let (l, a) = (m.twist.linear, m.twist.angular);
                 push(&mut out, "header.stamp", &[stamp(&m.header)]);
@@ -173,7 +172,7 @@ fn fields(topic: usize, data: &[u8]) -> Vec<(String, String)> {
                 push(&mut out, "twist.angular", &[a.x, a.y, a.z]);
             }
         }
-        2 => {
+        Topic::Odom => {
             if let Ok(m) = from_cdr::<Odometry>(data) {
                 let (p, q) = (m.pose.pose.position, m.pose.pose.orientation);
                 let (l, a) = (m.twist.twist.linear, m.twist.twist.angular);
@@ -252,7 +251,6 @@ fn compare(
     topics: &Topics,
     tick_of: impl Fn(u64) -> u64,
 ) -> (u64, Option<Divergence>) {
-    let names = [&topics.pose, &topics.twist, &topics.odom, &topics.imu];
     let mut compared = 0;
     for (a, b) in recorded.iter().zip(resim) {
         if a == b {
@@ -265,7 +263,7 @@ fn compare(
             compared,
             Some(Divergence {
                 tick,
-                topic: names[a.0].clone(),
+                topic: topics.name(a.0).to_string(),
                 field,
                 recorded: ra,
                 resimulated: rb,
@@ -278,7 +276,7 @@ fn compare(
             compared,
             Some(Divergence {
                 tick: tick_of(a.1),
-                topic: names[a.0].clone(),
+                topic: topics.name(a.0).to_string(),
                 field: "(message)".into(),
                 recorded: "present".into(),
                 resimulated: "missing".into(),
@@ -332,53 +330,90 @@ fn compare_commands(
     })
 }
 
-/// The recorded `commands` as a scenario's, each at the tick it took effect (`at` its log
-/// time). One that does not decode or names no mode is left out: the offline runner cannot
-/// apply it (and it differs from the scenario's, which says so).
-fn scenario_commands(
-    commands: &[(u64, Vec<u8>)],
-    at: impl Fn(u64) -> SimTime,
-) -> Vec<TimedCommand> {
-    commands
+/// The commands `quadsim sim` records of `scenario` in ticks `0 .. max(total, 1)`: (log time,
+/// CDR), each at the tick it takes effect.
+fn scenario_commands(scenario: &Scenario, period: u64, total: u64) -> Vec<(u64, Vec<u8>)> {
+    scenario
+        .commands
         .iter()
-        .filter_map(|(t, data)| {
-            let c = from_cdr::<msgs::Command>(data).ok()?;
-            Some(TimedCommand {
-                t: at(*t),
-                command: Command::new(Mode::from_wire(c.mode)?, c.u),
-            })
+        .filter(|tc| tc.t.ceil_tick(period) < total.max(1))
+        .map(|tc| {
+            let mut cdr = Vec::new();
+            to_cdr(&offline::command_msg(tc.t, &tc.command), &mut cdr);
+            (tc.t.ceil_tick(period) * period, cdr)
         })
         .collect()
 }
 
-/// What `quadsim sim` records of `scenario` (its text only goes into the metadata).
-fn simulate(
-    config: &Config,
-    scenario: &Scenario,
-    text: &str,
-    topics: &Topics,
-) -> Result<Recording, ResimError> {
-    let (_, out) = offline::run(
-        config,
-        scenario,
-        text,
-        Some(Cursor::new(Vec::new())),
-        |_, _| {},
-    )?;
-    read(&out.expect("recorded").into_inner(), topics)
+/// Recorded inputs at their ticks.
+struct Recorded<'a> {
+    /// (tick, CDR) of each command, in order.
+    commands: Vec<(u64, &'a [u8])>,
+    resets: BTreeSet<u64>,
 }
 
-fn cdr<T: serde::Serialize>(m: &T) -> Vec<u8> {
-    let mut buf = Vec::new();
-    to_cdr(m, &mut buf);
-    buf
-}
-
-fn state_stream(t: u64, m: &StateMessages, out: &mut Stream) {
-    out.push((0, t, cdr(&m.pose)));
-    out.push((1, t, cdr(&m.twist)));
-    out.push((2, t, cdr(&m.odom)));
-    out.push((3, t, cdr(&m.imu)));
+/// Runs the engine on `recorded` for `ticks` ticks (fewer if it halts) and collects its state
+/// messages as a recording holds them. `at_start`: commands of tick 0 are in force at tick 0
+/// (offline runs) rather than taken by its step (the node). Returns the stream and how many
+/// commands were applied (decoded, and with a mode when `need_mode`).
+fn rerun(
+    spec: EngineSpec,
+    vehicle: VehicleSpec,
+    recorded: &Recorded<'_>,
+    ticks: u64,
+    at_start: bool,
+    need_mode: bool,
+) -> (Stream, u64) {
+    let mut applied = 0;
+    let mut cmds = recorded.commands.iter().peekable();
+    let mut inputs = Inputs::default();
+    let mut due = |k: u64, inputs: &mut Inputs| {
+        inputs.clear();
+        while let Some((_, data)) = cmds.next_if(|(t, _)| *t <= k) {
+            if let Ok(c) = from_cdr::<msgs::Command>(data) {
+                if !need_mode || Mode::from_wire(c.mode).is_some() {
+                    applied += 1;
+                }
+                inputs.commands.push(VehicleCommand { vehicle: 0, msg: c });
+            }
+        }
+    };
+    if at_start {
+        due(0, &mut inputs);
+    }
+    let mut engine = Engine::new(spec, &[vehicle], &inputs);
+    let mut collector = Collector::state();
+    let mut cdr = Encoded::default();
+    let mut collect = |engine: &Engine, c: &mut Collector| {
+        let out = engine.output();
+        cdr.encode(&out, None);
+        c.frame(&Frame {
+            out: &out,
+            stepped: true,
+            publish: false,
+            commands: &[],
+            commands_at: out.stamp,
+            cdr: &cdr,
+        });
+    };
+    collect(&engine, &mut collector);
+    inputs.clear();
+    while engine.tick_index() < ticks {
+        let k = engine.tick_index();
+        if k > 0 || !at_start {
+            due(k, &mut inputs);
+        }
+        if recorded.resets.contains(&k) {
+            inputs.resets.push(0);
+        }
+        // A session that stops on a non-finite state (`on_non_finite: stop`) ends there.
+        if let Tick::Halted { .. } = engine.tick(&inputs) {
+            break;
+        }
+        collect(&engine, &mut collector);
+        inputs.clear();
+    }
+    (collector.messages, applied)
 }
 
 /// Re-simulates the recording in `bytes` and compares.
@@ -416,31 +451,31 @@ pub fn resim(bytes: &[u8]) -> Result<ResimReport, ResimError> {
     // (offset + end_tick · period is at most the last log time: every stamp below fits.)
     let end_tick = last_tick.min((rec.state.len() as u64).div_ceil(4));
 
-    let mut resimulated: Stream = Vec::new();
-    let (mut command_divergence, mut applied) = (None, 0);
+    let (resimulated, command_divergence, applied);
     if mode == "sim" {
         let text = meta(&rec, "scenario")?;
-        let mut scenario =
-            Scenario::from_yaml(text).map_err(|e| ResimError::Config(e.to_string()))?;
-        scenario.duration = scenario.duration.min(SimTime::from_tick(end_tick, period));
-        // The offline runner applies (and logs) commands in ticks 0 .. max(total, 1): later
+        let scenario = Scenario::from_yaml(text).map_err(|e| ResimError::Config(e.to_string()))?;
+        let ticks = (scenario.duration.min(SimTime::from_tick(end_tick, period))).ceil_tick(period);
+        // The offline runner applies (and logs) commands in ticks 0 .. max(ticks, 1): later
         // ones, in a recording cut short, could change nothing.
-        let total = scenario.duration.ceil_tick(period).max(1);
         let recorded: Vec<_> = (rec.commands.iter())
-            .filter(|c| tick_of(c.0) < total)
+            .filter(|c| tick_of(c.0) < ticks.max(1))
             .cloned()
             .collect();
-        let expected = simulate(&config, &scenario, text, &topics)?;
-        command_divergence = compare_commands(&recorded, &expected.commands, &topics.cmd, tick_of);
-        // The inputs are the recorded commands, not the scenario's.
-        scenario.commands =
-            scenario_commands(&recorded, |t| SimTime::from_tick(tick_of(t), period));
-        applied = scenario.commands.len() as u64;
-        resimulated = simulate(&config, &scenario, text, &topics)?.state;
+        let expected = scenario_commands(&scenario, period, ticks);
+        command_divergence = compare_commands(&recorded, &expected, &topics.cmd, tick_of);
+        // The inputs are the recorded commands, not the scenario's; the initial state is the
+        // scenario's (offline runs start there).
+        let inputs = Recorded {
+            commands: recorded
+                .iter()
+                .map(|c| (tick_of(c.0), c.1.as_slice()))
+                .collect(),
+            resets: BTreeSet::new(),
+        };
+        let (spec, vehicle) = offline::engine_spec(&config, &scenario);
+        (resimulated, applied) = rerun(spec, vehicle, &inputs, ticks, true, true);
     } else {
-        let (loop_end, dds_end) = link(16, rec.commands.len().max(1));
-        let mut session = Session::new(&config, loop_end, None, offset, String::new());
-        state_stream(offset, session.state_messages(), &mut resimulated);
         let resets: BTreeSet<u64> = match rec.stats.get("reset_ticks").map(String::as_str) {
             None | Some("") => BTreeSet::new(),
             Some(s) => s
@@ -454,28 +489,16 @@ pub fn resim(bytes: &[u8]) -> Result<ResimReport, ResimError> {
                     ))
                 })?,
         };
-        let mut cmds = rec.commands.iter().peekable();
-        // A session that stops on a non-finite state (`on_non_finite: stop`) ends there.
-        while session.tick() < end_tick && session.halted_at.is_none() {
-            let k = session.tick();
-            if resets.contains(&k) {
-                let _ = dds_end.requests.send(Request::Reset { token: 0 });
-                session.handle_requests();
-            }
-            while let Some((_, data)) = cmds.next_if(|(t, _)| tick_of(*t) <= k) {
-                if let Ok(c) = from_cdr::<msgs::Command>(data) {
-                    dds_end.commands.push(c);
-                    applied += 1;
-                }
-            }
-            session.step(None, false);
-            state_stream(
-                offset + session.tick() * period,
-                session.state_messages(),
-                &mut resimulated,
-            );
-            while dds_end.outgoing.pop().is_some() {}
-        }
+        let inputs = Recorded {
+            commands: (rec.commands.iter())
+                .map(|c| (tick_of(c.0), c.1.as_slice()))
+                .collect(),
+            resets,
+        };
+        let spec = EngineSpec::node(&config, offset, "");
+        let vehicle = VehicleSpec::single(&config);
+        command_divergence = None;
+        (resimulated, applied) = rerun(spec, vehicle, &inputs, end_tick, false, false);
     }
     let (messages, divergence) = compare(&rec.state, &resimulated, &topics, tick_of);
     Ok(ResimReport {
@@ -491,6 +514,13 @@ pub fn resim(bytes: &[u8]) -> Result<ResimReport, ResimError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::io::Cursor;
+
+    fn cdr<T: serde::Serialize>(m: &T) -> Vec<u8> {
+        let mut buf = Vec::new();
+        to_cdr(m, &mut buf);
+        buf
+    }
 
     fn offline_recording() -> Vec<u8> {
         let config = Config::default();
@@ -594,7 +624,7 @@ mod tests {
         let mut altered = original.clone();
         let at = altered
             .iter()
-            .position(|s| s.0 == 0 && s.1 == 1_234_000_000)
+            .position(|s| s.0 == Topic::Pose && s.1 == 1_234_000_000)
             .unwrap();
         let mut pose: PoseStamped = from_cdr(&altered[at].2).unwrap();
         let was = pose.pose.position.z;

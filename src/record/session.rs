@@ -9,11 +9,11 @@ use super::{
     Batch, ChannelId, RecordError, RecordStats, Recorder, RecorderThread, RecorderWatch, WriterGone,
 };
 use crate::config::QosParams;
-use crate::ros::convert::StateMessages;
+use crate::convert::StateMessages;
 use crate::ros::msgs::{Clock, Command, DiagnosticArray, TfMessage};
 use crate::ros::schema;
-use crate::ros::topics::Topics;
-use crate::time::SimTime;
+use crate::ros::topics::{Topic, Topics};
+use crate::time::{SimTime, Stamp};
 
 /// Which of the optional topics a run records besides state and commands.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -96,6 +96,26 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
             handed: 0,
             dropped: Dropped::default(),
         })
+    }
+
+    /// A message already encoded by [`crate::ros::msgs::to_cdr`], logged (and published) at
+    /// `t`; nothing when `topic` is not recorded in this session.
+    pub fn cdr(&mut self, topic: Topic, t: Stamp, data: &[u8]) {
+        let ch = match topic {
+            Topic::Pose => Some(self.ch.pose),
+            Topic::Twist => Some(self.ch.twist),
+            Topic::Odom => Some(self.ch.odom),
+            Topic::Imu => Some(self.ch.imu),
+            Topic::Cmd => Some(self.ch.cmd),
+            Topic::Tf => self.ch.tf,
+            Topic::Clock => self.ch.clock,
+            Topic::Diagnostics => self.ch.diagnostics,
+        };
+        if let Some(ch) = ch {
+            // MCAP log and publish times are plain nanoseconds: the stamp's.
+            let at = SimTime::from_nanos(t.nanos());
+            self.batch.push_raw(ch, at, at, data);
+        }
     }
 
     /// The four state messages of one tick, logged at `t`.

@@ -1,11 +1,11 @@
-//! The ROS 2 edge: message mirrors (serde, CDR on the wire), their `.msg` schemas, and the
-//! conversion from simulator outputs to the published messages.
+//! The ROS 2 formats: the messages (CDR on the wire and in the log), their `.msg` schemas, the
+//! topic names, QoS on the wire and the ROS command-line arguments. No I/O: the DDS node is in
+//! [`crate::dds`], the recorder in [`crate::record`].
 
 pub mod args;
-pub mod convert;
+pub use quadsim_core::convert;
+pub mod encoded;
 pub mod msgs;
-#[cfg(feature = "dds")]
-pub mod node;
 pub mod qos;
 pub mod schema;
 pub mod topics;

@@ -3,6 +3,25 @@
 /// The node's default namespace.
 pub const DEFAULT_NAMESPACE: &str = "quad";
 
+/// The node's topics (DESIGN §3).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Topic {
+    Pose,
+    Twist,
+    Odom,
+    Imu,
+    Cmd,
+    Tf,
+    Clock,
+    Diagnostics,
+}
+
+impl Topic {
+    /// The four state topics, in the order each tick publishes and records them.
+    pub const STATE: [Topic; 4] = [Topic::Pose, Topic::Twist, Topic::Odom, Topic::Imu];
+}
+
+/// The topics' names under one namespace.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Topics {
     pub pose: String,
@@ -40,6 +59,37 @@ impl Topics {
     }
 }
 
+impl Topics {
+    pub fn name(&self, t: Topic) -> &str {
+        match t {
+            Topic::Pose => &self.pose,
+            Topic::Twist => &self.twist,
+            Topic::Odom => &self.odom,
+            Topic::Imu => &self.imu,
+            Topic::Cmd => &self.cmd,
+            Topic::Tf => &self.tf,
+            Topic::Clock => &self.clock,
+            Topic::Diagnostics => &self.diagnostics,
+        }
+    }
+
+    /// The topic named `name`, if it is one of these.
+    pub fn topic(&self, name: &str) -> Option<Topic> {
+        [
+            Topic::Pose,
+            Topic::Twist,
+            Topic::Odom,
+            Topic::Imu,
+            Topic::Cmd,
+            Topic::Tf,
+            Topic::Clock,
+            Topic::Diagnostics,
+        ]
+        .into_iter()
+        .find(|t| self.name(*t) == name)
+    }
+}
+
 impl Default for Topics {
     fn default() -> Self {
         Topics::new(DEFAULT_NAMESPACE)
@@ -56,5 +106,9 @@ mod tests {
         assert_eq!(Topics::new("/quad/").cmd, "/quad/cmd");
         assert_eq!(Topics::new("/a/b").imu, "/a/b/imu");
         assert_eq!(Topics::new("/").odom, "/odom");
+        let t = Topics::new("/a");
+        assert_eq!(t.topic("/a/imu"), Some(Topic::Imu));
+        assert_eq!(t.topic("/tf").map(|x| t.name(x)), Some("/tf"));
+        assert_eq!(t.topic("/quad/imu"), None);
     }
 }

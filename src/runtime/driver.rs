@@ -4,10 +4,10 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use super::os;
 use super::pacing::{Schedule, TickAction};
 use super::session::Session;
 use crate::config::{ClockMode, RealtimeParams};
+use crate::os;
 
 /// How the real-time setup went (each privileged step can fail without root).
 #[derive(Clone, Debug, Default)]
@@ -120,7 +120,7 @@ pub fn run(
 ) -> RealtimeSetup {
     let done = |s: &Session| {
         stop.load(Ordering::Relaxed)
-            || s.halted_at.is_some()
+            || s.halted_at().is_some()
             || max_ticks.is_some_and(|m| s.tick() >= m)
     };
     match mode {
@@ -156,7 +156,7 @@ pub fn run(
                         session.wait_for_dds(stop);
                         session.step(None, true);
                     }
-                    session.reply_step(token, session.halted_at.is_none());
+                    session.reply_step(token, session.halted_at().is_none());
                 }
             }
             setup

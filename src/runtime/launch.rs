@@ -12,12 +12,12 @@ use std::sync::Arc;
 use ros2_client::ServiceMapping;
 
 use super::driver::{self, RealtimeSetup};
-use super::link::link;
 use super::session::{Counters, FailsafeChange, Session};
 use super::stats::Percentiles;
 use crate::config::{ClockMode, Config};
+use crate::dds::link::link;
+use crate::dds::node::{self, DdsReport, NodeError, NodeIdentity};
 use crate::record::{Extras, RecordError, RecordStats, SessionLog};
-use crate::ros::node::{self, DdsReport, NodeError, NodeIdentity};
 use crate::ros::topics::Topics;
 
 /// Everything `quadsim run` was asked for, already parsed.
@@ -110,9 +110,9 @@ const EPOCH_LEAD_NS: u64 = 5_000_000;
 /// CLOCK_REALTIME [ns since the Unix epoch] and CLOCK_MONOTONIC [ns] at (nearly) one instant:
 /// the wall clock read between two monotonic reads, paired with their midpoint.
 fn wall_and_monotonic_ns() -> (u64, u64) {
-    let m0 = super::os::monotonic_ns();
-    let wall = super::os::realtime_ns();
-    let m1 = super::os::monotonic_ns();
+    let m0 = crate::os::monotonic_ns();
+    let wall = crate::os::realtime_ns();
+    let m1 = crate::os::monotonic_ns();
     (wall, m0 + (m1 - m0) / 2)
 }
 
@@ -253,8 +253,8 @@ pub fn run(
     let dds_report = dds.join.join().unwrap_or_default();
     let lateness = session.session_lateness();
     let publish_dropped = session.publish_dropped();
-    let failsafe_changes = session.failsafe_changes.clone();
-    let halted_at = session.halted_at;
+    let failsafe_changes = session.failsafe_changes().to_vec();
+    let halted_at = session.halted_at();
     let (counters, record_result) = session.finish();
     Ok(NodeSummary {
         counters,

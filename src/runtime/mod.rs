@@ -1,11 +1,11 @@
-//! Drivers that turn the pure simulator into runs: offline (as fast as possible, from a scenario).
+//! Drivers that run the tick engine: the node's session and its clock modes (realtime pacing,
+//! lockstep, fast), offline runs of a scenario, and the sinks a tick's output goes to.
 
 pub mod driver;
 #[cfg(feature = "dds")]
 pub mod launch;
-pub mod link;
 pub mod offline;
-pub mod os;
 pub mod pacing;
 pub mod session;
+pub mod sink;
 pub mod stats;

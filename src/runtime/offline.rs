@@ -7,15 +7,17 @@
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
 
+use super::sink::{Flush, Frame, McapSink, Sink};
 use crate::command::Command;
 use crate::config::Config;
+use crate::engine::{Engine, EngineSpec, Inputs, Tick, VehicleCommand, VehicleSpec};
 use crate::record::{Extras, RecordError, RecordStats, SessionLog};
-use crate::ros::convert::StateMessages;
+use crate::ros::encoded::Encoded;
 use crate::ros::msgs::{self, Header};
 use crate::ros::topics::Topics;
 use crate::scenario::Scenario;
-use crate::sim::{Guarded, Outputs, Simulator};
-use crate::time::SimTime;
+use crate::sim::Outputs;
+use crate::time::{SimTime, Stamp};
 
 /// What an offline run did.
 #[derive(Clone, Debug)]
@@ -62,15 +64,24 @@ fn start_log<W: Write + Seek + Send + 'static>(
     )
 }
 
-fn command_msg(stamp: SimTime, c: &Command) -> msgs::Command {
+pub fn command_msg(stamp: SimTime, c: &Command) -> msgs::Command {
     msgs::Command {
         header: Header {
-            stamp: stamp.into(),
+            stamp: Stamp::at(0, stamp).into(),
             frame_id: String::new(),
         },
         mode: c.mode.wire(),
         u: c.u,
     }
+}
+
+/// The engine of an offline run of `scenario`: its initial state, the config's seed.
+pub fn engine_spec(config: &Config, scenario: &Scenario) -> (EngineSpec, VehicleSpec) {
+    let vehicle = VehicleSpec {
+        initial: scenario.initial,
+        ..VehicleSpec::single(config)
+    };
+    (EngineSpec::offline(config), vehicle)
 }
 
 /// Runs `scenario` under `config`, recording to `out` when given. `progress(done, total)` is
@@ -83,100 +94,93 @@ pub fn run<W: Write + Seek + Send + 'static>(
     mut progress: impl FnMut(u64, u64),
 ) -> Result<(RunSummary, Option<W>), RecordError> {
     let period = config.period_ns();
-    let dt = config.dt();
     let total = scenario.duration.ceil_tick(period);
     let topics = Topics::default();
-    let mut log = out
+    let mut sink = out
         .map(|w| start_log(w, &topics, config, scenario_text))
-        .transpose()?;
+        .transpose()?
+        .map(|l| {
+            McapSink::new(
+                l,
+                Flush::Pending {
+                    messages: 4 * BATCH_TICKS,
+                },
+            )
+        });
 
-    let mut sim = Simulator::new(config.sim_params(), scenario.initial);
-    let (gyro_std, accel_std) = crate::sensors::Imu::new(config.imu.clone()).noise_std(dt);
-    let mut msgs = StateMessages::new(gyro_std * gyro_std, accel_std * accel_std);
-
-    let mut current = Command::IDLE;
+    // The commands due at each tick (zero-order hold): those whose time is at most the tick's.
     let mut next = scenario.commands.iter().peekable();
-    let mut apply_due = |tick: u64, current: &mut Command, log: &mut Option<SessionLog<W>>| {
+    let mut inputs = Inputs::default();
+    let mut due = |tick: u64, inputs: &mut Inputs| {
+        inputs.clear();
         while let Some(tc) = next.next_if(|tc| tc.t.ceil_tick(period) <= tick) {
-            *current = tc.command;
-            if let Some(l) = log.as_mut() {
-                l.command(
-                    SimTime::from_tick(tick, period),
-                    &command_msg(tc.t, &tc.command),
-                );
-            }
+            inputs.commands.push(VehicleCommand {
+                vehicle: 0,
+                msg: command_msg(tc.t, &tc.command),
+            });
         }
     };
-
-    apply_due(0, &mut current, &mut log);
-    if scenario
-        .commands
-        .first()
-        .is_some_and(|c| c.t == SimTime::ZERO)
-    {
-        sim.spin_up(&current);
-    }
-    let mut last = sim.observe(&current, dt);
-    let mut saturated_ticks = 0;
-    let mut writer_failed = false;
-    if let Some(l) = log.as_mut() {
-        msgs.update(SimTime::ZERO, &last);
-        l.state(SimTime::ZERO, &msgs);
-    }
-    let (mut non_finite, mut stopped_at) = (0, None);
-    let mut ticks = 0;
-    while ticks < total && !writer_failed {
-        let k = ticks;
+    due(0, &mut inputs);
+    let (spec, vehicle) = engine_spec(config, scenario);
+    let mut engine = Engine::new(spec, &[vehicle], &inputs);
+    let mut cdr = Encoded::default();
+    let mut emit = |engine: &Engine, inputs: &Inputs, sink: &mut Option<McapSink<W>>, at| {
+        if let Some(s) = sink.as_mut() {
+            let out = engine.output();
+            cdr.encode(&out, None);
+            s.frame(&Frame {
+                out: &out,
+                stepped: true,
+                publish: false,
+                commands: &inputs.commands,
+                commands_at: engine.stamp(at),
+                cdr: &cdr,
+            });
+        }
+    };
+    // Tick 0's commands are logged at tick 0, before its state.
+    emit(&engine, &inputs, &mut sink, 0);
+    let mut stopped_at = None;
+    while engine.tick_index() < total && !sink.as_ref().is_some_and(McapSink::failed) {
+        let k = engine.tick_index();
         if k > 0 {
-            apply_due(k, &mut current, &mut log);
+            due(k, &mut inputs);
+        } else {
+            inputs.clear();
         }
-        match sim.step_guarded(&current, dt, config.on_non_finite) {
-            Guarded::Finite(out) => last = out,
-            Guarded::Reset(out) => {
-                non_finite += 1;
-                last = out;
-            }
-            Guarded::Stopped => {
-                non_finite += 1;
-                stopped_at = Some(k + 1);
-                break;
-            }
+        if let Tick::Halted { at, .. } = engine.tick(&inputs) {
+            stopped_at = Some(at);
+            break;
         }
-        saturated_ticks += last.saturated.any() as u64;
-        let t = SimTime::from_tick(k + 1, period);
-        if let Some(l) = log.as_mut() {
-            msgs.update(t, &last);
-            l.state(t, &msgs);
-            if l.pending() >= 4 * BATCH_TICKS {
-                // Err only when the writer has failed; finish() below then returns its error.
-                writer_failed |= l.hand_over().is_err();
-            }
-        }
-        ticks = k + 1;
-        if ticks % 1000 == 0 {
+        emit(&engine, &inputs, &mut sink, k);
+        let ticks = engine.tick_index();
+        if ticks.is_multiple_of(1000) {
             progress(ticks, total);
         }
     }
 
-    let (record, out) = match log {
-        Some(l) => {
-            let (w, stats) = l.finish(BTreeMap::from([
+    let ticks = engine.tick_index();
+    let c = engine.counters();
+    let (record, out) = match sink {
+        Some(s) => {
+            let (w, stats) = s.log.finish(BTreeMap::from([
                 ("ticks".into(), ticks.to_string()),
                 ("sim_time_ns".into(), (ticks * period).to_string()),
-                ("saturated_ticks".into(), saturated_ticks.to_string()),
-                ("non_finite".into(), non_finite.to_string()),
+                ("saturated_ticks".into(), c.saturated_ticks.to_string()),
+                ("non_finite".into(), c.non_finite.to_string()),
             ]))?;
             (Some(stats), Some(w))
         }
         None => (None, None),
     };
+    let last = *engine.outputs(0).expect("an offline run flies one vehicle");
     Ok((
         RunSummary {
             ticks,
             sim_time: SimTime::from_tick(ticks, period),
             last,
-            saturated_ticks,
-            non_finite,
+            saturated_ticks: c.saturated_ticks,
+            non_finite: c.non_finite,
             stopped_at,
             record,
         },

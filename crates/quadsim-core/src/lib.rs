@@ -10,16 +10,20 @@
 //! | layer | modules |
 //! |---|---|
 //! | text in, checked values out | [`config`] (types, parsing, overlays, validation), [`scenario`], [`keypath`] (strict parsing and validation with key-path errors), [`qos`] (the config's QoS types) |
+//! | tick engine: N vehicles, commands, watchdogs, messages, cadence | [`engine`], [`convert`] (outputs → messages), [`msg`] (the ROS 2 message mirrors, plain data) |
 //! | simulator | [`sim`] |
 //! | model | [`dynamics`], [`mixer`], [`control`], [`sensors`], [`command`], [`failsafe`], [`time`] |
 
 pub mod command;
 pub mod config;
 pub mod control;
+pub mod convert;
 pub mod dynamics;
+pub mod engine;
 pub mod failsafe;
 pub mod keypath;
 pub mod mixer;
+pub mod msg;
 pub mod qos;
 pub mod scenario;
 pub mod sensors;

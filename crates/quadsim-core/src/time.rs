@@ -1,8 +1,11 @@
-//! Simulation time: one nanosecond type for the whole core.
+//! Time in the core: [`SimTime`] (since the start of a run) and [`Stamp`] (on the node's clock).
 //!
 //! The core never reads a clock; time is always an argument. Sim time is derived from the tick
-//! index (`tick * period`), so it never drifts. Wire types (`builtin_interfaces/Time`) are produced
-//! only at the edges, from [`SimTime::sec_nanosec`].
+//! index (`tick * period`), so it never drifts. A [`Stamp`] is what header stamps and log times
+//! carry: sim time plus the session's epoch (the wall-clock time of tick 0 in `realtime`, 0 in
+//! the sim-time modes). The two are separate types so that a sim time is never taken for a
+//! wall-clock stamp, nor the other way round. Wire types (`builtin_interfaces/Time`) are made
+//! from their `sec_nanosec`.
 
 use std::fmt;
 
@@ -52,6 +55,30 @@ impl SimTime {
 impl fmt::Display for SimTime {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "{:.6} s", self.as_secs_f64())
+    }
+}
+
+/// A time on the node's clock [ns]: a header stamp or a log time. See the module docs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct Stamp(u64);
+
+impl Stamp {
+    pub const fn from_nanos(ns: u64) -> Self {
+        Stamp(ns)
+    }
+
+    /// The stamp of sim time `t` in a session whose tick 0 is at `epoch_ns` on the node's clock.
+    pub const fn at(epoch_ns: u64, t: SimTime) -> Self {
+        Stamp(epoch_ns + t.0)
+    }
+
+    pub const fn nanos(self) -> u64 {
+        self.0
+    }
+
+    /// `(sec, nanosec)` as `builtin_interfaces/Time` wants them (sec saturates at i32::MAX).
+    pub fn sec_nanosec(self) -> (i32, u32) {
+        SimTime(self.0).sec_nanosec()
     }
 }
 

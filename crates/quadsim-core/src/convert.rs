@@ -3,12 +3,12 @@
 //! The messages live in one [`StateMessages`] that is updated in place every tick, so a tick
 //! allocates nothing.
 
-use super::msgs::{
+use crate::dynamics::{rotate, rotate_inverse, RigidBody};
+use crate::msg::{
     Header, Imu, Odometry, Pose, PoseStamped, Quaternion, Time, Twist, TwistStamped, Vector3,
 };
-use crate::dynamics::{rotate, rotate_inverse, RigidBody};
 use crate::sim::Outputs;
-use crate::time::SimTime;
+use crate::time::Stamp;
 
 /// The fixed world frame (ENU, z up).
 pub const WORLD_FRAME: &str = "world";
@@ -53,26 +53,32 @@ fn header(frame: &str) -> Header {
 }
 
 impl StateMessages {
-    /// `gyro_var`/`accel_var` fill the IMU covariance diagonals [(rad/s)², (m/s²)²].
+    /// `gyro_var`/`accel_var` fill the IMU covariance diagonals [(rad/s)², (m/s²)²]; frames
+    /// [`WORLD_FRAME`] and [`BODY_FRAME`].
     pub fn new(gyro_var: f64, accel_var: f64) -> Self {
+        Self::framed(gyro_var, accel_var, WORLD_FRAME, BODY_FRAME)
+    }
+
+    /// [`StateMessages::new`] for a vehicle whose frames are `world` and `body`.
+    pub fn framed(gyro_var: f64, accel_var: f64, world: &str, body: &str) -> Self {
         let diag = |v: f64| [v, 0.0, 0.0, 0.0, v, 0.0, 0.0, 0.0, v];
         let odom = Odometry {
-            header: header(WORLD_FRAME),
-            child_frame_id: BODY_FRAME.to_string(),
+            header: header(world),
+            child_frame_id: body.to_string(),
             ..Odometry::default()
         };
         StateMessages {
             pose: PoseStamped {
-                header: header(WORLD_FRAME),
+                header: header(world),
                 pose: Pose::default(),
             },
             twist: TwistStamped {
-                header: header(WORLD_FRAME),
+                header: header(world),
                 twist: Twist::default(),
             },
             odom,
             imu: Imu {
-                header: header(BODY_FRAME),
+                header: header(body),
                 angular_velocity_covariance: diag(gyro_var),
                 linear_acceleration_covariance: diag(accel_var),
                 ..Imu::default()
@@ -81,7 +87,7 @@ impl StateMessages {
     }
 
     /// Fills every message from the outputs of the tick at `t`.
-    pub fn update(&mut self, t: SimTime, out: &Outputs) {
+    pub fn update(&mut self, t: Stamp, out: &Outputs) {
         let stamp = Time::from(t);
         let b = &out.body;
         let pose = pose_of(b);

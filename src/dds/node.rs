@@ -16,34 +16,30 @@ use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::Duration;
 
-use super::msgs::{
-    Clock, Command, DiagnosticArray, Imu, Odometry, PoseStamped, StepRequest, StepResponse,
-    TfMessage, TriggerRequest, TriggerResponse, TwistStamped,
-};
-use super::qos::{Durability, Qos, Reliability};
-use super::topics::Topics;
 use crate::config::QosParams;
-use crate::runtime::link::{DdsEnd, Outgoing, Reply, Request};
-use crate::runtime::os;
+use crate::dds::link::{DdsEnd, Reply, Request};
+use crate::dds::raw::RawCdr;
+use crate::os;
+use crate::ros::msgs::{Command, StepRequest, StepResponse, TriggerRequest, TriggerResponse};
+use crate::ros::qos::{Durability, Qos, Reliability};
+use crate::ros::topics::Topics;
 use crate::runtime::stats::Histogram;
 
 macro_rules! messages {
     ($($t:ty),*) => { $(impl ros2_client::Message for $t {})* };
 }
 messages!(
-    PoseStamped,
-    TwistStamped,
-    Odometry,
-    Imu,
-    Command,
-    TfMessage,
-    Clock,
-    DiagnosticArray,
+    WireCommand,
     TriggerRequest,
     TriggerResponse,
     StepRequest,
     StepResponse
 );
+
+/// A `quadsim_msgs/Command` as the subscription takes it (the core's type, decoded as is).
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(transparent)]
+pub struct WireCommand(pub Command);
 
 /// The node's identity in the ROS graph.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -245,15 +241,17 @@ fn setup_realtime(rt: DdsRealtime) -> Vec<String> {
     notes
 }
 
+/// The state, /tf, /clock and /diagnostics writers publish the CDR the loop encoded (the bytes
+/// the recorder wrote).
 struct Entities {
-    pose: Publisher<PoseStamped>,
-    twist: Publisher<TwistStamped>,
-    odom: Publisher<Odometry>,
-    imu: Publisher<Imu>,
-    tf: Publisher<TfMessage>,
-    clock: Publisher<Clock>,
-    diagnostics: Publisher<DiagnosticArray>,
-    cmd: Subscription<Command>,
+    pose: Publisher<RawCdr>,
+    twist: Publisher<RawCdr>,
+    odom: Publisher<RawCdr>,
+    imu: Publisher<RawCdr>,
+    tf: Publisher<RawCdr>,
+    clock: Publisher<RawCdr>,
+    diagnostics: Publisher<RawCdr>,
+    cmd: Subscription<WireCommand>,
     reset: Server<TriggerRequest, TriggerResponse>,
     step: Server<StepRequest, StepResponse>,
 }
@@ -441,34 +439,40 @@ fn serve(e: &Entities, mut poll: mio::Poll, link: &DdsEnd, stop: &AtomicBool) ->
         // Replies first, then the queue: whatever the loop queued before a reply (the last
         // pose of a step) goes out before the reply does.
         let replies: Vec<Reply> = link.replies.try_iter().collect();
-        while let Some(o) = link.outgoing.pop() {
-            match o {
-                Outgoing::State(b) => {
-                    let (taken, wall) = (os::monotonic_ns(), os::realtime_ns());
-                    let stamp = b.msgs.pose.header.stamp.nanos();
-                    let waited = taken.saturating_sub(b.queued_ns);
-                    let h = &mut r.handoff;
-                    h.queued_to_taken.record(waited);
-                    h.stamp_to_queued
-                        .record((wall as i64 - stamp - waited as i64).max(0) as u64);
-                    // `publish()` takes its message: the copies are made here, and the box
-                    // goes back to the loop to be refilled.
-                    let m = &b.msgs;
-                    count(e.pose.publish(m.pose.clone()).is_ok(), &mut r);
-                    count(e.twist.publish(m.twist.clone()).is_ok(), &mut r);
-                    count(e.odom.publish(m.odom.clone()).is_ok(), &mut r);
-                    count(e.imu.publish(m.imu.clone()).is_ok(), &mut r);
-                    if b.has_tf {
-                        count(e.tf.publish(b.tf.clone()).is_ok(), &mut r);
-                    }
-                    r.handoff
-                        .publish
-                        .record(os::monotonic_ns().saturating_sub(taken));
-                    let _ = link.spare.push(b);
+        while let Some(b) = link.outgoing.pop() {
+            let taken = os::monotonic_ns();
+            let raw = |p: &Publisher<RawCdr>, cdr: &[u8], r: &mut DdsReport| {
+                count(p.publish(RawCdr::of(cdr)).is_ok(), r);
+            };
+            if b.state {
+                let wall = os::realtime_ns();
+                let waited = taken.saturating_sub(b.queued_ns);
+                let h = &mut r.handoff;
+                h.queued_to_taken.record(waited);
+                h.stamp_to_queued
+                    .record((wall as i64 - b.stamp_ns as i64 - waited as i64).max(0) as u64);
+                // `publish()` takes its message: the copies of the bytes are made here, and
+                // the box goes back to the loop to be refilled.
+                for s in &b.cdr.states {
+                    raw(&e.pose, &s.pose, &mut r);
+                    raw(&e.twist, &s.twist, &mut r);
+                    raw(&e.odom, &s.odom, &mut r);
+                    raw(&e.imu, &s.imu, &mut r);
                 }
-                Outgoing::Clock(m) => count(e.clock.publish(m).is_ok(), &mut r),
-                Outgoing::Diagnostics(m) => count(e.diagnostics.publish(m).is_ok(), &mut r),
+                if let Some(tf) = &b.cdr.tf {
+                    raw(&e.tf, tf, &mut r);
+                }
+                r.handoff
+                    .publish
+                    .record(os::monotonic_ns().saturating_sub(taken));
             }
+            if let Some(c) = &b.cdr.clock {
+                raw(&e.clock, c, &mut r);
+            }
+            if let Some(d) = &b.cdr.diagnostics {
+                raw(&e.diagnostics, d, &mut r);
+            }
+            let _ = link.spare.push(b);
         }
         if stopping {
             return r;
@@ -476,7 +480,7 @@ fn serve(e: &Entities, mut poll: mio::Poll, link: &DdsEnd, stop: &AtomicBool) ->
         let (mut received, mut undecodable) = (0, 0);
         let mut more = drain(
             || e.cmd.take(),
-            |(cmd, _info)| {
+            |(WireCommand(cmd), _info)| {
                 received += 1;
                 link.commands.push(cmd);
             },

@@ -1,0 +1,514 @@
+//! The tick engine: everything that happens at a tick, for N vehicles, as a pure function of the
+//! inputs due at that tick. It owns the simulators, the command validation and the watchdogs,
+//! the message conversion and the publish cadence (/tf, /clock, /diagnostics); it never reads a
+//! clock, sleeps, or touches I/O. Drivers (`quadsim::runtime`) decide when a tick runs and hand
+//! its output to sinks (DDS, MCAP, an in-memory collector).
+//!
+//! Tick `k` → `k + 1`: resets due, then the commands received (each validated; a valid one feeds
+//! its vehicle's watchdog), then the command in force (the watchdog's) steps each vehicle once,
+//! and the state at `k + 1` is converted to messages stamped `epoch + (k + 1) · period`. A
+//! command received before tick `k` runs therefore drives the state of tick `k + 1`.
+//!
+//! Steady state allocates nothing: the messages, the event list and the diagnostics are updated
+//! in place.
+
+mod report;
+#[cfg(test)]
+mod tests;
+mod vehicle;
+
+pub use report::{Health, RecorderHealth};
+
+use crate::command::{Command, CommandLimits, Rejection};
+use crate::config::{ClockMode, Config};
+use crate::convert::{StateMessages, BODY_FRAME, WORLD_FRAME};
+use crate::dynamics::RigidBody;
+use crate::failsafe::{FailsafeAction, FailsafeEvent, InitialCommand, Watchdog};
+use crate::msg::{self, Clock, DiagnosticArray, TfMessage};
+use crate::sensors::Imu;
+use crate::sim::{NonFinitePolicy, Outputs};
+use crate::time::{SimTime, Stamp};
+use vehicle::Vehicle;
+
+/// When a vehicle's motors start turning at the command in force at tick 0.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SpinUp {
+    /// Always (the node: a vehicle starting in the air with `command.initial: hover` hovers).
+    Always,
+    /// Only when a command was given at tick 0 (an offline scenario whose first command is at
+    /// t = 0); otherwise the motors start stopped.
+    IfCommanded,
+}
+
+/// How the engine runs: the same for every vehicle.
+#[derive(Clone, Debug)]
+pub struct EngineSpec {
+    pub config: Config,
+    /// What a command must satisfy to be applied.
+    pub limits: CommandLimits,
+    /// Tick 0's stamp on the node's clock [ns]: the wall-clock epoch in `realtime`, 0 otherwise.
+    pub epoch_ns: u64,
+    /// The watchdog every vehicle starts with.
+    pub watchdog: Watchdog,
+    pub spin_up: SpinUp,
+    /// Publish cadences in ticks (`None`: never).
+    pub tf_every: Option<u64>,
+    pub clock_every: Option<u64>,
+    pub diagnostics_every: Option<u64>,
+    /// The node's fully qualified name, for /diagnostics.
+    pub node_name: String,
+}
+
+fn every(rate_hz: f64, tick_rate: f64) -> u64 {
+    ((tick_rate / rate_hz).round() as u64).max(1)
+}
+
+impl EngineSpec {
+    /// The node's engine: the config's watchdog and cadences; /clock in the sim-time modes.
+    pub fn node(config: &Config, epoch_ns: u64, node_name: &str) -> Self {
+        let c = &config.command;
+        let p = &config.publish;
+        EngineSpec {
+            watchdog: Watchdog::new(
+                SimTime::from_secs_f64(c.timeout).unwrap_or(SimTime::ZERO),
+                c.failsafe,
+                c.initial,
+                config.gravity,
+            ),
+            spin_up: SpinUp::Always,
+            tf_every: Some(every(p.tf_rate_hz, config.rate_hz)),
+            clock_every: (config.clock != ClockMode::Realtime)
+                .then(|| every(p.clock_rate_hz, config.rate_hz)),
+            diagnostics_every: Some(every(p.diagnostics_rate_hz, config.rate_hz)),
+            epoch_ns,
+            node_name: node_name.to_string(),
+            limits: config.command.limits.clone(),
+            config: config.clone(),
+        }
+    }
+
+    /// An offline run of a scenario: each command holds until the next (no watchdog), motors
+    /// idle before the first, state topics only.
+    pub fn offline(config: &Config) -> Self {
+        EngineSpec {
+            watchdog: Watchdog::new(
+                SimTime::from_nanos(u64::MAX),
+                FailsafeAction::Hold,
+                InitialCommand::Idle,
+                config.gravity,
+            ),
+            spin_up: SpinUp::IfCommanded,
+            tf_every: None,
+            clock_every: None,
+            diagnostics_every: None,
+            epoch_ns: 0,
+            node_name: String::new(),
+            // A scenario's commands were checked when it was read; limits are the node's.
+            limits: CommandLimits {
+                collective: f64::INFINITY,
+                rate: f64::INFINITY,
+                mixer: f64::INFINITY,
+                motor: f64::INFINITY,
+            },
+            config: config.clone(),
+        }
+    }
+}
+
+/// One vehicle: where it starts, its random seed and its frames.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VehicleSpec {
+    pub initial: RigidBody,
+    pub seed: u64,
+    pub world_frame: String,
+    pub body_frame: String,
+}
+
+impl VehicleSpec {
+    /// The one vehicle of a config: its initial state and seed, frames `world` and `base_link`.
+    pub fn single(config: &Config) -> Self {
+        VehicleSpec {
+            initial: config.initial_state.body(),
+            seed: config.seed,
+            world_frame: WORLD_FRAME.into(),
+            body_frame: BODY_FRAME.into(),
+        }
+    }
+}
+
+/// A command as received for vehicle `vehicle` (an index into the engine's vehicles).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct VehicleCommand {
+    pub vehicle: usize,
+    pub msg: msg::Command,
+}
+
+/// What is due at a tick, before it runs. Reused from tick to tick by its driver.
+#[derive(Clone, Debug, Default)]
+pub struct Inputs {
+    /// Vehicles to put back at their initial state first.
+    pub resets: Vec<usize>,
+    /// Commands received since the last tick, in arrival order.
+    pub commands: Vec<VehicleCommand>,
+    /// Commands that arrived but could not be decoded since the last tick: rejected.
+    pub undecodable: u64,
+}
+
+impl Inputs {
+    pub fn clear(&mut self) {
+        self.resets.clear();
+        self.commands.clear();
+        self.undecodable = 0;
+    }
+}
+
+/// Something a tick did that a driver may report (log); the counters count them all.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Event {
+    Rejected {
+        vehicle: usize,
+        why: Rejection,
+    },
+    /// `n` commands that failed to decode (vehicle unknown).
+    Undecodable {
+        n: u64,
+    },
+    Failsafe {
+        vehicle: usize,
+        event: FailsafeEvent,
+    },
+    Reset {
+        vehicle: usize,
+    },
+    /// A non-finite state, not published: the vehicle was reset (or, `stop`, the run halts).
+    NonFinite {
+        vehicle: usize,
+        reset: bool,
+    },
+}
+
+/// What the engine counted, over all its vehicles.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct EngineCounters {
+    pub ticks: u64,
+    pub accepted: u64,
+    pub rejected: u64,
+    pub failsafe_engaged: u64,
+    pub resets: u64,
+    pub non_finite: u64,
+    /// Steps on which some motor of some vehicle was saturated.
+    pub saturated_ticks: u64,
+}
+
+/// A failsafe transition, for the exit summary and the log.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FailsafeChange {
+    pub tick: u64,
+    pub vehicle: usize,
+    pub event: FailsafeEvent,
+}
+
+/// What a tick produced: the messages to publish and record, all stamped `stamp`.
+#[derive(Debug)]
+pub struct TickOutput<'a> {
+    /// The tick the state is at.
+    pub tick: u64,
+    pub stamp: Stamp,
+    /// One per vehicle.
+    pub states: &'a [StateMessages],
+    /// On the ticks /tf is due: one transform per vehicle.
+    pub tf: Option<&'a TfMessage>,
+    pub clock: Option<Clock>,
+    /// /diagnostics is due: the driver reports its [`Health`] with [`Engine::report`], after
+    /// which the output carries it in `diagnostics`.
+    pub diagnostics_due: bool,
+    pub diagnostics: Option<&'a DiagnosticArray>,
+    pub events: &'a [Event],
+}
+
+/// The result of [`Engine::tick`].
+#[derive(Debug)]
+pub enum Tick<'a> {
+    Stepped(TickOutput<'a>),
+    /// A step produced a non-finite state under `on_non_finite: stop`: nothing was stepped or
+    /// published; the run ends at the last finite state. `at` is the tick it would have been.
+    Halted {
+        at: u64,
+        events: &'a [Event],
+    },
+}
+
+/// The tick engine for N vehicles (see the module docs).
+pub struct Engine {
+    spec: EngineSpec,
+    limits: CommandLimits,
+    on_non_finite: NonFinitePolicy,
+    period_ns: u64,
+    dt: f64,
+    tick: u64,
+    vehicles: Vec<Vehicle>,
+    states: Vec<StateMessages>,
+    tf: TfMessage,
+    events: Vec<Event>,
+    counters: EngineCounters,
+    failsafe_changes: Vec<FailsafeChange>,
+    reset_ticks: Vec<u64>,
+    halted_at: Option<u64>,
+    report: report::Report,
+    /// The tick of the last [`Engine::report`].
+    reported_at: Option<u64>,
+}
+
+impl Engine {
+    /// The engine at tick 0, after `inputs` (commands at tick 0: resets are ignored): call
+    /// [`Engine::output`] for tick 0's messages.
+    pub fn new(spec: EngineSpec, vehicles: &[VehicleSpec], inputs: &Inputs) -> Self {
+        let config = &spec.config;
+        let dt = config.dt();
+        let (gs, as_) = Imu::new(config.imu.clone()).noise_std(dt);
+        let mut states = Vec::with_capacity(vehicles.len());
+        let mut tf = TfMessage::default();
+        let vehicles: Vec<Vehicle> = vehicles
+            .iter()
+            .map(|v| {
+                let mut params = config.sim_params();
+                params.seed = v.seed;
+                states.push(StateMessages::framed(
+                    gs * gs,
+                    as_ * as_,
+                    &v.world_frame,
+                    &v.body_frame,
+                ));
+                tf.transforms.push(vehicle::transform(v));
+                Vehicle::new(params, v.initial, spec.watchdog.clone())
+            })
+            .collect();
+        let mut e = Engine {
+            limits: spec.limits.clone(),
+            on_non_finite: config.on_non_finite,
+            period_ns: config.period_ns(),
+            dt,
+            tick: 0,
+            states,
+            tf,
+            events: Vec::with_capacity(16),
+            counters: EngineCounters::default(),
+            failsafe_changes: Vec::new(),
+            reset_ticks: Vec::new(),
+            halted_at: None,
+            report: report::Report::new(&spec.node_name, config.clock),
+            reported_at: None,
+            vehicles,
+            spec,
+        };
+        e.take_commands(inputs);
+        let commanded = !inputs.commands.is_empty();
+        for (v, m) in e.vehicles.iter_mut().zip(&mut e.states) {
+            let spin = match e.spec.spin_up {
+                SpinUp::Always => true,
+                SpinUp::IfCommanded => commanded,
+            };
+            let out = v.start(SimTime::ZERO, spin, e.dt);
+            m.update(Stamp::at(e.spec.epoch_ns, SimTime::ZERO), &out);
+        }
+        e.update_tf();
+        e
+    }
+
+    pub fn spec(&self) -> &EngineSpec {
+        &self.spec
+    }
+
+    /// The tick the state is at.
+    pub fn tick_index(&self) -> u64 {
+        self.tick
+    }
+
+    pub fn period_ns(&self) -> u64 {
+        self.period_ns
+    }
+
+    /// The stamp of tick `tick` on the node's clock.
+    pub fn stamp(&self, tick: u64) -> Stamp {
+        Stamp::at(self.spec.epoch_ns, SimTime::from_tick(tick, self.period_ns))
+    }
+
+    pub fn counters(&self) -> &EngineCounters {
+        &self.counters
+    }
+
+    pub fn failsafe_changes(&self) -> &[FailsafeChange] {
+        &self.failsafe_changes
+    }
+
+    /// Ticks at which a vehicle was reset (by request or after a non-finite state): resim
+    /// needs them.
+    pub fn reset_ticks(&self) -> &[u64] {
+        &self.reset_ticks
+    }
+
+    pub fn halted_at(&self) -> Option<u64> {
+        self.halted_at
+    }
+
+    /// Whether any vehicle's watchdog has its failsafe engaged.
+    pub fn failsafe_engaged(&self) -> bool {
+        self.vehicles.iter().any(Vehicle::engaged)
+    }
+
+    /// Vehicle `v`'s outputs at the current tick.
+    pub fn outputs(&self, v: usize) -> Option<&Outputs> {
+        self.vehicles.get(v).map(Vehicle::last)
+    }
+
+    /// The messages of the current tick (tick 0 after [`Engine::new`]), /tf and /clock as due.
+    pub fn output(&self) -> TickOutput<'_> {
+        let k = self.tick;
+        let due = |every: Option<u64>| every.is_some_and(|n| k.is_multiple_of(n));
+        TickOutput {
+            tick: k,
+            stamp: self.stamp(k),
+            states: &self.states,
+            tf: due(self.spec.tf_every).then_some(&self.tf),
+            clock: due(self.spec.clock_every).then(|| Clock {
+                clock: self.stamp(k).into(),
+            }),
+            diagnostics_due: k > 0 && due(self.spec.diagnostics_every),
+            diagnostics: (self.reported_at == Some(k)).then(|| self.report.message()),
+            events: &self.events,
+        }
+    }
+
+    fn take_commands(&mut self, inputs: &Inputs) {
+        let t = SimTime::from_tick(self.tick, self.period_ns);
+        if inputs.undecodable > 0 {
+            self.counters.rejected += inputs.undecodable;
+            self.events.push(Event::Undecodable {
+                n: inputs.undecodable,
+            });
+        }
+        for c in &inputs.commands {
+            let Some(v) = self.vehicles.get_mut(c.vehicle) else {
+                continue;
+            };
+            match Command::from_wire(c.msg.mode, c.msg.u, &self.limits) {
+                Ok(cmd) => {
+                    self.counters.accepted += 1;
+                    let ev = v.watchdog.command(t, cmd);
+                    self.failsafe(c.vehicle, ev);
+                }
+                Err(why) => {
+                    self.counters.rejected += 1;
+                    self.events.push(Event::Rejected {
+                        vehicle: c.vehicle,
+                        why,
+                    });
+                }
+            }
+        }
+    }
+
+    fn failsafe(&mut self, vehicle: usize, ev: Option<FailsafeEvent>) {
+        if let Some(event) = ev {
+            if event == FailsafeEvent::Engaged {
+                self.counters.failsafe_engaged += 1;
+            }
+            self.failsafe_changes.push(FailsafeChange {
+                tick: self.tick,
+                vehicle,
+                event,
+            });
+            self.events.push(Event::Failsafe { vehicle, event });
+        }
+    }
+
+    /// Runs tick `k` → `k + 1` on `inputs` (see the module docs). After a halt it does nothing
+    /// and reports the halt again.
+    pub fn tick(&mut self, inputs: &Inputs) -> Tick<'_> {
+        self.events.clear();
+        if let Some(at) = self.halted_at {
+            return Tick::Halted {
+                at,
+                events: &self.events,
+            };
+        }
+        for &v in &inputs.resets {
+            if let Some(vehicle) = self.vehicles.get_mut(v) {
+                vehicle.reset();
+                self.counters.resets += 1;
+                self.reset_ticks.push(self.tick);
+                self.events.push(Event::Reset { vehicle: v });
+            }
+        }
+        self.take_commands(inputs);
+        let t = SimTime::from_tick(self.tick, self.period_ns);
+        let at = self.tick + 1;
+        let mut saturated = false;
+        for i in 0..self.vehicles.len() {
+            let (stepped, ev) = self.vehicles[i].step(t, self.dt, self.on_non_finite);
+            self.failsafe(i, ev);
+            match stepped {
+                vehicle::Stepped::Finite => {}
+                vehicle::Stepped::Reset => {
+                    self.counters.non_finite += 1;
+                    self.reset_ticks.push(at);
+                    self.events.push(Event::NonFinite {
+                        vehicle: i,
+                        reset: true,
+                    });
+                }
+                vehicle::Stepped::Stopped => {
+                    self.counters.non_finite += 1;
+                    self.events.push(Event::NonFinite {
+                        vehicle: i,
+                        reset: false,
+                    });
+                    self.halted_at = Some(at);
+                }
+            }
+            saturated |= self.vehicles[i].last().saturated.any();
+        }
+        if let Some(at) = self.halted_at {
+            return Tick::Halted {
+                at,
+                events: &self.events,
+            };
+        }
+        self.tick = at;
+        self.counters.ticks += 1;
+        self.counters.saturated_ticks += saturated as u64;
+        let stamp = self.stamp(at);
+        for (v, m) in self.vehicles.iter().zip(&mut self.states) {
+            m.update(stamp, v.last());
+        }
+        if self.spec.tf_every.is_some_and(|n| at.is_multiple_of(n)) {
+            self.update_tf();
+        }
+        Tick::Stepped(self.output())
+    }
+
+    fn update_tf(&mut self) {
+        let stamp = self.stamp(self.tick).into();
+        for (tf, m) in self.tf.transforms.iter_mut().zip(&self.states) {
+            tf.header.stamp = stamp;
+            tf.transform.translation = m.pose.pose.position;
+            tf.transform.rotation = m.pose.pose.orientation;
+        }
+    }
+
+    /// Makes /diagnostics at the current tick, with what the driver and its sinks report in
+    /// `health` (updated in place: no allocation once its strings have grown); the current
+    /// [`Engine::output`] carries it.
+    pub fn report(&mut self, health: &Health<'_>) -> &DiagnosticArray {
+        let stamp = self.stamp(self.tick);
+        let engaged = self.failsafe_engaged();
+        self.reported_at = Some(self.tick);
+        self.report.update(
+            stamp,
+            &self.counters,
+            engaged,
+            self.halted_at.is_some(),
+            health,
+        )
+    }
+}

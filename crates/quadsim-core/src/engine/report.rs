@@ -1,0 +1,170 @@
+//! /diagnostics: the engine's counters and what the driver and its sinks report ([`Health`]),
+//! as one `diagnostic_msgs/DiagnosticStatus`, updated in place.
+
+use std::fmt::Write as _;
+
+use super::EngineCounters;
+use crate::config::ClockMode;
+use crate::msg::{DiagnosticArray, DiagnosticStatus, Header, KeyValue};
+use crate::time::Stamp;
+
+/// What the recorder reports.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RecorderHealth<'a> {
+    pub written: u64,
+    pub dropped: u64,
+    pub bytes: u64,
+    pub failed: bool,
+    /// Why it failed ("" while it has not).
+    pub error: &'a str,
+}
+
+/// What only the driver and its sinks know, for /diagnostics. `window` figures cover the ticks
+/// since the previous report.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Health<'a> {
+    pub lateness_p50_ns: u64,
+    pub lateness_p99_ns: u64,
+    pub lateness_max_ns: u64,
+    pub late_window: u64,
+    pub late_session: u64,
+    pub lateness_p99_session_ns: u64,
+    pub skipped: u64,
+    pub publish_dropped: u64,
+    pub command_dropped: u64,
+    pub recorder: RecorderHealth<'a>,
+}
+
+const KEYS: [&str; 21] = [
+    "clock",
+    "ticks",
+    "lateness p50 us",
+    "lateness p99 us",
+    "lateness max us",
+    "late ticks (window)",
+    "late ticks (session)",
+    "lateness p99 us (session)",
+    "skipped publications",
+    "commands accepted",
+    "commands rejected",
+    "failsafe",
+    "failsafe engagements",
+    "publish queue dropped",
+    "command queue dropped",
+    "recorder messages written",
+    "recorder messages dropped",
+    "recorder bytes",
+    "recorder failed",
+    "recorder error",
+    "non-finite states",
+];
+
+pub(super) struct Report {
+    msg: DiagnosticArray,
+    clock: &'static str,
+    /// `non_finite` at the previous report (a new one since is an error).
+    non_finite_reported: u64,
+}
+
+impl Report {
+    pub(super) fn new(node_name: &str, clock: ClockMode) -> Self {
+        let values = KEYS
+            .iter()
+            .map(|k| KeyValue {
+                key: (*k).into(),
+                value: String::with_capacity(32),
+            })
+            .collect();
+        Report {
+            msg: DiagnosticArray {
+                header: Header::default(),
+                status: vec![DiagnosticStatus {
+                    level: DiagnosticStatus::OK,
+                    name: format!("{node_name}: simulation"),
+                    message: String::with_capacity(64),
+                    hardware_id: "quadsim".into(),
+                    values,
+                }],
+            },
+            clock: match clock {
+                ClockMode::Realtime => "realtime",
+                ClockMode::Lockstep => "lockstep",
+                ClockMode::Fast => "fast",
+            },
+            non_finite_reported: 0,
+        }
+    }
+
+    pub(super) fn message(&self) -> &DiagnosticArray {
+        &self.msg
+    }
+
+    pub(super) fn update(
+        &mut self,
+        stamp: Stamp,
+        c: &EngineCounters,
+        engaged: bool,
+        halted: bool,
+        h: &Health<'_>,
+    ) -> &DiagnosticArray {
+        let us = |ns: u64| ns as f64 / 1000.0;
+        let r = &h.recorder;
+        let new_non_finite = c.non_finite > self.non_finite_reported;
+        self.non_finite_reported = c.non_finite;
+        let (level, message) = if halted {
+            (DiagnosticStatus::ERROR, "stopped: non-finite state")
+        } else if r.failed {
+            (
+                DiagnosticStatus::ERROR,
+                "recorder failed (see recorder error)",
+            )
+        } else if new_non_finite {
+            (DiagnosticStatus::ERROR, "non-finite state: vehicle reset")
+        } else if engaged {
+            (DiagnosticStatus::WARN, "failsafe engaged")
+        } else if r.dropped > 0 || h.late_window > 0 {
+            (DiagnosticStatus::WARN, "late ticks or dropped messages")
+        } else {
+            (DiagnosticStatus::OK, "running")
+        };
+        self.msg.header.stamp = stamp.into();
+        let Some(s) = self.msg.status.first_mut() else {
+            return &self.msg;
+        };
+        s.level = level;
+        s.message.clear();
+        s.message.push_str(message);
+        let mut v = s.values.iter_mut().map(|kv| {
+            kv.value.clear();
+            &mut kv.value
+        });
+        // Writing to a String cannot fail; the order is KEYS'.
+        let mut put = |a: std::fmt::Arguments<'_>| {
+            if let Some(s) = v.next() {
+                let _ = s.write_fmt(a);
+            }
+        };
+        put(format_args!("{}", self.clock));
+        put(format_args!("{}", c.ticks));
+        put(format_args!("{:.1}", us(h.lateness_p50_ns)));
+        put(format_args!("{:.1}", us(h.lateness_p99_ns)));
+        put(format_args!("{:.1}", us(h.lateness_max_ns)));
+        put(format_args!("{}", h.late_window));
+        put(format_args!("{}", h.late_session));
+        put(format_args!("{:.1}", us(h.lateness_p99_session_ns)));
+        put(format_args!("{}", h.skipped));
+        put(format_args!("{}", c.accepted));
+        put(format_args!("{}", c.rejected));
+        put(format_args!("{}", if engaged { "engaged" } else { "ok" }));
+        put(format_args!("{}", c.failsafe_engaged));
+        put(format_args!("{}", h.publish_dropped));
+        put(format_args!("{}", h.command_dropped));
+        put(format_args!("{}", r.written));
+        put(format_args!("{}", r.dropped));
+        put(format_args!("{}", r.bytes));
+        put(format_args!("{}", r.failed));
+        put(format_args!("{}", r.error));
+        put(format_args!("{}", c.non_finite));
+        &self.msg
+    }
+}

@@ -1,0 +1,305 @@
+//! The engine alone: no DDS, no files, no clock.
+
+use super::*;
+use crate::command::Mode;
+use crate::msg::{Header, Time};
+
+fn wire(mode: Mode, u: [f64; 4]) -> msg::Command {
+    msg::Command {
+        header: Header::default(),
+        mode: mode.wire(),
+        u,
+    }
+}
+
+fn to(vehicle: usize, c: msg::Command) -> VehicleCommand {
+    VehicleCommand { vehicle, msg: c }
+}
+
+fn airborne() -> Config {
+    let mut c = Config::default();
+    c.initial_state.position = [0.0, 0.0, 5.0];
+    c
+}
+
+fn node(config: &Config) -> Engine {
+    Engine::new(
+        EngineSpec::node(config, 0, "/quadsim"),
+        &[VehicleSpec::single(config)],
+        &Inputs::default(),
+    )
+}
+
+fn run(e: &mut Engine, inputs: &Inputs) -> u64 {
+    match e.tick(inputs) {
+        Tick::Stepped(o) => o.tick,
+        Tick::Halted { at, .. } => panic!("halted at {at}"),
+    }
+}
+
+fn z(e: &Engine) -> f64 {
+    e.output().states[0].pose.pose.position.z
+}
+
+#[test]
+fn a_command_received_before_tick_k_drives_the_state_of_tick_k_plus_1() {
+    let config = airborne();
+    let (mut a, mut b) = (node(&config), node(&config));
+    let none = Inputs::default();
+    for _ in 0..5 {
+        run(&mut a, &none);
+        run(&mut b, &none);
+    }
+    assert_eq!(a.tick_index(), 5);
+    let climb = Inputs {
+        commands: vec![to(0, wire(Mode::Rates, [30.0, 0.0, 0.0, 0.0]))],
+        ..Inputs::default()
+    };
+    // The state at tick 5 is out before the command: same in both.
+    assert_eq!(a.output().states, b.output().states);
+    assert_eq!(run(&mut a, &climb), 6);
+    run(&mut b, &none);
+    // Tick 6 is the first state the command drives: higher acceleration, so higher z.
+    assert!(z(&a) > z(&b), "{} vs {}", z(&a), z(&b));
+    assert_eq!(a.counters().accepted, 1);
+}
+
+#[test]
+fn the_watchdog_engages_at_the_timeout_and_clears_on_the_next_command() {
+    let mut config = airborne();
+    config.command.timeout = 0.5;
+    let mut e = node(&config);
+    let hover = Inputs {
+        commands: vec![to(0, wire(Mode::Rates, [9.81, 0.0, 0.0, 0.0]))],
+        ..Inputs::default()
+    };
+    run(&mut e, &hover); // received at tick 0 (t = 0)
+    let none = Inputs::default();
+    for k in 1..500 {
+        run(&mut e, &none);
+        assert!(!e.failsafe_engaged(), "engaged at tick {k}");
+    }
+    // Tick 500 runs at t = 0.5 s: 0.5 s without a command.
+    assert!(matches!(
+        e.tick(&none),
+        Tick::Stepped(TickOutput {
+            events: [Event::Failsafe {
+                vehicle: 0,
+                event: FailsafeEvent::Engaged
+            }],
+            ..
+        })
+    ));
+    assert!(e.failsafe_engaged());
+    run(&mut e, &hover);
+    assert!(!e.failsafe_engaged());
+    let changes: Vec<_> = e
+        .failsafe_changes()
+        .iter()
+        .map(|c| (c.tick, c.event))
+        .collect();
+    assert_eq!(
+        changes,
+        [(500, FailsafeEvent::Engaged), (501, FailsafeEvent::Cleared)]
+    );
+    assert_eq!(e.counters().failsafe_engaged, 1);
+}
+
+#[test]
+fn tf_clock_and_diagnostics_come_at_their_rates() {
+    let mut config = airborne();
+    config.publish.tf_rate_hz = 100.0;
+    config.publish.diagnostics_rate_hz = 2.0;
+    config.publish.clock_rate_hz = 250.0;
+    config.clock = ClockMode::Lockstep;
+    let mut e = node(&config);
+    let o = e.output();
+    assert!(o.tf.is_some() && o.clock.is_some() && !o.diagnostics_due);
+    let (mut tf, mut clock, mut diag) = (vec![], vec![], vec![]);
+    for _ in 0..1000 {
+        let Tick::Stepped(o) = e.tick(&Inputs::default()) else {
+            panic!("halted")
+        };
+        let k = o.tick;
+        if let Some(t) = o.tf {
+            assert_eq!(t.transforms[0].header.stamp, Time::from(o.stamp));
+            assert_eq!(
+                t.transforms[0].transform.translation,
+                o.states[0].pose.pose.position
+            );
+            tf.push(k);
+        }
+        if let Some(c) = o.clock {
+            assert_eq!(c.clock, Time::from(Stamp::from_nanos(k * 1_000_000)));
+            clock.push(k);
+        }
+        if o.diagnostics_due {
+            diag.push(k);
+        }
+    }
+    assert_eq!(tf, (1..=100).map(|i| i * 10).collect::<Vec<_>>());
+    assert_eq!(clock, (1..=250).map(|i| i * 4).collect::<Vec<_>>());
+    assert_eq!(diag, [500, 1000]);
+    let d = e.report(&Health::default()).clone();
+    assert_eq!(e.output().diagnostics, Some(&d));
+    let values: Vec<_> = d.status[0]
+        .values
+        .iter()
+        .map(|kv| (kv.key.as_str(), kv.value.as_str()))
+        .collect();
+    assert_eq!(values[0], ("clock", "lockstep"));
+    assert_eq!(values[1], ("ticks", "1000"));
+    assert_eq!(d.header.stamp, Time { sec: 1, nanosec: 0 });
+    // Realtime has no /clock.
+    config.clock = ClockMode::Realtime;
+    let mut e = node(&config);
+    assert!(e.output().clock.is_none());
+    assert!(matches!(
+        e.tick(&Inputs::default()),
+        Tick::Stepped(TickOutput { clock: None, .. })
+    ));
+}
+
+#[test]
+fn a_reset_puts_the_vehicle_back_where_it_started() {
+    let config = airborne();
+    let fly = Inputs {
+        commands: vec![to(0, wire(Mode::Rates, [12.0, 0.5, -0.2, 1.0]))],
+        ..Inputs::default()
+    };
+    let mut fresh = node(&config);
+    run(&mut fresh, &fly);
+    let mut e = node(&config);
+    run(&mut e, &fly);
+    for _ in 0..300 {
+        run(&mut e, &Inputs::default());
+    }
+    assert!((z(&e) - 5.0).abs() > 0.05, "it flew: z = {}", z(&e));
+    let reset_and_fly = Inputs {
+        resets: vec![0],
+        ..fly.clone()
+    };
+    assert_eq!(run(&mut e, &reset_and_fly), 302);
+    // The same first step from the initial state as a fresh engine's (RNG reseeded too).
+    assert_eq!(
+        e.outputs(0).map(|o| o.body),
+        fresh.outputs(0).map(|o| o.body)
+    );
+    assert_eq!(
+        e.output().states[0].pose.pose,
+        fresh.output().states[0].pose.pose
+    );
+    assert_eq!((e.counters().resets, e.reset_ticks()), (1, &[301][..]));
+}
+
+#[test]
+fn bad_commands_are_rejected_counted_and_never_applied() {
+    let config = airborne();
+    let mut e = node(&config);
+    let mut reference = node(&config);
+    let bad = Inputs {
+        commands: vec![
+            to(0, wire(Mode::Rates, [f64::NAN, 0.0, 0.0, 0.0])),
+            to(
+                0,
+                msg::Command {
+                    mode: 9,
+                    ..wire(Mode::Rates, [9.81, 0.0, 0.0, 0.0])
+                },
+            ),
+        ],
+        undecodable: 3,
+        ..Inputs::default()
+    };
+    let Tick::Stepped(o) = e.tick(&bad) else {
+        panic!("halted")
+    };
+    assert_eq!(o.events.len(), 3, "{:?}", o.events);
+    run(&mut reference, &Inputs::default());
+    assert_eq!(e.output().states, reference.output().states);
+    assert_eq!((e.counters().accepted, e.counters().rejected), (0, 5));
+}
+
+#[test]
+fn three_vehicles_with_different_commands_fly_as_three_engines_would() {
+    let config = airborne();
+    let specs: Vec<VehicleSpec> = (0..3)
+        .map(|i| VehicleSpec {
+            seed: 100 + i,
+            body_frame: format!("quad{i}/base_link"),
+            ..VehicleSpec::single(&config)
+        })
+        .collect();
+    let commands = [
+        wire(Mode::Rates, [11.0, 0.2, 0.0, 0.0]),
+        wire(Mode::Rates, [9.0, 0.0, -0.3, 0.5]),
+        wire(Mode::Mixer, [9.81, 0.0, 0.0, 0.0]),
+    ];
+    let spec = EngineSpec::node(&config, 0, "/quadsim");
+    let mut fleet = Engine::new(spec.clone(), &specs, &Inputs::default());
+    let mut alone: Vec<Engine> = specs
+        .iter()
+        .map(|s| Engine::new(spec.clone(), std::slice::from_ref(s), &Inputs::default()))
+        .collect();
+    for k in 0..400u64 {
+        // Vehicle i gets its command on ticks that are multiples of i + 1 only.
+        let mut all = Inputs::default();
+        for (i, e) in alone.iter_mut().enumerate() {
+            let mut own = Inputs::default();
+            if k % (i as u64 + 1) == 0 {
+                own.commands.push(to(0, commands[i].clone()));
+                all.commands.push(to(i, commands[i].clone()));
+            }
+            run(e, &own);
+        }
+        run(&mut fleet, &all);
+    }
+    let out = fleet.output();
+    for (i, e) in alone.iter().enumerate() {
+        assert_eq!(out.states[i], e.output().states[0], "vehicle {i}");
+        assert_eq!(
+            out.tf.map(|t| &t.transforms[i]),
+            e.output().tf.map(|t| &t.transforms[0]),
+            "vehicle {i} /tf"
+        );
+    }
+    assert_eq!(out.states[1].imu.header.frame_id, "quad1/base_link");
+    // They did fly apart.
+    let zs: Vec<f64> = out.states.iter().map(|s| s.pose.pose.position.z).collect();
+    assert!(zs[0] > zs[2] && zs[2] > zs[1], "{zs:?}");
+}
+
+#[test]
+fn a_non_finite_state_under_stop_halts_at_the_last_finite_tick() {
+    let mut config = airborne();
+    config.on_non_finite = NonFinitePolicy::Stop;
+    // Drag on a 1e-300 kg vehicle moving at 1 m/s: the first step overflows.
+    config.airframe.mass = 1e-300;
+    config.initial_state.velocity = [1.0, 0.0, 0.0];
+    let mut e = node(&config);
+    let before = e.output().states[0].clone();
+    assert!(matches!(
+        e.tick(&Inputs::default()),
+        Tick::Halted {
+            at: 1,
+            events: [Event::NonFinite {
+                vehicle: 0,
+                reset: false
+            }]
+        }
+    ));
+    assert_eq!((e.halted_at(), e.tick_index()), (Some(1), 0));
+    assert_eq!(e.output().states[0], before, "the last finite state stays");
+    assert!(matches!(
+        e.tick(&Inputs::default()),
+        Tick::Halted { at: 1, .. }
+    ));
+    // Under `reset` the run goes on from the initial state.
+    config.on_non_finite = NonFinitePolicy::Reset;
+    let mut e = node(&config);
+    assert!(matches!(
+        e.tick(&Inputs::default()),
+        Tick::Stepped(TickOutput { tick: 1, .. })
+    ));
+    assert_eq!((e.counters().non_finite, e.reset_ticks()), (1, &[1][..]));
+}

@@ -1,0 +1,252 @@
+//! The handoffs between the loop thread and the DDS thread: bounded lock-free queues that drop
+//! their oldest entry when full (the loop never blocks), and a channel for service requests.
+//!
+//! A tick's messages travel as CDR in a [`TickFrame`] box that the DDS thread hands back once it
+//! has published it ([`LoopEnd::spare`]): after the first few ticks the loop refills a returned
+//! box in place and allocates nothing per tick (a free on another thread's arena, or a malloc
+//! that waits for one, is a lock the loop would otherwise share with the DDS thread).
+
+use crossbeam_queue::ArrayQueue;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{channel, Receiver, Sender};
+use std::sync::Arc;
+
+use crate::ros::encoded::Encoded;
+use crate::ros::msgs::Command;
+
+/// One tick's messages for the DDS thread, encoded once on the loop thread (the recorder wrote
+/// the same bytes); the box goes back to the loop once published.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TickFrame {
+    pub cdr: Encoded,
+    /// Whether to publish the state and /tf (false on ticks skipped to catch up, which still
+    /// carry their /clock and /diagnostics).
+    pub state: bool,
+    /// The state's header stamp [ns] and when the loop queued the frame (CLOCK_MONOTONIC [ns]),
+    /// for the DDS thread's handoff statistics.
+    pub stamp_ns: u64,
+    pub queued_ns: u64,
+}
+
+/// A request from a service client, answered through [`Reply`] with the same `token`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Request {
+    /// `~/reset`: back to the initial state.
+    Reset { token: u64 },
+    /// `~/step` (lockstep): advance `ticks` ticks.
+    Step { token: u64, ticks: u32 },
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Reply {
+    Reset {
+        token: u64,
+    },
+    /// `tick`: the tick reached; `success` false when not in lockstep mode.
+    Step {
+        token: u64,
+        success: bool,
+        tick: u64,
+    },
+}
+
+/// A queue that keeps the newest `capacity` items, counting what it had to drop.
+#[derive(Debug)]
+pub struct DropOldest<T> {
+    q: ArrayQueue<T>,
+    dropped: AtomicU64,
+}
+
+impl<T> DropOldest<T> {
+    pub fn new(capacity: usize) -> Self {
+        DropOldest {
+            q: ArrayQueue::new(capacity.max(1)),
+            dropped: AtomicU64::new(0),
+        }
+    }
+
+    pub fn push(&self, item: T) {
+        drop(self.push_evicting(item));
+    }
+
+    /// [`push`](Self::push), handing back the oldest item when it had to be dropped.
+    pub fn push_evicting(&self, item: T) -> Option<T> {
+        let evicted = self.q.force_push(item);
+        if evicted.is_some() {
+            self.dropped.fetch_add(1, Ordering::Relaxed);
+        }
+        evicted
+    }
+
+    pub fn pop(&self) -> Option<T> {
+        self.q.pop()
+    }
+
+    pub fn dropped(&self) -> u64 {
+        self.dropped.load(Ordering::Relaxed)
+    }
+
+    /// Room for at least `n` more items.
+    pub fn has_room(&self, n: usize) -> bool {
+        self.q.len() + n <= self.q.capacity()
+    }
+}
+
+/// Published [`TickFrame`] boxes on their way back to the loop (at most as many as can wait in
+/// the outgoing queue, plus one).
+pub type Spare = ArrayQueue<Box<TickFrame>>;
+
+/// The loop thread's side.
+pub struct LoopEnd {
+    pub outgoing: Arc<DropOldest<Box<TickFrame>>>,
+    pub spare: Arc<Spare>,
+    pub commands: Arc<DropOldest<Command>>,
+    pub requests: Receiver<Request>,
+    pub replies: Sender<Reply>,
+    /// Woken after each tick's messages are queued.
+    pub dds: Option<Arc<mio::Waker>>,
+    /// Commands the DDS thread received but could not decode, so far: the session counts
+    /// them as rejected.
+    pub undecodable: Arc<AtomicU64>,
+}
+
+/// The DDS thread's side.
+pub struct DdsEnd {
+    pub outgoing: Arc<DropOldest<Box<TickFrame>>>,
+    /// Where each published [`TickFrame`] box goes back (drop it if this is full).
+    pub spare: Arc<Spare>,
+    pub commands: Arc<DropOldest<Command>>,
+    pub requests: Sender<Request>,
+    pub replies: Receiver<Reply>,
+    /// Counts the commands that failed to decode, for the loop's [`LoopEnd::undecodable`].
+    pub undecodable: Arc<AtomicU64>,
+}
+
+/// Both ends; `out_capacity` messages may wait for DDS, `cmd_capacity` commands for the loop.
+pub fn link(out_capacity: usize, cmd_capacity: usize) -> (LoopEnd, DdsEnd) {
+    let outgoing = Arc::new(DropOldest::new(out_capacity));
+    let spare = Arc::new(ArrayQueue::new(out_capacity.max(1) + 1));
+    let commands = Arc::new(DropOldest::new(cmd_capacity));
+    let (req_tx, req_rx) = channel();
+    let (rep_tx, rep_rx) = channel();
+    let undecodable = Arc::new(AtomicU64::new(0));
+    (
+        LoopEnd {
+            outgoing: outgoing.clone(),
+            spare: spare.clone(),
+            commands: commands.clone(),
+            requests: req_rx,
+            replies: rep_tx,
+            dds: None,
+            undecodable: undecodable.clone(),
+        },
+        DdsEnd {
+            outgoing,
+            spare,
+            commands,
+            requests: req_tx,
+            replies: rep_rx,
+            undecodable,
+        },
+    )
+}
+
+impl LoopEnd {
+    /// Queues one tick's encoded messages for the DDS thread in a returned box where one is
+    /// waiting (no allocation), a new one otherwise; a box the full queue evicts is kept.
+    pub fn push_frame(&self, cdr: &Encoded, state: bool, stamp_ns: u64, queued_ns: u64) {
+        let mut b = self.spare.pop().unwrap_or_default();
+        b.cdr.copy_from(cdr);
+        b.state = state;
+        b.stamp_ns = stamp_ns;
+        b.queued_ns = queued_ns;
+        if let Some(old) = self.outgoing.push_evicting(b) {
+            let _ = self.spare.push(old);
+        }
+    }
+
+    pub fn wake_dds(&self) {
+        if let Some(w) = &self.dds {
+            // Fails only if the DDS thread is gone, which the launcher handles.
+            let _ = w.wake();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ros::encoded::StateCdr;
+
+    fn encoded(tick: u8, tf: bool) -> Encoded {
+        Encoded {
+            states: vec![StateCdr {
+                pose: vec![tick; 60],
+                twist: vec![tick; 70],
+                odom: vec![tick; 700],
+                imu: vec![tick; 300],
+            }],
+            tf: tf.then(|| vec![tick; 90]),
+            ..Encoded::default()
+        }
+    }
+
+    #[test]
+    fn a_refilled_frame_equals_its_source_and_reuses_its_buffers() {
+        let (loop_end, dds_end) = link(4, 1);
+        loop_end.push_frame(&encoded(1, true), true, 1, 10);
+        let b = dds_end.outgoing.pop().unwrap();
+        let ptr = b.cdr.states[0].odom.as_ptr();
+        dds_end.spare.push(b).unwrap();
+        loop_end.push_frame(&encoded(2, false), false, 2, 20);
+        let b = dds_end.outgoing.pop().unwrap();
+        assert_eq!(b.cdr, encoded(2, false));
+        assert_eq!((b.state, b.stamp_ns, b.queued_ns), (false, 2, 20));
+        assert_eq!(b.cdr.states[0].odom.as_ptr(), ptr, "refill reallocated");
+    }
+
+    #[test]
+    fn frames_go_round_without_new_allocations() {
+        let (loop_end, dds_end) = link(4, 1);
+        let mut seen = std::collections::HashSet::new();
+        for tick in 0..100u64 {
+            loop_end.push_frame(&encoded(tick as u8, tick % 10 == 0), true, tick, tick);
+            let b = dds_end.outgoing.pop().expect("a frame queued");
+            assert_eq!((b.queued_ns, b.cdr.tf.is_some()), (tick, tick % 10 == 0));
+            seen.insert(&*b as *const TickFrame as usize);
+            dds_end.spare.push(b).unwrap();
+        }
+        // One box, allocated at the first tick, refilled ever since.
+        assert_eq!(seen.len(), 1);
+    }
+
+    #[test]
+    fn a_frame_evicted_from_the_full_queue_is_kept_for_reuse() {
+        let (loop_end, dds_end) = link(2, 1);
+        let e = encoded(1, false);
+        for tick in 0..3 {
+            loop_end.push_frame(&e, true, tick, tick);
+        }
+        assert_eq!(loop_end.outgoing.dropped(), 1);
+        assert_eq!(loop_end.spare.len(), 1);
+        loop_end.push_frame(&e, true, 3, 3);
+        assert_eq!((loop_end.spare.len(), loop_end.outgoing.dropped()), (1, 2));
+        let queued: Vec<u64> = std::iter::from_fn(|| dds_end.outgoing.pop())
+            .map(|b| b.queued_ns)
+            .collect();
+        assert_eq!(queued, [2, 3]);
+    }
+
+    #[test]
+    fn a_full_queue_drops_the_oldest_and_counts_it() {
+        let q = DropOldest::new(3);
+        for i in 0..5 {
+            q.push(i);
+        }
+        assert_eq!(q.dropped(), 2);
+        assert_eq!(
+            (q.pop(), q.pop(), q.pop(), q.pop()),
+            (Some(2), Some(3), Some(4), None)
+        );
+    }
+}

@@ -1,0 +1,8 @@
+//! The DDS edge: the node's participant on its own thread ([`node`]), the lock-free handoff
+//! between it and the loop thread ([`link`]), and publication of already encoded CDR ([`raw`]).
+
+pub mod link;
+#[cfg(feature = "dds")]
+pub mod node;
+#[cfg(feature = "dds")]
+pub mod raw;

@@ -1,0 +1,112 @@
+//! One tick's messages, each encoded to CDR once ([`Encoded::encode`]): the recorder writes
+//! these bytes and the DDS thread publishes the same bytes. The buffers are reused from tick to
+//! tick, so encoding allocates nothing once they have grown.
+
+use super::msgs::{to_cdr, DiagnosticArray};
+use crate::convert::StateMessages;
+use crate::engine::TickOutput;
+
+/// The CDR (encapsulation header included, as rmw writes and rosbag2 stores it) of one
+/// vehicle's four state messages.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct StateCdr {
+    pub pose: Vec<u8>,
+    pub twist: Vec<u8>,
+    pub odom: Vec<u8>,
+    pub imu: Vec<u8>,
+}
+
+impl StateCdr {
+    fn encode(&mut self, m: &StateMessages) {
+        to_cdr(&m.pose, &mut self.pose);
+        to_cdr(&m.twist, &mut self.twist);
+        to_cdr(&m.odom, &mut self.odom);
+        to_cdr(&m.imu, &mut self.imu);
+    }
+
+    /// The four in topic order (pose, twist, odom, imu).
+    pub fn each(&self) -> [&[u8]; 4] {
+        [&self.pose, &self.twist, &self.odom, &self.imu]
+    }
+}
+
+/// A tick's encoded messages; the optional ones are empty on ticks without them.
+#[derive(Clone, Debug, Default)]
+pub struct Encoded {
+    /// One per vehicle.
+    pub states: Vec<StateCdr>,
+    pub tf: Option<Vec<u8>>,
+    pub clock: Option<Vec<u8>>,
+    pub diagnostics: Option<Vec<u8>>,
+    /// Spare buffers of the optional messages, kept for their capacity (not part of the
+    /// content: two frames with the same messages are equal whatever their spares).
+    pub spare: Vec<Vec<u8>>,
+}
+
+fn put<T: serde::Serialize>(slot: &mut Option<Vec<u8>>, spare: &mut Vec<Vec<u8>>, m: Option<&T>) {
+    match m {
+        Some(m) => {
+            let buf = slot.get_or_insert_with(|| spare.pop().unwrap_or_default());
+            to_cdr(m, buf);
+        }
+        None => {
+            if let Some(b) = slot.take() {
+                spare.push(b);
+            }
+        }
+    }
+}
+
+impl PartialEq for Encoded {
+    fn eq(&self, o: &Self) -> bool {
+        (&self.states, &self.tf, &self.clock, &self.diagnostics)
+            == (&o.states, &o.tf, &o.clock, &o.diagnostics)
+    }
+}
+
+impl Encoded {
+    /// Encodes `out` (and the diagnostics, when given) in place.
+    pub fn encode(&mut self, out: &TickOutput<'_>, diagnostics: Option<&DiagnosticArray>) {
+        self.states.resize_with(out.states.len(), StateCdr::default);
+        for (cdr, m) in self.states.iter_mut().zip(out.states) {
+            cdr.encode(m);
+        }
+        put(&mut self.tf, &mut self.spare, out.tf);
+        put(&mut self.clock, &mut self.spare, out.clock.as_ref());
+        put(&mut self.diagnostics, &mut self.spare, diagnostics);
+    }
+
+    /// Makes `self` a copy of `src`, reusing its buffers (no allocation once they have grown).
+    pub fn copy_from(&mut self, src: &Encoded) {
+        self.states.resize_with(src.states.len(), StateCdr::default);
+        for (d, s) in self.states.iter_mut().zip(&src.states) {
+            for (d, s) in [
+                (&mut d.pose, &s.pose),
+                (&mut d.twist, &s.twist),
+                (&mut d.odom, &s.odom),
+                (&mut d.imu, &s.imu),
+            ] {
+                d.clear();
+                d.extend_from_slice(s);
+            }
+        }
+        for (d, s) in [
+            (&mut self.tf, &src.tf),
+            (&mut self.clock, &src.clock),
+            (&mut self.diagnostics, &src.diagnostics),
+        ] {
+            match s {
+                Some(s) => {
+                    let b = d.get_or_insert_with(|| self.spare.pop().unwrap_or_default());
+                    b.clear();
+                    b.extend_from_slice(s);
+                }
+                None => {
+                    if let Some(b) = d.take() {
+                        self.spare.push(b);
+                    }
+                }
+            }
+        }
+    }
+}
