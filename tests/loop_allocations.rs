@@ -61,8 +61,10 @@ fn command(k: u64) -> Command {
 }
 
 fn steady_state(clock: ClockMode) {
-    let mut config = Config::default();
-    config.clock = clock;
+    let mut config = Config {
+        clock,
+        ..Config::default()
+    };
     config.initial_state.position = [0.0, 0.0, 2.0];
     let (loop_end, dds_end) = link(64, 64);
     let mut s = Session::new(&config, loop_end, None, 0, "/quadsim".into());
@@ -71,7 +73,7 @@ fn steady_state(clock: ClockMode) {
     let run = |s: &mut Session, k: u64, count: bool| {
         let (c, bad) = (
             command(k),
-            (k % 97 == 0).then(|| Command {
+            k.is_multiple_of(97).then(|| Command {
                 mode: 9,
                 ..command(k)
             }),
