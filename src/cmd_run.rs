@@ -3,7 +3,6 @@
 use anyhow::{Context, Result};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::SystemTime;
 
 use quadsim::config::NODE_NAME;
 use quadsim::dds::node::{absolute_namespace, NodeIdentity};
@@ -12,7 +11,7 @@ use quadsim::ros::topics::DEFAULT_NAMESPACE;
 use quadsim::runtime::launch::{self, NodeSetup, NodeSummary};
 use quadsim::time::SimTime;
 
-use crate::cmd_sim::{load_config, utc_stamp};
+use crate::cmd_common::{default_recording, load_config};
 
 pub fn node(
     config: Option<&Path>,
@@ -54,10 +53,7 @@ pub fn node(
     let record = if no_record || !cfg.record.enabled {
         None
     } else {
-        Some(record.unwrap_or_else(|| {
-            Path::new(&cfg.record.dir)
-                .join(format!("quadsim_{}.mcap", utc_stamp(SystemTime::now())))
-        }))
+        Some(record.unwrap_or_else(|| default_recording(Path::new(&cfg.record.dir))))
     };
     let clock = cfg.clock;
     let summary = launch::run(

@@ -1,6 +1,7 @@
 //! The `quadsim` binary: a thin shell over the library.
 
 mod cli;
+mod cmd_common;
 mod cmd_logs;
 mod cmd_run;
 mod cmd_sim;
