@@ -50,6 +50,19 @@ def cpu_ticks(pid: int) -> int:
     return int(fields[11]) + int(fields[12])  # utime + stime
 
 
+def thread_ticks(pid: int) -> dict[str, int]:
+    """utime + stime of each of the process's threads, by thread name (names summed)."""
+    out: dict[str, int] = {}
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            name, rest = task.joinpath("stat").read_text().split("(", 1)[1].rsplit(")", 1)
+        except OSError:
+            continue
+        fields = rest.split()
+        out[name] = out.get(name, 0) + int(fields[11]) + int(fields[12])
+    return out
+
+
 def peak_rss_mb(pid: int) -> float:
     for line in Path(f"/proc/{pid}/status").read_text().splitlines():
         if line.startswith("VmHWM:"):
@@ -129,7 +142,7 @@ def node_run(seconds: int, binary: Path) -> dict:
             assert peer.wait_for(lambda: seen["imu"] > 100, timeout=15), "no IMU samples"
             peer.wait_command_matched(reliable=True, timeout=5)
             t0 = time.perf_counter()
-            c0 = cpu_ticks(node.pid)
+            c0, th0 = cpu_ticks(node.pid), thread_ticks(node.pid)
             k = 0
             while time.perf_counter() - t0 < seconds - 1:
                 u = 9.31 if k % 2 else 10.31
@@ -138,8 +151,10 @@ def node_run(seconds: int, binary: Path) -> dict:
                 peer.send_mixer([u, 0.0, 0.0, 0.0], reliable=True)
                 k += 1
                 time.sleep(0.1)
-            c1 = cpu_ticks(node.pid)
-            cpu = (c1 - c0) / os.sysconf("SC_CLK_TCK") / (time.perf_counter() - t0) * 100
+            c1, th1 = cpu_ticks(node.pid), thread_ticks(node.pid)
+            span = os.sysconf("SC_CLK_TCK") * (time.perf_counter() - t0)
+            cpu = (c1 - c0) / span * 100
+            threads = {n: (v - th0.get(n, 0)) / span * 100 for n, v in th1.items()}
             rss = peak_rss_mb(node.pid)
             imu_count = seen["imu"]
             del imu_reader
@@ -155,7 +170,8 @@ def node_run(seconds: int, binary: Path) -> dict:
     return {
         "lateness": [float(m.group(i)) for i in range(1, 5)], "late": int(m.group(5)),
         "due": int(drift.group(1)), "ran": int(drift.group(2)), "drift": int(drift.group(3)),
-        "dropped": int(dropped.group(1)), "cpu": cpu, "rss": rss, "received": received,
+        "dropped": int(dropped.group(1)), "cpu": cpu, "threads": threads, "rss": rss,
+        "received": received,
         "latency": (statistics.median(lat_ms), q(0.99), max(lat_ms), len(lat_ms), k),
         "imu": imu_count,
     }
@@ -184,6 +200,8 @@ def main() -> None:
     print(f"drift: {n['ran']} ticks run, {n['due']} due ({n['drift']:+d}; target within 1)")
     print(f"recorder drops: {n['dropped']} (target 0)")
     print(f"node CPU: {n['cpu']:.1f} % of a core (target <= 25); peak RSS {n['rss']:.1f} MB (target <= 50)")
+    busy = sorted(n["threads"].items(), key=lambda kv: -kv[1])
+    print("  by thread: " + ", ".join(f"{k} {v:.1f} %" for k, v in busy if v >= 0.1))
     print(f"command -> state latency: p50 {p50:.2f} ms, p99 {p99:.2f} ms, max {mx:.2f} ms over {count}/{sent} steps "
           f"(targets 1.5 / 3 ms)")
     print(f"subscriber peer received (reliable readers, while the node ran): {n['received']}; "
