@@ -8,8 +8,9 @@
 //!
 //! | crate | layer | modules |
 //! |---|---|---|
-//! | quadsim | drivers | [`runtime`], [`logtools`] |
-//! | quadsim | edges | [`ros`] (messages, schemas, QoS on the wire), [`record`] (MCAP), [`files`] (reading config and scenario files) |
+//! | quadsim | drivers | [`runtime`] (the node's session and clock modes, offline runs, the sinks), [`logtools`] |
+//! | quadsim | edges | [`dds`] (the DDS thread and its link with the loop), [`record`] (MCAP), [`ros`] (CDR, schemas, topics, QoS on the wire), [`files`] (reading config and scenario files), [`os`] (clocks and scheduling) |
+//! | quadsim-core | the tick engine | [`engine`], [`convert`] (outputs → messages) |
 //! | quadsim-core | text in, checked values out | [`config`], [`scenario`], [`keypath`], `qos` (re-exported as [`ros::qos`]) |
 //! | quadsim-core | simulator | [`sim`] |
 //! | quadsim-core | pure core | [`dynamics`], [`mixer`], [`control`], [`sensors`], [`command`], [`failsafe`], [`time`] |
