@@ -175,6 +175,54 @@ pub fn run(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::Config;
+    use crate::dds::link::{link, Reply, Request};
+
+    #[test]
+    fn lockstep_runs_the_ticks_each_step_request_asks_for_and_replies_with_the_tick() {
+        let config = Config {
+            clock: ClockMode::Lockstep,
+            ..Config::default()
+        };
+        let (loop_end, dds) = link(64, 16);
+        let stop = std::sync::Arc::new(AtomicBool::new(false));
+        let looper = {
+            let (stop, config) = (stop.clone(), config.clone());
+            std::thread::spawn(move || {
+                let mut s = Session::new(&config, loop_end, None, 0, "/quadsim".into());
+                let rt = config.realtime.clone();
+                let setup = prepare(ClockMode::Lockstep, &rt, None);
+                run(ClockMode::Lockstep, &mut s, &stop, None, &rt, setup);
+                s.tick()
+            })
+        };
+        // Plays the DDS thread: frames taken (and their boxes handed back) as they come.
+        let mut frames = Vec::new();
+        let mut step = |token: u64, ticks: u32| {
+            dds.requests.send(Request::Step { token, ticks }).unwrap();
+            let reply = dds.replies.recv_timeout(Duration::from_secs(5)).unwrap();
+            while let Some(f) = dds.outgoing.pop() {
+                frames.push(f.cdr.clock.is_some());
+                dds.spare.push(f).unwrap();
+            }
+            reply
+        };
+        let done = |token, tick| Reply::Step {
+            token,
+            success: true,
+            tick,
+        };
+        assert_eq!(step(1, 5), done(1, 5));
+        assert_eq!(step(2, 3), done(2, 8));
+        // Nothing runs between requests.
+        std::thread::sleep(Duration::from_millis(50));
+        assert_eq!(step(3, 0), done(3, 8));
+        stop.store(true, Ordering::Relaxed);
+        assert_eq!(looper.join().unwrap(), 8);
+        // Tick 0 and the 8 stepped, each with its /clock.
+        assert_eq!(frames.len(), 9);
+        assert!(frames.iter().all(|c| *c));
+    }
 
     fn rt(priority: u32) -> RealtimeParams {
         RealtimeParams {
