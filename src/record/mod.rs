@@ -5,12 +5,16 @@
 mod reader;
 mod salvage;
 mod session;
+mod stream;
+mod summary;
 mod thread;
 mod writer;
 
-pub use reader::{records, ReadError, Records, MAX_RECORD_LEN};
+pub use reader::{records, records_from, ReadError, Records, MAX_RECORD_LEN};
 pub use salvage::{salvage, SalvageReport};
 pub use session::{Dropped, Extras, SessionLog};
+pub use stream::{ChannelInfo, Message, Messages, Recording};
+pub use summary::{read_summary, Summary};
 pub use thread::{Batch, RecorderThread, RecorderWatch, WriterGone};
 pub use writer::{ChannelId, RecordError, RecordStats, Recorder};
 

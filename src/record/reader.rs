@@ -14,10 +14,14 @@
 //! [`MAX_RECORD_LEN`] as its limit. The iterator ends after its first error. A chunk cut short at
 //! the end of a file is lost whole (quadsim writes each chunk in one piece, so a killed file ends
 //! between chunks).
+//!
+//! The records stream from any [`Read`] ([`records_from`]): what is resident is one record (a
+//! chunk, compressed, and its records decompressed), never the file.
 
 use mcap::records::{op, Record};
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use mcap::McapError;
+use std::io::{Cursor, Read};
 
 /// The longest record accepted inside a chunk [bytes]. quadsim writes none over a few KiB
 /// (messages, its config); rosbag2 images or point clouds stay well under this.
@@ -26,14 +30,21 @@ pub const MAX_RECORD_LEN: usize = 64 << 20;
 /// The records of the MCAP in `bytes`; see the module doc. A record too long for the file (or,
 /// inside a chunk, for [`MAX_RECORD_LEN`]) is an error, [`McapError::RecordTooLarge`],
 /// that names its opcode and length.
-pub fn records(bytes: &[u8]) -> Records<'_> {
+pub fn records(bytes: &[u8]) -> Records<&[u8]> {
+    records_from(bytes, bytes.len() as u64)
+}
+
+/// The records of the MCAP streamed from `file`, which holds `len` bytes (its length: no record
+/// may be longer, and no more is read); otherwise as [`records`].
+pub fn records_from<R: Read>(file: R, len: u64) -> Records<R> {
     let options = LinearReaderOptions::default()
         .with_skip_end_magic(true)
         .with_emit_chunks(true)
-        .with_record_length_limit(bytes.len());
+        .with_record_length_limit(usize::try_from(len).unwrap_or(usize::MAX));
     Records {
-        file: Feed::new(bytes, options),
+        file: Feed::new(file, len, options),
         chunk: None,
+        chunks: 0,
         done: false,
     }
 }
@@ -43,6 +54,8 @@ pub fn records(bytes: &[u8]) -> Records<'_> {
 pub enum ReadError {
     #[error("{0}")]
     Mcap(#[from] McapError),
+    #[error("{0}")]
+    Io(#[from] std::io::Error),
     #[error(
         "record with opcode {opcode:02x}: the length field at byte {at} says {len} bytes, past \
          the end of the record ({body} bytes)"
@@ -55,43 +68,61 @@ pub enum ReadError {
     },
 }
 
-/// The iterator of [`records`].
-pub struct Records<'a> {
-    file: Feed<&'a [u8]>,
+/// The iterator of [`records`] and [`records_from`].
+pub struct Records<R> {
+    file: Feed<R>,
     /// The records of the chunk being read.
-    chunk: Option<Feed<Vec<u8>>>,
+    chunk: Option<Feed<Cursor<Vec<u8>>>>,
+    /// Chunks entered so far.
+    chunks: u64,
     done: bool,
 }
 
-/// A sans-io reader and the bytes it reads.
-struct Feed<B> {
-    bytes: B,
-    pos: usize,
+impl<R> Records<R> {
+    /// The chunk the last record came from: its number in the file (from 1), or `None` for a
+    /// record outside any chunk.
+    pub fn chunk(&self) -> Option<u64> {
+        self.chunk.as_ref().map(|_| self.chunks)
+    }
+}
+
+/// A sans-io reader and the source it reads.
+pub(super) struct Feed<R> {
+    src: R,
+    /// Bytes the source may still give.
+    left: u64,
     reader: LinearReader,
 }
 
-impl<B: AsRef<[u8]>> Feed<B> {
-    fn new(bytes: B, options: LinearReaderOptions) -> Self {
+impl<R: Read> Feed<R> {
+    pub(super) fn new(src: R, len: u64, options: LinearReaderOptions) -> Self {
         Feed {
-            bytes,
-            pos: 0,
+            src,
+            left: len,
             reader: LinearReader::new_with_options(options),
         }
     }
 
     /// `f(opcode, body)` of the next record, or `None` at the end of the bytes.
-    fn next<T>(
+    pub(super) fn next<T>(
         &mut self,
         f: impl FnOnce(u8, &[u8]) -> Result<T, ReadError>,
     ) -> Option<Result<T, ReadError>> {
         while let Some(event) = self.reader.next_event() {
             match event {
                 Ok(LinearReadEvent::ReadRequest(need)) => {
-                    let rest = &self.bytes.as_ref()[self.pos..];
-                    let n = need.min(rest.len());
-                    self.reader.insert(n).copy_from_slice(&rest[..n]);
-                    self.reader.notify_read(n);
-                    self.pos += n;
+                    // Never more room than the source has left: a length field may lie.
+                    let n = need.min(usize::try_from(self.left).unwrap_or(usize::MAX));
+                    let buf = self.reader.insert(n);
+                    let got = loop {
+                        match self.src.read(buf) {
+                            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                            Err(e) => return Some(Err(e.into())),
+                            Ok(got) => break got,
+                        }
+                    };
+                    self.reader.notify_read(got);
+                    self.left -= got as u64;
                 }
                 Ok(LinearReadEvent::Record { data, opcode }) => return Some(f(opcode, data)),
                 Err(e) => return Some(Err(e.into())),
@@ -101,7 +132,7 @@ impl<B: AsRef<[u8]>> Feed<B> {
     }
 }
 
-fn parse(opcode: u8, body: &[u8]) -> Result<Record<'static>, ReadError> {
+pub(super) fn parse(opcode: u8, body: &[u8]) -> Result<Record<'static>, ReadError> {
     check_lengths(opcode, body)?;
     Ok(mcap::parse_record(opcode, body).map(Record::into_owned)?)
 }
@@ -199,7 +230,7 @@ fn check_lengths(opcode: u8, body: &[u8]) -> Result<(), ReadError> {
 
 /// A reader over the records of the chunk record `body`: the chunk alone, its header and
 /// `compressed_size` bytes of records, none of what follows.
-fn chunk_records(body: &[u8]) -> Result<Feed<Vec<u8>>, ReadError> {
+pub(super) fn chunk_records(body: &[u8]) -> Result<Feed<Cursor<Vec<u8>>>, ReadError> {
     check_lengths(op::CHUNK, body)?;
     let Record::Chunk { header, data } = mcap::parse_record(op::CHUNK, body)? else {
         unreachable!("a chunk record parses as a chunk");
@@ -214,15 +245,16 @@ fn chunk_records(body: &[u8]) -> Result<Feed<Vec<u8>>, ReadError> {
         .with_skip_start_magic(true)
         .with_skip_end_magic(true)
         .with_record_length_limit(MAX_RECORD_LEN);
-    Ok(Feed::new(stream, options))
+    let len = stream.len() as u64;
+    Ok(Feed::new(Cursor::new(stream), len, options))
 }
 
 enum Next {
     Record(Record<'static>),
-    Chunk(Feed<Vec<u8>>),
+    Chunk(Feed<Cursor<Vec<u8>>>),
 }
 
-impl Iterator for Records<'_> {
+impl<R: Read> Iterator for Records<R> {
     type Item = Result<Record<'static>, ReadError>;
 
     fn next(&mut self) -> Option<Self::Item> {
@@ -246,7 +278,10 @@ impl Iterator for Records<'_> {
             };
             match next {
                 Ok(Next::Record(r)) => return Some(Ok(r)),
-                Ok(Next::Chunk(c)) => self.chunk = Some(c),
+                Ok(Next::Chunk(c)) => {
+                    self.chunk = Some(c);
+                    self.chunks += 1;
+                }
                 Err(e) => {
                     self.done = true;
                     return Some(Err(e));
