@@ -2,17 +2,28 @@
 
 use anyhow::{Context, Result};
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::{BufReader, BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+/// The whole file (for resim, which does not stream yet).
 fn read(file: &Path) -> Result<Vec<u8>> {
     std::fs::read(file).with_context(|| format!("cannot read {}", file.display()))
 }
 
+/// The file opened for streaming, and its length.
+fn open(file: &Path) -> Result<(BufReader<File>, u64)> {
+    let f = File::open(file).with_context(|| format!("cannot read {}", file.display()))?;
+    let len = f
+        .metadata()
+        .with_context(|| format!("cannot read {}", file.display()))?
+        .len();
+    Ok((BufReader::new(f), len))
+}
+
 pub fn info(file: &Path) -> Result<ExitCode> {
-    let data = read(file)?;
-    let info = quadsim::logtools::info::LogInfo::read(&data)
+    let (f, len) = open(file)?;
+    let info = quadsim::logtools::info::LogInfo::read_from(f, len)
         .with_context(|| file.display().to_string())?;
     // A closed pipe (`quadsim info f | head`) is not an error worth a panic.
     let _ = write!(
@@ -34,7 +45,7 @@ pub fn replay(
         rate.is_finite() && rate > 0.0,
         "--rate must be a positive number (got {rate})"
     );
-    let data = read(file)?;
+    let (f, _) = open(file)?;
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(sig, stop.clone())?;
@@ -46,7 +57,7 @@ pub fn replay(
         clock,
         domain_id: quadsim::ros::node::domain_from_env()?,
     };
-    let r = quadsim::logtools::replay::replay(&data, &opts, &stop)
+    let r = quadsim::logtools::replay::replay(f, &opts, &stop)
         .with_context(|| file.display().to_string())?;
     println!(
         "replay: {} messages published ({} errors) in {} pass(es); lateness p99 {:.1} us, max {:.1} us",
@@ -65,8 +76,8 @@ pub fn plot(file: &Path, output: &Path, size: &str, csv: Option<&PathBuf>) -> Re
         .split_once('x')
         .and_then(|(w, h)| Some((w.parse::<usize>().ok()?, h.parse::<usize>().ok()?)))
         .with_context(|| format!("--size must be WIDTHxHEIGHT, e.g. 900x800 (got {size:?})"))?;
-    let data = read(file)?;
-    let rows = plot::rows(&data, &quadsim::ros::topics::Topics::default())
+    let (f, len) = open(file)?;
+    let rows = plot::rows_from(f, len, &quadsim::ros::topics::Topics::default())
         .with_context(|| file.display().to_string())?;
     std::fs::write(output, plot::figure(&rows, w, h)?)
         .with_context(|| format!("cannot write {}", output.display()))?;
@@ -113,13 +124,13 @@ pub fn resim(file: &Path) -> Result<ExitCode> {
 }
 
 pub fn salvage(input: &Path, output: &Path) -> Result<()> {
-    let data = read(input)?;
+    let (f, len) = open(input)?;
     if input.canonicalize().ok() == output.canonicalize().ok() {
         anyhow::bail!("salvage writes a new file: OUTPUT must differ from INPUT");
     }
     let out =
         File::create(output).with_context(|| format!("cannot create {}", output.display()))?;
-    let (w, report) = quadsim::record::salvage(&data, BufWriter::new(out))?;
+    let (w, report) = quadsim::record::salvage_from(f, len, BufWriter::new(out))?;
     w.into_inner()
         .map_err(|e| e.into_error())
         .and_then(|f| f.sync_all())

@@ -1,10 +1,12 @@
 //! `quadsim info FILE`: topics, types, counts, rates, duration, the recorded config, timing
 //! statistics and failsafe events. One linear pass over the records, so it reads finalized files
-//! and files cut short (before or after `quadsim salvage`) alike.
+//! and files cut short (before or after `quadsim salvage`) alike; the pass streams from the file
+//! ([`LogInfo::read_from`]), one chunk resident at a time.
 
 use mcap::records::Record;
 use std::collections::BTreeMap;
 use std::fmt;
+use std::io::Read;
 
 #[derive(Debug, thiserror::Error)]
 pub enum LogError {
@@ -50,12 +52,18 @@ pub struct LogInfo {
 }
 
 impl LogInfo {
+    /// What the recording in `bytes` holds.
     pub fn read(bytes: &[u8]) -> Result<LogInfo, LogError> {
+        LogInfo::read_from(bytes, bytes.len() as u64)
+    }
+
+    /// What the recording streamed from `file` (`len` bytes long) holds.
+    pub fn read_from<R: Read>(file: R, len: u64) -> Result<LogInfo, LogError> {
         let mut info = LogInfo::default();
         let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
         let mut slot: BTreeMap<u16, usize> = BTreeMap::new();
         let mut in_data = true;
-        for (i, rec) in crate::record::records(bytes).enumerate() {
+        for (i, rec) in crate::record::records_from(file, len).enumerate() {
             let rec = match rec {
                 Ok(r) => r,
                 Err(e) if i == 0 => return Err(LogError::NotMcap(e.to_string())),

@@ -5,6 +5,7 @@
 use mcap::records::Record;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
+use std::io::Read;
 
 use super::canvas::{Canvas, Rgb, BLACK, GRID, SERIES};
 use crate::ros::msgs::{from_cdr, Odometry, PoseStamped, TwistStamped};
@@ -49,11 +50,17 @@ pub fn euler(q: [f64; 4]) -> [f64; 3] {
 
 /// The plotted columns at every stamp that has a pose, a twist and an odometry message.
 pub fn rows(bytes: &[u8], topics: &Topics) -> Result<Vec<Row>, PlotError> {
+    rows_from(bytes, bytes.len() as u64, topics)
+}
+
+/// [`rows`] of the recording streamed from `file` (`len` bytes long): the records pass one
+/// chunk at a time; what is kept is the three topics' plotted fields.
+pub fn rows_from<R: Read>(file: R, len: u64, topics: &Topics) -> Result<Vec<Row>, PlotError> {
     let mut ch: BTreeMap<u16, u8> = BTreeMap::new();
     let mut poses = BTreeMap::new();
     let mut twists = BTreeMap::new();
     let mut odoms = BTreeMap::new();
-    for (i, r) in crate::record::records(bytes).enumerate() {
+    for (i, r) in crate::record::records_from(file, len).enumerate() {
         match r {
             Err(e) if i == 0 => return Err(PlotError::NotMcap(e.to_string())),
             Ok(Record::Channel(c)) => {

@@ -1,19 +1,24 @@
 //! `quadsim replay FILE`: republishes a recording's topics over DDS with their recorded timing,
 //! like `ros2 bag play`. Messages go out as recorded (their CDR bytes untouched), paced by
-//! absolute deadlines on the monotonic clock: message i at `start + (log_time_i − t0) / rate`.
+//! absolute deadlines on the monotonic clock: message i at `start + (log_time_i − t0) / rate`,
+//! the node's pacing rule ([`crate::runtime::pacing::Playback`], [`os::sleep_until`]). The file
+//! streams through [`Recording::messages`] in log-time order, one chunk resident at a time; each
+//! pass of `repeat` reads it again.
 
-use mcap::records::Record;
 use ros2_client::{
     Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, Publisher,
 };
 use serde::ser::SerializeTuple;
 use std::collections::BTreeMap;
+use std::io::{Read, Seek};
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use crate::record::{ReadError, Recording};
 use crate::ros::msgs::{Clock, Time};
 use crate::ros::node::{dds, profile, split_name, NodeError, WriterFlow};
 use crate::ros::qos::{Durability, Qos, Reliability};
 use crate::runtime::os;
+use crate::runtime::pacing::Playback;
 use crate::time::SimTime;
 
 /// A recorded message body, published as is: serializes to exactly its bytes.
@@ -96,54 +101,49 @@ fn qos_of(metadata: &BTreeMap<String, String>) -> Qos {
     }
 }
 
-/// (channel id, log_time, body without its 4-byte encapsulation header), by log_time.
-type Messages = Vec<(u16, u64, Vec<u8>)>;
-
-fn read(bytes: &[u8], only: &[String]) -> Result<(BTreeMap<u16, Channel>, Messages), ReplayError> {
-    let mut schemas = BTreeMap::new();
-    let mut channels = BTreeMap::new();
-    let mut msgs: Messages = Vec::new();
-    for (i, r) in crate::record::records(bytes).enumerate() {
-        match r {
-            Err(e) if i == 0 => return Err(ReplayError::NotMcap(e.to_string())),
-            Ok(Record::Schema { header, .. }) => {
-                schemas.insert(header.id, header.name);
-            }
-            Ok(Record::Channel(c)) if only.is_empty() || only.contains(&c.topic) => {
-                if let Some(t) = schemas.get(&c.schema_id) {
-                    channels.insert(
-                        c.id,
-                        Channel {
-                            topic: c.topic.clone(),
-                            type_name: t.clone(),
-                            qos: qos_of(&c.metadata),
-                        },
-                    );
-                }
-            }
-            Ok(Record::Message { header, data }) if data.len() >= 4 => {
-                if channels.contains_key(&header.channel_id) {
-                    msgs.push((header.channel_id, header.log_time, data[4..].to_vec()));
-                }
-            }
-            Ok(Record::DataEnd(_)) | Err(_) => break,
-            Ok(_) => {}
-        }
-    }
-    msgs.sort_by_key(|m| m.1);
-    if msgs.is_empty() {
-        return Err(ReplayError::Empty(only.to_vec()));
-    }
-    Ok((channels, msgs))
+fn not_mcap(e: ReadError) -> ReplayError {
+    ReplayError::NotMcap(e.to_string())
 }
 
-/// Replays `bytes` until done (or, with `repeat`, until `stop`).
-pub fn replay(
-    bytes: &[u8],
+/// The channels to replay (those of `only`, or all, with a known type) and the log time of the
+/// first message on one of them.
+fn channels<R: Read + Seek>(
+    rec: &mut Recording<R>,
+    only: &[String],
+) -> Result<(BTreeMap<u16, Channel>, u64), ReplayError> {
+    let channels: BTreeMap<u16, Channel> = rec
+        .channels()
+        .map_err(not_mcap)?
+        .into_values()
+        .filter(|c| !c.type_name.is_empty() && (only.is_empty() || only.contains(&c.topic)))
+        .map(|c| {
+            let ch = Channel {
+                topic: c.topic.clone(),
+                type_name: c.type_name.clone(),
+                qos: qos_of(&c.metadata),
+            };
+            (c.id, ch)
+        })
+        .collect();
+    let first = rec
+        .messages()
+        .map_err(not_mcap)?
+        .map_while(Result::ok)
+        .find(|m| m.data.len() >= 4 && channels.contains_key(&m.header.channel_id));
+    match first {
+        Some(m) => Ok((channels, m.header.log_time)),
+        None => Err(ReplayError::Empty(only.to_vec())),
+    }
+}
+
+/// Replays the recording in `file` until done (or, with `repeat`, until `stop`).
+pub fn replay<R: Read + Seek>(
+    file: R,
     opts: &ReplayOptions,
     stop: &AtomicBool,
 ) -> Result<ReplayReport, ReplayError> {
-    let (channels, msgs) = read(bytes, &opts.topics)?;
+    let mut rec = Recording::open(file).map_err(not_mcap)?;
+    let (channels, t0) = channels(&mut rec, &opts.topics)?;
     let ctx = Context::with_options(ContextOptions::new().domain_id(opts.domain_id))
         .map_err(dds("context"))?;
     let mut node = ctx
@@ -201,26 +201,36 @@ pub fn replay(
     let _ = os::set_fifo_priority(crate::config::RealtimeParams::default().priority);
     let mut report = ReplayReport::default();
     let mut late = crate::runtime::stats::Histogram::default();
-    let t0 = msgs[0].1;
     let mut last_clock = None;
     'passes: loop {
-        let start = os::monotonic_ns();
-        for (id, t, body) in &msgs {
+        let pace = Playback {
+            start_ns: os::monotonic_ns(),
+            origin_ns: t0,
+            rate: opts.rate,
+        };
+        // A damaged tail ends the pass, as the end of the file does.
+        for m in rec.messages().map_err(not_mcap)?.map_while(Result::ok) {
+            let (id, t) = (m.header.channel_id, m.header.log_time);
+            let Some(publisher) = pubs.get(&id).filter(|_| m.data.len() >= 4) else {
+                continue;
+            };
             if stop.load(Ordering::Relaxed) {
                 break 'passes;
             }
-            let deadline = start + ((t - t0) as f64 / opts.rate) as u64;
+            let deadline = pace.deadline(t);
             os::sleep_until(deadline);
-            late.record(os::monotonic_ns().saturating_sub(deadline));
+            late.record(pace.lateness(t, os::monotonic_ns()));
             if let Some(c) = &clock_pub {
-                if last_clock != Some(*t) {
+                if last_clock != Some(t) {
                     let _ = c.publish(Clock {
-                        clock: Time::from(SimTime::from_nanos(*t)),
+                        clock: Time::from(SimTime::from_nanos(t)),
                     });
-                    last_clock = Some(*t);
+                    last_clock = Some(t);
                 }
             }
-            match pubs[id].publish(RawCdr(body.clone())) {
+            let mut body = m.data;
+            body.drain(..4);
+            match publisher.publish(RawCdr(body)) {
                 Ok(()) => report.published += 1,
                 Err(_) => report.errors += 1,
             }

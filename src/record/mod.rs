@@ -11,7 +11,7 @@ mod thread;
 mod writer;
 
 pub use reader::{records, records_from, ReadError, Records, MAX_RECORD_LEN};
-pub use salvage::{salvage, SalvageReport};
+pub use salvage::{salvage, salvage_from, SalvageReport};
 pub use session::{Dropped, Extras, SessionLog};
 pub use stream::{ChannelInfo, Message, Messages, Recording};
 pub use summary::{read_summary, Summary};

@@ -7,7 +7,7 @@
 use mcap::records::Record;
 use mcap::{Attachment, Compression, WriteOptions};
 use std::borrow::Cow;
-use std::io::{Seek, Write};
+use std::io::{Read, Seek, Write};
 
 use super::writer::McapOut;
 use super::RecordError;
@@ -26,8 +26,18 @@ pub struct SalvageReport {
 
 /// Copies what is readable of `input` into a finalized MCAP written to `out`.
 pub fn salvage<W: Write + Seek>(input: &[u8], out: W) -> Result<(W, SalvageReport), RecordError> {
+    salvage_from(input, input.len() as u64, out)
+}
+
+/// [`salvage`] of the recording streamed from `input` (`len` bytes long), one chunk resident
+/// at a time.
+pub fn salvage_from<R: Read, W: Write + Seek>(
+    input: R,
+    len: u64,
+    out: W,
+) -> Result<(W, SalvageReport), RecordError> {
     let mut report = SalvageReport::default();
-    let mut records = super::records(input);
+    let mut records = super::records_from(input, len);
     let header = match records.next() {
         Some(Ok(Record::Header(h))) => h,
         Some(Err(e)) => return Err(e.into()),
