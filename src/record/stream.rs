@@ -50,7 +50,9 @@ pub struct Recording<R> {
 
 impl<R: Read + Seek> Recording<R> {
     /// Opens the recording in `file`: its header record, and its summary when it has one
-    /// (a summary that does not parse is left unused, as if the file were cut short).
+    /// (a summary that does not parse, or whose indexes point outside the data section or at
+    /// overlapping bytes, is left unused, as if the file were cut short: so no byte of the
+    /// file is read twice through the indexes).
     pub fn open(mut file: R) -> Result<Self, ReadError> {
         let len = file.seek(SeekFrom::End(0))?;
         file.seek(SeekFrom::Start(0))?;
@@ -60,7 +62,7 @@ impl<R: Read + Seek> Recording<R> {
             _ => return Err(mcap::McapError::BadMagic.into()),
         };
         let summary = match read_summary(&mut file, len) {
-            Ok(s) => s,
+            Ok(s) => s.filter(Summary::indexes_are_sound),
             Err(ReadError::Io(e)) => return Err(e.into()),
             Err(_) => None,
         };
@@ -188,6 +190,7 @@ impl<R: Read + Seek> Recording<R> {
             error: None,
             done: false,
             peak: 0,
+            resident: 0,
         })
     }
 
@@ -342,7 +345,13 @@ pub struct Messages<'a, R> {
     /// No more chunks to load.
     done: bool,
     peak: usize,
+    /// Bytes of message data held in the merge.
+    resident: usize,
 }
+
+/// The most message bytes the merge holds for the sake of order [bytes]: past it (chunks
+/// overlapping in time by this much, which quadsim never writes), messages go out as read.
+pub const MERGE_LIMIT: usize = 256 << 20;
 
 impl<R: Read + Seek> Messages<'_, R> {
     /// The most messages held at once so far (about one chunk's worth).
@@ -351,6 +360,7 @@ impl<R: Read + Seek> Messages<'_, R> {
     }
 
     fn push(&mut self, m: Message) {
+        self.resident += m.data.len();
         self.heap.push(Reverse(Pending(m, self.order)));
         self.order += 1;
     }
@@ -359,9 +369,12 @@ impl<R: Read + Seek> Messages<'_, R> {
     fn need_chunk(&self) -> bool {
         match (self.heap.peek(), &self.source) {
             (None, _) => true,
-            (Some(Reverse(p)), Source::Indexed { chunks, .. }) => chunks
-                .front()
-                .is_some_and(|c| c.message_start_time <= p.0.header.log_time),
+            (Some(Reverse(p)), Source::Indexed { chunks, .. }) => {
+                self.resident < MERGE_LIMIT
+                    && chunks
+                        .front()
+                        .is_some_and(|c| c.message_start_time <= p.0.header.log_time)
+            }
             (Some(_), Source::Linear { .. }) => false,
         }
     }
@@ -494,6 +507,7 @@ impl<R: Read + Seek> Iterator for Messages<'_, R> {
                 continue;
             }
             if let Some(Reverse(p)) = self.heap.pop() {
+                self.resident -= p.0.data.len();
                 return Some(Ok(p.0));
             }
             self.done = true;

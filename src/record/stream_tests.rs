@@ -174,3 +174,64 @@ fn garbage_and_empty_files_are_refused() {
     assert!(Recording::open(Cursor::new(&b"not an mcap at all"[..])).is_err());
     assert!(Recording::open(Cursor::new(&b""[..])).is_err());
 }
+
+/// Everything a log tool asks of a recording, on any bytes: errors are fine, panics are not.
+fn read_everything(bytes: &[u8]) -> usize {
+    let Ok(mut rec) = Recording::open(Cursor::new(bytes)) else {
+        return 0;
+    };
+    let _ = rec.channels();
+    let _ = rec.metadata();
+    let _ = rec.attachments();
+    rec.messages().map_or(0, |m| m.count())
+}
+
+#[test]
+fn damaged_summaries_and_cuts_never_panic() {
+    let full = crate::record::pose_recording(300, &[("mode", "sim")], &[("ticks", "299")]);
+    let summary_start = Recording::open(Cursor::new(&full[..]))
+        .unwrap()
+        .summary()
+        .unwrap()
+        .summary_start as usize;
+    for cut in (0..full.len()).step_by(97) {
+        read_everything(&full[..cut]);
+    }
+    // Every byte of the summary section and footer, flipped in turn.
+    for at in summary_start..full.len() {
+        for flip in [0x01, 0x80, 0xff] {
+            let mut bytes = full.clone();
+            bytes[at] ^= flip;
+            read_everything(&bytes);
+        }
+    }
+    // The fuzz seeds and the inputs that once broke the tools.
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dirs = [
+        "fuzz/seeds/mcap",
+        "tests/data/fuzz/mcap_info",
+        "tests/data/fuzz/mcap_resim",
+    ];
+    let mut n = 0;
+    for d in dirs {
+        for f in std::fs::read_dir(root.join(d)).unwrap() {
+            read_everything(&std::fs::read(f.unwrap().path()).unwrap());
+            n += 1;
+        }
+    }
+    assert!(n >= 10, "{n} inputs");
+}
+
+#[test]
+fn indexes_pointing_at_the_same_bytes_leave_the_summary_unused() {
+    let bytes = chunked(&[&[0, 1], &[2, 3]]);
+    let rec = Recording::open(Cursor::new(&bytes[..])).unwrap();
+    let mut s = rec.summary().unwrap().clone();
+    assert!(s.indexes_are_sound());
+    let first = s.chunk_indexes[0].clone();
+    s.chunk_indexes.push(first);
+    assert!(!s.indexes_are_sound(), "the same chunk twice");
+    s.chunk_indexes.pop();
+    s.chunk_indexes[1].chunk_length = u64::MAX;
+    assert!(!s.indexes_are_sound(), "past the data section");
+}

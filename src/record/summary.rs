@@ -33,6 +33,27 @@ pub struct Summary {
     pub summary_start: u64,
 }
 
+impl Summary {
+    /// Whether every chunk, metadata and attachment index points inside the data section
+    /// (after the start magic, before `summary_start`) and no two at overlapping bytes.
+    pub fn indexes_are_sound(&self) -> bool {
+        let mut ranges: Vec<(u64, u64)> = (self.chunk_indexes.iter())
+            .map(|c| (c.chunk_start_offset, c.chunk_length))
+            .chain(self.metadata_indexes.iter().map(|m| (m.offset, m.length)))
+            .chain(self.attachment_indexes.iter().map(|a| (a.offset, a.length)))
+            .collect();
+        ranges.sort_unstable();
+        let mut free_from = MAGIC.len() as u64;
+        for (offset, length) in ranges {
+            match offset.checked_add(length) {
+                Some(end) if offset >= free_from && end <= self.summary_start => free_from = end,
+                _ => return false,
+            }
+        }
+        true
+    }
+}
+
 /// The summary of the `len`-byte recording in `file`, or `None` when it has no footer or an
 /// empty summary (a file cut short, or written without one).
 pub fn read_summary<R: Read + Seek>(file: &mut R, len: u64) -> Result<Option<Summary>, ReadError> {
