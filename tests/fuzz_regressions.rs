@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 
 use quadsim::logtools::info::LogInfo;
 use quadsim::logtools::resim::{resim, ResimError};
+use quadsim::record::Recording;
 
 fn dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/fuzz")
@@ -28,6 +29,16 @@ fn run_target(target: &str, data: &[u8]) {
         "mcap_resim" => {
             let _ = resim(data);
         }
+        "mcap_stream" => {
+            if let Ok(mut rec) = Recording::open(std::io::Cursor::new(data)) {
+                let _ = rec.channels();
+                let _ = rec.metadata();
+                let _ = rec.attachments();
+                if let Ok(messages) = rec.messages() {
+                    messages.for_each(drop);
+                }
+            }
+        }
         other => panic!("tests/data/fuzz/{other}: add that target's harness to run_target"),
     }
 }
@@ -42,9 +53,10 @@ fn every_committed_input_runs_clean() {
             let f = f.unwrap().path();
             let data = std::fs::read(&f).unwrap();
             if name.starts_with("mcap_") {
-                // An MCAP input goes through both MCAP tools.
+                // An MCAP input goes through every MCAP reader.
                 run_target("mcap_info", &data);
                 run_target("mcap_resim", &data);
+                run_target("mcap_stream", &data);
             } else {
                 run_target(&name, &data);
             }
@@ -142,4 +154,13 @@ fn info_rejects_header_string_length_of_2_7_gb() {
     );
     let e = resim(&data).unwrap_err().to_string();
     assert!(e.contains("says 2728525938 bytes"), "{e}");
+}
+
+#[test]
+fn stream_reads_a_chunk_record_in_the_summary_section_without_underflow() {
+    // mcap_stream: a summary section holding an uncompressed chunk whose record runs past its
+    // compressed_size; read by mcap's own chunk handling, its count of bytes left underflowed
+    // (a panic where overflow checks are on). The summary reader now takes chunks whole.
+    let data = input("mcap_stream", "chunk_record_in_summary_section");
+    run_target("mcap_stream", &data);
 }

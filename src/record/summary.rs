@@ -81,9 +81,12 @@ pub fn read_summary<R: Read + Seek>(file: &mut R, len: u64) -> Result<Option<Sum
     }
     file.seek(SeekFrom::Start(start))?;
     let section = footer_at - start;
+    // Chunks emitted whole (a summary holds none; a damaged one may): the reader's own chunk
+    // handling is the one that underflows (see super::reader).
     let options = LinearReaderOptions::default()
         .with_skip_start_magic(true)
         .with_skip_end_magic(true)
+        .with_emit_chunks(true)
         .with_record_length_limit(usize::try_from(section).unwrap_or(usize::MAX));
     let mut feed = Feed::new(file.take(section), section, options);
     let mut s = Summary {
