@@ -276,4 +276,22 @@ mod tests {
         to_cdr(&RawCdr(a[4..].to_vec()), &mut b);
         assert_eq!(a, b);
     }
+
+    #[test]
+    fn channels_to_replay_and_the_first_log_time_come_from_the_stream() {
+        let bytes = crate::record::pose_recording(250, &[("mode", "sim")], &[]);
+        let cut = &bytes[..bytes.len() / 2];
+        for b in [&bytes[..], cut] {
+            let mut rec = Recording::open(std::io::Cursor::new(b)).unwrap();
+            let (chs, t0) = channels(&mut rec, &[]).unwrap();
+            assert_eq!(t0, 0);
+            let c = &chs[&1];
+            assert_eq!(
+                (c.topic.as_str(), c.type_name.as_str()),
+                ("/quad/pose", "geometry_msgs/msg/PoseStamped")
+            );
+            let e = channels(&mut rec, &["/nope".into()]).map(|_| ());
+            assert!(matches!(e, Err(ReplayError::Empty(_))), "{e:?}");
+        }
+    }
 }
