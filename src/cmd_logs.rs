@@ -7,10 +7,6 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// The whole file (for resim, which does not stream yet).
-fn read(file: &Path) -> Result<Vec<u8>> {
-    std::fs::read(file).with_context(|| format!("cannot read {}", file.display()))
-}
-
 /// The file opened for streaming, and its length.
 fn open(file: &Path) -> Result<(BufReader<File>, u64)> {
     let f = File::open(file).with_context(|| format!("cannot read {}", file.display()))?;
@@ -94,8 +90,8 @@ pub fn plot(file: &Path, output: &Path, size: &str, csv: Option<&PathBuf>) -> Re
 }
 
 pub fn resim(file: &Path) -> Result<ExitCode> {
-    let data = read(file)?;
-    let r = quadsim::logtools::resim::resim(&data).with_context(|| file.display().to_string())?;
+    let (f, _) = open(file)?;
+    let r = quadsim::logtools::resim::resim_from(f).with_context(|| file.display().to_string())?;
     if let Some(c) = &r.command_divergence {
         println!(
             "resim: DIVERGED from the scenario at tick {} on {} command {} field {}: recorded {} vs scenario {}",

@@ -6,4 +6,5 @@ pub mod info;
 pub mod plot;
 #[cfg(feature = "dds")]
 pub mod replay;
+mod rerun;
 pub mod resim;

@@ -10,18 +10,19 @@
 //! `quadsim sim` records them, and the first that differs is reported by tick and field.
 
 use std::collections::{BTreeMap, BTreeSet};
+use std::io::{Cursor, Read, Seek};
 
-use mcap::records::Record;
+use mcap::records::{Metadata, Record};
 
+use super::rerun::Rerun;
 use crate::command::Mode;
 use crate::config::Config;
-use crate::engine::{Engine, EngineSpec, Inputs, Tick, VehicleCommand, VehicleSpec};
-use crate::record::RecordError;
-use crate::ros::encoded::Encoded;
+use crate::engine::{EngineSpec, VehicleSpec};
+use crate::record::{RecordError, Recording};
 use crate::ros::msgs::{self, from_cdr, to_cdr, Imu, Odometry, PoseStamped, TwistStamped};
 use crate::ros::topics::{Topic, Topics};
 use crate::runtime::offline;
-use crate::runtime::sink::{Collected, Collector, Frame, Sink};
+use crate::runtime::sink::Collected;
 use crate::scenario::Scenario;
 use crate::time::SimTime;
 
@@ -78,70 +79,6 @@ impl ResimReport {
     pub fn diverged(&self) -> bool {
         self.divergence.is_some() || self.command_divergence.is_some()
     }
-}
-
-/// (topic, log_time, data) of the four state topics, in file order.
-type Stream = Vec<Collected>;
-
-struct Recording {
-    meta: BTreeMap<String, String>,
-    stats: BTreeMap<String, String>,
-    state: Stream,
-    /// (log_time, data) of /…/cmd.
-    commands: Vec<(u64, Vec<u8>)>,
-}
-
-fn read(bytes: &[u8], topics: &Topics) -> Result<Recording, ResimError> {
-    let mut channels: BTreeMap<u16, Option<Topic>> = BTreeMap::new();
-    let mut cmd_channel = None;
-    let mut rec = Recording {
-        meta: BTreeMap::new(),
-        stats: BTreeMap::new(),
-        state: Vec::new(),
-        commands: Vec::new(),
-    };
-    let mut damage = None;
-    for r in crate::record::records(bytes) {
-        match r {
-            Ok(Record::Channel(c)) => {
-                if c.topic == topics.cmd {
-                    cmd_channel = Some(c.id);
-                }
-                let state = topics.topic(&c.topic).filter(|t| Topic::STATE.contains(t));
-                channels.insert(c.id, state);
-            }
-            Ok(Record::Message { header, data }) => {
-                if Some(header.channel_id) == cmd_channel {
-                    rec.commands.push((header.log_time, data.into_owned()));
-                } else if let Some(Some(i)) = channels.get(&header.channel_id) {
-                    rec.state.push((*i, header.log_time, data.into_owned()));
-                }
-            }
-            Ok(Record::Metadata(m)) if m.name == "quadsim" => rec.meta = m.metadata,
-            Ok(Record::Metadata(m)) if m.name == "quadsim.stats" => rec.stats = m.metadata,
-            Ok(Record::DataEnd(_)) => break,
-            // A damaged tail ends the recording there, as for a file cut short.
-            Err(e) => {
-                damage = Some(e);
-                break;
-            }
-            Ok(_) => {}
-        }
-    }
-    if rec.meta.is_empty() {
-        return Err(ResimError::NotQuadsim(match damage {
-            None => "no `quadsim` metadata record".into(),
-            Some(e) => format!("no `quadsim` metadata record before the damage ({e})"),
-        }));
-    }
-    Ok(rec)
-}
-
-fn meta<'a>(rec: &'a Recording, key: &str) -> Result<&'a str, ResimError> {
-    rec.meta
-        .get(key)
-        .map(String::as_str)
-        .ok_or_else(|| ResimError::NotQuadsim(format!("metadata `quadsim` lacks `{key}`")))
 }
 
 /// The fields of a state message, flattened, with their values as `{:?}` prints them (shortest
@@ -245,45 +182,43 @@ fn first_difference(
         })
 }
 
-fn compare(
-    recorded: &Stream,
-    resim: &Stream,
-    topics: &Topics,
-    tick_of: impl Fn(u64) -> u64,
-) -> (u64, Option<Divergence>) {
-    let mut compared = 0;
-    for (a, b) in recorded.iter().zip(resim) {
-        if a == b {
-            compared += 1;
-            continue;
+/// The positional comparison of the recorded state stream with the re-run's, one pair at a
+/// time, up to the first difference.
+struct Comparison<'a> {
+    topics: &'a Topics,
+    compared: u64,
+    divergence: Option<Divergence>,
+}
+
+impl Comparison<'_> {
+    /// Compares the next recorded message `a` with the re-run's `b` (`None`: it has no more).
+    fn check(&mut self, a: &Collected, b: Option<&Collected>, tick_of: impl Fn(u64) -> u64) {
+        if self.divergence.is_some() {
+            return;
         }
-        let tick = tick_of(a.1.min(b.1));
-        let (field, ra, rb) = first_difference(&fields(a.0, &a.2), &fields(b.0, &b.2), &a.2, &b.2);
-        return (
-            compared,
-            Some(Divergence {
-                tick,
-                topic: topics.name(a.0).to_string(),
-                field,
-                recorded: ra,
-                resimulated: rb,
-            }),
-        );
-    }
-    if recorded.len() > resim.len() {
-        let a = &recorded[resim.len()];
-        return (
-            compared,
-            Some(Divergence {
+        let Some(b) = b else {
+            self.divergence = Some(Divergence {
                 tick: tick_of(a.1),
-                topic: topics.name(a.0).to_string(),
+                topic: self.topics.name(a.0).to_string(),
                 field: "(message)".into(),
                 recorded: "present".into(),
                 resimulated: "missing".into(),
-            }),
-        );
+            });
+            return;
+        };
+        if a == b {
+            self.compared += 1;
+            return;
+        }
+        let (field, ra, rb) = first_difference(&fields(a.0, &a.2), &fields(b.0, &b.2), &a.2, &b.2);
+        self.divergence = Some(Divergence {
+            tick: tick_of(a.1.min(b.1)),
+            topic: self.topics.name(a.0).to_string(),
+            field,
+            recorded: ra,
+            resimulated: rb,
+        });
     }
-    (compared, None)
 }
 
 /// The first of the `recorded` commands that differs from the `scenario`'s (both (log_time,
@@ -345,97 +280,55 @@ fn scenario_commands(scenario: &Scenario, period: u64, total: u64) -> Vec<(u64, 
         .collect()
 }
 
-/// Recorded inputs at their ticks.
-struct Recorded<'a> {
-    /// (tick, CDR) of each command, in order.
-    commands: Vec<(u64, &'a [u8])>,
-    resets: BTreeSet<u64>,
+fn last<'a>(metadata: &'a [Metadata], name: &str) -> Option<&'a BTreeMap<String, String>> {
+    metadata
+        .iter()
+        .rev()
+        .find(|m| m.name == name)
+        .map(|m| &m.metadata)
 }
 
-/// Runs the engine on `recorded` for `ticks` ticks (fewer if it halts) and collects its state
-/// messages as a recording holds them. `at_start`: commands of tick 0 are in force at tick 0
-/// (offline runs) rather than taken by its step (the node). Returns the stream and how many
-/// commands were applied (decoded, and with a mode when `need_mode`).
-fn rerun(
-    spec: EngineSpec,
-    vehicle: VehicleSpec,
-    recorded: &Recorded<'_>,
-    ticks: u64,
-    at_start: bool,
-    need_mode: bool,
-) -> (Stream, u64) {
-    let mut applied = 0;
-    let mut cmds = recorded.commands.iter().peekable();
-    let mut inputs = Inputs::default();
-    let mut due = |k: u64, inputs: &mut Inputs| {
-        inputs.clear();
-        while let Some((_, data)) = cmds.next_if(|(t, _)| *t <= k) {
-            if let Ok(c) = from_cdr::<msgs::Command>(data) {
-                if !need_mode || Mode::from_wire(c.mode).is_some() {
-                    applied += 1;
-                }
-                inputs.commands.push(VehicleCommand { vehicle: 0, msg: c });
-            }
-        }
-    };
-    if at_start {
-        due(0, &mut inputs);
-    }
-    let mut engine = Engine::new(spec, &[vehicle], &inputs);
-    let mut collector = Collector::state();
-    let mut cdr = Encoded::default();
-    let mut collect = |engine: &Engine, c: &mut Collector| {
-        let out = engine.output();
-        cdr.encode(&out, None);
-        c.frame(&Frame {
-            out: &out,
-            stepped: true,
-            publish: false,
-            commands: &[],
-            commands_at: out.stamp,
-            cdr: &cdr,
-        });
-    };
-    collect(&engine, &mut collector);
-    inputs.clear();
-    while engine.tick_index() < ticks {
-        let k = engine.tick_index();
-        if k > 0 || !at_start {
-            due(k, &mut inputs);
-        }
-        if recorded.resets.contains(&k) {
-            inputs.resets.push(0);
-        }
-        // A session that stops on a non-finite state (`on_non_finite: stop`) ends there.
-        if let Tick::Halted { .. } = engine.tick(&inputs) {
-            break;
-        }
-        collect(&engine, &mut collector);
-        inputs.clear();
-    }
-    (collector.messages, applied)
+fn meta<'a>(meta: &'a BTreeMap<String, String>, key: &str) -> Result<&'a str, ResimError> {
+    meta.get(key)
+        .map(String::as_str)
+        .ok_or_else(|| ResimError::NotQuadsim(format!("metadata `quadsim` lacks `{key}`")))
 }
 
 /// Re-simulates the recording in `bytes` and compares.
 pub fn resim(bytes: &[u8]) -> Result<ResimReport, ResimError> {
+    resim_from(Cursor::new(bytes))
+}
+
+/// Re-simulates the recording read from `file` and compares, streaming: the recorded messages
+/// are read once, in file order, each compared with the re-run's as the engine makes it; only
+/// a `sim` recording's commands (its scenario's, a handful) are kept.
+pub fn resim_from<R: Read + Seek>(file: R) -> Result<ResimReport, ResimError> {
+    let mut rec = Recording::open(file)
+        .map_err(|e| ResimError::NotQuadsim(format!("not a readable MCAP: {e}")))?;
+    let metadata = rec
+        .metadata()
+        .map_err(|e| ResimError::NotQuadsim(format!("its metadata does not read: {e}")))?;
+    let Some(quadsim) = last(&metadata, "quadsim") else {
+        // Say where reading stopped, if it did.
+        let damage = rec.records().ok().and_then(|mut r| r.find_map(Result::err));
+        return Err(ResimError::NotQuadsim(match damage {
+            None => "no `quadsim` metadata record".into(),
+            Some(e) => format!("no `quadsim` metadata record before the damage ({e})"),
+        }));
+    };
+    let empty = BTreeMap::new();
+    let stats = last(&metadata, "quadsim.stats").unwrap_or(&empty);
     // Topic names: from the node name in the metadata (`/<ns>/<name>`), else the default.
-    let first = read(bytes, &Topics::default())?;
-    let ns = first
-        .meta
+    let ns = quadsim
         .get("node")
         .and_then(|n| n.rsplit_once('/').map(|(ns, _)| ns.to_string()))
         .unwrap_or_else(|| crate::ros::topics::DEFAULT_NAMESPACE.to_string());
     let topics = Topics::new(&ns);
-    let rec = if ns.trim_matches('/') == crate::ros::topics::DEFAULT_NAMESPACE {
-        first
-    } else {
-        read(bytes, &topics)?
-    };
-    let config =
-        Config::from_yaml(meta(&rec, "config")?).map_err(|e| ResimError::Config(e.to_string()))?;
+    let config = Config::from_yaml(meta(quadsim, "config")?)
+        .map_err(|e| ResimError::Config(e.to_string()))?;
     let period = config.period_ns();
-    let mode = meta(&rec, "mode")?.to_string();
-    let offset: u64 = match rec.meta.get("stamp_offset_ns") {
+    let mode = meta(quadsim, "mode")?.to_string();
+    let offset: u64 = match quadsim.get("stamp_offset_ns") {
         None => 0,
         Some(s) => s.parse().map_err(|_| {
             ResimError::NotQuadsim(format!(
@@ -444,39 +337,18 @@ pub fn resim(bytes: &[u8]) -> Result<ResimReport, ResimError> {
         })?,
     };
     let tick_of = |t: u64| t.saturating_sub(offset) / period;
-    let last_tick = rec.state.iter().map(|s| tick_of(s.1)).max().unwrap_or(0);
-    // The comparison is positional, four state messages a tick from tick 0, so it never needs
-    // more ticks than the recording has messages for, however far a (corrupted) log time
-    // points: re-simulate that many, not `last_tick`.
-    // (offset + end_tick · period is at most the last log time: every stamp below fits.)
-    let end_tick = last_tick.min((rec.state.len() as u64).div_ceil(4));
-
-    let (resimulated, command_divergence, applied);
-    if mode == "sim" {
-        let text = meta(&rec, "scenario")?;
+    let sim = mode == "sim";
+    let (mut rerun, scenario) = if sim {
+        let text = meta(quadsim, "scenario")?;
         let scenario = Scenario::from_yaml(text).map_err(|e| ResimError::Config(e.to_string()))?;
-        let ticks = (scenario.duration.min(SimTime::from_tick(end_tick, period))).ceil_tick(period);
-        // The offline runner applies (and logs) commands in ticks 0 .. max(ticks, 1): later
-        // ones, in a recording cut short, could change nothing.
-        let recorded: Vec<_> = (rec.commands.iter())
-            .filter(|c| tick_of(c.0) < ticks.max(1))
-            .cloned()
-            .collect();
-        let expected = scenario_commands(&scenario, period, ticks);
-        command_divergence = compare_commands(&recorded, &expected, &topics.cmd, tick_of);
         // The inputs are the recorded commands, not the scenario's; the initial state is the
         // scenario's (offline runs start there).
-        let inputs = Recorded {
-            commands: recorded
-                .iter()
-                .map(|c| (tick_of(c.0), c.1.as_slice()))
-                .collect(),
-            resets: BTreeSet::new(),
-        };
         let (spec, vehicle) = offline::engine_spec(&config, &scenario);
-        (resimulated, applied) = rerun(spec, vehicle, &inputs, ticks, true, true);
+        let ticks = scenario.duration.ceil_tick(period);
+        let r = Rerun::new(spec, vehicle, BTreeSet::new(), ticks, true, true);
+        (r, Some(scenario))
     } else {
-        let resets: BTreeSet<u64> = match rec.stats.get("reset_ticks").map(String::as_str) {
+        let resets: BTreeSet<u64> = match stats.get("reset_ticks").map(String::as_str) {
             None | Some("") => BTreeSet::new(),
             Some(s) => s
                 .split(',')
@@ -489,32 +361,86 @@ pub fn resim(bytes: &[u8]) -> Result<ResimReport, ResimError> {
                     ))
                 })?,
         };
-        let inputs = Recorded {
-            commands: (rec.commands.iter())
-                .map(|c| (tick_of(c.0), c.1.as_slice()))
-                .collect(),
-            resets,
-        };
         let spec = EngineSpec::node(&config, offset, "");
         let vehicle = VehicleSpec::single(&config);
-        command_divergence = None;
-        (resimulated, applied) = rerun(spec, vehicle, &inputs, end_tick, false, false);
+        (
+            Rerun::new(spec, vehicle, resets, u64::MAX, false, false),
+            None,
+        )
+    };
+
+    let mut channels: BTreeMap<u16, Topic> = BTreeMap::new();
+    let mut cmp = Comparison {
+        topics: &topics,
+        compared: 0,
+        divergence: None,
+    };
+    // (log_time, data) of a `sim` recording's commands; (count, largest tick) of state messages.
+    let (mut sim_commands, mut states, mut last_tick) = (Vec::new(), 0u64, 0u64);
+    let records = rec
+        .records()
+        .map_err(|e| ResimError::NotQuadsim(format!("not a readable MCAP: {e}")))?;
+    for r in records {
+        match r {
+            Ok(Record::Channel(c)) => {
+                let t = topics.topic(&c.topic);
+                if let Some(t) = t.filter(|t| *t == Topic::Cmd || Topic::STATE.contains(t)) {
+                    channels.insert(c.id, t);
+                }
+            }
+            Ok(Record::Message { header, data }) => match channels.get(&header.channel_id) {
+                Some(Topic::Cmd) => {
+                    rerun.command(tick_of(header.log_time), &data);
+                    if sim {
+                        sim_commands.push((header.log_time, data.into_owned()));
+                    }
+                }
+                Some(&t) => {
+                    states += 1;
+                    last_tick = last_tick.max(tick_of(header.log_time));
+                    if cmp.divergence.is_none() {
+                        let a = (t, header.log_time, data.into_owned());
+                        let b = rerun.next_message();
+                        cmp.check(&a, b.as_ref(), tick_of);
+                    }
+                }
+                None => {}
+            },
+            Ok(Record::DataEnd(_)) => break,
+            // A damaged tail ends the recording there, as for a file cut short.
+            Err(_) => break,
+            Ok(_) => {}
+        }
     }
-    let (messages, divergence) = compare(&rec.state, &resimulated, &topics, tick_of);
+    let (mut command_divergence, mut applied) = (None, rerun.applied);
+    if let Some(scenario) = scenario {
+        // The offline runner applies (and logs) commands in ticks 0 .. max(ticks, 1): later
+        // ones, in a recording cut short, could change nothing.
+        let end_tick = last_tick.min(states.div_ceil(4));
+        let ticks = (scenario.duration.min(SimTime::from_tick(end_tick, period))).ceil_tick(period);
+        sim_commands.retain(|c| tick_of(c.0) < ticks.max(1));
+        let expected = scenario_commands(&scenario, period, ticks);
+        command_divergence = compare_commands(&sim_commands, &expected, &topics.cmd, tick_of);
+        applied = sim_commands
+            .iter()
+            .filter(|(_, d)| {
+                from_cdr::<msgs::Command>(d).is_ok_and(|c| Mode::from_wire(c.mode).is_some())
+            })
+            .count() as u64;
+    }
     Ok(ResimReport {
         mode,
         ticks: last_tick,
-        messages,
+        messages: cmp.compared,
         commands: applied,
         command_divergence,
-        divergence,
+        divergence: cmp.divergence,
     })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::io::Cursor;
 
     fn cdr<T: serde::Serialize>(m: &T) -> Vec<u8> {
         let mut buf = Vec::new();
@@ -619,7 +545,20 @@ mod tests {
     #[test]
     fn an_altered_recording_is_caught_at_the_right_tick() {
         let bytes = offline_recording();
-        let original = read(&bytes, &Topics::default()).unwrap().state;
+        let topics = Topics::default();
+        let mut rec = Recording::open(Cursor::new(&bytes[..])).unwrap();
+        let channels = rec.channels().unwrap();
+        let original: Vec<Collected> = rec
+            .messages()
+            .unwrap()
+            .map(Result::unwrap)
+            .filter_map(|m| {
+                let t = topics.topic(&channels[&m.header.channel_id].topic)?;
+                Topic::STATE
+                    .contains(&t)
+                    .then_some((t, m.header.log_time, m.data))
+            })
+            .collect();
         // One pose changed at tick 1234, by one part in 10¹².
         let mut altered = original.clone();
         let at = altered
@@ -630,8 +569,15 @@ mod tests {
         let was = pose.pose.position.z;
         pose.pose.position.z *= 1.0 + 1e-12;
         altered[at].2 = cdr(&pose);
-        let (n, d) = compare(&altered, &original, &Topics::default(), |t| t / 1_000_000);
-        let d = d.expect("caught");
+        let mut cmp = Comparison {
+            topics: &topics,
+            compared: 0,
+            divergence: None,
+        };
+        for (a, b) in altered.iter().zip(&original) {
+            cmp.check(a, Some(b), |t| t / 1_000_000);
+        }
+        let (n, d) = (cmp.compared, cmp.divergence.expect("caught"));
         assert_eq!(d.tick, 1234);
         assert_eq!(d.topic, "/quad/pose");
         assert_eq!(d.field, "pose.position[2]");

@@ -1,0 +1,144 @@
+//! The engine re-run on a recording's inputs, tick by tick, as the stream of state messages a
+//! recording holds: `resim` pulls the next one as it reads the recorded one, so neither stream
+//! is ever held whole, and nothing goes through a link or a temporary MCAP.
+
+use std::collections::{BTreeSet, VecDeque};
+
+use crate::command::Mode;
+use crate::engine::{Engine, EngineSpec, Inputs, Tick, VehicleCommand, VehicleSpec};
+use crate::ros::encoded::Encoded;
+use crate::ros::msgs::{self, from_cdr};
+use crate::runtime::sink::{Collected, Collector, Frame, Sink};
+
+pub struct Rerun {
+    /// What the engine starts from, until its first message is asked for.
+    start: Option<(EngineSpec, VehicleSpec)>,
+    engine: Option<Engine>,
+    /// Commands of tick 0 are in force at tick 0 (offline runs) rather than taken by its step
+    /// (the node).
+    at_start: bool,
+    /// Only commands with a known mode count as applied (offline runs leave the others out).
+    need_mode: bool,
+    /// The last tick to run to.
+    last_tick: u64,
+    resets: BTreeSet<u64>,
+    /// Recorded commands not yet due: (tick, command).
+    pending: VecDeque<(u64, msgs::Command)>,
+    inputs: Inputs,
+    cdr: Encoded,
+    collector: Collector,
+    out: VecDeque<Collected>,
+    halted: bool,
+    /// Recorded commands the engine took so far.
+    pub applied: u64,
+}
+
+impl Rerun {
+    pub fn new(
+        spec: EngineSpec,
+        vehicle: VehicleSpec,
+        resets: BTreeSet<u64>,
+        last_tick: u64,
+        at_start: bool,
+        need_mode: bool,
+    ) -> Self {
+        Rerun {
+            start: Some((spec, vehicle)),
+            engine: None,
+            at_start,
+            need_mode,
+            last_tick,
+            resets,
+            pending: VecDeque::new(),
+            inputs: Inputs::default(),
+            cdr: Encoded::default(),
+            collector: Collector::state(),
+            out: VecDeque::new(),
+            halted: false,
+            applied: 0,
+        }
+    }
+
+    /// A recorded command, taken at `tick` (one that does not decode is left out).
+    pub fn command(&mut self, tick: u64, data: &[u8]) {
+        if let Ok(c) = from_cdr::<msgs::Command>(data) {
+            self.pending.push_back((tick, c));
+        }
+    }
+
+    /// The next state message of the re-run; `None` once it has halted or reached its end.
+    pub fn next_message(&mut self) -> Option<Collected> {
+        loop {
+            if let Some(m) = self.out.pop_front() {
+                return Some(m);
+            }
+            if !self.advance() {
+                return None;
+            }
+        }
+    }
+
+    /// The commands due by `tick`, into the inputs.
+    fn due(&mut self, tick: u64) {
+        while self.pending.front().is_some_and(|(t, _)| *t <= tick) {
+            let Some((_, c)) = self.pending.pop_front() else {
+                break;
+            };
+            if !self.need_mode || Mode::from_wire(c.mode).is_some() {
+                self.applied += 1;
+            }
+            self.inputs
+                .commands
+                .push(VehicleCommand { vehicle: 0, msg: c });
+        }
+    }
+
+    /// Runs one more tick (the first: starts the engine); false when there is none.
+    fn advance(&mut self) -> bool {
+        self.inputs.clear();
+        let engine = match self.engine.take() {
+            None => {
+                let Some((spec, vehicle)) = self.start.take() else {
+                    return false;
+                };
+                if self.at_start {
+                    self.due(0);
+                }
+                Engine::new(spec, &[vehicle], &self.inputs)
+            }
+            Some(mut e) => {
+                let k = e.tick_index();
+                if self.halted || k >= self.last_tick {
+                    self.engine = Some(e);
+                    return false;
+                }
+                if k > 0 || !self.at_start {
+                    self.due(k);
+                }
+                if self.resets.contains(&k) {
+                    self.inputs.resets.push(0);
+                }
+                // A session that stops on a non-finite state (`on_non_finite: stop`) ends there.
+                self.halted = matches!(e.tick(&self.inputs), Tick::Halted { .. });
+                if self.halted {
+                    self.engine = Some(e);
+                    return false;
+                }
+                e
+            }
+        };
+        let out = engine.output();
+        self.cdr.encode(&out, None);
+        self.collector.frame(&Frame {
+            out: &out,
+            stepped: true,
+            publish: false,
+            commands: &[],
+            commands_at: out.stamp,
+            cdr: &self.cdr,
+        });
+        self.out.extend(self.collector.messages.drain(..));
+        self.engine = Some(engine);
+        true
+    }
+}
