@@ -10,9 +10,9 @@ mod writer;
 
 pub use reader::{records, ReadError, Records, MAX_RECORD_LEN};
 pub use salvage::{salvage, SalvageReport};
-pub use session::{Dropped, Extras, SessionLog};
+pub use session::{Dropped, Extras, LogTopic, SessionLog};
 pub use thread::{Batch, RecorderThread, RecorderWatch, WriterGone};
-pub use writer::{ChannelId, RecordError, RecordStats, Recorder};
+pub use writer::{ChannelId, RecordError, RecordOptions, RecordStats, Recorder};
 
 /// Test fixture: `n` PoseStamped on `/quad/pose` at 1 kHz, a chunk closed every 100 messages (as
 /// the node flushes), the `quadsim` metadata first and `quadsim.stats` (when given) last.

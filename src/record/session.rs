@@ -1,12 +1,15 @@
 //! [`SessionLog`]: what a run records (DESIGN §5), shared by offline runs and the node. Messages
-//! are serialized into a batch on the caller's thread and handed to the recorder thread, which
-//! compresses and writes them.
+//! are serialized into a batch on the caller's thread (or copied in, already serialized, with
+//! [`SessionLog::push_cdr`]) and handed to the recorder thread, which compresses and writes them
+//! and hands the emptied batch back for reuse: no allocation on the caller's thread in steady
+//! state.
 
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
 
 use super::{
-    Batch, ChannelId, RecordError, RecordStats, Recorder, RecorderThread, RecorderWatch, WriterGone,
+    Batch, ChannelId, RecordError, RecordOptions, RecordStats, Recorder, RecorderThread,
+    RecorderWatch, WriterGone,
 };
 use crate::config::QosParams;
 use crate::ros::convert::StateMessages;
@@ -23,6 +26,19 @@ pub struct Extras {
     pub diagnostics: bool,
 }
 
+/// A topic a session records, for [`SessionLog::push_cdr`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum LogTopic {
+    Pose,
+    Twist,
+    Odom,
+    Imu,
+    Cmd,
+    Tf,
+    Clock,
+    Diagnostics,
+}
+
 struct Channels {
     pose: ChannelId,
     twist: ChannelId,
@@ -33,6 +49,26 @@ struct Channels {
     clock: Option<ChannelId>,
     diagnostics: Option<ChannelId>,
 }
+
+impl Channels {
+    /// The channel of `topic`; `None` for an optional topic this session does not record.
+    fn of(&self, topic: LogTopic) -> Option<ChannelId> {
+        match topic {
+            LogTopic::Pose => Some(self.pose),
+            LogTopic::Twist => Some(self.twist),
+            LogTopic::Odom => Some(self.odom),
+            LogTopic::Imu => Some(self.imu),
+            LogTopic::Cmd => Some(self.cmd),
+            LogTopic::Tf => self.tf,
+            LogTopic::Clock => self.clock,
+            LogTopic::Diagnostics => self.diagnostics,
+        }
+    }
+}
+
+/// Queued jobs (batches, flushes, metadata) the recorder thread accepts before a producer waits
+/// (or, with [`SessionLog::hand_over_now`], drops).
+const QUEUE_DEPTH: usize = 8;
 
 /// Batches a producer could not hand over (the writer fell behind) and what they held.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -60,7 +96,44 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
         metadata: BTreeMap<String, String>,
         config_yaml: &str,
     ) -> Result<Self, RecordError> {
-        let mut rec = Recorder::new(w)?;
+        Self::start_with(
+            Recorder::new(w)?,
+            topics,
+            qos,
+            extras,
+            metadata,
+            config_yaml,
+        )
+    }
+
+    /// [`SessionLog::start`] with chunks cut and compressed as `options` say (benches).
+    pub fn start_with_options(
+        w: W,
+        options: RecordOptions,
+        topics: &Topics,
+        qos: &QosParams,
+        extras: Extras,
+        metadata: BTreeMap<String, String>,
+        config_yaml: &str,
+    ) -> Result<Self, RecordError> {
+        Self::start_with(
+            Recorder::with_options(w, options)?,
+            topics,
+            qos,
+            extras,
+            metadata,
+            config_yaml,
+        )
+    }
+
+    fn start_with(
+        mut rec: Recorder<W>,
+        topics: &Topics,
+        qos: &QosParams,
+        extras: Extras,
+        metadata: BTreeMap<String, String>,
+        config_yaml: &str,
+    ) -> Result<Self, RecordError> {
         let mut opt = |on: bool, name: &str, ty, q| -> Result<Option<ChannelId>, RecordError> {
             on.then(|| rec.add_topic(name, ty, q)).transpose()
         };
@@ -90,7 +163,7 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
             config_yaml.as_bytes(),
         )?;
         Ok(SessionLog {
-            th: RecorderThread::spawn(rec, 8)?,
+            th: RecorderThread::spawn(rec, QUEUE_DEPTH)?,
             batch: Batch::default(),
             ch,
             handed: 0,
@@ -104,6 +177,16 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
         self.batch.push(self.ch.twist, t, &m.twist);
         self.batch.push(self.ch.odom, t, &m.odom);
         self.batch.push(self.ch.imu, t, &m.imu);
+    }
+
+    /// A message of `topic` already serialized as CDR (encapsulation header included: exactly
+    /// what `ros::msgs::to_cdr` writes), logged and published at `t`. Ignored for an optional
+    /// topic this session does not record. Copies the bytes into the batch: no allocation once
+    /// the batches have grown to their steady size.
+    pub fn push_cdr(&mut self, topic: LogTopic, t: SimTime, cdr: &[u8]) {
+        if let Some(ch) = self.ch.of(topic) {
+            self.batch.push_cdr(ch, t, cdr);
+        }
     }
 
     /// A command as received, logged at `t` (the tick it was applied at).
@@ -134,10 +217,18 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
         self.batch.len()
     }
 
+    /// The next batch to fill: one the writer has emptied, or (while the writer holds them all,
+    /// as at the start) a new one.
+    fn next_batch(&mut self) {
+        self.batch = self.th.spare().unwrap_or_default();
+    }
+
     /// Hands the batch to the writer, waiting while its queue is full (nothing is lost).
     pub fn hand_over(&mut self) -> Result<(), WriterGone> {
         self.handed += self.batch.len() as u64;
-        self.th.send(std::mem::take(&mut self.batch))
+        let r = self.th.send(std::mem::take(&mut self.batch));
+        self.next_batch();
+        r
     }
 
     /// Hands the batch to the writer without waiting, then asks it to close its chunk (so that a
@@ -147,11 +238,14 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
         match self.th.try_send(std::mem::take(&mut self.batch)) {
             Ok(()) => {
                 self.handed += n;
+                self.next_batch();
                 self.th.try_flush()
             }
-            Err(Ok(_lost)) => {
+            Err(Ok(mut lost)) => {
                 self.dropped.batches += 1;
                 self.dropped.messages += n;
+                lost.clear();
+                self.batch = lost;
                 Ok(())
             }
             Err(Err(gone)) => Err(gone),

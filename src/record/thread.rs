@@ -1,5 +1,8 @@
-//! The recorder on its own thread: producers serialize messages into [`Batch`]es and hand them
-//! over a bounded queue, so compression and disk I/O never run on the producer's thread.
+//! The recorder on its own thread: producers serialize messages into [`Batch`]es (or copy in
+//! bytes already serialized) and hand them over a bounded queue, so compression and disk I/O
+//! never run on the producer's thread. The writer hands each batch back emptied, over a second
+//! bounded queue ([`RecorderThread::spare`]): a producer that reuses them allocates nothing in
+//! steady state.
 
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -21,7 +24,8 @@ struct Entry {
     end: usize,
 }
 
-/// Serialized messages on their way to the recorder: one buffer, no allocation per message.
+/// Serialized messages on their way to the recorder: one buffer, no allocation per message once
+/// its buffers have grown to a batch's size (reuse one: [`Batch::clear`] keeps them).
 #[derive(Debug, Default)]
 pub struct Batch {
     entries: Vec<Entry>,
@@ -36,6 +40,12 @@ impl Batch {
         to_cdr(msg, &mut s);
         self.push_raw(ch, t, t, &s);
         self.scratch = s;
+    }
+
+    /// Adds a message already serialized as CDR (encapsulation header included: exactly what
+    /// `ros::msgs::to_cdr` writes), logged and published at `t`.
+    pub fn push_cdr(&mut self, ch: ChannelId, t: SimTime, cdr: &[u8]) {
+        self.push_raw(ch, t, t, cdr);
     }
 
     /// Adds an already serialized message.
@@ -63,6 +73,12 @@ impl Batch {
         self.entries.is_empty()
     }
 
+    /// Empties the batch, keeping its buffers.
+    pub fn clear(&mut self) {
+        self.entries.clear();
+        self.data.clear();
+    }
+
     fn write_to<W: Write + Seek>(&self, rec: &mut Recorder<W>) -> Result<(), RecordError> {
         let mut start = 0;
         for e in &self.entries {
@@ -87,6 +103,8 @@ pub struct WriterGone;
 /// A [`Recorder`] running on its own thread behind a bounded queue of batches.
 pub struct RecorderThread<W: Write + Seek + Send + 'static> {
     tx: SyncSender<Job>,
+    /// Batches the writer has emptied, for the producer to fill again.
+    spare: Receiver<Batch>,
     join: JoinHandle<Result<(W, RecordStats), RecordError>>,
     progress: Arc<Progress>,
 }
@@ -114,10 +132,11 @@ impl RecorderWatch {
 fn serve<W: Write + Seek>(
     rec: Recorder<W>,
     rx: Receiver<Job>,
+    spare: SyncSender<Batch>,
     progress: &Progress,
 ) -> Result<(W, RecordStats), RecordError> {
     // `rx` outlives the error being set: a sender that sees the queue closed finds the error.
-    let r = write_jobs(rec, &rx, progress);
+    let r = write_jobs(rec, &rx, &spare, progress);
     if let Err(e) = &r {
         let _ = progress.error.set(e.to_string());
     }
@@ -127,11 +146,17 @@ fn serve<W: Write + Seek>(
 fn write_jobs<W: Write + Seek>(
     mut rec: Recorder<W>,
     rx: &Receiver<Job>,
+    spare: &SyncSender<Batch>,
     progress: &Progress,
 ) -> Result<(W, RecordStats), RecordError> {
     for job in rx {
         match job {
-            Job::Batch(b) => b.write_to(&mut rec)?,
+            Job::Batch(mut b) => {
+                b.write_to(&mut rec)?;
+                b.clear();
+                // Full (the producer keeps enough) or gone (it finished): the batch is dropped.
+                let _ = spare.try_send(b);
+            }
             Job::Metadata(name, m) => rec.metadata(&name, m)?,
             Job::Flush => rec.flush()?,
         }
@@ -146,12 +171,25 @@ impl<W: Write + Seek + Send + 'static> RecorderThread<W> {
     /// Moves `rec` onto a new thread that accepts up to `depth` queued jobs.
     pub fn spawn(rec: Recorder<W>, depth: usize) -> std::io::Result<Self> {
         let (tx, rx) = sync_channel(depth);
+        // Room for every batch that can be in flight (queued, being written, being filled), so
+        // that none is dropped and reallocated while the producer keeps up.
+        let (spare_tx, spare) = sync_channel(depth + 2);
         let progress = Arc::new(Progress::default());
         let p = progress.clone();
         let join = std::thread::Builder::new()
             .name("quadsim-recorder".into())
-            .spawn(move || serve(rec, rx, &p))?;
-        Ok(RecorderThread { tx, join, progress })
+            .spawn(move || serve(rec, rx, spare_tx, &p))?;
+        Ok(RecorderThread {
+            tx,
+            spare,
+            join,
+            progress,
+        })
+    }
+
+    /// An emptied batch the writer has handed back (its buffers kept), if one is waiting.
+    pub fn spare(&self) -> Option<Batch> {
+        self.spare.try_recv().ok()
     }
 
     /// (messages, payload bytes) written so far.

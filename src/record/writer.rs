@@ -194,6 +194,32 @@ impl<W: Write + Seek> McapOut<W> {
     }
 }
 
+/// How a [`Recorder`] cuts and compresses its chunks. [`RecordOptions::default`] holds the
+/// values chosen by measurement (`cargo bench --bench sim_split`; see there for the figures).
+#[derive(Clone, Copy, Debug)]
+pub struct RecordOptions {
+    /// Target uncompressed chunk size [bytes]: a chunk closes at the first message past it (and
+    /// at every flush, metadata record and attachment).
+    pub chunk_size: u64,
+    /// Chunk compression (`None`: uncompressed chunks, for measuring the write alone).
+    pub compression: Option<Compression>,
+    /// Compression level (zstd: negative levels are its fast modes).
+    pub level: i32,
+    /// zstd worker threads compressing beside the writer thread (0: on the writer thread).
+    pub threads: u32,
+}
+
+impl Default for RecordOptions {
+    fn default() -> Self {
+        RecordOptions {
+            chunk_size: 1 << 20,
+            compression: Some(Compression::Zstd),
+            level: 1,
+            threads: 0,
+        }
+    }
+}
+
 pub struct Recorder<W: Write + Seek> {
     out: McapOut<W>,
     buf: Vec<u8>,
@@ -207,12 +233,20 @@ pub struct Recorder<W: Write + Seek> {
 impl<W: Write + Seek> Recorder<W> {
     /// Starts an MCAP with the `ros2` profile and zstd chunks.
     pub fn new(w: W) -> Result<Self, RecordError> {
+        Self::with_options(w, RecordOptions::default())
+    }
+
+    /// Starts an MCAP with the `ros2` profile and chunks cut and compressed as `o` says.
+    pub fn with_options(w: W, o: RecordOptions) -> Result<Self, RecordError> {
         let options = WriteOptions::new()
             .profile("ros2")
             .library(concat!("quadsim ", env!("CARGO_PKG_VERSION")))
-            .compression(Some(Compression::Zstd))
-            .compression_level(1)
-            .compression_threads(0);
+            .chunk_size(Some(o.chunk_size))
+            .compression(o.compression)
+            // The mcap crate takes a u32 and hands zstd `level as i32`: this cast round-trips
+            // negative (fast) levels.
+            .compression_level(o.level as u32)
+            .compression_threads(o.threads);
         Ok(Recorder {
             out: McapOut::new(options.create(w)?),
             buf: Vec::with_capacity(1024),

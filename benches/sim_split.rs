@@ -1,0 +1,409 @@
+//! Where the time of `quadsim sim` goes: a 60 s scenario under the embedded default config, timed
+//! in parts side by side in one run (medians of several repetitions):
+//!
+//! - (a) physics: the simulator stepping, no messages;
+//! - (b) physics + message update + CDR encode of every recorded message;
+//! - (c) the recorder alone: the same CDR bytes, encoded beforehand into memory, through
+//!   `SessionLog::push_cdr` to a file; the limit of a recorded run. (c0) is the same with
+//!   uncompressed chunks: the write alone (framing, CRCs, the file).
+//! - (e) (b) and (c) together the way the node will run them: each message encoded once on the
+//!   caller's thread and its bytes pushed to the recorder;
+//! - (d) the whole `runtime::offline::run` with recording to a file;
+//! - the CLI end to end (`quadsim sim --scenario … --out …`), the old binary and this one.
+//!
+//! `cargo bench --bench sim_split -- [--reps N] [--sweep]`: `--sweep` also times (c) and (e) over
+//! chunk sizes, zstd levels and worker threads (how `RecordOptions::default` was chosen). The old
+//! binary is `$QUADSIM_BEFORE` (default `/work/baseline/quadsim-before-engine`), skipped if absent.
+
+#![allow(clippy::unwrap_used)] // a test (or bench) helper may unwrap
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::hint::black_box;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use mcap::Compression;
+use nalgebra::Vector3;
+use quadsim::command::{Command, Mode};
+use quadsim::config::Config;
+use quadsim::dynamics::RigidBody;
+use quadsim::record::{Extras, LogTopic, RecordOptions, SessionLog};
+use quadsim::ros::convert::StateMessages;
+use quadsim::ros::msgs::{self, to_cdr, Header};
+use quadsim::ros::topics::Topics;
+use quadsim::runtime::offline;
+use quadsim::scenario::{Scenario, TimedCommand};
+use quadsim::sim::{Guarded, Simulator};
+use quadsim::time::SimTime;
+
+/// The seed's roll/pitch run, 60 s long: hover from t = 0, pulses at 1.0–1.2 s and 1.4–1.6 s.
+const SCENARIO_YAML: &str = "\
+duration: 60.0
+initial_state: {position: [0, 0, 2]}
+commands:
+  - {t: 0.0, mode: mixer, u: [9.86, 0, 0, 0]}
+  - {t: 1.0, mode: mixer, u: [9.86, 0.001, 0.001, 0]}
+  - {t: 1.2, mode: mixer, u: [9.86, 0, 0, 0]}
+  - {t: 1.4, mode: mixer, u: [9.86, -0.001, -0.001, 0]}
+  - {t: 1.6, mode: mixer, u: [9.86, 0, 0, 0]}
+";
+
+/// [`SCENARIO_YAML`], built in code.
+fn scenario() -> Scenario {
+    let at = |t: f64, u: [f64; 4]| TimedCommand {
+        t: SimTime::from_secs_f64(t).unwrap(),
+        command: Command::new(Mode::Mixer, u),
+    };
+    Scenario {
+        duration: SimTime::from_secs_f64(60.0).unwrap(),
+        initial: RigidBody::at_rest(Vector3::new(0.0, 0.0, 2.0)),
+        commands: vec![
+            at(0.0, [9.86, 0.0, 0.0, 0.0]),
+            at(1.0, [9.86, 0.001, 0.001, 0.0]),
+            at(1.2, [9.86, 0.0, 0.0, 0.0]),
+            at(1.4, [9.86, -0.001, -0.001, 0.0]),
+            at(1.6, [9.86, 0.0, 0.0, 0.0]),
+        ],
+    }
+}
+
+/// Messages per batch handed to the recorder (as `offline::run` hands them: 250 ticks of 4).
+const BATCH_MESSAGES: usize = 1000;
+
+/// The offline loop of `runtime::offline::run` (commands due, step, state at the next tick),
+/// calling `emit(topic, t, cdr)` for every message it records when `encode` is set.
+fn fly<F: FnMut(LogTopic, SimTime, &[u8])>(
+    config: &Config,
+    sc: &Scenario,
+    encode: bool,
+    mut emit: F,
+) -> u64 {
+    let period = config.period_ns();
+    let dt = config.dt();
+    let total = sc.duration.ceil_tick(period);
+    let mut sim = Simulator::new(config.sim_params(), sc.initial);
+    let (gs, as_) = quadsim::sensors::Imu::new(config.imu.clone()).noise_std(dt);
+    let mut m = StateMessages::new(gs * gs, as_ * as_);
+    let mut buf = Vec::with_capacity(1024);
+    let mut current = Command::IDLE;
+    let mut next = sc.commands.iter().peekable();
+    let mut apply_due = |tick: u64, current: &mut Command, buf: &mut Vec<u8>, emit: &mut F| {
+        while let Some(tc) = next.next_if(|tc| tc.t.ceil_tick(period) <= tick) {
+            *current = tc.command;
+            if encode {
+                let c = msgs::Command {
+                    header: Header {
+                        stamp: tc.t.into(),
+                        frame_id: String::new(),
+                    },
+                    mode: tc.command.mode.wire(),
+                    u: tc.command.u,
+                };
+                to_cdr(&c, buf);
+                emit(LogTopic::Cmd, SimTime::from_tick(tick, period), buf);
+            }
+        }
+    };
+    let state = |t: SimTime, m: &StateMessages, buf: &mut Vec<u8>, emit: &mut F| {
+        to_cdr(&m.pose, buf);
+        emit(LogTopic::Pose, t, buf);
+        to_cdr(&m.twist, buf);
+        emit(LogTopic::Twist, t, buf);
+        to_cdr(&m.odom, buf);
+        emit(LogTopic::Odom, t, buf);
+        to_cdr(&m.imu, buf);
+        emit(LogTopic::Imu, t, buf);
+    };
+    apply_due(0, &mut current, &mut buf, &mut emit);
+    if sc.commands.first().is_some_and(|c| c.t == SimTime::ZERO) {
+        sim.spin_up(&current);
+    }
+    let mut last = sim.observe(&current, dt);
+    if encode {
+        m.update(SimTime::ZERO, &last);
+        state(SimTime::ZERO, &m, &mut buf, &mut emit);
+    }
+    for k in 0..total {
+        if k > 0 {
+            apply_due(k, &mut current, &mut buf, &mut emit);
+        }
+        match sim.step_guarded(&current, dt, config.on_non_finite) {
+            Guarded::Finite(o) | Guarded::Reset(o) => last = o,
+            Guarded::Stopped => break,
+        }
+        if encode {
+            let t = SimTime::from_tick(k + 1, period);
+            m.update(t, &last);
+            state(t, &m, &mut buf, &mut emit);
+        }
+    }
+    black_box(&last);
+    total
+}
+
+/// Every recorded message of the run, encoded: (topic, log time, end offset in `data`).
+struct Encoded {
+    index: Vec<(LogTopic, SimTime, usize)>,
+    data: Vec<u8>,
+}
+
+fn encode_all(config: &Config, sc: &Scenario) -> Encoded {
+    let mut e = Encoded {
+        index: Vec::new(),
+        data: Vec::new(),
+    };
+    fly(config, sc, true, |topic, t, cdr| {
+        e.data.extend_from_slice(cdr);
+        e.index.push((topic, t, e.data.len()));
+    });
+    e
+}
+
+fn start_log(path: &Path, options: RecordOptions, config: &Config) -> SessionLog<BufWriter<File>> {
+    let f = BufWriter::with_capacity(1 << 20, File::create(path).unwrap());
+    let yaml = config.to_yaml();
+    let metadata = BTreeMap::from([
+        ("mode".into(), "sim".into()),
+        ("config".into(), yaml.clone()),
+    ]);
+    SessionLog::start_with_options(
+        f,
+        options,
+        &Topics::default(),
+        &config.qos,
+        Extras::default(),
+        metadata,
+        &yaml,
+    )
+    .unwrap()
+}
+
+/// (c): the pre-encoded bytes through the recorder to `path`.
+fn record_encoded(e: &Encoded, path: &Path, options: RecordOptions, config: &Config) -> u64 {
+    let mut log = start_log(path, options, config);
+    let mut start = 0;
+    for &(topic, t, end) in &e.index {
+        log.push_cdr(topic, t, &e.data[start..end]);
+        start = end;
+        if log.pending() >= BATCH_MESSAGES {
+            log.hand_over().unwrap();
+        }
+    }
+    log.finish(BTreeMap::new()).unwrap().1.messages
+}
+
+/// (e): encode once on this thread, push the bytes, the recorder compresses and writes.
+fn fly_and_record(config: &Config, sc: &Scenario, path: &Path, options: RecordOptions) -> u64 {
+    let mut log = start_log(path, options, config);
+    fly(config, sc, true, |topic, t, cdr| {
+        log.push_cdr(topic, t, cdr);
+        if log.pending() >= BATCH_MESSAGES {
+            log.hand_over().unwrap();
+        }
+    });
+    log.finish(BTreeMap::new()).unwrap().1.messages
+}
+
+/// (d): the offline runner as `quadsim sim` calls it.
+fn offline_run(config: &Config, sc: &Scenario, path: &Path) -> u64 {
+    let f = BufWriter::with_capacity(1 << 20, File::create(path).unwrap());
+    let (summary, _) = offline::run(config, sc, SCENARIO_YAML, Some(f), |_, _| {}).unwrap();
+    summary.record.unwrap().messages
+}
+
+fn median(reps: usize, mut f: impl FnMut()) -> Duration {
+    let mut v: Vec<Duration> = (0..reps)
+        .map(|_| {
+            let t0 = Instant::now();
+            f();
+            t0.elapsed()
+        })
+        .collect();
+    v.sort();
+    v[v.len() / 2]
+}
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+fn cli(bin: &Path, reps: usize, scenario: &Path, out: &Path) -> Duration {
+    median(reps, || {
+        let st = std::process::Command::new(bin)
+            .args(["sim", "--scenario"])
+            .arg(scenario)
+            .arg("--out")
+            .arg(out)
+            .stdout(std::process::Stdio::null())
+            .status()
+            .unwrap();
+        assert!(st.success(), "{} failed", bin.display());
+    })
+}
+
+fn opts(chunk_size: u64, level: i32, threads: u32) -> RecordOptions {
+    RecordOptions {
+        chunk_size,
+        compression: Some(Compression::Zstd),
+        level,
+        threads,
+    }
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let reps = args
+        .iter()
+        .position(|a| a == "--reps")
+        .and_then(|i| args.get(i + 1)?.parse().ok())
+        .unwrap_or(7);
+    let sweep = args.iter().any(|a| a == "--sweep");
+    // `--only c0|c|e`: that part alone, repeated (for a profiler).
+    let only = args
+        .iter()
+        .position(|a| a == "--only")
+        .and_then(|i| args.get(i + 1).cloned());
+    let config = Config::default();
+    let sc = scenario();
+    assert_eq!(Scenario::from_yaml(SCENARIO_YAML).unwrap(), sc);
+    let dir = std::env::temp_dir().join(format!("quadsim-sim-split-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = |name: &str| -> PathBuf { dir.join(name) };
+    let sim_s = sc.duration.as_secs_f64();
+
+    let enc = encode_all(&config, &sc);
+    let (n, bytes) = (enc.index.len(), enc.data.len());
+    println!(
+        "60 s scenario, default config: {n} messages, {:.1} MB of CDR; medians of {reps}",
+        bytes as f64 / 1e6
+    );
+    if let Some(part) = only {
+        let o = match part.as_str() {
+            "c0" => RecordOptions {
+                compression: None,
+                ..RecordOptions::default()
+            },
+            _ => RecordOptions::default(),
+        };
+        let t = median(reps, || match part.as_str() {
+            "e" => {
+                fly_and_record(&config, &sc, &file("o.mcap"), o);
+            }
+            _ => {
+                record_encoded(&enc, &file("o.mcap"), o, &config);
+            }
+        });
+        println!("({part}) {:.1} ms", ms(t));
+        std::fs::remove_dir_all(&dir).unwrap();
+        return;
+    }
+    let a = median(reps, || {
+        black_box(fly(&config, &sc, false, |_, _, _| {}));
+    });
+    let b = median(reps, || {
+        let mut sum = 0usize;
+        fly(&config, &sc, true, |_, _, cdr| sum += cdr.len());
+        assert_eq!(black_box(sum), bytes);
+    });
+    let chosen = RecordOptions::default();
+    let none = RecordOptions {
+        compression: None,
+        ..chosen
+    };
+    let c0 = median(reps, || {
+        record_encoded(&enc, &file("c0.mcap"), none, &config);
+    });
+    let c = median(reps, || {
+        assert_eq!(
+            record_encoded(&enc, &file("c.mcap"), chosen, &config),
+            n as u64
+        );
+    });
+    let size = |name: &str| std::fs::metadata(file(name)).unwrap().len() as f64 / 1e6;
+    let e = median(reps, || {
+        assert_eq!(
+            fly_and_record(&config, &sc, &file("e.mcap"), chosen),
+            n as u64
+        );
+    });
+    let d = median(reps, || {
+        assert_eq!(offline_run(&config, &sc, &file("d.mcap")), n as u64);
+    });
+    println!("recorder options: {chosen:?}");
+    println!("(a) physics only                        {:8.1} ms", ms(a));
+    println!(
+        "(b) physics + update + CDR encode       {:8.1} ms  (encode {:.1} ms)",
+        ms(b),
+        ms(b.saturating_sub(a))
+    );
+    println!(
+        "(c0) write alone, uncompressed chunks   {:8.1} ms  ({:.1} MB)",
+        ms(c0),
+        size("c0.mcap")
+    );
+    println!(
+        "(c) compress + write alone (the limit)  {:8.1} ms  ({:.1} MB; compress ≈ {:.1} ms)",
+        ms(c),
+        size("c.mcap"),
+        ms(c.saturating_sub(c0))
+    );
+    println!(
+        "(e) encode once + push_cdr + recorder   {:8.1} ms  {:6.0}x real time  (e)/(c) = {:.2}",
+        ms(e),
+        sim_s / e.as_secs_f64(),
+        e.as_secs_f64() / c.as_secs_f64()
+    );
+    println!(
+        "(d) offline::run with recording         {:8.1} ms  {:6.0}x real time  (d)/(c) = {:.2}",
+        ms(d),
+        sim_s / d.as_secs_f64(),
+        d.as_secs_f64() / c.as_secs_f64()
+    );
+
+    let scenario_file = file("scenario.yaml");
+    std::fs::write(&scenario_file, SCENARIO_YAML).unwrap();
+    let before = std::env::var_os("QUADSIM_BEFORE")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("/work/baseline/quadsim-before-engine"));
+    let now = PathBuf::from(env!("CARGO_BIN_EXE_quadsim"));
+    let mut bins = vec![("this", now)];
+    if before.exists() {
+        bins.insert(0, ("before", before));
+    }
+    for (name, bin) in bins {
+        let t = cli(&bin, reps, &scenario_file, &file("cli.mcap"));
+        println!(
+            "CLI {name:6} quadsim sim, end to end       {:8.1} ms  {:6.0}x real time  ({})",
+            ms(t),
+            sim_s / t.as_secs_f64(),
+            bin.display()
+        );
+    }
+
+    if sweep {
+        println!("sweep: chunk size, zstd level, worker threads -> (c), (e) medians, file size");
+        for chunk in [256 << 10, 1 << 20, 4 << 20] {
+            for level in [-5, -3, -1, 1, 3] {
+                for threads in [0, 1, 2] {
+                    let o = opts(chunk, level, threads);
+                    let c = median(reps, || {
+                        record_encoded(&enc, &file("s.mcap"), o, &config);
+                    });
+                    let mb = size("s.mcap");
+                    let e = median(reps, || {
+                        fly_and_record(&config, &sc, &file("s.mcap"), o);
+                    });
+                    println!(
+                        "  chunk {:5} KiB level {level:3} threads {threads}: (c) {:6.1} ms  (e) {:6.1} ms  {mb:5.1} MB",
+                        chunk >> 10,
+                        ms(c),
+                        ms(e)
+                    );
+                }
+            }
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -1,0 +1,165 @@
+//! The recorder's producer side allocates nothing in steady state: after a warm-up, pushing
+//! pre-encoded CDR bytes (and typed messages) into a `SessionLog` and handing the batches over
+//! allocates 0 times on the producer's thread, the emptied batches coming back from the writer.
+//! Counted by a global allocator that counts, per thread, while a thread-local flag is set.
+
+#![allow(clippy::unwrap_used)]
+// a test (or bench) helper may unwrap
+// A `GlobalAlloc` is an unsafe trait: this one only counts and forwards to the system allocator.
+#![allow(unsafe_code)]
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::collections::BTreeMap;
+use std::io::Cursor;
+
+use quadsim::config::QosParams;
+use quadsim::record::{Extras, LogTopic, SessionLog};
+use quadsim::ros::convert::StateMessages;
+use quadsim::ros::msgs::{to_cdr, Command};
+use quadsim::ros::topics::Topics;
+use quadsim::time::SimTime;
+
+struct Counting;
+
+thread_local! {
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+    static ALLOCS: Cell<u64> = const { Cell::new(0) };
+}
+
+fn note() {
+    // `try_with`: no panic while the thread's locals are being torn down.
+    let _ = COUNTING.try_with(|c| {
+        if c.get() {
+            let _ = ALLOCS.try_with(|n| n.set(n.get() + 1));
+        }
+    });
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        note();
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        note();
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        note();
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Allocations on this thread while `f` runs.
+fn allocations(f: impl FnOnce()) -> u64 {
+    ALLOCS.with(|n| n.set(0));
+    COUNTING.with(|c| c.set(true));
+    f();
+    COUNTING.with(|c| c.set(false));
+    ALLOCS.with(|n| n.get())
+}
+
+fn session() -> SessionLog<Cursor<Vec<u8>>> {
+    let extras = Extras {
+        tf: false,
+        clock: true,
+        diagnostics: false,
+    };
+    SessionLog::start(
+        Cursor::new(Vec::new()),
+        &Topics::default(),
+        &QosParams::default(),
+        extras,
+        BTreeMap::new(),
+        "a: 1\n",
+    )
+    .unwrap()
+}
+
+/// Four state messages, encoded once, as the loop thread will hold them.
+fn encoded() -> Vec<(LogTopic, Vec<u8>)> {
+    let m = StateMessages::new(1e-6, 1e-4);
+    let mut out = Vec::new();
+    let mut buf = Vec::new();
+    to_cdr(&m.pose, &mut buf);
+    out.push((LogTopic::Pose, buf.clone()));
+    to_cdr(&m.twist, &mut buf);
+    out.push((LogTopic::Twist, buf.clone()));
+    to_cdr(&m.odom, &mut buf);
+    out.push((LogTopic::Odom, buf.clone()));
+    to_cdr(&m.imu, &mut buf);
+    out.push((LogTopic::Imu, buf.clone()));
+    out
+}
+
+const TICKS_PER_BATCH: u64 = 100;
+
+/// `batches` batches of 100 ticks: four state messages (and a clock, and now and then a command)
+/// per tick, handed over waiting (`hand_over`) or not (`hand_over_now`, as the node does).
+fn run(
+    log: &mut SessionLog<Cursor<Vec<u8>>>,
+    msgs: &[(LogTopic, Vec<u8>)],
+    first_tick: u64,
+    batches: u64,
+    now: bool,
+) {
+    let cmd = Command::default();
+    for b in 0..batches {
+        for i in 0..TICKS_PER_BATCH {
+            let k = first_tick + b * TICKS_PER_BATCH + i;
+            let t = SimTime::from_nanos(k * 1_000_000);
+            for (topic, bytes) in msgs {
+                log.push_cdr(*topic, t, bytes);
+            }
+            log.push_cdr(LogTopic::Clock, t, &msgs[0].1[..12]);
+            log.push_cdr(LogTopic::Diagnostics, t, &msgs[0].1); // not recorded: ignored
+            if k.is_multiple_of(10) {
+                log.command(t, &cmd); // the typed path serializes into a kept scratch buffer
+            }
+        }
+        if now {
+            log.hand_over_now().unwrap();
+        } else {
+            log.hand_over().unwrap();
+        }
+    }
+}
+
+#[test]
+fn pushing_and_handing_over_allocates_nothing_in_steady_state() {
+    let msgs = encoded();
+    for now in [false, true] {
+        let mut log = session();
+        // Warm-up: the batches in flight grow to their size and come back to be reused.
+        run(&mut log, &msgs, 0, 50, now);
+        let n = allocations(|| run(&mut log, &msgs, 5000, 200, now));
+        assert_eq!(
+            n, 0,
+            "allocations on the producer thread (hand_over_now: {now})"
+        );
+        let handed = log.handed();
+        let dropped = log.dropped().messages;
+        let (w, stats) = log.finish(BTreeMap::new()).unwrap();
+        // Every message handed over was written; the file reads back.
+        assert_eq!(stats.messages, handed);
+        assert_eq!(handed + dropped, 250 * TICKS_PER_BATCH * 5 + 2500);
+        let bytes = w.into_inner();
+        let count = mcap::MessageStream::new(&bytes).unwrap().count() as u64;
+        assert_eq!(count, handed);
+    }
+}
+
+#[test]
+fn the_counter_counts() {
+    let n = allocations(|| {
+        std::hint::black_box(Vec::<u8>::with_capacity(10));
+    });
+    assert_eq!(n, 1);
+}
