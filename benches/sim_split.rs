@@ -12,7 +12,7 @@
 //! - the CLI end to end (`quadsim sim --scenario … --out …`), the old binary and this one.
 //!
 //! `cargo bench --bench sim_split -- [--reps N] [--sweep]`: `--sweep` also times (c) and (e) over
-//! chunk sizes, zstd levels and worker threads (how `RecordOptions::default` was chosen). The old
+//! chunk sizes, zstd levels and a compressor thread beside the writer (how `RecordOptions::default` was chosen). The old
 //! binary is `$QUADSIM_BEFORE` (default `/work/baseline/quadsim-before-engine`), skipped if absent.
 
 #![allow(clippy::unwrap_used)] // a test (or bench) helper may unwrap
@@ -24,7 +24,6 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use mcap::Compression;
 use nalgebra::Vector3;
 use quadsim::command::{Command, Mode};
 use quadsim::config::Config;
@@ -225,6 +224,25 @@ fn median(reps: usize, mut f: impl FnMut()) -> Duration {
     v[v.len() / 2]
 }
 
+/// Medians of `reps` timings of each of `parts`, run in turn (one of each per round) so that a
+/// change in the load of this shared machine weighs on all of them alike.
+fn medians(reps: usize, parts: &mut [&mut dyn FnMut()]) -> Vec<Duration> {
+    let mut t = vec![Vec::with_capacity(reps); parts.len()];
+    for _ in 0..reps {
+        for (part, t) in parts.iter_mut().zip(&mut t) {
+            let t0 = Instant::now();
+            part();
+            t.push(t0.elapsed());
+        }
+    }
+    t.into_iter()
+        .map(|mut v| {
+            v.sort();
+            v[v.len() / 2]
+        })
+        .collect()
+}
+
 fn ms(d: Duration) -> f64 {
     d.as_secs_f64() * 1e3
 }
@@ -241,15 +259,6 @@ fn cli(bin: &Path, reps: usize, scenario: &Path, out: &Path) -> Duration {
             .unwrap();
         assert!(st.success(), "{} failed", bin.display());
     })
-}
-
-fn opts(chunk_size: u64, level: i32, threads: u32) -> RecordOptions {
-    RecordOptions {
-        chunk_size,
-        compression: Some(Compression::Zstd),
-        level,
-        threads,
-    }
 }
 
 fn main() {
@@ -282,7 +291,7 @@ fn main() {
     if let Some(part) = only {
         let o = match part.as_str() {
             "c0" => RecordOptions {
-                compression: None,
+                level: None,
                 ..RecordOptions::default()
             },
             _ => RecordOptions::default(),
@@ -299,38 +308,40 @@ fn main() {
         std::fs::remove_dir_all(&dir).unwrap();
         return;
     }
-    let a = median(reps, || {
-        black_box(fly(&config, &sc, false, |_, _, _| {}));
-    });
-    let b = median(reps, || {
-        let mut sum = 0usize;
-        fly(&config, &sc, true, |_, _, cdr| sum += cdr.len());
-        assert_eq!(black_box(sum), bytes);
-    });
     let chosen = RecordOptions::default();
     let none = RecordOptions {
-        compression: None,
+        level: None,
         ..chosen
     };
-    let c0 = median(reps, || {
-        record_encoded(&enc, &file("c0.mcap"), none, &config);
-    });
-    let c = median(reps, || {
-        assert_eq!(
-            record_encoded(&enc, &file("c.mcap"), chosen, &config),
-            n as u64
-        );
-    });
+    let t = medians(
+        reps,
+        &mut [
+            &mut || {
+                black_box(fly(&config, &sc, false, |_, _, _| {}));
+            },
+            &mut || {
+                let mut sum = 0usize;
+                fly(&config, &sc, true, |_, _, cdr| sum += cdr.len());
+                assert_eq!(black_box(sum), bytes);
+            },
+            &mut || {
+                record_encoded(&enc, &file("c0.mcap"), none, &config);
+            },
+            &mut || {
+                let m = record_encoded(&enc, &file("c.mcap"), chosen, &config);
+                assert_eq!(m, n as u64);
+            },
+            &mut || {
+                let m = fly_and_record(&config, &sc, &file("e.mcap"), chosen);
+                assert_eq!(m, n as u64);
+            },
+            &mut || {
+                assert_eq!(offline_run(&config, &sc, &file("d.mcap")), n as u64);
+            },
+        ],
+    );
+    let (a, b, c0, c, e, d) = (t[0], t[1], t[2], t[3], t[4], t[5]);
     let size = |name: &str| std::fs::metadata(file(name)).unwrap().len() as f64 / 1e6;
-    let e = median(reps, || {
-        assert_eq!(
-            fly_and_record(&config, &sc, &file("e.mcap"), chosen),
-            n as u64
-        );
-    });
-    let d = median(reps, || {
-        assert_eq!(offline_run(&config, &sc, &file("d.mcap")), n as u64);
-    });
     println!("recorder options: {chosen:?}");
     println!("(a) physics only                        {:8.1} ms", ms(a));
     println!(
@@ -383,26 +394,45 @@ fn main() {
     }
 
     if sweep {
-        println!("sweep: chunk size, zstd level, worker threads -> (c), (e) medians, file size");
-        for chunk in [256 << 10, 1 << 20, 4 << 20] {
-            for level in [-5, -3, -1, 1, 3] {
-                for threads in [0, 1, 2] {
-                    let o = opts(chunk, level, threads);
-                    let c = median(reps, || {
-                        record_encoded(&enc, &file("s.mcap"), o, &config);
+        println!("sweep: chunk size, zstd level, compressor thread -> (c), (e) medians, size");
+        let mut configs = Vec::new();
+        for chunk_size in [256 << 10, 1 << 20, 4 << 20, 16 << 20] {
+            for level in [-3, -1, 1, 3] {
+                for compress_aside in [false, true] {
+                    configs.push(RecordOptions {
+                        chunk_size,
+                        level: Some(level),
+                        compress_aside,
                     });
-                    let mb = size("s.mcap");
-                    let e = median(reps, || {
-                        fly_and_record(&config, &sc, &file("s.mcap"), o);
-                    });
-                    println!(
-                        "  chunk {:5} KiB level {level:3} threads {threads}: (c) {:6.1} ms  (e) {:6.1} ms  {mb:5.1} MB",
-                        chunk >> 10,
-                        ms(c),
-                        ms(e)
-                    );
                 }
             }
+        }
+        let mut parts: Vec<Box<dyn FnMut()>> = Vec::new();
+        for (i, &o) in configs.iter().enumerate() {
+            let (enc, config, sc) = (&enc, &config, &sc);
+            let path = file(&format!("s{i}.mcap"));
+            let path2 = path.clone();
+            parts.push(Box::new(move || {
+                record_encoded(enc, &path, o, config);
+            }));
+            parts.push(Box::new(move || {
+                fly_and_record(config, sc, &path2, o);
+            }));
+        }
+        let mut refs: Vec<&mut dyn FnMut()> = parts.iter_mut().map(|p| &mut **p as _).collect();
+        let t = medians(reps, &mut refs);
+        drop(refs);
+        drop(parts);
+        for (i, o) in configs.iter().enumerate() {
+            println!(
+                "  chunk {:5} KiB level {:3} aside {:5}: (c) {:6.1} ms  (e) {:6.1} ms  {:5.1} MB",
+                o.chunk_size >> 10,
+                o.level.unwrap_or(0),
+                o.compress_aside,
+                ms(t[2 * i]),
+                ms(t[2 * i + 1]),
+                size(&format!("s{i}.mcap"))
+            );
         }
     }
     std::fs::remove_dir_all(&dir).unwrap();

@@ -137,8 +137,8 @@ fn pushing_and_handing_over_allocates_nothing_in_steady_state() {
     let msgs = encoded();
     for now in [false, true] {
         let mut log = session();
-        // Warm-up: the batches in flight grow to their size and come back to be reused.
-        run(&mut log, &msgs, 0, 50, now);
+        // Warm-up: every batch of the pool (taken in turn by `hand_over`) grows to its size.
+        run(&mut log, &msgs, 0, 50, false);
         let n = allocations(|| run(&mut log, &msgs, 5000, 200, now));
         assert_eq!(
             n, 0,

@@ -2,6 +2,7 @@
 //! `offered_qos_profiles`, statistics, chunk and message indexes) that `ros2 bag`, Foxglove and
 //! the Python readers open as it is.
 
+mod mcap_out;
 mod reader;
 mod salvage;
 mod session;

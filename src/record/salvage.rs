@@ -5,11 +5,11 @@
 //! with) is carried over.
 
 use mcap::records::Record;
-use mcap::{Attachment, Compression, WriteOptions};
+use mcap::Attachment;
 use std::borrow::Cow;
 use std::io::{Seek, Write};
 
-use super::writer::McapOut;
+use super::mcap_out::McapOut;
 use super::RecordError;
 
 /// What a salvage found and kept.
@@ -33,15 +33,15 @@ pub fn salvage<W: Write + Seek>(input: &[u8], out: W) -> Result<(W, SalvageRepor
         Some(Err(e)) => return Err(e.into()),
         _ => return Err(RecordError::NotMcap),
     };
+    let o = super::RecordOptions::default();
     let mut w = McapOut::new(
-        WriteOptions::new()
-            .profile(header.profile)
-            .library(header.library)
-            .compression(Some(Compression::Zstd))
-            .compression_level(1)
-            .compression_threads(0)
-            .create(out)?,
-    );
+        out,
+        &header.profile,
+        &header.library,
+        o.chunk_size,
+        o.level,
+        false,
+    )?;
     for rec in records {
         match rec {
             Ok(Record::Schema { header, data }) => {

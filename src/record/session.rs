@@ -162,9 +162,10 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
             SimTime::ZERO,
             config_yaml.as_bytes(),
         )?;
+        let th = RecorderThread::spawn(rec, QUEUE_DEPTH)?;
         Ok(SessionLog {
-            th: RecorderThread::spawn(rec, QUEUE_DEPTH)?,
-            batch: Batch::default(),
+            batch: th.spare().unwrap_or_default(),
+            th,
             ch,
             handed: 0,
             dropped: Dropped::default(),
@@ -217,8 +218,8 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
         self.batch.len()
     }
 
-    /// The next batch to fill: one the writer has emptied, or (while the writer holds them all,
-    /// as at the start) a new one.
+    /// The next batch to fill: one of the pool, emptied by the writer (a new one only if the pool
+    /// were ever empty, which its size rules out).
     fn next_batch(&mut self) {
         self.batch = self.th.spare().unwrap_or_default();
     }

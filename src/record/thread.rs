@@ -171,9 +171,15 @@ impl<W: Write + Seek + Send + 'static> RecorderThread<W> {
     /// Moves `rec` onto a new thread that accepts up to `depth` queued jobs.
     pub fn spawn(rec: Recorder<W>, depth: usize) -> std::io::Result<Self> {
         let (tx, rx) = sync_channel(depth);
-        // Room for every batch that can be in flight (queued, being written, being filled), so
-        // that none is dropped and reallocated while the producer keeps up.
-        let (spare_tx, spare) = sync_channel(depth + 2);
+        // A pool of batches, all made here: more than can be away from the spare queue at once
+        // (`depth` queued, one being written, one being filled), so that a producer always
+        // finds one (taken in turn, each has grown to a batch's size after a round) and none
+        // is ever dropped for want of room.
+        let pool = depth + 3;
+        let (spare_tx, spare) = sync_channel(pool);
+        for _ in 0..pool {
+            let _ = spare_tx.try_send(Batch::default());
+        }
         let progress = Arc::new(Progress::default());
         let p = progress.clone();
         let join = std::thread::Builder::new()
@@ -187,7 +193,8 @@ impl<W: Write + Seek + Send + 'static> RecorderThread<W> {
         })
     }
 
-    /// An emptied batch the writer has handed back (its buffers kept), if one is waiting.
+    /// A batch of the pool, emptied by the writer (its buffers kept), if one is waiting: one
+    /// always is for a producer that takes one for each batch it hands over.
     pub fn spare(&self) -> Option<Batch> {
         self.spare.try_recv().ok()
     }

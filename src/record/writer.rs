@@ -3,15 +3,17 @@
 //!
 //! Each channel numbers its messages 1, 2, 3, … in the order written (the MCAP `sequence`, as
 //! rosbag2 fills it from the publisher). No chunk is ever closed without a message in it:
-//! [`McapOut`] holds schema and channel records back until a message follows them.
+//! [`McapOut`] (the file format) holds schema and channel records back until a message follows
+//! them.
 
 use mcap::records::{Channel, MessageHeader, Metadata};
-use mcap::{Attachment, Compression, McapResult, WriteOptions, Writer};
+use mcap::Attachment;
 use serde::Serialize;
 use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
 
+use super::mcap_out::McapOut;
 use crate::ros::msgs::to_cdr;
 use crate::ros::qos::{Qos, Rosbag2Qos};
 use crate::ros::schema::MsgType;
@@ -37,6 +39,8 @@ pub enum RecordError {
     NotMcap,
     #[error("recording: too many channels")]
     TooManyChannels,
+    #[error("recording: a message on channel {0}, which was never added")]
+    UnknownChannel(u16),
     #[error("recording: {0}")]
     Io(#[from] std::io::Error),
 }
@@ -78,144 +82,45 @@ pub struct RecordStats {
     pub per_topic: Vec<(String, u64)>,
 }
 
-/// A schema or channel record that no message has followed yet.
-enum Held {
-    Schema {
-        id: u16,
-        name: String,
-        encoding: String,
-        data: Vec<u8>,
-    },
-    Channel(Channel),
-}
-
-/// An mcap [`Writer`] that never closes a chunk without a message in it. The writer puts schema
-/// and channel records into the open chunk (opening one), and metadata, attachments and flushes
-/// close it: a recording that declares its topics and then writes its config would begin with a
-/// chunk of schemas and channels alone. So records declared while no chunk is open wait here for
-/// the chunk of the next message; those that no message follows are never written.
-pub(super) struct McapOut<W: Write + Seek> {
-    writer: Writer<W>,
-    held: Vec<Held>,
-    /// A chunk is open, and so holds at least one message.
-    chunk_open: bool,
-}
-
-impl<W: Write + Seek> McapOut<W> {
-    pub(super) fn new(writer: Writer<W>) -> Self {
-        McapOut {
-            writer,
-            held: Vec::new(),
-            chunk_open: false,
-        }
-    }
-
-    pub(super) fn schema(
-        &mut self,
-        id: u16,
-        name: &str,
-        encoding: &str,
-        data: &[u8],
-    ) -> McapResult<()> {
-        if self.chunk_open {
-            self.writer.add_schema_with_id(id, name, encoding, data)?;
-        } else {
-            self.held.push(Held::Schema {
-                id,
-                name: name.to_string(),
-                encoding: encoding.to_string(),
-                data: data.to_vec(),
-            });
-        }
-        Ok(())
-    }
-
-    pub(super) fn channel(&mut self, c: Channel) -> McapResult<()> {
-        if self.chunk_open {
-            self.add_channel(&c)?;
-        } else {
-            self.held.push(Held::Channel(c));
-        }
-        Ok(())
-    }
-
-    fn add_channel(&mut self, c: &Channel) -> McapResult<()> {
-        self.writer.add_channel_with_id(
-            c.id,
-            c.schema_id,
-            &c.topic,
-            &c.message_encoding,
-            &c.metadata,
-        )?;
-        Ok(())
-    }
-
-    /// Writes the held records, then the message, into the open chunk (or a new one).
-    pub(super) fn message(&mut self, header: &MessageHeader, data: &[u8]) -> McapResult<()> {
-        for h in std::mem::take(&mut self.held) {
-            match h {
-                Held::Schema {
-                    id,
-                    name,
-                    encoding,
-                    data,
-                } => {
-                    self.writer
-                        .add_schema_with_id(id, &name, &encoding, &data)?;
-                }
-                Held::Channel(c) => self.add_channel(&c)?,
-            }
-        }
-        self.writer.write_to_known_channel(header, data)?;
-        self.chunk_open = true;
-        Ok(())
-    }
-
-    pub(super) fn metadata(&mut self, m: &Metadata) -> McapResult<()> {
-        self.chunk_open = false;
-        self.writer.write_metadata(m)
-    }
-
-    pub(super) fn attach(&mut self, a: &Attachment) -> McapResult<()> {
-        self.chunk_open = false;
-        self.writer.attach(a)
-    }
-
-    /// Closes the open chunk (if any) and flushes the file.
-    pub(super) fn flush(&mut self) -> McapResult<()> {
-        self.chunk_open = false;
-        self.writer.flush()
-    }
-
-    /// Writes the summary and the footer; returns the inner writer.
-    pub(super) fn finish(mut self) -> McapResult<W> {
-        self.writer.finish()?;
-        Ok(self.writer.into_inner())
-    }
-}
-
 /// How a [`Recorder`] cuts and compresses its chunks. [`RecordOptions::default`] holds the
-/// values chosen by measurement (`cargo bench --bench sim_split`; see there for the figures).
-#[derive(Clone, Copy, Debug)]
+/// values chosen by measurement (`cargo bench --bench sim_split -- --sweep`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct RecordOptions {
-    /// Target uncompressed chunk size [bytes]: a chunk closes at the first message past it (and
-    /// at every flush, metadata record and attachment).
+    /// Target uncompressed chunk size [bytes]: a chunk closes at the first message that reaches
+    /// it (and at every flush, metadata record and attachment).
     pub chunk_size: u64,
-    /// Chunk compression (`None`: uncompressed chunks, for measuring the write alone).
-    pub compression: Option<Compression>,
-    /// Compression level (zstd: negative levels are its fast modes).
-    pub level: i32,
-    /// zstd worker threads compressing beside the writer thread (0: on the writer thread).
-    pub threads: u32,
+    /// The zstd level chunks are compressed at (negative: zstd's fast modes); `None` writes
+    /// them uncompressed.
+    pub level: Option<i32>,
+    /// Compress each chunk on a thread of its own while the next one fills, rather than on the
+    /// writer's thread.
+    pub compress_aside: bool,
 }
 
+/// Chosen by `cargo bench --bench sim_split -- --sweep --reps 7` (60 s scenario, 240 k messages,
+/// 72.5 MB of CDR; this 2-core machine, shared, load ≈ 3; medians, configurations interleaved):
+///
+/// | chunk | level | aside | compress+write alone | whole run (encode once + record) | file |
+/// |---|---|---|---|---|---|
+/// | 1 MiB | -3 | no  |  87 ms | 124 ms | 15.6 MB |
+/// | 1 MiB | -3 | yes | 104 ms | 157 ms | 15.6 MB |
+/// | 1 MiB |  1 | no  | 111 ms | 142 ms | 14.8 MB |
+/// | 1 MiB |  3 | no  | 142 ms | 178 ms | 14.4 MB |
+/// | 256 KiB | -3 | no | 92 ms | 124 ms | 15.8 MB |
+/// | 4 MiB | -3 | no  |  88 ms | 120 ms | 15.6 MB |
+/// | 16 MiB | -3 | no | 134 ms | 179 ms | 15.6 MB |
+///
+/// zstd level -3 compresses ≈ 25 % faster than level 1 for a file 5 % larger; chunks of 256 KiB
+/// to 4 MiB cost the same (16 MiB falls out of the cache), and 1 MiB keeps the buffers small
+/// (the node closes a chunk every `record.flush_interval` anyway, ≈ 120 kB at 1 kHz). A
+/// compressor thread beside the writer gains nothing on two cores already busy with the
+/// producer and the writer: off.
 impl Default for RecordOptions {
     fn default() -> Self {
         RecordOptions {
             chunk_size: 1 << 20,
-            compression: Some(Compression::Zstd),
-            level: 1,
-            threads: 0,
+            level: Some(-3),
+            compress_aside: false,
         }
     }
 }
@@ -238,17 +143,9 @@ impl<W: Write + Seek> Recorder<W> {
 
     /// Starts an MCAP with the `ros2` profile and chunks cut and compressed as `o` says.
     pub fn with_options(w: W, o: RecordOptions) -> Result<Self, RecordError> {
-        let options = WriteOptions::new()
-            .profile("ros2")
-            .library(concat!("quadsim ", env!("CARGO_PKG_VERSION")))
-            .chunk_size(Some(o.chunk_size))
-            .compression(o.compression)
-            // The mcap crate takes a u32 and hands zstd `level as i32`: this cast round-trips
-            // negative (fast) levels.
-            .compression_level(o.level as u32)
-            .compression_threads(o.threads);
+        let library = concat!("quadsim ", env!("CARGO_PKG_VERSION"));
         Ok(Recorder {
-            out: McapOut::new(options.create(w)?),
+            out: McapOut::new(w, "ros2", library, o.chunk_size, o.level, o.compress_aside)?,
             buf: Vec::with_capacity(1024),
             stats: RecordStats::default(),
             schemas: BTreeMap::new(),
