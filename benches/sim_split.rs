@@ -224,23 +224,37 @@ fn median(reps: usize, mut f: impl FnMut()) -> Duration {
     v[v.len() / 2]
 }
 
+/// CPU time this process has used, all its threads (ended ones included) [ms]: utime + stime
+/// of /proc/self/stat, in ticks of 10 ms.
+fn cpu_ms() -> f64 {
+    let stat = std::fs::read_to_string("/proc/self/stat").unwrap();
+    let after = &stat[stat.rfind(')').unwrap() + 2..];
+    let f: Vec<&str> = after.split_whitespace().collect();
+    (f[11].parse::<u64>().unwrap() + f[12].parse::<u64>().unwrap()) as f64 * 10.0
+}
+
 /// Medians of `reps` timings of each of `parts`, run in turn (one of each per round) so that a
-/// change in the load of this shared machine weighs on all of them alike.
-fn medians(reps: usize, parts: &mut [&mut dyn FnMut()]) -> Vec<Duration> {
+/// change in the load of this shared machine weighs on all of them alike; and the mean CPU time
+/// each used (all threads) [ms].
+fn medians(reps: usize, parts: &mut [&mut dyn FnMut()]) -> (Vec<Duration>, Vec<f64>) {
     let mut t = vec![Vec::with_capacity(reps); parts.len()];
+    let mut cpu = vec![0.0; parts.len()];
     for _ in 0..reps {
-        for (part, t) in parts.iter_mut().zip(&mut t) {
-            let t0 = Instant::now();
+        for ((part, t), cpu) in parts.iter_mut().zip(&mut t).zip(&mut cpu) {
+            let (t0, c0) = (Instant::now(), cpu_ms());
             part();
             t.push(t0.elapsed());
+            *cpu += (cpu_ms() - c0) / reps as f64;
         }
     }
-    t.into_iter()
+    let t = t
+        .into_iter()
         .map(|mut v| {
             v.sort();
             v[v.len() / 2]
         })
-        .collect()
+        .collect();
+    (t, cpu)
 }
 
 fn ms(d: Duration) -> f64 {
@@ -313,7 +327,7 @@ fn main() {
         level: None,
         ..chosen
     };
-    let t = medians(
+    let (t, cpu) = medians(
         reps,
         &mut [
             &mut || {
@@ -343,35 +357,55 @@ fn main() {
     let (a, b, c0, c, e, d) = (t[0], t[1], t[2], t[3], t[4], t[5]);
     let size = |name: &str| std::fs::metadata(file(name)).unwrap().len() as f64 / 1e6;
     println!("recorder options: {chosen:?}");
-    println!("(a) physics only                        {:8.1} ms", ms(a));
-    println!(
-        "(b) physics + update + CDR encode       {:8.1} ms  (encode {:.1} ms)",
-        ms(b),
-        ms(b.saturating_sub(a))
-    );
-    println!(
-        "(c0) write alone, uncompressed chunks   {:8.1} ms  ({:.1} MB)",
-        ms(c0),
-        size("c0.mcap")
-    );
-    println!(
-        "(c) compress + write alone (the limit)  {:8.1} ms  ({:.1} MB; compress ≈ {:.1} ms)",
-        ms(c),
-        size("c.mcap"),
-        ms(c.saturating_sub(c0))
-    );
-    println!(
-        "(e) encode once + push_cdr + recorder   {:8.1} ms  {:6.0}x real time  (e)/(c) = {:.2}",
-        ms(e),
-        sim_s / e.as_secs_f64(),
-        e.as_secs_f64() / c.as_secs_f64()
-    );
-    println!(
-        "(d) offline::run with recording         {:8.1} ms  {:6.0}x real time  (d)/(c) = {:.2}",
-        ms(d),
-        sim_s / d.as_secs_f64(),
-        d.as_secs_f64() / c.as_secs_f64()
-    );
+    println!("part                                        wall (median)   CPU, all threads (mean)");
+    let rt = |d: Duration| format!("{:5.0}x real time", sim_s / d.as_secs_f64());
+    let rows = [
+        ("(a) physics only", a, String::new()),
+        (
+            "(b) physics + update + CDR encode",
+            b,
+            format!("encode {:.1} ms", ms(b.saturating_sub(a))),
+        ),
+        (
+            "(c0) write alone, uncompressed chunks",
+            c0,
+            format!("{:.1} MB", size("c0.mcap")),
+        ),
+        (
+            "(c) compress + write alone (the limit)",
+            c,
+            format!(
+                "{:.1} MB; compress ≈ {:.1} ms",
+                size("c.mcap"),
+                ms(c.saturating_sub(c0))
+            ),
+        ),
+        (
+            "(e) encode once + push_cdr + recorder",
+            e,
+            format!(
+                "{}  (e)/(c) = {:.2}",
+                rt(e),
+                e.as_secs_f64() / c.as_secs_f64()
+            ),
+        ),
+        (
+            "(d) offline::run with recording",
+            d,
+            format!(
+                "{}  (d)/(c) = {:.2}",
+                rt(d),
+                d.as_secs_f64() / c.as_secs_f64()
+            ),
+        ),
+    ];
+    for (i, (name, t, extra)) in rows.iter().enumerate() {
+        println!(
+            "{name:42} {:8.1} ms     {:8.1} ms   {extra}",
+            ms(*t),
+            cpu[i]
+        );
+    }
 
     let scenario_file = file("scenario.yaml");
     std::fs::write(&scenario_file, SCENARIO_YAML).unwrap();
@@ -420,17 +454,19 @@ fn main() {
             }));
         }
         let mut refs: Vec<&mut dyn FnMut()> = parts.iter_mut().map(|p| &mut **p as _).collect();
-        let t = medians(reps, &mut refs);
+        let (t, cpu) = medians(reps, &mut refs);
         drop(refs);
         drop(parts);
         for (i, o) in configs.iter().enumerate() {
             println!(
-                "  chunk {:5} KiB level {:3} aside {:5}: (c) {:6.1} ms  (e) {:6.1} ms  {:5.1} MB",
+                "  chunk {:5} KiB level {:3} aside {:5}: (c) {:6.1} ms (CPU {:5.1})  (e) {:6.1} ms (CPU {:5.1})  {:5.1} MB",
                 o.chunk_size >> 10,
                 o.level.unwrap_or(0),
                 o.compress_aside,
                 ms(t[2 * i]),
+                cpu[2 * i],
                 ms(t[2 * i + 1]),
+                cpu[2 * i + 1],
                 size(&format!("s{i}.mcap"))
             );
         }

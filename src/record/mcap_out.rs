@@ -611,3 +611,121 @@ impl<W: Write + Seek> McapOut<W> {
         Ok(self.w)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::borrow::Cow;
+    use std::io::Cursor;
+
+    /// Two channels, messages across several chunks (small chunk size) and flushes, metadata
+    /// and an attachment between them: every index and CRC checks out with the mcap crate's
+    /// reader and by hand.
+    fn file(level: Level, aside: bool) -> Vec<u8> {
+        let mut out =
+            McapOut::new(Cursor::new(Vec::new()), "ros2", "test", 4096, level, aside).unwrap();
+        out.schema(1, "pkg/msg/T", "ros2msg", b"int32 a").unwrap();
+        for id in [1u16, 2] {
+            out.channel(Channel {
+                id,
+                schema_id: 1,
+                topic: format!("/t{id}"),
+                message_encoding: "cdr".into(),
+                metadata: BTreeMap::from([("k".into(), "v".into())]),
+            })
+            .unwrap();
+        }
+        for k in 0..1000u64 {
+            let h = MessageHeader {
+                channel_id: 1 + (k % 2) as u16,
+                sequence: k as u32,
+                log_time: k * 10,
+                publish_time: k * 10 + 1,
+            };
+            out.message(&h, &[k as u8; 40]).unwrap();
+            if k == 500 {
+                out.metadata(&Metadata {
+                    name: "mid".into(),
+                    metadata: BTreeMap::from([("a".into(), "b".into())]),
+                })
+                .unwrap();
+                out.attach(&Attachment {
+                    log_time: 5,
+                    create_time: 6,
+                    name: "a.txt".into(),
+                    media_type: "text/plain".into(),
+                    data: Cow::Borrowed(b"hello"),
+                })
+                .unwrap();
+            }
+            if k % 300 == 0 {
+                out.flush().unwrap();
+            }
+        }
+        out.finish().unwrap().into_inner()
+    }
+
+    #[test]
+    fn indexes_statistics_and_crcs_check_out() {
+        for (level, aside) in [(Some(-3), false), (Some(1), true), (None, false)] {
+            let bytes = file(level, aside);
+            let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+            let stats = summary.stats.as_ref().unwrap();
+            assert_eq!(stats.message_count, 1000);
+            assert_eq!(
+                stats.channel_message_counts,
+                BTreeMap::from([(1, 500), (2, 500)])
+            );
+            assert_eq!(
+                (stats.message_start_time, stats.message_end_time),
+                (0, 9990)
+            );
+            assert_eq!(stats.chunk_count as usize, summary.chunk_indexes.len());
+            assert!(summary.chunk_indexes.len() > 5, "{level:?}");
+            assert_eq!((stats.schema_count, stats.channel_count), (1, 2));
+            // Each chunk's messages, through its index and through its message indexes.
+            let mut n = 0;
+            for ci in &summary.chunk_indexes {
+                let msgs: Vec<_> = summary
+                    .stream_chunk(&bytes, ci)
+                    .unwrap()
+                    .map(|m| m.unwrap())
+                    .collect();
+                let indexed: usize = summary
+                    .read_message_indexes(&bytes, ci)
+                    .unwrap()
+                    .values()
+                    .map(Vec::len)
+                    .sum();
+                assert_eq!(indexed, msgs.len());
+                let first = msgs.first().unwrap();
+                assert_eq!(ci.message_start_time, first.log_time);
+                assert_eq!(first.publish_time, first.log_time + 1);
+                n += msgs.len();
+            }
+            assert_eq!(n, 1000);
+            let a = mcap::read::attachment(&bytes, &summary.attachment_indexes[0]).unwrap();
+            assert_eq!((&*a.data, a.name.as_str()), (&b"hello"[..], "a.txt"));
+            let m = mcap::read::metadata(&bytes, &summary.metadata_indexes[0]).unwrap();
+            assert_eq!(m.name, "mid");
+            // The data section's CRC (in the data end record, just before the summary) and the
+            // summary's (in the footer).
+            let footer = mcap::read::footer(&bytes).unwrap();
+            let data_end = footer.summary_start as usize - 13;
+            assert_eq!(bytes[data_end], op::DATA_END);
+            let crc = u32::from_le_bytes(bytes[data_end + 9..data_end + 13].try_into().unwrap());
+            assert_eq!(crc, crc32fast::hash(&bytes[..data_end]));
+            let footer_crc_at = bytes.len() - 8 - 4;
+            assert_eq!(
+                footer.summary_crc,
+                crc32fast::hash(&bytes[footer.summary_start as usize..footer_crc_at])
+            );
+            // The linear reader (which checks chunk CRCs) reads every message in order.
+            let seqs: Vec<u32> = mcap::MessageStream::new(&bytes)
+                .unwrap()
+                .map(|m| m.unwrap().sequence)
+                .collect();
+            assert_eq!(seqs, (0..1000).collect::<Vec<u32>>());
+        }
+    }
+}
