@@ -4,8 +4,10 @@
 //! - (a) physics: the simulator stepping, no messages;
 //! - (b) physics + message update + CDR encode of every recorded message;
 //! - (c) the recorder alone: the same CDR bytes, encoded beforehand into memory, through
-//!   `SessionLog::push_cdr` to a file; the limit of a recorded run. (c0) is the same with
-//!   uncompressed chunks: the write alone (framing, CRCs, the file).
+//!   `SessionLog::push_cdr` to the recorder thread and a file; (c1) the same bytes through a
+//!   `Recorder` on one thread, no queue: compressing and writing them and nothing else, the
+//!   limit of a recorded run. (c0) is (c) with uncompressed chunks: the write alone (framing,
+//!   CRCs, the file).
 //! - (e) (b) and (c) together the way the node will run them: each message encoded once on the
 //!   caller's thread and its bytes pushed to the recorder;
 //! - (d) the whole `runtime::offline::run` with recording to a file;
@@ -28,7 +30,7 @@ use nalgebra::Vector3;
 use quadsim::command::{Command, Mode};
 use quadsim::config::Config;
 use quadsim::dynamics::RigidBody;
-use quadsim::record::{Extras, LogTopic, RecordOptions, SessionLog};
+use quadsim::record::{Extras, LogTopic, RecordOptions, Recorder, SessionLog};
 use quadsim::ros::convert::StateMessages;
 use quadsim::ros::msgs::{self, to_cdr, Header};
 use quadsim::ros::topics::Topics;
@@ -193,6 +195,37 @@ fn record_encoded(e: &Encoded, path: &Path, options: RecordOptions, config: &Con
     log.finish(BTreeMap::new()).unwrap().1.messages
 }
 
+/// (c1): the pre-encoded bytes through a `Recorder` on this thread alone (no queue, no second
+/// thread): compressing and writing them, nothing else.
+fn write_encoded(e: &Encoded, path: &Path, options: RecordOptions, config: &Config) -> u64 {
+    use quadsim::ros::schema;
+    let f = BufWriter::with_capacity(1 << 20, File::create(path).unwrap());
+    let mut rec = Recorder::with_options(f, options).unwrap();
+    let (t, q) = (Topics::default(), &config.qos);
+    let pose = rec
+        .add_topic(&t.pose, &schema::POSE_STAMPED, &q.pose)
+        .unwrap();
+    let twist = rec
+        .add_topic(&t.twist, &schema::TWIST_STAMPED, &q.twist)
+        .unwrap();
+    let odom = rec.add_topic(&t.odom, &schema::ODOMETRY, &q.odom).unwrap();
+    let imu = rec.add_topic(&t.imu, &schema::IMU, &q.imu).unwrap();
+    let cmd = rec.add_topic(&t.cmd, &schema::COMMAND, &q.cmd).unwrap();
+    let mut start = 0;
+    for &(topic, t, end) in &e.index {
+        let ch = match topic {
+            LogTopic::Pose => pose,
+            LogTopic::Twist => twist,
+            LogTopic::Odom => odom,
+            LogTopic::Imu => imu,
+            _ => cmd,
+        };
+        rec.write_raw(ch, t, t, &e.data[start..end]).unwrap();
+        start = end;
+    }
+    rec.finish().unwrap().1.messages
+}
+
 /// (e): encode once on this thread, push the bytes, the recorder compresses and writes.
 fn fly_and_record(config: &Config, sc: &Scenario, path: &Path, options: RecordOptions) -> u64 {
     let mut log = start_log(path, options, config);
@@ -224,13 +257,14 @@ fn median(reps: usize, mut f: impl FnMut()) -> Duration {
     v[v.len() / 2]
 }
 
-/// CPU time this process has used, all its threads (ended ones included) [ms]: utime + stime
-/// of /proc/self/stat, in ticks of 10 ms.
+/// CPU time this process and its waited-for children have used, all threads (ended ones
+/// included) [ms]: utime, stime, cutime and cstime of /proc/self/stat, in ticks of 10 ms.
 fn cpu_ms() -> f64 {
     let stat = std::fs::read_to_string("/proc/self/stat").unwrap();
     let after = &stat[stat.rfind(')').unwrap() + 2..];
     let f: Vec<&str> = after.split_whitespace().collect();
-    (f[11].parse::<u64>().unwrap() + f[12].parse::<u64>().unwrap()) as f64 * 10.0
+    let ticks: u64 = f[11..15].iter().map(|v| v.parse::<u64>().unwrap()).sum();
+    ticks as f64 * 10.0
 }
 
 /// Medians of `reps` timings of each of `parts`, run in turn (one of each per round) so that a
@@ -261,18 +295,16 @@ fn ms(d: Duration) -> f64 {
     d.as_secs_f64() * 1e3
 }
 
-fn cli(bin: &Path, reps: usize, scenario: &Path, out: &Path) -> Duration {
-    median(reps, || {
-        let st = std::process::Command::new(bin)
-            .args(["sim", "--scenario"])
-            .arg(scenario)
-            .arg("--out")
-            .arg(out)
-            .stdout(std::process::Stdio::null())
-            .status()
-            .unwrap();
-        assert!(st.success(), "{} failed", bin.display());
-    })
+fn cli(bin: &Path, scenario: &Path, out: &Path) {
+    let st = std::process::Command::new(bin)
+        .args(["sim", "--scenario"])
+        .arg(scenario)
+        .arg("--out")
+        .arg(out)
+        .stdout(std::process::Stdio::null())
+        .status()
+        .unwrap();
+    assert!(st.success(), "{} failed", bin.display());
 }
 
 fn main() {
@@ -346,6 +378,10 @@ fn main() {
                 assert_eq!(m, n as u64);
             },
             &mut || {
+                let m = write_encoded(&enc, &file("c1.mcap"), chosen, &config);
+                assert_eq!(m, n as u64);
+            },
+            &mut || {
                 let m = fly_and_record(&config, &sc, &file("e.mcap"), chosen);
                 assert_eq!(m, n as u64);
             },
@@ -354,7 +390,8 @@ fn main() {
             },
         ],
     );
-    let (a, b, c0, c, e, d) = (t[0], t[1], t[2], t[3], t[4], t[5]);
+    let (a, b, c0, c, c1, e, d) = (t[0], t[1], t[2], t[3], t[4], t[5], t[6]);
+    let cpu = [cpu[0], cpu[1], cpu[2], cpu[3], cpu[4], cpu[5], cpu[6]];
     let size = |name: &str| std::fs::metadata(file(name)).unwrap().len() as f64 / 1e6;
     println!("recorder options: {chosen:?}");
     println!("part                                        wall (median)   CPU, all threads (mean)");
@@ -372,7 +409,7 @@ fn main() {
             format!("{:.1} MB", size("c0.mcap")),
         ),
         (
-            "(c) compress + write alone (the limit)",
+            "(c) compress + write, recorder thread",
             c,
             format!(
                 "{:.1} MB; compress ≈ {:.1} ms",
@@ -381,11 +418,17 @@ fn main() {
             ),
         ),
         (
+            "(c1) compress + write, one thread",
+            c1,
+            format!("{:.1} MB", size("c1.mcap")),
+        ),
+        (
             "(e) encode once + push_cdr + recorder",
             e,
             format!(
-                "{}  (e)/(c) = {:.2}",
+                "{}  (e)/(c1) = {:.2}  (e)/(c) = {:.2}",
                 rt(e),
+                e.as_secs_f64() / c1.as_secs_f64(),
                 e.as_secs_f64() / c.as_secs_f64()
             ),
         ),
@@ -393,8 +436,9 @@ fn main() {
             "(d) offline::run with recording",
             d,
             format!(
-                "{}  (d)/(c) = {:.2}",
+                "{}  (d)/(c1) = {:.2}  (d)/(c) = {:.2}",
                 rt(d),
+                d.as_secs_f64() / c1.as_secs_f64(),
                 d.as_secs_f64() / c.as_secs_f64()
             ),
         ),
@@ -417,12 +461,21 @@ fn main() {
     if before.exists() {
         bins.insert(0, ("before", before));
     }
-    for (name, bin) in bins {
-        let t = cli(&bin, reps, &scenario_file, &file("cli.mcap"));
+    let mut runs: Vec<Box<dyn FnMut()>> = bins
+        .iter()
+        .map(|(_, bin)| {
+            let (bin, sc, out) = (bin.clone(), scenario_file.clone(), file("cli.mcap"));
+            Box::new(move || cli(&bin, &sc, &out)) as Box<dyn FnMut()>
+        })
+        .collect();
+    let mut refs: Vec<&mut dyn FnMut()> = runs.iter_mut().map(|p| &mut **p as _).collect();
+    let (t, cpu) = medians(reps, &mut refs);
+    for (i, (name, bin)) in bins.iter().enumerate() {
         println!(
-            "CLI {name:6} quadsim sim, end to end       {:8.1} ms  {:6.0}x real time  ({})",
-            ms(t),
-            sim_s / t.as_secs_f64(),
+            "CLI {name:6} quadsim sim, end to end   {:8.1} ms     {:8.1} ms   {}  ({})",
+            ms(t[i]),
+            cpu[i],
+            rt(t[i]),
             bin.display()
         );
     }
