@@ -97,24 +97,28 @@ pub struct RecordOptions {
     pub compress_aside: bool,
 }
 
-/// Chosen by `cargo bench --bench sim_split -- --sweep --reps 7` (60 s scenario, 240 k messages,
-/// 72.5 MB of CDR; this 2-core machine, shared, load ≈ 3; medians, configurations interleaved):
+/// Chosen by `cargo bench --bench sim_split -- --sweep --reps 5` (60 s scenario, 240 k messages,
+/// 72.5 MB of CDR; this 2-core machine, shared with other jobs; configurations interleaved;
+/// wall medians and mean CPU of all threads): (c) the pre-encoded bytes through the recorder
+/// thread, (e) encode once and record, as a whole run does.
 ///
-/// | chunk | level | aside | compress+write alone | whole run (encode once + record) | file |
+/// | chunk | level | aside | (c) wall, CPU | (e) wall, CPU | file |
 /// |---|---|---|---|---|---|
-/// | 1 MiB | -3 | no  |  87 ms | 124 ms | 15.6 MB |
-/// | 1 MiB | -3 | yes | 104 ms | 157 ms | 15.6 MB |
-/// | 1 MiB |  1 | no  | 111 ms | 142 ms | 14.8 MB |
-/// | 1 MiB |  3 | no  | 142 ms | 178 ms | 14.4 MB |
-/// | 256 KiB | -3 | no | 92 ms | 124 ms | 15.8 MB |
-/// | 4 MiB | -3 | no  |  88 ms | 120 ms | 15.6 MB |
-/// | 16 MiB | -3 | no | 134 ms | 179 ms | 15.6 MB |
+/// | 1 MiB | -3 | no  |  81 ms,  76 ms | 120 ms, 110 ms | 15.6 MB |
+/// | 1 MiB | -3 | yes | 112 ms,  90 ms | 126 ms, 118 ms | 15.6 MB |
+/// | 1 MiB | -1 | no  |  89 ms,  84 ms | 118 ms, 122 ms | 14.9 MB |
+/// | 1 MiB |  1 | no  | 102 ms, 100 ms | 168 ms, 136 ms | 14.8 MB |
+/// | 1 MiB |  3 | no  | 159 ms, 126 ms | 169 ms, 168 ms | 14.4 MB |
+/// | 256 KiB | -3 | no | 111 ms, 86 ms | 137 ms, 122 ms | 15.8 MB |
+/// | 4 MiB | -3 | no  |  90 ms,  80 ms | 123 ms, 110 ms | 15.6 MB |
+/// | 4 MiB | -3 | yes |  83 ms,  74 ms | 113 ms, 112 ms | 15.6 MB |
+/// | 16 MiB | -3 | no | 120 ms, 102 ms | 148 ms, 142 ms | 15.6 MB |
 ///
-/// zstd level -3 compresses ≈ 25 % faster than level 1 for a file 5 % larger; chunks of 256 KiB
-/// to 4 MiB cost the same (16 MiB falls out of the cache), and 1 MiB keeps the buffers small
-/// (the node closes a chunk every `record.flush_interval` anyway, ≈ 120 kB at 1 kHz). A
-/// compressor thread beside the writer gains nothing on two cores already busy with the
-/// producer and the writer: off.
+/// zstd level -3 costs the least CPU, ≈ 25 % less than level 1, for a file 5 % larger; chunks of
+/// 1 to 4 MiB cost about the same (256 KiB compresses less well per call, 16 MiB falls out of the
+/// cache), and 1 MiB keeps the buffers small (the node closes a chunk every
+/// `record.flush_interval` anyway, ≈ 120 kB at 1 kHz). A compressor thread beside the writer
+/// gains nothing consistent on two cores already busy with the producer and the writer: off.
 impl Default for RecordOptions {
     fn default() -> Self {
         RecordOptions {
