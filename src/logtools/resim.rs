@@ -492,8 +492,12 @@ mod tests {
             .unwrap();
         rec.metadata("quadsim", map(&meta)).unwrap();
         for &t in times {
-            rec.write(ch, SimTime::from_nanos(t), &PoseStamped::default())
-                .unwrap();
+            rec.write(
+                ch,
+                crate::time::Stamp::from_nanos(t),
+                &PoseStamped::default(),
+            )
+            .unwrap();
         }
         rec.metadata("quadsim.stats", map(stats)).unwrap();
         rec.finish().unwrap().0.into_inner()

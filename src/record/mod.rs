@@ -2,6 +2,7 @@
 //! `offered_qos_profiles`, statistics, chunk and message indexes) that `ros2 bag`, Foxglove and
 //! the Python readers open as it is.
 
+mod mcap_out;
 mod reader;
 mod salvage;
 mod session;
@@ -16,7 +17,7 @@ pub use session::{Dropped, Extras, SessionLog};
 pub use stream::{ChannelInfo, Message, Messages, Recording};
 pub use summary::{read_summary, Summary};
 pub use thread::{Batch, RecorderThread, RecorderWatch, WriterGone};
-pub use writer::{ChannelId, RecordError, RecordStats, Recorder};
+pub use writer::{ChannelId, RecordError, RecordOptions, RecordStats, Recorder};
 
 /// Test fixture: `n` PoseStamped on `/quad/pose` at 1 kHz, a chunk closed every 100 messages (as
 /// the node flushes), the `quadsim` metadata first and `quadsim.stats` (when given) last.
@@ -25,7 +26,7 @@ pub(crate) fn pose_recording(n: u64, metadata: &[(&str, &str)], stats: &[(&str, 
     use crate::ros::msgs::PoseStamped;
     use crate::ros::qos::Qos;
     use crate::ros::schema;
-    use crate::time::SimTime;
+    use crate::time::Stamp;
     let map = |kv: &[(&str, &str)]| {
         kv.iter()
             .map(|(k, v)| (k.to_string(), v.to_string()))
@@ -39,7 +40,7 @@ pub(crate) fn pose_recording(n: u64, metadata: &[(&str, &str)], stats: &[(&str, 
     for k in 0..n {
         rec.write(
             ch,
-            SimTime::from_nanos(k * 1_000_000),
+            Stamp::from_nanos(k * 1_000_000),
             &PoseStamped::default(),
         )
         .unwrap();

@@ -1,19 +1,22 @@
 //! [`SessionLog`]: what a run records (DESIGN §5), shared by offline runs and the node. Messages
-//! are serialized into a batch on the caller's thread and handed to the recorder thread, which
-//! compresses and writes them.
+//! are serialized into a batch on the caller's thread (or copied in, already serialized, with
+//! [`SessionLog::push_cdr`]) and handed to the recorder thread, which compresses and writes them
+//! and hands the emptied batch back for reuse: no allocation on the caller's thread in steady
+//! state.
 
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
 
 use super::{
-    Batch, ChannelId, RecordError, RecordStats, Recorder, RecorderThread, RecorderWatch, WriterGone,
+    Batch, ChannelId, RecordError, RecordOptions, RecordStats, Recorder, RecorderThread,
+    RecorderWatch, WriterGone,
 };
 use crate::config::QosParams;
 use crate::convert::StateMessages;
 use crate::ros::msgs::{Clock, Command, DiagnosticArray, TfMessage};
 use crate::ros::schema;
 use crate::ros::topics::{Topic, Topics};
-use crate::time::{SimTime, Stamp};
+use crate::time::Stamp;
 
 /// Which of the optional topics a run records besides state and commands.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -33,6 +36,26 @@ struct Channels {
     clock: Option<ChannelId>,
     diagnostics: Option<ChannelId>,
 }
+
+impl Channels {
+    /// The channel of `topic`; `None` for an optional topic this session does not record.
+    fn of(&self, topic: Topic) -> Option<ChannelId> {
+        match topic {
+            Topic::Pose => Some(self.pose),
+            Topic::Twist => Some(self.twist),
+            Topic::Odom => Some(self.odom),
+            Topic::Imu => Some(self.imu),
+            Topic::Cmd => Some(self.cmd),
+            Topic::Tf => self.tf,
+            Topic::Clock => self.clock,
+            Topic::Diagnostics => self.diagnostics,
+        }
+    }
+}
+
+/// Queued jobs (batches, flushes, metadata) the recorder thread accepts before a producer waits
+/// (or, with [`SessionLog::hand_over_now`], drops).
+const QUEUE_DEPTH: usize = 8;
 
 /// Batches a producer could not hand over (the writer fell behind) and what they held.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -60,7 +83,44 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
         metadata: BTreeMap<String, String>,
         config_yaml: &str,
     ) -> Result<Self, RecordError> {
-        let mut rec = Recorder::new(w)?;
+        Self::start_with(
+            Recorder::new(w)?,
+            topics,
+            qos,
+            extras,
+            metadata,
+            config_yaml,
+        )
+    }
+
+    /// [`SessionLog::start`] with chunks cut and compressed as `options` say (benches).
+    pub fn start_with_options(
+        w: W,
+        options: RecordOptions,
+        topics: &Topics,
+        qos: &QosParams,
+        extras: Extras,
+        metadata: BTreeMap<String, String>,
+        config_yaml: &str,
+    ) -> Result<Self, RecordError> {
+        Self::start_with(
+            Recorder::with_options(w, options)?,
+            topics,
+            qos,
+            extras,
+            metadata,
+            config_yaml,
+        )
+    }
+
+    fn start_with(
+        mut rec: Recorder<W>,
+        topics: &Topics,
+        qos: &QosParams,
+        extras: Extras,
+        metadata: BTreeMap<String, String>,
+        config_yaml: &str,
+    ) -> Result<Self, RecordError> {
         let mut opt = |on: bool, name: &str, ty, q| -> Result<Option<ChannelId>, RecordError> {
             on.then(|| rec.add_topic(name, ty, q)).transpose()
         };
@@ -86,64 +146,55 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
         rec.attach(
             "config.yaml",
             "application/yaml",
-            SimTime::ZERO,
+            Stamp::ZERO,
             config_yaml.as_bytes(),
         )?;
+        let th = RecorderThread::spawn(rec, QUEUE_DEPTH)?;
         Ok(SessionLog {
-            th: RecorderThread::spawn(rec, 8)?,
-            batch: Batch::default(),
+            batch: th.spare().unwrap_or_default(),
+            th,
             ch,
             handed: 0,
             dropped: Dropped::default(),
         })
     }
 
-    /// A message already encoded by [`crate::ros::msgs::to_cdr`], logged (and published) at
-    /// `t`; nothing when `topic` is not recorded in this session.
-    pub fn cdr(&mut self, topic: Topic, t: Stamp, data: &[u8]) {
-        let ch = match topic {
-            Topic::Pose => Some(self.ch.pose),
-            Topic::Twist => Some(self.ch.twist),
-            Topic::Odom => Some(self.ch.odom),
-            Topic::Imu => Some(self.ch.imu),
-            Topic::Cmd => Some(self.ch.cmd),
-            Topic::Tf => self.ch.tf,
-            Topic::Clock => self.ch.clock,
-            Topic::Diagnostics => self.ch.diagnostics,
-        };
-        if let Some(ch) = ch {
-            // MCAP log and publish times are plain nanoseconds: the stamp's.
-            let at = SimTime::from_nanos(t.nanos());
-            self.batch.push_raw(ch, at, at, data);
-        }
-    }
-
     /// The four state messages of one tick, logged at `t`.
-    pub fn state(&mut self, t: SimTime, m: &StateMessages) {
+    pub fn state(&mut self, t: Stamp, m: &StateMessages) {
         self.batch.push(self.ch.pose, t, &m.pose);
         self.batch.push(self.ch.twist, t, &m.twist);
         self.batch.push(self.ch.odom, t, &m.odom);
         self.batch.push(self.ch.imu, t, &m.imu);
     }
 
+    /// A message of `topic` already serialized as CDR (encapsulation header included: exactly
+    /// what `ros::msgs::to_cdr` writes), logged and published at `t`. Ignored for an optional
+    /// topic this session does not record. Copies the bytes into the batch: no allocation once
+    /// the batches have grown to their steady size.
+    pub fn push_cdr(&mut self, topic: Topic, t: Stamp, cdr: &[u8]) {
+        if let Some(ch) = self.ch.of(topic) {
+            self.batch.push_cdr(ch, t, cdr);
+        }
+    }
+
     /// A command as received, logged at `t` (the tick it was applied at).
-    pub fn command(&mut self, t: SimTime, c: &Command) {
+    pub fn command(&mut self, t: Stamp, c: &Command) {
         self.batch.push(self.ch.cmd, t, c);
     }
 
-    pub fn tf(&mut self, t: SimTime, m: &TfMessage) {
+    pub fn tf(&mut self, t: Stamp, m: &TfMessage) {
         if let Some(ch) = self.ch.tf {
             self.batch.push(ch, t, m);
         }
     }
 
-    pub fn clock(&mut self, t: SimTime, m: &Clock) {
+    pub fn clock(&mut self, t: Stamp, m: &Clock) {
         if let Some(ch) = self.ch.clock {
             self.batch.push(ch, t, m);
         }
     }
 
-    pub fn diagnostics(&mut self, t: SimTime, m: &DiagnosticArray) {
+    pub fn diagnostics(&mut self, t: Stamp, m: &DiagnosticArray) {
         if let Some(ch) = self.ch.diagnostics {
             self.batch.push(ch, t, m);
         }
@@ -154,10 +205,18 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
         self.batch.len()
     }
 
+    /// The next batch to fill: one of the pool, emptied by the writer (a new one only if the pool
+    /// were ever empty, which its size rules out).
+    fn next_batch(&mut self) {
+        self.batch = self.th.spare().unwrap_or_default();
+    }
+
     /// Hands the batch to the writer, waiting while its queue is full (nothing is lost).
     pub fn hand_over(&mut self) -> Result<(), WriterGone> {
         self.handed += self.batch.len() as u64;
-        self.th.send(std::mem::take(&mut self.batch))
+        let r = self.th.send(std::mem::take(&mut self.batch));
+        self.next_batch();
+        r
     }
 
     /// Hands the batch to the writer without waiting, then asks it to close its chunk (so that a
@@ -167,11 +226,14 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
         match self.th.try_send(std::mem::take(&mut self.batch)) {
             Ok(()) => {
                 self.handed += n;
+                self.next_batch();
                 self.th.try_flush()
             }
-            Err(Ok(_lost)) => {
+            Err(Ok(mut lost)) => {
                 self.dropped.batches += 1;
                 self.dropped.messages += n;
+                lost.clear();
+                self.batch = lost;
                 Ok(())
             }
             Err(Err(gone)) => Err(gone),
@@ -238,7 +300,7 @@ mod tests {
             imu: Default::default(),
         };
         for k in 0..300u64 {
-            let t = SimTime::from_nanos(k * 1_000_000);
+            let t = Stamp::from_nanos(k * 1_000_000);
             log.state(t, &state);
             log.tf(t, &TfMessage::default());
             log.clock(t, &Clock::default());

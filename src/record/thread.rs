@@ -1,5 +1,8 @@
-//! The recorder on its own thread: producers serialize messages into [`Batch`]es and hand them
-//! over a bounded queue, so compression and disk I/O never run on the producer's thread.
+//! The recorder on its own thread: producers serialize messages into [`Batch`]es (or copy in
+//! bytes already serialized) and hand them over a bounded queue, so compression and disk I/O
+//! never run on the producer's thread. The writer hands each batch back emptied, over a second
+//! bounded queue ([`RecorderThread::spare`]): a producer that reuses them allocates nothing in
+//! steady state.
 
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -11,17 +14,18 @@ use std::thread::JoinHandle;
 
 use super::{ChannelId, RecordError, RecordStats, Recorder};
 use crate::ros::msgs::to_cdr;
-use crate::time::SimTime;
+use crate::time::Stamp;
 
 #[derive(Clone, Copy, Debug)]
 struct Entry {
     ch: ChannelId,
-    log_time: SimTime,
-    publish_time: SimTime,
+    log_time: Stamp,
+    publish_time: Stamp,
     end: usize,
 }
 
-/// Serialized messages on their way to the recorder: one buffer, no allocation per message.
+/// Serialized messages on their way to the recorder: one buffer, no allocation per message once
+/// its buffers have grown to a batch's size (reuse one: [`Batch::clear`] keeps them).
 #[derive(Debug, Default)]
 pub struct Batch {
     entries: Vec<Entry>,
@@ -31,21 +35,21 @@ pub struct Batch {
 
 impl Batch {
     /// Serializes `msg` as CDR, logged and published at `t`.
-    pub fn push<T: Serialize>(&mut self, ch: ChannelId, t: SimTime, msg: &T) {
+    pub fn push<T: Serialize>(&mut self, ch: ChannelId, t: Stamp, msg: &T) {
         let mut s = std::mem::take(&mut self.scratch);
         to_cdr(msg, &mut s);
         self.push_raw(ch, t, t, &s);
         self.scratch = s;
     }
 
+    /// Adds a message already serialized as CDR (encapsulation header included: exactly what
+    /// `ros::msgs::to_cdr` writes), logged and published at `t`.
+    pub fn push_cdr(&mut self, ch: ChannelId, t: Stamp, cdr: &[u8]) {
+        self.push_raw(ch, t, t, cdr);
+    }
+
     /// Adds an already serialized message.
-    pub fn push_raw(
-        &mut self,
-        ch: ChannelId,
-        log_time: SimTime,
-        publish_time: SimTime,
-        data: &[u8],
-    ) {
+    pub fn push_raw(&mut self, ch: ChannelId, log_time: Stamp, publish_time: Stamp, data: &[u8]) {
         self.data.extend_from_slice(data);
         self.entries.push(Entry {
             ch,
@@ -61,6 +65,12 @@ impl Batch {
 
     pub fn is_empty(&self) -> bool {
         self.entries.is_empty()
+    }
+
+    /// Empties the batch, keeping its buffers.
+    pub fn clear(&mut self) {
+        self.entries.clear();
+        self.data.clear();
     }
 
     fn write_to<W: Write + Seek>(&self, rec: &mut Recorder<W>) -> Result<(), RecordError> {
@@ -87,6 +97,8 @@ pub struct WriterGone;
 /// A [`Recorder`] running on its own thread behind a bounded queue of batches.
 pub struct RecorderThread<W: Write + Seek + Send + 'static> {
     tx: SyncSender<Job>,
+    /// Batches the writer has emptied, for the producer to fill again.
+    spare: Receiver<Batch>,
     join: JoinHandle<Result<(W, RecordStats), RecordError>>,
     progress: Arc<Progress>,
 }
@@ -114,10 +126,11 @@ impl RecorderWatch {
 fn serve<W: Write + Seek>(
     rec: Recorder<W>,
     rx: Receiver<Job>,
+    spare: SyncSender<Batch>,
     progress: &Progress,
 ) -> Result<(W, RecordStats), RecordError> {
     // `rx` outlives the error being set: a sender that sees the queue closed finds the error.
-    let r = write_jobs(rec, &rx, progress);
+    let r = write_jobs(rec, &rx, &spare, progress);
     if let Err(e) = &r {
         let _ = progress.error.set(e.to_string());
     }
@@ -127,11 +140,17 @@ fn serve<W: Write + Seek>(
 fn write_jobs<W: Write + Seek>(
     mut rec: Recorder<W>,
     rx: &Receiver<Job>,
+    spare: &SyncSender<Batch>,
     progress: &Progress,
 ) -> Result<(W, RecordStats), RecordError> {
     for job in rx {
         match job {
-            Job::Batch(b) => b.write_to(&mut rec)?,
+            Job::Batch(mut b) => {
+                b.write_to(&mut rec)?;
+                b.clear();
+                // Full (the producer keeps enough) or gone (it finished): the batch is dropped.
+                let _ = spare.try_send(b);
+            }
             Job::Metadata(name, m) => rec.metadata(&name, m)?,
             Job::Flush => rec.flush()?,
         }
@@ -146,12 +165,32 @@ impl<W: Write + Seek + Send + 'static> RecorderThread<W> {
     /// Moves `rec` onto a new thread that accepts up to `depth` queued jobs.
     pub fn spawn(rec: Recorder<W>, depth: usize) -> std::io::Result<Self> {
         let (tx, rx) = sync_channel(depth);
+        // A pool of batches, all made here: more than can be away from the spare queue at once
+        // (`depth` queued, one being written, one being filled), so that a producer always
+        // finds one (taken in turn, each has grown to a batch's size after a round) and none
+        // is ever dropped for want of room.
+        let pool = depth + 3;
+        let (spare_tx, spare) = sync_channel(pool);
+        for _ in 0..pool {
+            let _ = spare_tx.try_send(Batch::default());
+        }
         let progress = Arc::new(Progress::default());
         let p = progress.clone();
         let join = std::thread::Builder::new()
             .name("quadsim-recorder".into())
-            .spawn(move || serve(rec, rx, &p))?;
-        Ok(RecorderThread { tx, join, progress })
+            .spawn(move || serve(rec, rx, spare_tx, &p))?;
+        Ok(RecorderThread {
+            tx,
+            spare,
+            join,
+            progress,
+        })
+    }
+
+    /// A batch of the pool, emptied by the writer (its buffers kept), if one is waiting: one
+    /// always is for a producer that takes one for each batch it hands over.
+    pub fn spare(&self) -> Option<Batch> {
+        self.spare.try_recv().ok()
     }
 
     /// (messages, payload bytes) written so far.
@@ -238,7 +277,7 @@ mod tests {
                     y: 0.0,
                     z: 0.0,
                 };
-                b.push(pose, SimTime::from_nanos(k * 100 + j), &m);
+                b.push(pose, Stamp::from_nanos(k * 100 + j), &m);
             }
             th.send(b).unwrap();
         }
@@ -303,7 +342,7 @@ mod tests {
         let mut refused = false;
         for k in 0..10_000u64 {
             let mut b = Batch::default();
-            b.push(pose, SimTime::from_nanos(k), &PoseStamped::default());
+            b.push(pose, Stamp::from_nanos(k), &PoseStamped::default());
             th.flush().ok();
             if th.send(b).is_err() {
                 refused = true;

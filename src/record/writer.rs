@@ -3,19 +3,21 @@
 //!
 //! Each channel numbers its messages 1, 2, 3, … in the order written (the MCAP `sequence`, as
 //! rosbag2 fills it from the publisher). No chunk is ever closed without a message in it:
-//! [`McapOut`] holds schema and channel records back until a message follows them.
+//! [`McapOut`] (the file format) holds schema and channel records back until a message follows
+//! them.
 
 use mcap::records::{Channel, MessageHeader, Metadata};
-use mcap::{Attachment, Compression, McapResult, WriteOptions, Writer};
+use mcap::Attachment;
 use serde::Serialize;
 use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
 
+use super::mcap_out::McapOut;
 use crate::ros::msgs::to_cdr;
 use crate::ros::qos::{Qos, Rosbag2Qos};
 use crate::ros::schema::MsgType;
-use crate::time::SimTime;
+use crate::time::Stamp;
 
 /// A channel added with [`Recorder::add_topic`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -37,6 +39,8 @@ pub enum RecordError {
     NotMcap,
     #[error("recording: too many channels")]
     TooManyChannels,
+    #[error("recording: a message on channel {0}, which was never added")]
+    UnknownChannel(u16),
     #[error("recording: {0}")]
     Io(#[from] std::io::Error),
 }
@@ -78,119 +82,50 @@ pub struct RecordStats {
     pub per_topic: Vec<(String, u64)>,
 }
 
-/// A schema or channel record that no message has followed yet.
-enum Held {
-    Schema {
-        id: u16,
-        name: String,
-        encoding: String,
-        data: Vec<u8>,
-    },
-    Channel(Channel),
+/// How a [`Recorder`] cuts and compresses its chunks. [`RecordOptions::default`] holds the
+/// values chosen by measurement (`cargo bench --bench sim_split -- --sweep`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RecordOptions {
+    /// Target uncompressed chunk size [bytes]: a chunk closes at the first message that reaches
+    /// it (and at every flush, metadata record and attachment).
+    pub chunk_size: u64,
+    /// The zstd level chunks are compressed at (negative: zstd's fast modes); `None` writes
+    /// them uncompressed.
+    pub level: Option<i32>,
+    /// Compress each chunk on a thread of its own while the next one fills, rather than on the
+    /// writer's thread.
+    pub compress_aside: bool,
 }
 
-/// An mcap [`Writer`] that never closes a chunk without a message in it. The writer puts schema
-/// and channel records into the open chunk (opening one), and metadata, attachments and flushes
-/// close it: a recording that declares its topics and then writes its config would begin with a
-/// chunk of schemas and channels alone. So records declared while no chunk is open wait here for
-/// the chunk of the next message; those that no message follows are never written.
-pub(super) struct McapOut<W: Write + Seek> {
-    writer: Writer<W>,
-    held: Vec<Held>,
-    /// A chunk is open, and so holds at least one message.
-    chunk_open: bool,
-}
-
-impl<W: Write + Seek> McapOut<W> {
-    pub(super) fn new(writer: Writer<W>) -> Self {
-        McapOut {
-            writer,
-            held: Vec::new(),
-            chunk_open: false,
+/// Chosen by `cargo bench --bench sim_split -- --sweep --reps 5` (60 s scenario, 240 k messages,
+/// 72.5 MB of CDR; this 2-core machine, shared with other jobs; configurations interleaved;
+/// wall medians and mean CPU of all threads): (c) the pre-encoded bytes through the recorder
+/// thread, (e) encode once and record, as a whole run does.
+///
+/// | chunk | level | aside | (c) wall, CPU | (e) wall, CPU | file |
+/// |---|---|---|---|---|---|
+/// | 1 MiB | -3 | no  |  81 ms,  76 ms | 120 ms, 110 ms | 15.6 MB |
+/// | 1 MiB | -3 | yes | 112 ms,  90 ms | 126 ms, 118 ms | 15.6 MB |
+/// | 1 MiB | -1 | no  |  89 ms,  84 ms | 118 ms, 122 ms | 14.9 MB |
+/// | 1 MiB |  1 | no  | 102 ms, 100 ms | 168 ms, 136 ms | 14.8 MB |
+/// | 1 MiB |  3 | no  | 159 ms, 126 ms | 169 ms, 168 ms | 14.4 MB |
+/// | 256 KiB | -3 | no | 111 ms, 86 ms | 137 ms, 122 ms | 15.8 MB |
+/// | 4 MiB | -3 | no  |  90 ms,  80 ms | 123 ms, 110 ms | 15.6 MB |
+/// | 4 MiB | -3 | yes |  83 ms,  74 ms | 113 ms, 112 ms | 15.6 MB |
+/// | 16 MiB | -3 | no | 120 ms, 102 ms | 148 ms, 142 ms | 15.6 MB |
+///
+/// zstd level -3 costs the least CPU, ≈ 25 % less than level 1, for a file 5 % larger; chunks of
+/// 1 to 4 MiB cost about the same (256 KiB compresses less well per call, 16 MiB falls out of the
+/// cache), and 1 MiB keeps the buffers small (the node closes a chunk every
+/// `record.flush_interval` anyway, ≈ 120 kB at 1 kHz). A compressor thread beside the writer
+/// gains nothing consistent on two cores already busy with the producer and the writer: off.
+impl Default for RecordOptions {
+    fn default() -> Self {
+        RecordOptions {
+            chunk_size: 1 << 20,
+            level: Some(-3),
+            compress_aside: false,
         }
-    }
-
-    pub(super) fn schema(
-        &mut self,
-        id: u16,
-        name: &str,
-        encoding: &str,
-        data: &[u8],
-    ) -> McapResult<()> {
-        if self.chunk_open {
-            self.writer.add_schema_with_id(id, name, encoding, data)?;
-        } else {
-            self.held.push(Held::Schema {
-                id,
-                name: name.to_string(),
-                encoding: encoding.to_string(),
-                data: data.to_vec(),
-            });
-        }
-        Ok(())
-    }
-
-    pub(super) fn channel(&mut self, c: Channel) -> McapResult<()> {
-        if self.chunk_open {
-            self.add_channel(&c)?;
-        } else {
-            self.held.push(Held::Channel(c));
-        }
-        Ok(())
-    }
-
-    fn add_channel(&mut self, c: &Channel) -> McapResult<()> {
-        self.writer.add_channel_with_id(
-            c.id,
-            c.schema_id,
-            &c.topic,
-            &c.message_encoding,
-            &c.metadata,
-        )?;
-        Ok(())
-    }
-
-    /// Writes the held records, then the message, into the open chunk (or a new one).
-    pub(super) fn message(&mut self, header: &MessageHeader, data: &[u8]) -> McapResult<()> {
-        for h in std::mem::take(&mut self.held) {
-            match h {
-                Held::Schema {
-                    id,
-                    name,
-                    encoding,
-                    data,
-                } => {
-                    self.writer
-                        .add_schema_with_id(id, &name, &encoding, &data)?;
-                }
-                Held::Channel(c) => self.add_channel(&c)?,
-            }
-        }
-        self.writer.write_to_known_channel(header, data)?;
-        self.chunk_open = true;
-        Ok(())
-    }
-
-    pub(super) fn metadata(&mut self, m: &Metadata) -> McapResult<()> {
-        self.chunk_open = false;
-        self.writer.write_metadata(m)
-    }
-
-    pub(super) fn attach(&mut self, a: &Attachment) -> McapResult<()> {
-        self.chunk_open = false;
-        self.writer.attach(a)
-    }
-
-    /// Closes the open chunk (if any) and flushes the file.
-    pub(super) fn flush(&mut self) -> McapResult<()> {
-        self.chunk_open = false;
-        self.writer.flush()
-    }
-
-    /// Writes the summary and the footer; returns the inner writer.
-    pub(super) fn finish(mut self) -> McapResult<W> {
-        self.writer.finish()?;
-        Ok(self.writer.into_inner())
     }
 }
 
@@ -207,14 +142,14 @@ pub struct Recorder<W: Write + Seek> {
 impl<W: Write + Seek> Recorder<W> {
     /// Starts an MCAP with the `ros2` profile and zstd chunks.
     pub fn new(w: W) -> Result<Self, RecordError> {
-        let options = WriteOptions::new()
-            .profile("ros2")
-            .library(concat!("quadsim ", env!("CARGO_PKG_VERSION")))
-            .compression(Some(Compression::Zstd))
-            .compression_level(1)
-            .compression_threads(0);
+        Self::with_options(w, RecordOptions::default())
+    }
+
+    /// Starts an MCAP with the `ros2` profile and chunks cut and compressed as `o` says.
+    pub fn with_options(w: W, o: RecordOptions) -> Result<Self, RecordError> {
+        let library = concat!("quadsim ", env!("CARGO_PKG_VERSION"));
         Ok(Recorder {
-            out: McapOut::new(options.create(w)?),
+            out: McapOut::new(w, "ros2", library, o.chunk_size, o.level, o.compress_aside)?,
             buf: Vec::with_capacity(1024),
             stats: RecordStats::default(),
             schemas: BTreeMap::new(),
@@ -260,7 +195,7 @@ impl<W: Write + Seek> Recorder<W> {
     pub fn write<T: Serialize>(
         &mut self,
         ch: ChannelId,
-        t: SimTime,
+        t: Stamp,
         msg: &T,
     ) -> Result<(), RecordError> {
         let mut buf = std::mem::take(&mut self.buf);
@@ -275,8 +210,8 @@ impl<W: Write + Seek> Recorder<W> {
     pub fn write_raw(
         &mut self,
         ch: ChannelId,
-        log_time: SimTime,
-        publish_time: SimTime,
+        log_time: Stamp,
+        publish_time: Stamp,
         data: &[u8],
     ) -> Result<(), RecordError> {
         let sequence = self.sequences[ch.slot].wrapping_add(1);
@@ -312,7 +247,7 @@ impl<W: Write + Seek> Recorder<W> {
         &mut self,
         name: &str,
         media_type: &str,
-        t: SimTime,
+        t: Stamp,
         data: &[u8],
     ) -> Result<(), RecordError> {
         self.out.attach(&Attachment {
@@ -372,8 +307,8 @@ mod tests {
         (rec, pose, cmd)
     }
 
-    fn ms(k: u64) -> SimTime {
-        SimTime::from_nanos(k * 1_000_000)
+    fn ms(k: u64) -> Stamp {
+        Stamp::from_nanos(k * 1_000_000)
     }
 
     #[test]
@@ -383,7 +318,7 @@ mod tests {
         // at the first tick boundary before anything was recorded.
         rec.metadata("quadsim", BTreeMap::from([("k".into(), "v".into())]))
             .unwrap();
-        rec.attach("config.yaml", "application/yaml", SimTime::ZERO, b"a: 1\n")
+        rec.attach("config.yaml", "application/yaml", Stamp::ZERO, b"a: 1\n")
             .unwrap();
         rec.flush().unwrap();
         let mut cmds = 0;

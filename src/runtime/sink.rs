@@ -103,7 +103,9 @@ impl<W: Write + Seek + Send + 'static> McapSink<W> {
 impl<W: Write + Seek + Send + 'static> Sink for McapSink<W> {
     fn frame(&mut self, f: &Frame<'_>) {
         let log = &mut self.log;
-        f.each(&mut self.scratch, |topic, t, data| log.cdr(topic, t, data));
+        f.each(&mut self.scratch, |topic, t, data| {
+            log.push_cdr(topic, t, data)
+        });
         if self.failed {
             return;
         }

@@ -63,6 +63,8 @@ impl fmt::Display for SimTime {
 pub struct Stamp(u64);
 
 impl Stamp {
+    pub const ZERO: Stamp = Stamp(0);
+
     pub const fn from_nanos(ns: u64) -> Self {
         Stamp(ns)
     }
