@@ -1,56 +1,29 @@
 //! The node's loop thread allocates nothing per tick in steady state: a counting global
 //! allocator counts the allocations made on this thread while a [`Session`] runs thousands of
 //! ticks, commands arriving, /tf, /diagnostics and the DDS handoff included (the test plays the
-//! DDS thread: it takes each tick's frame and hands the box back, as `dds::node` does).
+//! DDS thread: it takes each tick's frame and hands the box back, as `dds::node` does), with and
+//! without the recorder (whose batches come back from its writer thread for reuse). Recording is
+//! shown in lockstep, where the loop waits for the writer: these ticks run far faster than real
+//! time, which a real-time loop's writer is not asked to keep up with (`recorder_allocs.rs` shows
+//! the real-time hand-over, `hand_over_now`, recycling its batches in steady state).
 
 #![allow(clippy::unwrap_used)] // a test (or bench) helper may unwrap
-#![allow(unsafe_code)] // a global allocator is an unsafe trait: the one here only counts
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
 use std::sync::atomic::Ordering;
 
 use quadsim::config::{ClockMode, Config};
 use quadsim::dds::link::link;
+use quadsim::record::{Extras, SessionLog};
 use quadsim::ros::msgs::Command;
+use quadsim::ros::topics::Topics;
 use quadsim::runtime::session::Session;
 
-struct Counting;
-
-thread_local! {
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-    static COUNT: Cell<u64> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        if COUNTING.with(Cell::get) {
-            COUNT.with(|c| c.set(c.get() + 1));
-        }
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        if COUNTING.with(Cell::get) {
-            COUNT.with(|c| c.set(c.get() + 1));
-        }
-        unsafe { System.realloc(p, l, n) }
-    }
-}
-
-#[global_allocator]
-static A: Counting = Counting;
-
-/// Allocations on this thread while `f` runs.
-fn allocations(f: impl FnOnce()) -> u64 {
-    COUNT.with(|c| c.set(0));
-    COUNTING.with(|c| c.set(true));
-    f();
-    COUNTING.with(|c| c.set(false));
-    COUNT.with(Cell::get)
-}
+#[path = "common/counting_alloc.rs"]
+mod counting_alloc;
+use counting_alloc::allocations;
 
 fn command(k: u64) -> Command {
     Command {
@@ -60,14 +33,28 @@ fn command(k: u64) -> Command {
     }
 }
 
-fn steady_state(clock: ClockMode) {
+fn steady_state(clock: ClockMode, record: bool) {
     let mut config = Config {
         clock,
         ..Config::default()
     };
     config.initial_state.position = [0.0, 0.0, 2.0];
     let (loop_end, dds_end) = link(64, 64);
-    let mut s = Session::new(&config, loop_end, None, 0, "/quadsim".into());
+    let path = std::env::temp_dir().join(format!(
+        "quadsim-loop-allocations-{}-{clock:?}.mcap",
+        std::process::id()
+    ));
+    let log = record.then(|| {
+        let extras = Extras {
+            tf: true,
+            clock: clock != ClockMode::Realtime,
+            diagnostics: true,
+        };
+        let w = BufWriter::new(File::create(&path).unwrap());
+        let meta = BTreeMap::from([("mode".to_string(), "run".to_string())]);
+        SessionLog::start(w, &Topics::default(), &config.qos, extras, meta, "").unwrap()
+    });
+    let mut s = Session::new(&config, loop_end, log, 0, "/quadsim".into());
     // One tick as the node runs it: a command (made by "the DDS thread"), a bad one now and
     // then, the step, and the frame published and handed back.
     let run = |s: &mut Session, k: u64, count: bool| {
@@ -105,16 +92,29 @@ fn steady_state(clock: ClockMode) {
     let c = s.counters();
     assert!(c.accepted >= 5900 && c.rejected >= 60, "{c:?}");
     assert_eq!(dds_end.undecodable.load(Ordering::Relaxed), 0);
+    let (c, rec) = s.finish();
+    if record {
+        // Lockstep waits for the writer: everything is recorded.
+        let stats = rec.unwrap().unwrap();
+        assert!(stats.messages > 4 * 6000, "{stats:?}");
+        assert_eq!(c.recorder_dropped, 0);
+        std::fs::remove_file(&path).unwrap();
+    }
 }
 
 #[test]
 fn a_realtime_session_allocates_nothing_per_tick() {
-    steady_state(ClockMode::Realtime);
+    steady_state(ClockMode::Realtime, false);
 }
 
 #[test]
 fn a_lockstep_session_allocates_nothing_per_tick() {
-    steady_state(ClockMode::Lockstep);
+    steady_state(ClockMode::Lockstep, false);
+}
+
+#[test]
+fn a_recording_lockstep_session_allocates_nothing_per_tick() {
+    steady_state(ClockMode::Lockstep, true);
 }
 
 #[test]
