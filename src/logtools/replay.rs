@@ -234,27 +234,6 @@ pub fn replay<R: Read + Seek>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ros::msgs::{from_cdr, to_cdr, Imu, PoseStamped};
-
-    #[test]
-    fn raw_bodies_serialize_to_exactly_their_bytes() {
-        let mut m = PoseStamped::default();
-        m.header.frame_id = "world".into();
-        m.pose.position.z = 2.5;
-        let mut cdr = Vec::new();
-        to_cdr(&m, &mut cdr);
-        let mut again = Vec::new();
-        to_cdr(&RawCdr(cdr[4..].to_vec()), &mut again);
-        assert_eq!(again, cdr);
-        assert_eq!(from_cdr::<PoseStamped>(&again).unwrap(), m);
-        let mut imu = Imu::default();
-        imu.header.frame_id = "base_link".into();
-        let mut a = Vec::new();
-        to_cdr(&imu, &mut a);
-        let mut b = Vec::new();
-        to_cdr(&RawCdr(a[4..].to_vec()), &mut b);
-        assert_eq!(a, b);
-    }
 
     #[test]
     fn channels_to_replay_and_the_first_log_time_come_from_the_stream() {

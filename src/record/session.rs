@@ -12,8 +12,7 @@ use super::{
     RecorderWatch, WriterGone,
 };
 use crate::config::QosParams;
-use crate::convert::StateMessages;
-use crate::ros::msgs::{Clock, Command, DiagnosticArray, TfMessage};
+use crate::ros::msgs::Command;
 use crate::ros::schema;
 use crate::ros::topics::{Topic, Topics};
 use crate::time::Stamp;
@@ -83,14 +82,8 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
         metadata: BTreeMap<String, String>,
         config_yaml: &str,
     ) -> Result<Self, RecordError> {
-        Self::start_with(
-            Recorder::new(w)?,
-            topics,
-            qos,
-            extras,
-            metadata,
-            config_yaml,
-        )
+        let o = RecordOptions::default();
+        Self::start_with_options(w, o, topics, qos, extras, metadata, config_yaml)
     }
 
     /// [`SessionLog::start`] with chunks cut and compressed as `options` say (benches).
@@ -159,14 +152,6 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
         })
     }
 
-    /// The four state messages of one tick, logged at `t`.
-    pub fn state(&mut self, t: Stamp, m: &StateMessages) {
-        self.batch.push(self.ch.pose, t, &m.pose);
-        self.batch.push(self.ch.twist, t, &m.twist);
-        self.batch.push(self.ch.odom, t, &m.odom);
-        self.batch.push(self.ch.imu, t, &m.imu);
-    }
-
     /// A message of `topic` already serialized as CDR (encapsulation header included: exactly
     /// what `ros::msgs::to_cdr` writes), logged and published at `t`. Ignored for an optional
     /// topic this session does not record. Copies the bytes into the batch: no allocation once
@@ -180,24 +165,6 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
     /// A command as received, logged at `t` (the tick it was applied at).
     pub fn command(&mut self, t: Stamp, c: &Command) {
         self.batch.push(self.ch.cmd, t, c);
-    }
-
-    pub fn tf(&mut self, t: Stamp, m: &TfMessage) {
-        if let Some(ch) = self.ch.tf {
-            self.batch.push(ch, t, m);
-        }
-    }
-
-    pub fn clock(&mut self, t: Stamp, m: &Clock) {
-        if let Some(ch) = self.ch.clock {
-            self.batch.push(ch, t, m);
-        }
-    }
-
-    pub fn diagnostics(&mut self, t: Stamp, m: &DiagnosticArray) {
-        if let Some(ch) = self.ch.diagnostics {
-            self.batch.push(ch, t, m);
-        }
     }
 
     /// Messages in the batch not yet handed over.
@@ -273,6 +240,8 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::convert::StateMessages;
+    use crate::ros::msgs::{to_cdr, Clock, DiagnosticArray, TfMessage};
     use std::io::Cursor;
 
     #[test]
@@ -293,19 +262,28 @@ mod tests {
         )
         .unwrap();
         log.hand_over_now().unwrap(); // a tick boundary before anything was recorded
-        let state = StateMessages {
-            pose: Default::default(),
-            twist: Default::default(),
-            odom: Default::default(),
-            imu: Default::default(),
+        let cdr = |m: &dyn Fn(&mut Vec<u8>)| {
+            let mut b = Vec::new();
+            m(&mut b);
+            b
         };
+        let state = StateMessages::new(0.0, 0.0);
+        let each = [
+            (Topic::Pose, cdr(&|b| to_cdr(&state.pose, b))),
+            (Topic::Twist, cdr(&|b| to_cdr(&state.twist, b))),
+            (Topic::Odom, cdr(&|b| to_cdr(&state.odom, b))),
+            (Topic::Imu, cdr(&|b| to_cdr(&state.imu, b))),
+            (Topic::Tf, cdr(&|b| to_cdr(&TfMessage::default(), b))),
+            (Topic::Clock, cdr(&|b| to_cdr(&Clock::default(), b))),
+        ];
+        let diagnostics = cdr(&|b| to_cdr(&DiagnosticArray::default(), b));
         for k in 0..300u64 {
             let t = Stamp::from_nanos(k * 1_000_000);
-            log.state(t, &state);
-            log.tf(t, &TfMessage::default());
-            log.clock(t, &Clock::default());
+            for (topic, data) in &each {
+                log.push_cdr(*topic, t, data);
+            }
             if k % 100 == 0 {
-                log.diagnostics(t, &DiagnosticArray::default());
+                log.push_cdr(Topic::Diagnostics, t, &diagnostics);
             }
             if k % 30 == 0 {
                 log.command(t, &Command::default());
