@@ -6,7 +6,7 @@
 
 use quadsim::config::RealtimeParams;
 use quadsim::os;
-use quadsim::runtime::stats::Histogram;
+use quadsim::stats::Histogram;
 
 fn main() {
     let secs: u64 = std::env::args()

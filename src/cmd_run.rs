@@ -113,7 +113,7 @@ fn print_node_summary(s: &NodeSummary) -> ExitCode {
     );
     let h = &s.dds.handoff;
     if h.publish.count() > 0 {
-        let f = |h: &quadsim::runtime::stats::Histogram| {
+        let f = |h: &quadsim::stats::Histogram| {
             let p = h.percentiles();
             format!(
                 "{:.1}/{:.1}/{:.1}/{:.1}",

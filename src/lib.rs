@@ -17,7 +17,7 @@
 
 pub use quadsim_core::{
     command, config, control, convert, dynamics, engine, failsafe, keypath, mixer, scenario,
-    sensors, sim, time,
+    sensors, sim, stats, time,
 };
 
 pub mod dds;

@@ -23,7 +23,7 @@ use crate::os;
 use crate::ros::msgs::{Command, StepRequest, StepResponse, TriggerRequest, TriggerResponse};
 use crate::ros::qos::{Durability, Qos, Reliability};
 use crate::ros::topics::Topics;
-use crate::runtime::stats::Histogram;
+use crate::stats::Histogram;
 
 macro_rules! messages {
     ($($t:ty),*) => { $(impl ros2_client::Message for $t {})* };

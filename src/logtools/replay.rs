@@ -177,7 +177,7 @@ pub fn replay<R: Read + Seek>(
     let mut clock_cdr = Vec::new();
     let _ = os::set_fifo_priority(crate::config::RealtimeParams::default().priority);
     let mut report = ReplayReport::default();
-    let mut late = crate::runtime::stats::Histogram::default();
+    let mut late = crate::stats::Histogram::default();
     let mut last_clock = None;
     'passes: loop {
         let pace = Playback {

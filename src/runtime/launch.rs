@@ -13,12 +13,12 @@ use ros2_client::ServiceMapping;
 
 use super::driver::{self, RealtimeSetup};
 use super::session::{Counters, FailsafeChange, Session};
-use super::stats::Percentiles;
 use crate::config::{ClockMode, Config};
 use crate::dds::link::link;
 use crate::dds::node::{self, DdsReport, NodeError, NodeIdentity};
 use crate::record::{Extras, RecordError, RecordStats, SessionLog};
 use crate::ros::topics::Topics;
+use crate::stats::Percentiles;
 
 /// Everything `quadsim run` was asked for, already parsed.
 #[derive(Clone, Debug)]

@@ -8,4 +8,3 @@ pub mod offline;
 pub mod pacing;
 pub mod session;
 pub mod sink;
-pub mod stats;

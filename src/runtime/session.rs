@@ -9,7 +9,6 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use super::sink::{DdsSink, Flush, Frame, McapSink, Sink};
-use super::stats::{Histogram, Percentiles};
 use crate::config::{ClockMode, Config};
 use crate::dds::link::{LoopEnd, Reply, Request};
 use crate::engine::{
@@ -18,6 +17,7 @@ use crate::engine::{
 use crate::failsafe::FailsafeEvent;
 use crate::record::{RecordError, RecordStats, RecorderWatch, SessionLog};
 use crate::ros::encoded::Encoded;
+use crate::stats::{Histogram, Percentiles};
 
 pub use crate::engine::FailsafeChange;
 

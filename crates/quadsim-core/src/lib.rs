@@ -12,6 +12,7 @@
 //! | text in, checked values out | [`config`] (types, parsing, overlays, validation), [`scenario`], [`keypath`] (strict parsing and validation with key-path errors), [`qos`] (the config's QoS types) |
 //! | tick engine: N vehicles, commands, watchdogs, messages, cadence | [`engine`], [`convert`] (outputs → messages), [`msg`] (the ROS 2 message mirrors, plain data) |
 //! | simulator | [`sim`] |
+//! | statistics | [`stats`] (lateness histograms, no allocation per sample) |
 //! | model | [`dynamics`], [`mixer`], [`control`], [`sensors`], [`command`], [`failsafe`], [`time`] |
 
 pub mod command;
@@ -28,4 +29,5 @@ pub mod qos;
 pub mod scenario;
 pub mod sensors;
 pub mod sim;
+pub mod stats;
 pub mod time;
