@@ -39,6 +39,9 @@ fn steady_state(clock: ClockMode, record: bool) {
         ..Config::default()
     };
     config.initial_state.position = [0.0, 0.0, 2.0];
+    // /diagnostics in every recorder batch, so that each of the recorder's recycled batches
+    // has grown to its steady size within the warm-up (a batch is handed over every 100 ticks).
+    config.publish.diagnostics_rate_hz = 50.0;
     let (loop_end, dds_end) = link(64, 64);
     let path = std::env::temp_dir().join(format!(
         "quadsim-loop-allocations-{}-{clock:?}.mcap",
@@ -82,21 +85,21 @@ fn steady_state(clock: ClockMode, record: bool) {
             dds_end.spare.push(f).unwrap();
         }
     };
-    // Warm-up: two diagnostics periods (their strings reach their size).
-    for k in 0..2500 {
+    // Warm-up: the diagnostics' strings and every recycled buffer reach their size.
+    for k in 0..4000 {
         run(&mut s, k, false);
     }
-    for k in 2500..6000 {
+    for k in 4000..8000 {
         run(&mut s, k, true);
     }
     let c = s.counters();
-    assert!(c.accepted >= 5900 && c.rejected >= 60, "{c:?}");
+    assert!(c.accepted >= 7900 && c.rejected >= 80, "{c:?}");
     assert_eq!(dds_end.undecodable.load(Ordering::Relaxed), 0);
     let (c, rec) = s.finish();
     if record {
         // Lockstep waits for the writer: everything is recorded.
         let stats = rec.unwrap().unwrap();
-        assert!(stats.messages > 4 * 6000, "{stats:?}");
+        assert!(stats.messages > 4 * 8000, "{stats:?}");
         assert_eq!(c.recorder_dropped, 0);
         std::fs::remove_file(&path).unwrap();
     }

@@ -90,7 +90,10 @@ fn edges_point_down_the_layers() {
         ("dds", &["record", "runtime", "logtools"]),
         ("record", &["dds", "runtime", "logtools"]),
         ("runtime", &["logtools"]),
-        ("os", &["dds", "files", "logtools", "record", "ros", "runtime"]),
+        (
+            "os",
+            &["dds", "files", "logtools", "record", "ros", "runtime"],
+        ),
         ("files", &["dds", "logtools", "record", "runtime"]),
     ];
     for (m, not) in forbidden {
