@@ -8,7 +8,7 @@ whole file. With --baseline, the same runs of another binary (e.g. one from befo
 streaming reader) follow, on the same files.
 
     .venv/bin/python benches/log_rss.py [--bin target/release/quadsim]
-        [--baseline /work/baseline/quadsim-before-engine]
+        [--baseline OLD_BINARY]
 """
 
 from __future__ import annotations

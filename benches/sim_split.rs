@@ -15,7 +15,7 @@
 //!
 //! `cargo bench --bench sim_split -- [--reps N] [--sweep]`: `--sweep` also times (c) and (e) over
 //! chunk sizes, zstd levels and a compressor thread beside the writer (how `RecordOptions::default` was chosen). The old
-//! binary is `$QUADSIM_BEFORE` (default `/work/baseline/quadsim-before-engine`), skipped if absent.
+//! binary (an older build to compare with) is `$QUADSIM_BEFORE`, left out when unset.
 
 #![allow(clippy::unwrap_used)] // a test (or bench) helper may unwrap
 
@@ -453,12 +453,9 @@ fn main() {
 
     let scenario_file = file("scenario.yaml");
     std::fs::write(&scenario_file, SCENARIO_YAML).unwrap();
-    let before = std::env::var_os("QUADSIM_BEFORE")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from("/work/baseline/quadsim-before-engine"));
     let now = PathBuf::from(env!("CARGO_BIN_EXE_quadsim"));
     let mut bins = vec![("this", now)];
-    if before.exists() {
+    if let Some(before) = std::env::var_os("QUADSIM_BEFORE").map(PathBuf::from) {
         bins.insert(0, ("before", before));
     }
     let mut runs: Vec<Box<dyn FnMut()>> = bins
