@@ -96,7 +96,7 @@ fn fly<F: FnMut(Topic, Stamp, &[u8])>(
             if encode {
                 let c = msgs::Command {
                     header: Header {
-                        stamp: tc.t.into(),
+                        stamp: Stamp::at(0, tc.t).into(),
                         frame_id: String::new(),
                     },
                     mode: tc.command.mode.wire(),

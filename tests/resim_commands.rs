@@ -201,7 +201,7 @@ fn the_tick_of_a_command_is_its_log_time_not_its_header_stamp() {
     // A header stamp moved by 2 ms: the scenario disagrees, the states do not (the command still
     // took effect at the tick of its log time).
     let stamped = with_command_changed(&bytes, 3, |_, c| {
-        c.header.stamp = msgs::Time::from(quadsim::time::SimTime::from_nanos(402_500_000));
+        c.header.stamp = msgs::Time::from(quadsim::time::Stamp::from_nanos(402_500_000));
     });
     let r = report(&stamped);
     let c = r

@@ -7,20 +7,13 @@ use serde::ser::SerializeTuple;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::fmt;
 
-use crate::time::{SimTime, Stamp};
+use crate::time::Stamp;
 
 /// `builtin_interfaces/Time`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Time {
     pub sec: i32,
     pub nanosec: u32,
-}
-
-impl From<SimTime> for Time {
-    fn from(t: SimTime) -> Self {
-        let (sec, nanosec) = t.sec_nanosec();
-        Time { sec, nanosec }
-    }
 }
 
 impl From<Stamp> for Time {
