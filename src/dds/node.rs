@@ -239,7 +239,7 @@ fn setup_realtime(rt: DdsRealtime) -> Vec<String> {
         }
         // On the DDS thread's CPU, below it: it runs once the DDS thread has published the
         // whole tick and sleeps, and sends the tick's samples in one wake-up instead of one
-        // wake-up (and context switch) per sample.
+        // wake-up (and context switch) per sample. [`end_realtime`] undoes it before teardown.
         if let Some(cpu) = rt.cpu {
             match os::set_thread_affinity(tid, &[cpu]) {
                 Ok(()) => notes.push(format!("RustDDS event loop on CPU {cpu}")),
@@ -252,6 +252,15 @@ fn setup_realtime(rt: DdsRealtime) -> Vec<String> {
 
 /// The state, /tf, /clock and /diagnostics writers publish the CDR the loop encoded (the bytes
 /// the recorder wrote).
+/// Back to normal scheduling on every CPU, for this thread and RustDDS's event loop, before the
+/// participant is torn down: tearing it down makes the two wait on each other, which two
+/// SCHED_FIFO threads sharing a CPU must not.
+fn end_realtime() {
+    for tid in [0].into_iter().chain(os::threads_named("RustDDS Partici")) {
+        let _ = os::set_thread_normal(tid);
+    }
+}
+
 struct Entities {
     pose: Publisher<RawCdr>,
     twist: Publisher<RawCdr>,
@@ -402,9 +411,13 @@ pub fn spawn(
             })();
             match setup {
                 Ok((ctx, node, e, poll, waker)) => {
+                    let realtime = rt.is_some();
                     let notes = rt.map(setup_realtime).unwrap_or_default();
                     let _ = ready_tx.send(Ok((waker, notes)));
                     let report = serve(&e, poll, &link, &stop);
+                    if realtime {
+                        end_realtime();
+                    }
                     drop(e);
                     drop(node);
                     drop(ctx);

@@ -201,6 +201,7 @@ def test_node_recovers_at_once_after_each_cut(veth, quadsim_bin, dds_domain, tmp
             "up_call_ms": round(up_call, 1),
             "peer_stall_ms": round(stall, 1),
         }
+        imu_stamps = _rows(res["imu"])[1]
         for topic in (*RELIABLE, "imu"):
             arrival, stamp = _rows(res[topic])
             new = stamp + lag >= t1
@@ -221,7 +222,14 @@ def test_node_recovers_at_once_after_each_cut(veth, quadsim_bin, dds_domain, tmp
                 in_cut = pubs[(pubs + lag >= t0 + 5 * NS_PER_MS) & (pubs + lag < t1)]
                 late = int(np.isin(in_cut, stamp).sum())
                 after = pubs[(pubs + lag >= up_done + 2 * NS_PER_MS) & (pubs + lag < nxt)]
+                # Only ticks the node published count: a tick whose best-effort IMU sample did
+                # not arrive either was not published (a stalled loop skips publications
+                # beyond max_catch_up: the machine's load, reported below) or was lost on the
+                # link; a reliable sample missing where its tick's IMU arrived is the writer's.
+                unpublished = int((~np.isin(after, imu_stamps)).sum())
+                after = after[np.isin(after, imu_stamps)]
                 missing = int(len(after) - np.isin(after, stamp).sum())
+                row[f"{topic}_no_imu"] = unpublished
                 row[f"{topic}_cut_delivered"] = f"{late}/{len(in_cut)}"
                 row[f"{topic}_missing_after"] = f"{missing}/{len(after)}"
                 if missing:
