@@ -180,13 +180,21 @@ pub fn replay<R: Read + Seek>(
     let mut late = crate::stats::Histogram::default();
     let mut last_clock = None;
     'passes: loop {
+        // A damaged tail ends the pass, as the end of the file does.
+        let mut messages = rec
+            .messages()
+            .map_err(not_mcap)?
+            .map_while(Result::ok)
+            .peekable();
+        // The first chunk is read and unpacked before the clock starts: the first messages
+        // go out on time, not in a burst after it.
+        let _ = messages.peek();
         let pace = Playback {
             start_ns: os::monotonic_ns(),
             origin_ns: t0,
             rate: opts.rate,
         };
-        // A damaged tail ends the pass, as the end of the file does.
-        for m in rec.messages().map_err(not_mcap)?.map_while(Result::ok) {
+        for m in messages {
             let (id, t) = (m.header.channel_id, m.header.log_time);
             let Some(publisher) = pubs.get(&id).filter(|_| m.data.len() >= 4) else {
                 continue;
@@ -222,8 +230,9 @@ pub fn replay<R: Read + Seek>(
     let p = late.percentiles();
     report.late_p99_ns = p.p99_ns;
     report.late_max_ns = p.max_ns;
-    // Let reliable readers fetch what was just sent before the writers go.
-    std::thread::sleep(std::time::Duration::from_millis(200));
+    // Let reliable readers fetch what was just sent (and have lost samples repaired, which
+    // takes a heartbeat and its answer) before the writers go.
+    std::thread::sleep(std::time::Duration::from_millis(1000));
     drop(pubs);
     drop(clock_pub);
     drop(node);
