@@ -8,7 +8,7 @@ use crate::command::Mode;
 use crate::engine::{Engine, EngineSpec, Inputs, Tick, VehicleCommand, VehicleSpec};
 use crate::ros::encoded::Encoded;
 use crate::ros::msgs::{self, from_cdr};
-use crate::runtime::sink::{Collected, Collector, Frame, Sink};
+use crate::runtime::sink::{Collected, Collector, Sink};
 
 pub struct Rerun {
     /// What the engine starts from, until its first message is asked for.
@@ -127,16 +127,8 @@ impl Rerun {
                 e
             }
         };
-        let out = engine.output();
-        self.cdr.encode(&out, None);
-        self.collector.frame(&Frame {
-            out: &out,
-            stepped: true,
-            publish: false,
-            commands: &[],
-            commands_at: out.stamp,
-            cdr: &self.cdr,
-        });
+        let at = engine.stamp(engine.tick_index());
+        self.collector.record_tick(&engine, &mut self.cdr, &[], at);
         self.out.extend(self.collector.messages.drain(..));
         self.engine = Some(engine);
         true

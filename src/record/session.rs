@@ -96,24 +96,7 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
         metadata: BTreeMap<String, String>,
         config_yaml: &str,
     ) -> Result<Self, RecordError> {
-        Self::start_with(
-            Recorder::with_options(w, options)?,
-            topics,
-            qos,
-            extras,
-            metadata,
-            config_yaml,
-        )
-    }
-
-    fn start_with(
-        mut rec: Recorder<W>,
-        topics: &Topics,
-        qos: &QosParams,
-        extras: Extras,
-        metadata: BTreeMap<String, String>,
-        config_yaml: &str,
-    ) -> Result<Self, RecordError> {
+        let mut rec = Recorder::with_options(w, options)?;
         let mut opt = |on: bool, name: &str, ty, q| -> Result<Option<ChannelId>, RecordError> {
             on.then(|| rec.add_topic(name, ty, q)).transpose()
         };

@@ -117,43 +117,46 @@ impl<R: Read + Seek> Recording<R> {
     /// The metadata records in file order: by their indexes, or a linear scan (up to the damage
     /// of a file cut short).
     pub fn metadata(&mut self) -> Result<Vec<Metadata>, ReadError> {
-        let Some(at) = self.summary.as_ref().map(|s| {
+        let index = |s: &Summary| {
             s.metadata_indexes
                 .iter()
                 .map(|m| (m.offset, m.length))
-                .collect::<Vec<_>>()
-        }) else {
-            return self.scan(|r| match r {
-                Record::Metadata(m) => Some(m),
-                _ => None,
-            });
+                .collect()
         };
-        at.into_iter()
-            .map(|(offset, length)| match self.record_at(offset, length)? {
-                Record::Metadata(m) => Ok(m),
-                _ => Err(mcap::McapError::BadIndex.into()),
-            })
-            .collect()
+        self.indexed_or_scanned(index, |r| match r {
+            Record::Metadata(m) => Some(m),
+            _ => None,
+        })
     }
 
     /// The attachments in file order: by their indexes, or a linear scan (up to the damage of a
     /// file cut short).
     pub fn attachments(&mut self) -> Result<Vec<(AttachmentHeader, Vec<u8>)>, ReadError> {
-        let Some(at) = self.summary.as_ref().map(|s| {
+        let index = |s: &Summary| {
             s.attachment_indexes
                 .iter()
                 .map(|a| (a.offset, a.length))
-                .collect::<Vec<_>>()
-        }) else {
-            return self.scan(|r| match r {
-                Record::Attachment { header, data, .. } => Some((header, data.into_owned())),
-                _ => None,
-            });
+                .collect()
+        };
+        self.indexed_or_scanned(index, |r| match r {
+            Record::Attachment { header, data, .. } => Some((header, data.into_owned())),
+            _ => None,
+        })
+    }
+
+    /// The records `pick` takes: read at the (offset, length) the summary's `index` gives
+    /// (another record there is a bad index), or found by a linear scan without a summary.
+    fn indexed_or_scanned<T>(
+        &mut self,
+        index: impl FnOnce(&Summary) -> Vec<(u64, u64)>,
+        mut pick: impl FnMut(Record<'static>) -> Option<T>,
+    ) -> Result<Vec<T>, ReadError> {
+        let Some(at) = self.summary.as_ref().map(index) else {
+            return self.scan(pick);
         };
         at.into_iter()
-            .map(|(offset, length)| match self.record_at(offset, length)? {
-                Record::Attachment { header, data, .. } => Ok((header, data.into_owned())),
-                _ => Err(mcap::McapError::BadIndex.into()),
+            .map(|(offset, length)| {
+                pick(self.record_at(offset, length)?).ok_or(mcap::McapError::BadIndex.into())
             })
             .collect()
     }

@@ -43,18 +43,26 @@ pub struct Encoded {
     pub spare: Vec<Vec<u8>>,
 }
 
-fn put<T: serde::Serialize>(slot: &mut Option<Vec<u8>>, spare: &mut Vec<Vec<u8>>, m: Option<&T>) {
-    match m {
-        Some(m) => {
-            let buf = slot.get_or_insert_with(|| spare.pop().unwrap_or_default());
-            to_cdr(m, buf);
-        }
-        None => {
-            if let Some(b) = slot.take() {
-                spare.push(b);
-            }
-        }
+/// Fills an optional message's slot with `write` (a buffer from `spare` if it has none), or
+/// empties it into `spare` when the message is absent.
+fn fill(
+    slot: &mut Option<Vec<u8>>,
+    spare: &mut Vec<Vec<u8>>,
+    write: Option<impl FnOnce(&mut Vec<u8>)>,
+) {
+    match write {
+        Some(write) => write(slot.get_or_insert_with(|| spare.pop().unwrap_or_default())),
+        None => spare.extend(slot.take()),
     }
+}
+
+fn put<T: serde::Serialize>(slot: &mut Option<Vec<u8>>, spare: &mut Vec<Vec<u8>>, m: Option<&T>) {
+    fill(slot, spare, m.map(|m| move |b: &mut Vec<u8>| to_cdr(m, b)));
+}
+
+fn copy(dst: &mut Vec<u8>, src: &[u8]) {
+    dst.clear();
+    dst.extend_from_slice(src);
 }
 
 impl PartialEq for Encoded {
@@ -86,8 +94,7 @@ impl Encoded {
                 (&mut d.odom, &s.odom),
                 (&mut d.imu, &s.imu),
             ] {
-                d.clear();
-                d.extend_from_slice(s);
+                copy(d, s);
             }
         }
         for (d, s) in [
@@ -95,18 +102,8 @@ impl Encoded {
             (&mut self.clock, &src.clock),
             (&mut self.diagnostics, &src.diagnostics),
         ] {
-            match s {
-                Some(s) => {
-                    let b = d.get_or_insert_with(|| self.spare.pop().unwrap_or_default());
-                    b.clear();
-                    b.extend_from_slice(s);
-                }
-                None => {
-                    if let Some(b) = d.take() {
-                        self.spare.push(b);
-                    }
-                }
-            }
+            let write = s.as_deref().map(|s| move |b: &mut Vec<u8>| copy(b, s));
+            fill(d, &mut self.spare, write);
         }
     }
 }

@@ -7,7 +7,7 @@
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
 
-use super::sink::{Flush, Frame, McapSink, Sink};
+use super::sink::{Flush, McapSink, Sink};
 use crate::command::Command;
 use crate::config::Config;
 use crate::engine::{Engine, EngineSpec, Inputs, Tick, VehicleCommand, VehicleSpec};
@@ -126,16 +126,7 @@ pub fn run<W: Write + Seek + Send + 'static>(
     let mut cdr = Encoded::default();
     let mut emit = |engine: &Engine, inputs: &Inputs, sink: &mut Option<McapSink<W>>, at| {
         if let Some(s) = sink.as_mut() {
-            let out = engine.output();
-            cdr.encode(&out, None);
-            s.frame(&Frame {
-                out: &out,
-                stepped: true,
-                publish: false,
-                commands: &inputs.commands,
-                commands_at: engine.stamp(at),
-                cdr: &cdr,
-            });
+            s.record_tick(engine, &mut cdr, &inputs.commands, engine.stamp(at));
         }
     };
     // Tick 0's commands are logged at tick 0, before its state.

@@ -131,7 +131,7 @@ impl Session {
             undecodable_seen: 0,
             warnings: Warnings::default(),
         };
-        s.emit(true, true, None);
+        s.emit(true, true, s.engine.stamp(0));
         s
     }
 
@@ -228,10 +228,8 @@ impl Session {
                 .push(VehicleCommand { vehicle: 0, msg });
         }
         let before = self.engine.tick_index();
-        let (period, stepped) = (self.engine.period_ns(), {
-            let tick = self.engine.tick(&self.inputs);
-            matches!(tick, Tick::Stepped(_))
-        });
+        let period = self.engine.period_ns();
+        let stepped = matches!(self.engine.tick(&self.inputs), Tick::Stepped(_));
         let rejected = self.engine.counters().rejected;
         for ev in self.engine.output().events {
             self.warnings.event(ev, before, period, rejected);
@@ -249,13 +247,13 @@ impl Session {
                 self.skipped += 1;
             }
         }
-        let commands_at = self.engine.stamp(before);
-        self.emit(stepped, publish, Some(commands_at));
+        self.emit(stepped, publish, self.engine.stamp(before));
         self.inputs.clear();
     }
 
     /// /diagnostics when due (or at a halt), then the tick's frame to the sinks.
-    fn emit(&mut self, stepped: bool, publish: bool, commands_at: Option<crate::time::Stamp>) {
+    /// `commands_at`: the log time of the commands the tick took (the stamp of the tick before).
+    fn emit(&mut self, stepped: bool, publish: bool, commands_at: crate::time::Stamp) {
         if !stepped || self.engine.output().diagnostics_due {
             let watch = self.log.as_ref().map(McapSink::watch);
             let (written, bytes) = self.log.as_ref().map_or((0, 0), |l| l.log.written());
@@ -290,7 +288,7 @@ impl Session {
             stepped,
             publish,
             commands: &self.inputs.commands,
-            commands_at: commands_at.unwrap_or(out.stamp),
+            commands_at,
             cdr: &self.cdr,
         };
         if let Some(log) = &mut self.log {

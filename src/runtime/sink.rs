@@ -6,7 +6,7 @@
 use std::io::{Seek, Write};
 
 use crate::dds::link::LoopEnd;
-use crate::engine::{TickOutput, VehicleCommand};
+use crate::engine::{Engine, TickOutput, VehicleCommand};
 use crate::os;
 use crate::record::{RecorderWatch, SessionLog};
 use crate::ros::encoded::Encoded;
@@ -58,6 +58,27 @@ impl Frame<'_> {
 
 pub trait Sink {
     fn frame(&mut self, f: &Frame<'_>);
+
+    /// The engine's current tick, stepped and recorded but not published (offline runs, the
+    /// re-runs of resim): encoded once into `cdr`, then handed over as one frame.
+    fn record_tick(
+        &mut self,
+        engine: &Engine,
+        cdr: &mut Encoded,
+        commands: &[VehicleCommand],
+        commands_at: Stamp,
+    ) {
+        let out = engine.output();
+        cdr.encode(&out, None);
+        self.frame(&Frame {
+            out: &out,
+            stepped: true,
+            publish: false,
+            commands,
+            commands_at,
+            cdr,
+        });
+    }
 }
 
 /// When the recorder sink hands its batch to the writer thread.
