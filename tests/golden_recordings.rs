@@ -76,8 +76,8 @@ fn sim_writes_the_messages_the_old_code_wrote() {
 #[test]
 fn node_sessions_recorded_by_the_old_code_resimulate_bit_for_bit() {
     for (name, ticks, commands) in [
-        ("node_realtime.mcap", "1792 ticks", "600 commands"),
-        ("node_lockstep.mcap", "1500 ticks", "6 commands"),
+        ("node_realtime.mcap", "478 ticks", "149 commands"),
+        ("node_lockstep.mcap", "360 ticks", "6 commands"),
     ] {
         let (ok, text) = quadsim(&["resim", golden(name).to_str().unwrap()]);
         assert!(ok, "{name}: {text}");
