@@ -87,18 +87,6 @@ pub fn set_thread_fifo_priority(tid: i32, priority: u32) -> io::Result<()> {
     }
 }
 
-/// Puts thread `tid` of this process (0: the calling thread) back under normal scheduling
-/// (SCHED_OTHER) and on every CPU this process may use.
-pub fn set_thread_normal(tid: i32) -> io::Result<()> {
-    let param = libc::sched_param { sched_priority: 0 };
-    // SAFETY: plain syscall; `param` is valid for the call.
-    let r = unsafe { libc::sched_setscheduler(tid, libc::SCHED_OTHER, &param) };
-    if r != 0 {
-        return Err(io::Error::last_os_error());
-    }
-    set_thread_affinity(tid, &allowed_cpus())
-}
-
 /// The kernel thread ids of this process's threads whose name (`comm`, at most 15 bytes)
 /// starts with `prefix`.
 pub fn threads_named(prefix: &str) -> Vec<i32> {

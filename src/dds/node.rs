@@ -237,30 +237,12 @@ fn setup_realtime(rt: DdsRealtime) -> Vec<String> {
             Ok(()) => notes.push(format!("RustDDS event loop SCHED_FIFO priority {ep}")),
             Err(e) => notes.push(format!("RustDDS event loop SCHED_FIFO not permitted ({e})")),
         }
-        // On the DDS thread's CPU, below it: it runs once the DDS thread has published the
-        // whole tick and sleeps, and sends the tick's samples in one wake-up instead of one
-        // wake-up (and context switch) per sample. [`end_realtime`] undoes it before teardown.
-        if let Some(cpu) = rt.cpu {
-            match os::set_thread_affinity(tid, &[cpu]) {
-                Ok(()) => notes.push(format!("RustDDS event loop on CPU {cpu}")),
-                Err(e) => notes.push(format!("RustDDS event loop not pinned ({e})")),
-            }
-        }
     }
     notes
 }
 
 /// The state, /tf, /clock and /diagnostics writers publish the CDR the loop encoded (the bytes
 /// the recorder wrote).
-/// Back to normal scheduling on every CPU, for this thread and RustDDS's event loop, before the
-/// participant is torn down: tearing it down makes the two wait on each other, which two
-/// SCHED_FIFO threads sharing a CPU must not.
-fn end_realtime() {
-    for tid in [0].into_iter().chain(os::threads_named("RustDDS Partici")) {
-        let _ = os::set_thread_normal(tid);
-    }
-}
-
 struct Entities {
     pose: Publisher<RawCdr>,
     twist: Publisher<RawCdr>,
@@ -411,13 +393,9 @@ pub fn spawn(
             })();
             match setup {
                 Ok((ctx, node, e, poll, waker)) => {
-                    let realtime = rt.is_some();
                     let notes = rt.map(setup_realtime).unwrap_or_default();
                     let _ = ready_tx.send(Ok((waker, notes)));
                     let report = serve(&e, poll, &link, &stop);
-                    if realtime {
-                        end_realtime();
-                    }
                     drop(e);
                     drop(node);
                     drop(ctx);
