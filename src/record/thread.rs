@@ -9,8 +9,9 @@ use std::collections::BTreeMap;
 use std::io::{Seek, Write};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
-use std::sync::{Arc, OnceLock};
+use std::sync::{Arc, Condvar, Mutex, OnceLock, PoisonError};
 use std::thread::JoinHandle;
+use std::time::Duration;
 
 use super::{ChannelId, RecordError, RecordStats, Recorder};
 use crate::ros::msgs::to_cdr;
@@ -94,9 +95,41 @@ enum Job {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct WriterGone;
 
+/// Room made in the queue: the writer counts each job it takes and wakes a producer waiting for
+/// room. (A producer could wait in `SyncSender::send`, but std's channel allocates its waiter
+/// the first time a thread waits there: a lockstep loop that first waits for the writer an hour
+/// into its run would allocate in a tick. A mutex and condvar wait on a futex, allocation-free.)
+#[derive(Debug, Default)]
+struct Room {
+    taken: Mutex<u64>,
+    cv: Condvar,
+}
+
+impl Room {
+    /// The writer took a job.
+    fn made(&self) {
+        *self.taken.lock().unwrap_or_else(PoisonError::into_inner) += 1;
+        self.cv.notify_one();
+    }
+
+    fn taken(&self) -> u64 {
+        *self.taken.lock().unwrap_or_else(PoisonError::into_inner)
+    }
+
+    /// Waits until the writer has taken a job since it had taken `seen` (or a while has passed:
+    /// a writer that stopped takes none, and the caller's next try finds the queue closed).
+    fn wait_past(&self, seen: u64) {
+        let taken = self.taken.lock().unwrap_or_else(PoisonError::into_inner);
+        let _ = self
+            .cv
+            .wait_timeout_while(taken, Duration::from_millis(5), |t| *t == seen);
+    }
+}
+
 /// A [`Recorder`] running on its own thread behind a bounded queue of batches.
 pub struct RecorderThread<W: Write + Seek + Send + 'static> {
     tx: SyncSender<Job>,
+    room: Arc<Room>,
     /// Batches the writer has emptied, for the producer to fill again.
     spare: Receiver<Batch>,
     join: JoinHandle<Result<(W, RecordStats), RecordError>>,
@@ -126,11 +159,12 @@ impl RecorderWatch {
 fn serve<W: Write + Seek>(
     rec: Recorder<W>,
     rx: Receiver<Job>,
+    room: &Room,
     spare: SyncSender<Batch>,
     progress: &Progress,
 ) -> Result<(W, RecordStats), RecordError> {
     // `rx` outlives the error being set: a sender that sees the queue closed finds the error.
-    let r = write_jobs(rec, &rx, &spare, progress);
+    let r = write_jobs(rec, &rx, room, &spare, progress);
     if let Err(e) = &r {
         let _ = progress.error.set(e.to_string());
     }
@@ -140,10 +174,12 @@ fn serve<W: Write + Seek>(
 fn write_jobs<W: Write + Seek>(
     mut rec: Recorder<W>,
     rx: &Receiver<Job>,
+    room: &Room,
     spare: &SyncSender<Batch>,
     progress: &Progress,
 ) -> Result<(W, RecordStats), RecordError> {
     for job in rx {
+        room.made();
         match job {
             Job::Batch(mut b) => {
                 b.write_to(&mut rec)?;
@@ -175,12 +211,14 @@ impl<W: Write + Seek + Send + 'static> RecorderThread<W> {
             let _ = spare_tx.try_send(Batch::default());
         }
         let progress = Arc::new(Progress::default());
-        let p = progress.clone();
+        let room = Arc::new(Room::default());
+        let (p, r) = (progress.clone(), room.clone());
         let join = std::thread::Builder::new()
             .name("quadsim-recorder".into())
-            .spawn(move || serve(rec, rx, spare_tx, &p))?;
+            .spawn(move || serve(rec, rx, &r, spare_tx, &p))?;
         Ok(RecorderThread {
             tx,
+            room,
             spare,
             join,
             progress,
@@ -205,9 +243,24 @@ impl<W: Write + Seek + Send + 'static> RecorderThread<W> {
         RecorderWatch(self.progress.clone())
     }
 
-    /// Queues a batch, waiting while the queue is full (offline runs lose nothing).
+    /// Queues a batch, waiting while the queue is full (offline runs lose nothing). Allocates
+    /// nothing, waiting or not (see [`Room`]).
     pub fn send(&self, batch: Batch) -> Result<(), WriterGone> {
-        self.tx.send(Job::Batch(batch)).map_err(|_| WriterGone)
+        self.send_job(Job::Batch(batch))
+    }
+
+    fn send_job(&self, mut job: Job) -> Result<(), WriterGone> {
+        loop {
+            let seen = self.room.taken();
+            match self.tx.try_send(job) {
+                Ok(()) => return Ok(()),
+                Err(TrySendError::Disconnected(_)) => return Err(WriterGone),
+                Err(TrySendError::Full(j)) => {
+                    job = j;
+                    self.room.wait_past(seen);
+                }
+            }
+        }
     }
 
     /// Queues a batch without waiting; gives it back when the queue is full.
@@ -224,14 +277,12 @@ impl<W: Write + Seek + Send + 'static> RecorderThread<W> {
         name: &str,
         entries: BTreeMap<String, String>,
     ) -> Result<(), WriterGone> {
-        self.tx
-            .send(Job::Metadata(name.to_string(), entries))
-            .map_err(|_| WriterGone)
+        self.send_job(Job::Metadata(name.to_string(), entries))
     }
 
     /// Asks the writer to close its open chunk (crash safety).
     pub fn flush(&self) -> Result<(), WriterGone> {
-        self.tx.send(Job::Flush).map_err(|_| WriterGone)
+        self.send_job(Job::Flush)
     }
 
     /// [`RecorderThread::flush`] without waiting; skipped when the queue is full (the next one
