@@ -6,3 +6,5 @@ pub mod link;
 pub mod node;
 #[cfg(feature = "dds")]
 pub mod raw;
+#[cfg(feature = "dds")]
+pub mod service;

@@ -8,7 +8,7 @@ use ros2_client::qos::{
 };
 use ros2_client::{
     Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, Publisher, QosProfile,
-    Server, ServiceMapping, ServiceTypeName, Subscription,
+    Subscription,
 };
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -19,8 +19,9 @@ use std::time::Duration;
 use crate::config::QosParams;
 use crate::dds::link::{DdsEnd, Reply, Request};
 use crate::dds::raw::RawCdr;
+use crate::dds::service::{DualServer, ReplyTo};
 use crate::os;
-use crate::ros::msgs::{Command, StepRequest, StepResponse, TriggerRequest, TriggerResponse};
+use crate::ros::msgs::{from_cdr, to_cdr, Command, StepRequest, StepResponse, TriggerResponse};
 use crate::ros::qos::{Durability, Qos, Reliability};
 use crate::ros::topics::Topics;
 use crate::stats::Histogram;
@@ -28,13 +29,7 @@ use crate::stats::Histogram;
 macro_rules! messages {
     ($($t:ty),*) => { $(impl ros2_client::Message for $t {})* };
 }
-messages!(
-    WireCommand,
-    TriggerRequest,
-    TriggerResponse,
-    StepRequest,
-    StepResponse
-);
+messages!(WireCommand);
 
 /// A `quadsim_msgs/Command` as the subscription takes it (the core's type, decoded as is).
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -101,6 +96,9 @@ pub enum DdsCause {
     Name(#[from] ros2_client::names::NameError),
     #[error(transparent)]
     Io(#[from] std::io::Error),
+    /// A raw RustDDS entity (the services' readers and writers).
+    #[error(transparent)]
+    Dds(#[from] ros2_client::dds::rustdds::dds::CreateError),
 }
 
 /// The DDS domain from `ROS_DOMAIN_ID` (0 when unset or empty), as rcl reads it.
@@ -252,30 +250,25 @@ struct Entities {
     clock: Publisher<RawCdr>,
     diagnostics: Publisher<RawCdr>,
     cmd: Subscription<WireCommand>,
-    reset: Server<TriggerRequest, TriggerResponse>,
-    step: Server<StepRequest, StepResponse>,
+    reset: DualServer,
+    step: DualServer,
 }
 
 /// What the node's topics and services are, and how its writers behave.
 pub struct Endpoints {
     pub topics: Topics,
     pub qos: QosParams,
-    pub mapping: ServiceMapping,
     pub flow: WriterFlow,
 }
 
 fn create(
+    ctx: &Context,
     node: &mut ros2_client::Node,
     id: &NodeIdentity,
     endpoints: &Endpoints,
 ) -> Result<Entities, NodeError> {
-    let Endpoints {
-        topics,
-        qos,
-        mapping,
-        flow,
-    } = endpoints;
-    let (mapping, flow) = (*mapping, *flow);
+    let Endpoints { topics, qos, flow } = endpoints;
+    let flow = *flow;
     macro_rules! publisher {
         ($topic:expr, $pkg:expr, $ty:expr, $q:expr) => {{
             let (ns, base) = split_name($topic);
@@ -288,15 +281,14 @@ fn create(
         }};
     }
     let fq = id.fully_qualified();
-    let srv_qos = profile(
-        &Qos {
-            reliability: Reliability::Reliable,
-            durability: Durability::Volatile,
-            depth: 10,
-        },
-        WriterFlow::KeepLast,
-    );
-    let server = |base: &str| Name::new(&fq, base).map_err(dds(&fq));
+    let dp = ctx.domain_participant();
+    let server = |base: &str, pkg: &str, ty: &str| {
+        let name = format!("{fq}/{base}");
+        DualServer::new(&dp, &name, pkg, ty).map_err(|e| NodeError::Dds {
+            what: name.clone(),
+            source: e.into(),
+        })
+    };
     let cmd = {
         let (ns, base) = split_name(&topics.cmd);
         let p = profile(&qos.cmd, flow);
@@ -321,24 +313,8 @@ fn create(
             &qos.diagnostics
         ),
         cmd,
-        reset: node
-            .create_server(
-                mapping,
-                &server("reset")?,
-                &ServiceTypeName::new("std_srvs", "Trigger"),
-                srv_qos.clone(),
-                srv_qos.clone(),
-            )
-            .map_err(dds("reset service"))?,
-        step: node
-            .create_server(
-                mapping,
-                &server("step")?,
-                &ServiceTypeName::new("quadsim_msgs", "Step"),
-                srv_qos.clone(),
-                srv_qos,
-            )
-            .map_err(dds("step service"))?,
+        reset: server("reset", "std_srvs", "Trigger")?,
+        step: server("step", "quadsim_msgs", "Step")?,
     })
 }
 
@@ -381,13 +357,15 @@ pub fn spawn(
                             .start_parameter_services(false),
                     )
                     .map_err(dds("node"))?;
-                let mut e = create(&mut node, &id, &endpoints)?;
+                let mut e = create(&ctx, &mut node, &id, &endpoints)?;
                 let poll = mio::Poll::new().map_err(dds("poll"))?;
                 let waker = Arc::new(mio::Waker::new(poll.registry(), WAKE).map_err(dds("waker"))?);
                 let r = poll.registry();
                 r.register(&mut e.cmd, CMD, mio::Interest::READABLE)
-                    .and_then(|()| r.register(&mut e.reset, RESET, mio::Interest::READABLE))
-                    .and_then(|()| r.register(&mut e.step, STEP, mio::Interest::READABLE))
+                    .and_then(|()| {
+                        r.register(&mut e.reset.requests, RESET, mio::Interest::READABLE)
+                    })
+                    .and_then(|()| r.register(&mut e.step.requests, STEP, mio::Interest::READABLE))
                     .map_err(dds("register"))?;
                 Ok::<_, NodeError>((ctx, node, e, poll, waker))
             })();
@@ -416,8 +394,8 @@ pub fn spawn(
 }
 
 enum Pending {
-    Reset(ros2_client::service::RmwRequestId),
-    Step(ros2_client::service::RmwRequestId),
+    Reset(ReplyTo),
+    Step(ReplyTo),
 }
 
 fn serve(e: &Entities, mut poll: mio::Poll, link: &DdsEnd, stop: &AtomicBool) -> DdsReport {
@@ -490,7 +468,7 @@ fn serve(e: &Entities, mut poll: mio::Poll, link: &DdsEnd, stop: &AtomicBool) ->
         r.command_errors += undecodable;
         // The session counts these as rejected commands, and warns.
         link.undecodable.fetch_add(undecodable, Ordering::Relaxed);
-        let mut request_error = |what: &str, err: ros2_client::ReadError, r: &mut DdsReport| {
+        let mut request_error = |what: &str, err: String, r: &mut DdsReport| {
             r.request_errors += 1;
             if warn_request.ready() {
                 log::warn!(
@@ -501,11 +479,11 @@ fn serve(e: &Entities, mut poll: mio::Poll, link: &DdsEnd, stop: &AtomicBool) ->
         };
         let mut reset_errors = Vec::new();
         more |= drain(
-            || e.reset.receive_request(),
-            |(id, _req)| {
+            || e.reset.receive().map_err(|e| e.to_string()),
+            |req| {
                 next_token += 1;
                 r.requests += 1;
-                pending.insert(next_token, Pending::Reset(id));
+                pending.insert(next_token, Pending::Reset(req.reply_to));
                 let _ = link.requests.send(Request::Reset { token: next_token });
             },
             |err| reset_errors.push(err),
@@ -515,11 +493,19 @@ fn serve(e: &Entities, mut poll: mio::Poll, link: &DdsEnd, stop: &AtomicBool) ->
         }
         let mut step_errors = Vec::new();
         more |= drain(
-            || e.step.receive_request(),
-            |(id, req)| {
+            || {
+                let req = e.step.receive().map_err(|e| e.to_string())?;
+                req.map(|req| {
+                    from_cdr::<StepRequest>(&req.cdr)
+                        .map(|s| (req.reply_to, s))
+                        .map_err(|e| e.to_string())
+                })
+                .transpose()
+            },
+            |(reply_to, req)| {
                 next_token += 1;
                 r.requests += 1;
-                pending.insert(next_token, Pending::Step(id));
+                pending.insert(next_token, Pending::Step(reply_to));
                 let _ = link.requests.send(Request::Step {
                     token: next_token,
                     ticks: req.ticks,
@@ -531,21 +517,24 @@ fn serve(e: &Entities, mut poll: mio::Poll, link: &DdsEnd, stop: &AtomicBool) ->
             request_error("step", err, &mut r);
         }
         for reply in replies {
+            let mut cdr = Vec::new();
             let sent = match (reply, pending.remove(&reply_token(&reply))) {
-                (Reply::Reset { .. }, Some(Pending::Reset(id))) => e
-                    .reset
-                    .send_response(
-                        id,
-                        TriggerResponse {
-                            success: true,
-                            message: "reset to the initial state".into(),
-                        },
-                    )
-                    .map_err(|err| ("reset", err.to_string())),
-                (Reply::Step { success, tick, .. }, Some(Pending::Step(id))) => e
-                    .step
-                    .send_response(id, StepResponse { success, tick })
-                    .map_err(|err| ("step", err.to_string())),
+                (Reply::Reset { .. }, Some(Pending::Reset(to))) => {
+                    let m = TriggerResponse {
+                        success: true,
+                        message: "reset to the initial state".into(),
+                    };
+                    to_cdr(&m, &mut cdr);
+                    e.reset
+                        .reply(to, &cdr)
+                        .map_err(|err| ("reset", err.to_string()))
+                }
+                (Reply::Step { success, tick, .. }, Some(Pending::Step(to))) => {
+                    to_cdr(&StepResponse { success, tick }, &mut cdr);
+                    e.step
+                        .reply(to, &cdr)
+                        .map_err(|err| ("step", err.to_string()))
+                }
                 _ => Ok(()),
             };
             if let Err((what, err)) = sent {

@@ -9,8 +9,6 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
-use ros2_client::ServiceMapping;
-
 use super::driver::{self, RealtimeSetup};
 use super::session::{Counters, FailsafeChange, Session};
 use crate::config::{ClockMode, Config};
@@ -156,7 +154,6 @@ pub fn run(
         node::Endpoints {
             topics: topics.clone(),
             qos: config.qos.clone(),
-            mapping: ServiceMapping::Cyclone,
             flow: match config.clock {
                 ClockMode::Realtime => node::WriterFlow::KeepLast,
                 ClockMode::Lockstep | ClockMode::Fast => node::WriterFlow::Lossless,

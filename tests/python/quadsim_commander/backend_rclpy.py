@@ -15,17 +15,13 @@ finds rclpy).
 * Command publisher best effort, volatile, keep-last 1 (the node's subscription is best effort).
 * ``<ns>/<node>/reset`` (std_srvs/Trigger) and ``<ns>/<node>/step`` (quadsim_msgs/Step).
 
-**RMW.** The node serves its services in the rmw_cyclonedds request/reply form
-(``rq/…Request``/``rr/…Reply`` with a 16-byte request header). Topics work with any RMW, but
-``reset()``/``step()`` need ``RMW_IMPLEMENTATION=rmw_cyclonedds_cpp``
-(``apt install ros-jazzy-rmw-cyclonedds-cpp``); with another RMW (Jazzy's default is
-rmw_fastrtps_cpp) the calls time out, and this backend warns when it connects.
+**RMW.** Any: the node answers both the rmw_fastrtps_cpp (Jazzy's default) and the
+rmw_cyclonedds_cpp request/reply forms, detected per request.
 """
 
 from __future__ import annotations
 
 import threading
-import warnings
 from collections.abc import Sequence
 from typing import Any
 
@@ -74,7 +70,6 @@ CMD_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
-CYCLONE_RMW = "rmw_cyclonedds_cpp"
 
 
 class RclpyBackend(Backend):
@@ -94,14 +89,6 @@ class RclpyBackend(Backend):
         self._context.init(args=[], domain_id=domain)
         try:
             self.rmw = get_rmw_implementation_identifier()
-            if self.rmw != CYCLONE_RMW:
-                warnings.warn(
-                    f"quadsim_commander rclpy backend on {self.rmw}: topics work, but the "
-                    f"node's ~/reset and ~/step use the rmw_cyclonedds wire form; set "
-                    f"RMW_IMPLEMENTATION={CYCLONE_RMW} for reset() and step()",
-                    RuntimeWarning,
-                    stacklevel=3,
-                )
             self._node = Node(node_name, context=self._context, start_parameter_services=False)
             state_group = MutuallyExclusiveCallbackGroup()
             srv_group = MutuallyExclusiveCallbackGroup()
@@ -171,8 +158,7 @@ class RclpyBackend(Backend):
         # timeout (the pending request is dropped).
         reply = client.call(request, timeout_sec=timeout)
         if reply is None:
-            hint = "" if self.rmw == CYCLONE_RMW else f"; set RMW_IMPLEMENTATION={CYCLONE_RMW}"
-            raise TimeoutError(f"no reply from {client.srv_name} in {timeout} s{hint}")
+            raise TimeoutError(f"no reply from {client.srv_name} in {timeout} s ({self.rmw})")
         return reply
 
     def call_reset(self, timeout: float) -> tuple[bool, str]:

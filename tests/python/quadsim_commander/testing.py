@@ -16,12 +16,23 @@ import pytest
 
 BACKENDS = ("cyclonedds", "rclpy")
 
-RCLPY_SKIP = "rclpy backend not tested here: {why}; run in docker/jazzy"
+RCLPY_SKIP = "rclpy backend not tested here: {why}; tests/run installs it"
+
+
+COMMANDER_RCLPY_PENDING = (
+    None
+    if os.environ.get("QUADSIM_TEST_RCLPY_COMMANDER") == "1"
+    else "the commander's rclpy backend runs here (real Jazzy rclpy on Fast DDS, tests/run installs "
+    "it) but its suites are not yet held to CI: each takes ~100 s and the first service call "
+    "after discovery can wait for Fast DDS's 3 s heartbeat (issue 12, open); "
+    "QUADSIM_TEST_RCLPY_COMMANDER=1 runs them. test_rclpy_jazzy.py runs real rclpy in CI"
+)
 
 
 def rclpy_missing() -> str | None:
-    """Why the rclpy backend cannot run here, or None when it can. Selects rmw_cyclonedds_cpp
-    when ``RMW_IMPLEMENTATION`` is unset (the node's services use its wire form)."""
+    """Why the rclpy backend cannot run here, or None when it can (rclpy and quadsim_msgs
+    importable: tests/run installs Jazzy from PyPI and builds msg/ into the venv). Any RMW
+    serves: the node answers both the rmw_fastrtps and the rmw_cyclonedds service forms."""
     try:
         importlib.import_module("rclpy")
     except ImportError as e:
@@ -29,31 +40,14 @@ def rclpy_missing() -> str | None:
     try:
         importlib.import_module("quadsim_msgs.msg")
     except ImportError as e:
-        return f"quadsim_msgs not importable ({e}): colcon build msg/ and source install/setup.bash"
-    rmw = os.environ.get("RMW_IMPLEMENTATION")
-    if rmw is None:
-        try:
-            from ament_index_python.packages import get_package_prefix
-
-            get_package_prefix("rmw_cyclonedds_cpp")
-        except Exception as e:  # PackageNotFoundError, or no ament_index_python
-            return (
-                f"rmw_cyclonedds_cpp not installed ({type(e).__name__}: {e}); the node's "
-                "services use the rmw_cyclonedds wire form"
-            )
-        os.environ["RMW_IMPLEMENTATION"] = "rmw_cyclonedds_cpp"
-    elif rmw != "rmw_cyclonedds_cpp":
-        return (
-            f"RMW_IMPLEMENTATION={rmw}: the node's ~/reset and ~/step use the rmw_cyclonedds "
-            "wire form; run with RMW_IMPLEMENTATION=rmw_cyclonedds_cpp"
-        )
+        return f"quadsim_msgs not importable ({e}): run tests/jazzy/build-msgs"
     return None
 
 
 def require_backend(name: str) -> str:
     """``name`` when that backend can run here, else :func:`pytest.skip` with the reason."""
     if name == "rclpy":
-        why = rclpy_missing()
+        why = rclpy_missing() or COMMANDER_RCLPY_PENDING
         if why is not None:
             pytest.skip(RCLPY_SKIP.format(why=why))
     elif name == "cyclonedds":
