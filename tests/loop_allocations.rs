@@ -52,6 +52,7 @@ fn steady_state(clock: ClockMode, record: bool) {
             tf: true,
             clock: clock != ClockMode::Realtime,
             diagnostics: true,
+            parameter_events: true,
         };
         let w = BufWriter::new(File::create(&path).unwrap());
         let meta = BTreeMap::from([("mode".to_string(), "run".to_string())]);

@@ -29,6 +29,7 @@ const EXTRAS: Extras = Extras {
     tf: false,
     clock: true,
     diagnostics: false,
+    parameter_events: false,
 };
 
 fn session() -> SessionLog<Cursor<Vec<u8>>> {

@@ -11,6 +11,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::Arc;
 
+use crate::config::ParamValue;
 use crate::ros::encoded::Encoded;
 use crate::ros::msgs::Command;
 
@@ -29,12 +30,15 @@ pub struct TickFrame {
 }
 
 /// A request from a service client, answered through [`Reply`] with the same `token`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq)]
 pub enum Request {
     /// `~/reset`: back to the initial state.
     Reset { token: u64 },
     /// `~/step` (lockstep): advance `ticks` ticks.
     Step { token: u64, ticks: u32 },
+    /// Parameter changes already accepted (and answered) by the parameter services: applied
+    /// at the next tick.
+    Parameters(Vec<(String, ParamValue)>),
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

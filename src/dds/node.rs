@@ -12,16 +12,18 @@ use ros2_client::{
 };
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::Receiver;
 use std::sync::Arc;
 use std::thread::JoinHandle;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
-use crate::config::QosParams;
+use crate::config::{Config, ParamValue, QosParams};
 use crate::dds::link::{DdsEnd, Reply, Request};
 use crate::dds::raw::RawCdr;
 use crate::dds::service::{DualServer, ReplyTo};
 use crate::os;
 use crate::ros::msgs::{from_cdr, to_cdr, Command, StepRequest, StepResponse, TriggerResponse};
+use crate::ros::params::{ParamService, ParamStore};
 use crate::ros::qos::{Durability, Qos, Reliability};
 use crate::ros::topics::Topics;
 use crate::stats::Histogram;
@@ -252,6 +254,9 @@ struct Entities {
     cmd: Subscription<WireCommand>,
     reset: DualServer,
     step: DualServer,
+    /// The parameter services, and `/parameter_events`.
+    params: Vec<(ParamService, DualServer)>,
+    parameter_events: Publisher<RawCdr>,
 }
 
 /// What the node's topics and services are, and how its writers behave.
@@ -259,6 +264,8 @@ pub struct Endpoints {
     pub topics: Topics,
     pub qos: QosParams,
     pub flow: WriterFlow,
+    /// The config in effect: what the parameter services start from.
+    pub config: Config,
 }
 
 fn create(
@@ -267,7 +274,9 @@ fn create(
     id: &NodeIdentity,
     endpoints: &Endpoints,
 ) -> Result<Entities, NodeError> {
-    let Endpoints { topics, qos, flow } = endpoints;
+    let Endpoints {
+        topics, qos, flow, ..
+    } = endpoints;
     let flow = *flow;
     macro_rules! publisher {
         ($topic:expr, $pkg:expr, $ty:expr, $q:expr) => {{
@@ -315,22 +324,65 @@ fn create(
         cmd,
         reset: server("reset", "std_srvs", "Trigger")?,
         step: server("step", "quadsim_msgs", "Step")?,
+        params: ParamService::ALL
+            .into_iter()
+            .map(|s| Ok((s, server(s.name(), "rcl_interfaces", s.type_name())?)))
+            .collect::<Result<_, NodeError>>()?,
+        parameter_events: {
+            let q = profile(&Qos::PARAMETER_EVENTS, WriterFlow::KeepLast);
+            let t = ctx.get_parameter_events_topic();
+            node.create_publisher(&t, Some(q))
+                .map_err(dds(&topics.parameter_events))?
+        },
     })
 }
 
 /// The running DDS thread.
 pub struct DdsThread {
-    pub join: JoinHandle<DdsReport>,
+    join: JoinHandle<()>,
+    /// The thread's report, sent as soon as it stops serving (before its teardown).
+    report: Receiver<DdsReport>,
     /// Wakes the thread: after each tick, and to make it notice `stop`.
     pub waker: Arc<mio::Waker>,
     /// What its real-time setup did (empty without one).
     pub notes: Vec<String>,
 }
 
+/// How long [`DdsThread::finish`] waits for the participant's teardown (the dispose messages
+/// that tell peers we left, and RustDDS's threads joining) before the node exits without it;
+/// peers then see it leave when its lease ends.
+pub const TEARDOWN_GRACE: Duration = Duration::from_millis(1500);
+
+impl DdsThread {
+    /// Wakes the thread (its `stop` flag must be set), takes its report and waits up to `grace`
+    /// for its teardown. A teardown that takes longer is left to the process's exit, with a
+    /// warning that says so: a node must stop promptly when asked even if RustDDS does not.
+    pub fn finish(self, grace: Duration) -> DdsReport {
+        let _ = self.waker.wake();
+        let report = self.report.recv().unwrap_or_default();
+        let t0 = Instant::now();
+        while !self.join.is_finished() && t0.elapsed() < grace {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        if self.join.is_finished() {
+            let _ = self.join.join();
+        } else {
+            log::warn!(
+                "the DDS participant's teardown did not finish within {} ms; exiting without it \
+                 (peers see the node leave when its lease ends)",
+                grace.as_millis()
+            );
+        }
+        report
+    }
+}
+
 const WAKE: mio::Token = mio::Token(0);
 const CMD: mio::Token = mio::Token(1);
 const RESET: mio::Token = mio::Token(2);
 const STEP: mio::Token = mio::Token(3);
+/// The parameter services' tokens follow, one each.
+const PARAMS: usize = 4;
 
 /// Starts the node on its own thread; returns once every entity exists (or why not). With `rt`
 /// the thread (and RustDDS's event loop) runs under SCHED_FIFO where permitted, set once the
@@ -343,6 +395,8 @@ pub fn spawn(
     rt: Option<DdsRealtime>,
 ) -> Result<DdsThread, NodeError> {
     let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+    let (report_tx, report) = std::sync::mpsc::channel();
+    let endpoints_config = endpoints.config.clone();
     let join = std::thread::Builder::new()
         .name("quadsim-dds".into())
         .spawn(move || {
@@ -366,6 +420,12 @@ pub fn spawn(
                         r.register(&mut e.reset.requests, RESET, mio::Interest::READABLE)
                     })
                     .and_then(|()| r.register(&mut e.step.requests, STEP, mio::Interest::READABLE))
+                    .and_then(|()| {
+                        e.params.iter_mut().enumerate().try_for_each(|(i, (_, s))| {
+                            let token = mio::Token(PARAMS + i);
+                            r.register(&mut s.requests, token, mio::Interest::READABLE)
+                        })
+                    })
                     .map_err(dds("register"))?;
                 Ok::<_, NodeError>((ctx, node, e, poll, waker))
             })();
@@ -373,23 +433,49 @@ pub fn spawn(
                 Ok((ctx, node, e, poll, waker)) => {
                     let notes = rt.map(setup_realtime).unwrap_or_default();
                     let _ = ready_tx.send(Ok((waker, notes)));
-                    let report = serve(&e, poll, &link, &stop);
-                    drop(e);
-                    drop(node);
-                    drop(ctx);
-                    report
+                    let store = ParamStore::new(endpoints_config);
+                    let _ = report_tx.send(serve(&e, poll, &link, &stop, store));
+                    teardown(e, node, ctx);
                 }
                 Err(err) => {
                     let _ = ready_tx.send(Err(err));
-                    DdsReport::default()
                 }
             }
         })
         .map_err(NodeError::Thread)?;
     match ready_rx.recv() {
-        Ok(Ok((waker, notes))) => Ok(DdsThread { join, waker, notes }),
+        Ok(Ok((waker, notes))) => Ok(DdsThread {
+            join,
+            report,
+            waker,
+            notes,
+        }),
         Ok(Err(e)) => Err(e),
         Err(_) => Err(NodeError::ThreadDied),
+    }
+}
+
+/// Drops the entities, the node and the participant in that order, timing each: a slow one is
+/// logged by name (at `debug`, or `warn` past half of [`TEARDOWN_GRACE`]).
+fn teardown(e: Entities, node: ros2_client::Node, ctx: Context) {
+    let t0 = Instant::now();
+    drop(e);
+    let endpoints = t0.elapsed();
+    drop(node);
+    let node = t0.elapsed();
+    drop(ctx);
+    let all = t0.elapsed();
+    let ms = |d: Duration| d.as_millis();
+    let text = format!(
+        "endpoints {} ms, node {} ms, participant {} ms",
+        ms(endpoints),
+        ms(node - endpoints),
+        ms(all - node)
+    );
+    if all > TEARDOWN_GRACE / 2 {
+        log::warn!("slow DDS teardown: {text}");
+    } else {
+        log::debug!("DDS teardown: {text}");
     }
 }
 
@@ -398,7 +484,13 @@ enum Pending {
     Step(ReplyTo),
 }
 
-fn serve(e: &Entities, mut poll: mio::Poll, link: &DdsEnd, stop: &AtomicBool) -> DdsReport {
+fn serve(
+    e: &Entities,
+    mut poll: mio::Poll,
+    link: &DdsEnd,
+    stop: &AtomicBool,
+    mut store: ParamStore,
+) -> DdsReport {
     let mut r = DdsReport::default();
     let mut events = mio::Events::with_capacity(16);
     let mut pending: HashMap<u64, Pending> = HashMap::new();
@@ -449,6 +541,9 @@ fn serve(e: &Entities, mut poll: mio::Poll, link: &DdsEnd, stop: &AtomicBool) ->
             }
             if let Some(d) = &b.cdr.diagnostics {
                 raw(&e.diagnostics, d, &mut r);
+            }
+            if let Some(p) = &b.cdr.parameter_event {
+                raw(&e.parameter_events, p, &mut r);
             }
             let _ = link.spare.push(b);
         }
@@ -515,6 +610,44 @@ fn serve(e: &Entities, mut poll: mio::Poll, link: &DdsEnd, stop: &AtomicBool) ->
         );
         for err in step_errors {
             request_error("step", err, &mut r);
+        }
+        for (service, server) in &e.params {
+            let (mut errors, mut bad, mut failed) = (Vec::new(), Vec::new(), Vec::new());
+            let mut answered = 0;
+            more |= drain(
+                || server.receive().map_err(|e| e.to_string()),
+                |req| {
+                    answered += 1;
+                    let mut cdr = Vec::new();
+                    match store.serve(*service, &req.cdr, &mut cdr) {
+                        Ok(accepted) => {
+                            if !accepted.is_empty() {
+                                log::info!("parameters set: {}", changes_text(&accepted));
+                                let _ = link.requests.send(Request::Parameters(accepted));
+                            }
+                            if let Err(err) = server.reply(req.reply_to, &cdr) {
+                                failed.push(err.to_string());
+                            }
+                        }
+                        Err(e) => bad.push(e.to_string()),
+                    }
+                },
+                |err| errors.push(err),
+            );
+            r.requests += answered;
+            for err in errors.into_iter().chain(bad) {
+                request_error(service.name(), err, &mut r);
+            }
+            for err in failed {
+                r.reply_errors += 1;
+                if warn_reply.ready() {
+                    log::warn!(
+                        "~/{} reply not sent ({err}); {} failed replies so far",
+                        service.name(),
+                        r.reply_errors
+                    );
+                }
+            }
         }
         for reply in replies {
             let mut cdr = Vec::new();
@@ -598,6 +731,15 @@ impl RateLimit {
         }
         ready
     }
+}
+
+/// `key=value, ...` for the log.
+fn changes_text(changes: &[(String, ParamValue)]) -> String {
+    changes
+        .iter()
+        .map(|(k, v)| format!("{k}={v:?}"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 fn reply_token(r: &Reply) -> u64 {

@@ -5,6 +5,7 @@
 use std::collections::{BTreeSet, VecDeque};
 
 use crate::command::Mode;
+use crate::config::ParamValue;
 use crate::engine::{Engine, EngineSpec, Inputs, Tick, VehicleCommand, VehicleSpec};
 use crate::ros::encoded::Encoded;
 use crate::ros::msgs::{self, from_cdr};
@@ -24,6 +25,8 @@ pub struct Rerun {
     resets: BTreeSet<u64>,
     /// Recorded commands not yet due: (tick, command).
     pending: VecDeque<(u64, msgs::Command)>,
+    /// Recorded parameter changes not yet due: (tick, changes).
+    parameters: VecDeque<(u64, Vec<(String, ParamValue)>)>,
     inputs: Inputs,
     cdr: Encoded,
     collector: Collector,
@@ -50,6 +53,7 @@ impl Rerun {
             last_tick,
             resets,
             pending: VecDeque::new(),
+            parameters: VecDeque::new(),
             inputs: Inputs::default(),
             cdr: Encoded::default(),
             collector: Collector::state(),
@@ -66,6 +70,14 @@ impl Rerun {
         }
     }
 
+    /// A recorded `/parameter_events` message, in effect from `tick` (one that does not decode
+    /// is left out).
+    pub fn parameter_event(&mut self, tick: u64, data: &[u8]) {
+        if let Ok(e) = from_cdr::<msgs::ParameterEvent>(data) {
+            self.parameters.push_back((tick, e.changes()));
+        }
+    }
+
     /// The next state message of the re-run; `None` once it has halted or reached its end.
     pub fn next_message(&mut self) -> Option<Collected> {
         loop {
@@ -78,8 +90,13 @@ impl Rerun {
         }
     }
 
-    /// The commands due by `tick`, into the inputs.
+    /// The parameter changes and commands due by `tick`, into the inputs.
     fn due(&mut self, tick: u64) {
+        while self.parameters.front().is_some_and(|(t, _)| *t <= tick) {
+            if let Some((_, changes)) = self.parameters.pop_front() {
+                self.inputs.parameters.extend(changes);
+            }
+        }
         while self.pending.front().is_some_and(|(t, _)| *t <= tick) {
             let Some((_, c)) = self.pending.pop_front() else {
                 break;

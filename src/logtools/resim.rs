@@ -3,6 +3,8 @@
 //! ticks) and compares the state streams message by message. Same code, same inputs: the CDR
 //! bytes must be identical; the first difference is reported by tick, field and both values.
 //!
+//! Parameter changes (`/parameter_events`) are inputs too, logged at the tick they took effect.
+//!
 //! A command's tick is its log time: both recorders log each command at the tick it was applied
 //! (`stamp_offset_ns` + tick · period; the offset is 0 for `sim`), whatever its header stamp
 //! says (the sender's stamp in a `run` recording, the scenario's `t` in a `sim` one). A `sim`
@@ -384,7 +386,8 @@ pub fn resim_from<R: Read + Seek>(file: R) -> Result<ResimReport, ResimError> {
         match r {
             Ok(Record::Channel(c)) => {
                 let t = topics.topic(&c.topic);
-                if let Some(t) = t.filter(|t| *t == Topic::Cmd || Topic::STATE.contains(t)) {
+                let input = |t: &Topic| matches!(t, Topic::Cmd | Topic::ParameterEvents);
+                if let Some(t) = t.filter(|t| input(t) || Topic::STATE.contains(t)) {
                     channels.insert(c.id, t);
                 }
             }
@@ -394,6 +397,9 @@ pub fn resim_from<R: Read + Seek>(file: R) -> Result<ResimReport, ResimError> {
                     if sim {
                         sim_commands.push((header.log_time, data.into_owned()));
                     }
+                }
+                Some(Topic::ParameterEvents) => {
+                    rerun.parameter_event(tick_of(header.log_time), &data);
                 }
                 Some(&t) => {
                     states += 1;

@@ -13,6 +13,7 @@ use super::{
 };
 use crate::config::QosParams;
 use crate::ros::msgs::Command;
+use crate::ros::qos::Qos;
 use crate::ros::schema;
 use crate::ros::topics::{Topic, Topics};
 use crate::time::Stamp;
@@ -23,6 +24,8 @@ pub struct Extras {
     pub tf: bool,
     pub clock: bool,
     pub diagnostics: bool,
+    /// `/parameter_events` (the node's parameter changes).
+    pub parameter_events: bool,
 }
 
 struct Channels {
@@ -34,6 +37,7 @@ struct Channels {
     tf: Option<ChannelId>,
     clock: Option<ChannelId>,
     diagnostics: Option<ChannelId>,
+    parameter_events: Option<ChannelId>,
 }
 
 impl Channels {
@@ -48,6 +52,7 @@ impl Channels {
             Topic::Tf => self.tf,
             Topic::Clock => self.clock,
             Topic::Diagnostics => self.diagnostics,
+            Topic::ParameterEvents => self.parameter_events,
         }
     }
 }
@@ -108,6 +113,12 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
             &schema::DIAGNOSTIC_ARRAY,
             &qos.diagnostics,
         )?;
+        let parameter_events = opt(
+            extras.parameter_events,
+            &topics.parameter_events,
+            &schema::PARAMETER_EVENT,
+            &Qos::PARAMETER_EVENTS,
+        )?;
         let ch = Channels {
             pose: rec.add_topic(&topics.pose, &schema::POSE_STAMPED, &qos.pose)?,
             twist: rec.add_topic(&topics.twist, &schema::TWIST_STAMPED, &qos.twist)?,
@@ -117,6 +128,7 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
             tf,
             clock,
             diagnostics,
+            parameter_events,
         };
         rec.metadata("quadsim", metadata)?;
         rec.attach(
@@ -234,6 +246,7 @@ mod tests {
             tf: true,
             clock: true,
             diagnostics: true,
+            parameter_events: false,
         };
         let mut log = SessionLog::start(
             Cursor::new(Vec::new()),

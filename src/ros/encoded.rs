@@ -38,6 +38,8 @@ pub struct Encoded {
     pub tf: Option<Vec<u8>>,
     pub clock: Option<Vec<u8>>,
     pub diagnostics: Option<Vec<u8>>,
+    /// `/parameter_events`, on a tick that applied parameter changes.
+    pub parameter_event: Option<Vec<u8>>,
     /// Spare buffers of the optional messages, kept for their capacity (not part of the
     /// content: two frames with the same messages are equal whatever their spares).
     pub spare: Vec<Vec<u8>>,
@@ -67,8 +69,13 @@ fn copy(dst: &mut Vec<u8>, src: &[u8]) {
 
 impl PartialEq for Encoded {
     fn eq(&self, o: &Self) -> bool {
-        (&self.states, &self.tf, &self.clock, &self.diagnostics)
-            == (&o.states, &o.tf, &o.clock, &o.diagnostics)
+        self.states == o.states
+            && (
+                &self.tf,
+                &self.clock,
+                &self.diagnostics,
+                &self.parameter_event,
+            ) == (&o.tf, &o.clock, &o.diagnostics, &o.parameter_event)
     }
 }
 
@@ -82,6 +89,11 @@ impl Encoded {
         put(&mut self.tf, &mut self.spare, out.tf);
         put(&mut self.clock, &mut self.spare, out.clock.as_ref());
         put(&mut self.diagnostics, &mut self.spare, diagnostics);
+        put(
+            &mut self.parameter_event,
+            &mut self.spare,
+            out.parameter_event,
+        );
     }
 
     /// Makes `self` a copy of `src`, reusing its buffers (no allocation once they have grown).
@@ -101,6 +113,7 @@ impl Encoded {
             (&mut self.tf, &src.tf),
             (&mut self.clock, &src.clock),
             (&mut self.diagnostics, &src.diagnostics),
+            (&mut self.parameter_event, &src.parameter_event),
         ] {
             let write = s.as_deref().map(|s| move |b: &mut Vec<u8>| copy(b, s));
             fill(d, &mut self.spare, write);

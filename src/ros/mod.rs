@@ -6,6 +6,7 @@ pub mod args;
 pub use quadsim_core::convert;
 pub mod encoded;
 pub mod msgs;
+pub mod params;
 pub mod qos;
 pub mod schema;
 pub mod topics;

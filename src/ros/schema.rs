@@ -159,6 +159,31 @@ pub const DIAGNOSTIC_ARRAY: MsgType = MsgType {
     hash: "RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e",
 };
 
+pub const PARAMETER_VALUE: MsgType = MsgType {
+    name: "rcl_interfaces/msg/ParameterValue",
+    text: "uint8 type\nbool bool_value\nint64 integer_value\nfloat64 double_value\n\
+           string string_value\nbyte[] byte_array_value\nbool[] bool_array_value\n\
+           int64[] integer_array_value\nfloat64[] double_array_value\n\
+           string[] string_array_value\n",
+    deps: &[],
+    hash: "RIHS01_115fc089a387e23c7ecd3525c9189c379109119d6ab82e8dfbde0fdf6a7f9b68",
+};
+
+pub const PARAMETER: MsgType = MsgType {
+    name: "rcl_interfaces/msg/Parameter",
+    text: "string name\nParameterValue value\n",
+    deps: &[&PARAMETER_VALUE],
+    hash: "RIHS01_ddfe6442cffc462317adb5c92536a7b6dd55858c5c3e1e328165a6b73c2831af",
+};
+
+pub const PARAMETER_EVENT: MsgType = MsgType {
+    name: "rcl_interfaces/msg/ParameterEvent",
+    text: "builtin_interfaces/Time stamp\nstring node\nParameter[] new_parameters\n\
+           Parameter[] changed_parameters\nParameter[] deleted_parameters\n",
+    deps: &[&TIME, &PARAMETER],
+    hash: "RIHS01_043e627780fcad87a22d225bc2a037361dba713fca6a6b9f4b869a5aa0393204",
+};
+
 /// `quadsim_msgs/msg/Command`: the text of `msg/msg/Command.msg` itself.
 pub const COMMAND: MsgType = MsgType {
     name: "quadsim_msgs/msg/Command",

@@ -14,6 +14,8 @@ pub enum Topic {
     Tf,
     Clock,
     Diagnostics,
+    /// `/parameter_events`: the node's parameter changes, at the tick they took effect.
+    ParameterEvents,
 }
 
 impl Topic {
@@ -33,6 +35,7 @@ pub struct Topics {
     pub tf: String,
     pub clock: String,
     pub diagnostics: String,
+    pub parameter_events: String,
 }
 
 impl Topics {
@@ -55,6 +58,7 @@ impl Topics {
             tf: "/tf".into(),
             clock: "/clock".into(),
             diagnostics: "/diagnostics".into(),
+            parameter_events: "/parameter_events".into(),
         }
     }
 }
@@ -70,6 +74,7 @@ impl Topics {
             Topic::Tf => &self.tf,
             Topic::Clock => &self.clock,
             Topic::Diagnostics => &self.diagnostics,
+            Topic::ParameterEvents => &self.parameter_events,
         }
     }
 
@@ -84,6 +89,7 @@ impl Topics {
             Topic::Tf,
             Topic::Clock,
             Topic::Diagnostics,
+            Topic::ParameterEvents,
         ]
         .into_iter()
         .find(|t| self.name(*t) == name)

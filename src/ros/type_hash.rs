@@ -166,7 +166,10 @@ mod tests {
 
     /// Every type quadsim records (and the dependencies that carry a hash), with the hash
     /// hard-coded in `schema.rs`.
-    const HASHED: [&MsgType; 11] = [
+    const HASHED: [&MsgType; 14] = [
+        &PARAMETER_EVENT,
+        &PARAMETER,
+        &PARAMETER_VALUE,
         &POSE_STAMPED,
         &TWIST_STAMPED,
         &ODOMETRY,
@@ -203,6 +206,10 @@ mod tests {
             (
                 &ODOMETRY,
                 "RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0",
+            ),
+            (
+                &PARAMETER_EVENT,
+                "RIHS01_043e627780fcad87a22d225bc2a037361dba713fca6a6b9f4b869a5aa0393204",
             ),
         ] {
             assert_eq!(rihs01(ty), want, "{}", ty.name);

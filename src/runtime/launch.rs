@@ -97,6 +97,7 @@ fn start_log(
         tf: true,
         clock: config.clock != ClockMode::Realtime,
         diagnostics: true,
+        parameter_events: true,
     };
     SessionLog::start(w, topics, &config.qos, extras, metadata, &yaml)
 }
@@ -149,7 +150,7 @@ pub fn run(
     let (mut loop_end, dds_end) = link(depth * 3, 64);
     let dds_stop = Arc::new(AtomicBool::new(false));
     let plan = driver::thread_plan(config.clock, &config.realtime);
-    let dds = node::spawn(
+    let mut dds = node::spawn(
         identity.clone(),
         node::Endpoints {
             topics: topics.clone(),
@@ -158,6 +159,7 @@ pub fn run(
                 ClockMode::Realtime => node::WriterFlow::KeepLast,
                 ClockMode::Lockstep | ClockMode::Fast => node::WriterFlow::Lossless,
             },
+            config: config.clone(),
         },
         dds_end,
         dds_stop.clone(),
@@ -220,8 +222,7 @@ pub fn run(
         Ok(Ok(watch)) => watch,
         failed => {
             dds_stop.store(true, Ordering::Relaxed);
-            let _ = dds.waker.wake();
-            let _ = dds.join.join();
+            dds.finish(node::TEARDOWN_GRACE);
             let _ = looper.join();
             return Err(match failed {
                 Ok(Err(e)) => e.into(),
@@ -243,11 +244,10 @@ pub fn run(
         .join()
         .unwrap_or_else(|p| std::panic::resume_unwind(p))
         .expect("the loop thread started its session");
-    realtime.notes.extend(dds.notes);
+    realtime.notes.extend(std::mem::take(&mut dds.notes));
 
     dds_stop.store(true, Ordering::Relaxed);
-    let _ = dds.waker.wake();
-    let dds_report = dds.join.join().unwrap_or_default();
+    let dds_report = dds.finish(node::TEARDOWN_GRACE);
     let lateness = session.session_lateness();
     let publish_dropped = session.publish_dropped();
     let failsafe_changes = session.failsafe_changes().to_vec();

@@ -76,6 +76,12 @@ impl Warnings {
                 "non-finite state at tick {}: stopping the run (on_non_finite: stop)",
                 tick + 1
             ),
+            Event::Parameters { n } => {
+                log::info!("{n} parameter change(s) in effect at tick {tick}")
+            }
+            Event::ParametersRefused => {
+                log::warn!("parameter changes due at tick {tick} refused: nothing changed")
+            }
         }
     }
 }
@@ -178,6 +184,10 @@ impl Session {
             }
             Request::Step { token, .. } => {
                 self.reply_step(token, false);
+                None
+            }
+            Request::Parameters(changes) => {
+                self.inputs.parameters.extend(changes);
                 None
             }
         }

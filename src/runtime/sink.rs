@@ -30,9 +30,13 @@ pub struct Frame<'a> {
 }
 
 impl Frame<'_> {
-    /// Each message of the frame in recording order (commands, state, /tf, /clock,
-    /// /diagnostics) with its log time; `scratch` holds each command's CDR in turn.
+    /// Each message of the frame in recording order (parameter changes, commands, state, /tf,
+    /// /clock, /diagnostics) with its log time; `scratch` holds each command's CDR in turn.
+    /// Parameter changes are logged at the tick they took effect, as the commands are.
     pub fn each(&self, scratch: &mut Vec<u8>, mut put: impl FnMut(Topic, Stamp, &[u8])) {
+        if let Some(p) = &self.cdr.parameter_event {
+            put(Topic::ParameterEvents, self.commands_at, p);
+        }
         for c in self.commands {
             to_cdr(&c.msg, scratch);
             put(Topic::Cmd, self.commands_at, scratch);
@@ -154,7 +158,8 @@ pub struct DdsSink {
 impl Sink for DdsSink {
     fn frame(&mut self, f: &Frame<'_>) {
         let state = f.stepped && f.publish;
-        if state || f.cdr.clock.is_some() || f.cdr.diagnostics.is_some() {
+        let c = f.cdr;
+        if state || c.clock.is_some() || c.diagnostics.is_some() || c.parameter_event.is_some() {
             let stamp = f.out.stamp.nanos();
             self.link
                 .push_frame(f.cdr, state, stamp, os::monotonic_ns());

@@ -159,3 +159,105 @@ def test_services_answer_rclpy_on_fast_dds_and_the_cyclone_peer_in_one_run(
     rep = peer.step(1)
     assert rep.success and rep.tick == t + 1, (t, rep)
     node.stop()  # asserts a clean exit
+
+
+# ---- parameters -------------------------------------------------------------------------------
+
+
+def _done(jazzy, future, timeout: float = 10.0):
+    assert jazzy.wait(future.done, timeout), "no reply"
+    return future.result()
+
+
+def test_parameters_from_rclpy_list_get_set_take_effect_at_a_tick_and_resimulate(
+    start_node, make_peer, jazzy, quadsim_bin
+):
+    import subprocess
+
+    from rcl_interfaces.msg import ParameterType
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+
+    from node_util import NOISE_OFF, read_recording
+    from rcl_types import GetParameters_Request_, GetParameters_Response_
+
+    node = start_node(
+        params={
+            **NOISE_OFF,
+            "clock": "lockstep",
+            "initial_state.position": [0.0, 0.0, 2.0],
+            "command.initial": "hover",
+            "command.failsafe": "cut",  # the failsafe drops the vehicle: visible in the state
+        }
+    )
+    peer = make_peer()
+    client = AsyncParameterClient(jazzy.node, "/quad/quadsim")
+    jazzy.spin()
+    assert client.wait_for_services(timeout_sec=15), "no parameter services"
+
+    names = _done(jazzy, client.list_parameters()).result.names
+    for k in ("use_sim_time", "rate_hz", "airframe.mass", "command.timeout", "imu.gyro_noise_density"):
+        assert k in names, (k, names)
+    values = _done(jazzy, client.get_parameters(["rate_hz", "command.timeout", "command.failsafe"]))
+    got = [(v.type, v.double_value, v.string_value) for v in values.values]
+    assert got == [
+        (ParameterType.PARAMETER_DOUBLE, 1000.0, ""),
+        (ParameterType.PARAMETER_DOUBLE, 0.5, ""),
+        (ParameterType.PARAMETER_STRING, 0.0, "cut"),
+    ], got
+    desc = _done(jazzy, client.describe_parameters(["command.timeout", "airframe.mass"]))
+    assert [d.read_only for d in desc.descriptors] == [False, True], desc
+
+    # Hover commands, all taken at tick 0 (the node may match our writer a little after we
+    # matched its reader: send a few); then 100 ticks on them.
+    assert peer.wait_command_matched(reliable=True)
+    for _ in range(25):
+        peer.send_rates([9.81, 0.0, 0.0, 0.0], reliable=True)
+        time.sleep(0.02)
+    assert peer.step(100).tick == 100
+
+    def set_(*params: Parameter) -> list:
+        return list(_done(jazzy, client.set_parameters(list(params))).results)
+
+    # A shorter timeout, at tick 100: the command of tick 0 is stale at tick 200 (not 500).
+    ok = set_(Parameter("command.timeout", Parameter.Type.DOUBLE, 0.2))
+    assert ok[0].successful, ok
+    bad = set_(Parameter("command.timeout", Parameter.Type.DOUBLE, -1.0))
+    assert not bad[0].successful and "command.timeout: must be > 0" in bad[0].reason, bad
+    ro = set_(Parameter("airframe.mass", Parameter.Type.DOUBLE, 2.0))
+    assert not ro[0].successful and "read-only" in ro[0].reason, ro
+    assert set_(Parameter("use_sim_time", Parameter.Type.BOOL, True))[0].successful
+    after = _done(jazzy, client.get_parameters(["command.timeout"])).values
+    assert after[0].double_value == 0.2, after  # the refused change left the accepted one
+
+    # The Cyclone peer (the other request/reply form) reads the same parameters.
+    rep = peer.call(
+        "get_parameters",
+        GetParameters_Request_(names=["command.timeout"]),
+        GetParameters_Response_,
+        timeout=10,
+    )
+    assert [(v.type, v.double_value) for v in rep.values] == [(3, 0.2)], rep
+
+    assert peer.step(300).tick == 400
+    summary = node.stop()
+    assert summary.accepted > 0 and summary.failsafe_engaged == 1, summary.text
+
+    rec = read_recording(node.record)
+    events = rec.topic("/parameter_events")
+    assert len(events) == 1, events  # use_sim_time is not a config change
+    log_time, ev = events[0]
+    assert log_time == 100 * 1_000_000, log_time  # in effect from tick 100 (lockstep: t = 0 at 0)
+    assert ev.node == "/quad/quadsim"
+    assert [(p.name, p.value.double_value) for p in ev.changed_parameters] == [
+        ("command.timeout", 0.2)
+    ]
+    # The failsafe cut the motors at tick 200 (0.2 s after the command): the vehicle falls.
+    z = {stamp: m.pose.position.z for stamp, m in rec.topic("/quad/pose")}
+    assert abs(z[150 * 1_000_000] - 2.0) < 0.01, z[150 * 1_000_000]
+    assert z[400 * 1_000_000] < 1.9, z[400 * 1_000_000]
+
+    # resim applies the recorded change at its tick: bit for bit (with the 0.5 s of the
+    # recorded config it would diverge at tick 201).
+    r = subprocess.run([str(quadsim_bin), "resim", str(node.record)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr

@@ -86,6 +86,13 @@ impl StateMessages {
         }
     }
 
+    /// The IMU message's gyro and accelerometer covariance diagonals (a parameter change).
+    pub fn set_imu_variances(&mut self, gyro_var: f64, accel_var: f64) {
+        let diag = |v: f64| [v, 0.0, 0.0, 0.0, v, 0.0, 0.0, 0.0, v];
+        self.imu.angular_velocity_covariance = diag(gyro_var);
+        self.imu.linear_acceleration_covariance = diag(accel_var);
+    }
+
     /// Fills every message from the outputs of the tick at `t`.
     pub fn update(&mut self, t: Stamp, out: &Outputs) {
         let stamp = Time::from(t);

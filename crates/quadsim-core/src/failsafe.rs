@@ -71,6 +71,13 @@ impl Watchdog {
         self.engaged
     }
 
+    /// A new timeout and action (a parameter change): the command in force and the failsafe's
+    /// state carry over, judged by the new values from the next [`Watchdog::active`].
+    pub fn retune(&mut self, timeout: SimTime, action: FailsafeAction) {
+        self.timeout_ns = timeout.nanos();
+        self.action = action;
+    }
+
     /// The command in force before the first one arrives.
     pub fn initial(&self) -> Command {
         self.initial

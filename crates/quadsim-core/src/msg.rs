@@ -7,6 +7,7 @@ use serde::ser::SerializeTuple;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::fmt;
 
+use crate::config::ParamValue;
 use crate::time::Stamp;
 
 /// `builtin_interfaces/Time`.
@@ -242,4 +243,122 @@ impl DiagnosticStatus {
 pub struct DiagnosticArray {
     pub header: Header,
     pub status: Vec<DiagnosticStatus>,
+}
+
+/// `rcl_interfaces/ParameterValue`: `type` (`rcl_interfaces/ParameterType`) says which field
+/// holds the value.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ParameterValue {
+    pub r#type: u8,
+    pub bool_value: bool,
+    pub integer_value: i64,
+    pub double_value: f64,
+    pub string_value: String,
+    pub byte_array_value: Vec<u8>,
+    pub bool_array_value: Vec<bool>,
+    pub integer_array_value: Vec<i64>,
+    pub double_array_value: Vec<f64>,
+    pub string_array_value: Vec<String>,
+}
+
+/// `rcl_interfaces/ParameterType`'s constants.
+pub mod parameter_type {
+    pub const NOT_SET: u8 = 0;
+    pub const BOOL: u8 = 1;
+    pub const INTEGER: u8 = 2;
+    pub const DOUBLE: u8 = 3;
+    pub const STRING: u8 = 4;
+    pub const BYTE_ARRAY: u8 = 5;
+    pub const BOOL_ARRAY: u8 = 6;
+    pub const INTEGER_ARRAY: u8 = 7;
+    pub const DOUBLE_ARRAY: u8 = 8;
+    pub const STRING_ARRAY: u8 = 9;
+}
+
+impl From<&ParamValue> for ParameterValue {
+    fn from(v: &ParamValue) -> Self {
+        use parameter_type as t;
+        let mut m = ParameterValue::default();
+        m.r#type = match v {
+            ParamValue::Bool(b) => {
+                m.bool_value = *b;
+                t::BOOL
+            }
+            ParamValue::Integer(i) => {
+                m.integer_value = *i;
+                t::INTEGER
+            }
+            ParamValue::Double(x) => {
+                m.double_value = *x;
+                t::DOUBLE
+            }
+            ParamValue::String(s) => {
+                m.string_value = s.clone();
+                t::STRING
+            }
+            ParamValue::BoolArray(xs) => {
+                m.bool_array_value = xs.clone();
+                t::BOOL_ARRAY
+            }
+            ParamValue::IntegerArray(xs) => {
+                m.integer_array_value = xs.clone();
+                t::INTEGER_ARRAY
+            }
+            ParamValue::DoubleArray(xs) => {
+                m.double_array_value = xs.clone();
+                t::DOUBLE_ARRAY
+            }
+            ParamValue::StringArray(xs) => {
+                m.string_array_value = xs.clone();
+                t::STRING_ARRAY
+            }
+        };
+        m
+    }
+}
+
+impl ParameterValue {
+    /// The value it holds (`None`: NOT_SET, a byte array (no config key is one), or an unknown
+    /// type).
+    pub fn value(&self) -> Option<ParamValue> {
+        use parameter_type as t;
+        Some(match self.r#type {
+            t::BOOL => ParamValue::Bool(self.bool_value),
+            t::INTEGER => ParamValue::Integer(self.integer_value),
+            t::DOUBLE => ParamValue::Double(self.double_value),
+            t::STRING => ParamValue::String(self.string_value.clone()),
+            t::BOOL_ARRAY => ParamValue::BoolArray(self.bool_array_value.clone()),
+            t::INTEGER_ARRAY => ParamValue::IntegerArray(self.integer_array_value.clone()),
+            t::DOUBLE_ARRAY => ParamValue::DoubleArray(self.double_array_value.clone()),
+            t::STRING_ARRAY => ParamValue::StringArray(self.string_array_value.clone()),
+            _ => return None,
+        })
+    }
+}
+
+/// `rcl_interfaces/Parameter`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Parameter {
+    pub name: String,
+    pub value: ParameterValue,
+}
+
+/// `rcl_interfaces/ParameterEvent`: what changed on `node` at `stamp`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ParameterEvent {
+    pub stamp: Time,
+    pub node: String,
+    pub new_parameters: Vec<Parameter>,
+    pub changed_parameters: Vec<Parameter>,
+    pub deleted_parameters: Vec<Parameter>,
+}
+
+impl ParameterEvent {
+    /// The changes it carries that are config values, in order.
+    pub fn changes(&self) -> Vec<(String, ParamValue)> {
+        self.changed_parameters
+            .iter()
+            .filter_map(|p| Some((p.name.clone(), p.value.value()?)))
+            .collect()
+    }
 }

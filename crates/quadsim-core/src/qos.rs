@@ -34,4 +34,12 @@ impl Qos {
         durability: Durability::Volatile,
         depth: 10,
     };
+
+    /// `/parameter_events`: rclcpp's and rclpy's `qos_profile_parameter_events` (reliable,
+    /// volatile, keep last 1000).
+    pub const PARAMETER_EVENTS: Qos = Qos {
+        reliability: Reliability::Reliable,
+        durability: Durability::Volatile,
+        depth: 1000,
+    };
 }

@@ -76,6 +76,11 @@ impl Imu {
         }
     }
 
+    /// New noise parameters (a parameter change); the biases carry over.
+    pub fn set_params(&mut self, params: ImuParams) {
+        self.params = params;
+    }
+
     pub fn is_ideal(&self) -> bool {
         self.params == ImuParams::IDEAL
     }

@@ -130,6 +130,12 @@ impl Simulator {
         *self = Simulator::new(self.params.clone(), self.initial);
     }
 
+    /// New IMU noise parameters, from the next sample on (and after a reset).
+    pub fn set_imu(&mut self, imu: ImuParams) {
+        self.imu.set_params(imu.clone());
+        self.params.imu = imu;
+    }
+
     pub fn params(&self) -> &SimParams {
         &self.params
     }

@@ -4,7 +4,10 @@
 //! them all out and is embedded in the binary.
 
 mod overlay;
+mod params;
 mod validate;
+
+pub use params::{is_runtime, ParamError, ParamValue, RUNTIME_KEYS};
 
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;

@@ -47,7 +47,7 @@ fn key_is(v: &Value, k: &str) -> bool {
 
 /// `over` merged into `base`: maps key by key, anything else replaced. An integer replacing a
 /// float becomes a float (YAML `mass: 1` means 1.0 here, as in the file parser).
-fn merge(base: &mut Value, over: Value) {
+pub(super) fn merge(base: &mut Value, over: Value) {
     match (base, over) {
         (Value::Map(b), Value::Map(o)) => {
             for (k, v) in o {
@@ -75,11 +75,11 @@ fn coerce(template: &Value, v: Value) -> Value {
 }
 
 impl Config {
-    fn to_value(&self) -> Value {
+    pub(super) fn to_value(&self) -> Value {
         Value::serialized(self).expect("a config always converts to a value tree")
     }
 
-    fn from_value(v: &Value) -> Result<Config, ConfigError> {
+    pub(super) fn from_value(v: &Value) -> Result<Config, ConfigError> {
         let c = v
             .deserialized::<Tracked<Config>>()
             .map_err(|e| {

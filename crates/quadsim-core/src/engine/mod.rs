@@ -4,7 +4,8 @@
 //! clock, sleeps, or touches I/O. Drivers (`quadsim::runtime`) decide when a tick runs and hand
 //! its output to sinks (DDS, MCAP, an in-memory collector).
 //!
-//! Tick `k` → `k + 1`: resets due, then the commands received (each validated; a valid one feeds
+//! Tick `k` → `k + 1`: resets due, then parameter changes (the runtime keys of
+//! [`crate::config::RUNTIME_KEYS`], validated like the config file), then the commands received (each validated; a valid one feeds
 //! its vehicle's watchdog), then the command in force (the watchdog's) steps each vehicle once,
 //! and the state at `k + 1` is converted to messages stamped `epoch + (k + 1) · period`. A
 //! command received before tick `k` runs therefore drives the state of tick `k + 1`.
@@ -20,11 +21,11 @@ mod vehicle;
 pub use report::{Health, RecorderHealth};
 
 use crate::command::{Command, CommandLimits, Rejection};
-use crate::config::{ClockMode, Config};
+use crate::config::{ClockMode, Config, ParamError, ParamValue};
 use crate::convert::{StateMessages, BODY_FRAME, WORLD_FRAME};
 use crate::dynamics::RigidBody;
 use crate::failsafe::{FailsafeAction, FailsafeEvent, InitialCommand, Watchdog};
-use crate::msg::{self, Clock, DiagnosticArray, TfMessage};
+use crate::msg::{self, Clock, DiagnosticArray, ParameterEvent, TfMessage};
 use crate::sensors::Imu;
 use crate::sim::{NonFinitePolicy, Outputs};
 use crate::time::{SimTime, Stamp};
@@ -152,6 +153,8 @@ pub struct Inputs {
     pub commands: Vec<VehicleCommand>,
     /// Commands that arrived but could not be decoded since the last tick: rejected.
     pub undecodable: u64,
+    /// Parameter changes to apply, all or none, before this tick's commands.
+    pub parameters: Vec<(String, ParamValue)>,
 }
 
 impl Inputs {
@@ -159,6 +162,7 @@ impl Inputs {
         self.resets.clear();
         self.commands.clear();
         self.undecodable = 0;
+        self.parameters.clear();
     }
 }
 
@@ -185,6 +189,13 @@ pub enum Event {
         vehicle: usize,
         reset: bool,
     },
+    /// `n` parameter changes took effect (the output's `parameter_event` says which).
+    Parameters {
+        n: usize,
+    },
+    /// Parameter changes refused as a whole (a driver validates them before they are due, so
+    /// only a recording edited by hand gets here).
+    ParametersRefused,
 }
 
 /// What the engine counted, over all its vehicles.
@@ -223,6 +234,9 @@ pub struct TickOutput<'a> {
     /// which the output carries it in `diagnostics`.
     pub diagnostics_due: bool,
     pub diagnostics: Option<&'a DiagnosticArray>,
+    /// On a tick that applied parameter changes: which, stamped with the tick they took effect
+    /// at (the tick before this one, as its commands are).
+    pub parameter_event: Option<&'a ParameterEvent>,
     pub events: &'a [Event],
 }
 
@@ -257,6 +271,9 @@ pub struct Engine {
     report: report::Report,
     /// The tick of the last [`Engine::report`].
     reported_at: Option<u64>,
+    /// The last parameter changes, and the tick whose output carries them.
+    parameter_event: ParameterEvent,
+    parameters_at: Option<u64>,
 }
 
 impl Engine {
@@ -298,6 +315,8 @@ impl Engine {
             halted_at: None,
             report: report::Report::new(&spec.node_name, config.clock),
             reported_at: None,
+            parameter_event: ParameterEvent::default(),
+            parameters_at: None,
             vehicles,
             spec,
         };
@@ -375,6 +394,7 @@ impl Engine {
             }),
             diagnostics_due: k > 0 && due(self.spec.diagnostics_every),
             diagnostics: (self.reported_at == Some(k)).then(|| self.report.message()),
+            parameter_event: (self.parameters_at == Some(k)).then_some(&self.parameter_event),
             events: &self.events,
         }
     }
@@ -440,6 +460,14 @@ impl Engine {
                 self.events.push(Event::Reset { vehicle: v });
             }
         }
+        if !inputs.parameters.is_empty() {
+            match self.set_parameters(&inputs.parameters) {
+                Ok(()) => self.events.push(Event::Parameters {
+                    n: inputs.parameters.len(),
+                }),
+                Err(_) => self.events.push(Event::ParametersRefused),
+            }
+        }
         self.take_commands(inputs);
         let t = SimTime::from_tick(self.tick, self.period_ns);
         let at = self.tick + 1;
@@ -485,6 +513,36 @@ impl Engine {
             self.update_tf();
         }
         Tick::Stepped(self.output())
+    }
+
+    /// Applies parameter changes now, at the current tick (all or none): the config, the
+    /// command limits, each vehicle's watchdog and IMU, the IMU covariance and the cadences.
+    fn set_parameters(&mut self, changes: &[(String, ParamValue)]) -> Result<(), ParamError> {
+        let config = self.spec.config.with_parameters(changes)?;
+        let node = EngineSpec::node(&config, self.spec.epoch_ns, &self.spec.node_name);
+        self.limits = config.command.limits.clone();
+        self.spec.limits = self.limits.clone();
+        self.spec.tf_every = self.spec.tf_every.and(node.tf_every);
+        self.spec.diagnostics_every = self.spec.diagnostics_every.and(node.diagnostics_every);
+        let (gs, as_) = Imu::new(config.imu.clone()).noise_std(self.dt);
+        for (v, m) in self.vehicles.iter_mut().zip(&mut self.states) {
+            v.retune(&config);
+            m.set_imu_variances(gs * gs, as_ * as_);
+        }
+        self.spec.config = config;
+        let stamp = self.stamp(self.tick).into();
+        let e = &mut self.parameter_event;
+        e.stamp = stamp;
+        e.node.clone_from(&self.spec.node_name);
+        e.changed_parameters = changes
+            .iter()
+            .map(|(name, v)| msg::Parameter {
+                name: name.clone(),
+                value: v.into(),
+            })
+            .collect();
+        self.parameters_at = Some(self.tick + 1);
+        Ok(())
     }
 
     fn update_tf(&mut self) {

@@ -303,3 +303,115 @@ fn a_non_finite_state_under_stop_halts_at_the_last_finite_tick() {
     ));
     assert_eq!((e.counters().non_finite, e.reset_ticks()), (1, &[1][..]));
 }
+
+fn set(key: &str, v: ParamValue) -> Inputs {
+    Inputs {
+        parameters: vec![(key.to_string(), v)],
+        ..Inputs::default()
+    }
+}
+
+#[test]
+fn a_shorter_command_timeout_set_at_a_tick_makes_the_failsafe_fire_sooner() {
+    let config = airborne(); // timeout 0.5 s
+    let mut e = node(&config);
+    let hover = Inputs {
+        commands: vec![to(0, wire(Mode::Rates, [9.81, 0.0, 0.0, 0.0]))],
+        ..Inputs::default()
+    };
+    run(&mut e, &hover); // received at tick 0
+    let none = Inputs::default();
+    for _ in 1..200 {
+        run(&mut e, &none);
+    }
+    // At tick 200 (0.2 s) the timeout becomes 0.15 s: the command of tick 0 is then stale
+    // (with the 0.5 s it had, it would engage only at tick 500).
+    let Tick::Stepped(out) = e.tick(&set("command.timeout", ParamValue::Double(0.15))) else {
+        panic!("halted")
+    };
+    assert!(
+        out.events.contains(&Event::Parameters { n: 1 }),
+        "{:?}",
+        out.events
+    );
+    let ev = out
+        .parameter_event
+        .expect("the change is in the output")
+        .clone();
+    assert_eq!(ev.stamp, Time::from(e.stamp(200)));
+    assert_eq!(ev.node, "/quadsim");
+    assert_eq!(
+        ev.changes(),
+        [("command.timeout".to_string(), ParamValue::Double(0.15))]
+    );
+    assert!(e.failsafe_engaged(), "not engaged right after the change");
+    assert_eq!(e.failsafe_changes()[0].tick, 200);
+    assert_eq!(e.spec().config.command.timeout, 0.15);
+    // The event is only on that tick's output.
+    run(&mut e, &none);
+    assert!(e.output().parameter_event.is_none());
+}
+
+#[test]
+fn runtime_parameters_retune_the_imu_the_limits_and_the_cadence() {
+    let mut config = airborne();
+    config.imu = crate::sensors::ImuParams::IDEAL;
+    let mut e = node(&config);
+    let none = Inputs::default();
+    run(&mut e, &none);
+    assert_eq!(e.output().states[0].imu.angular_velocity_covariance[0], 0.0);
+    let noisy = Inputs {
+        parameters: vec![
+            ("imu.gyro_noise_density".into(), ParamValue::Double(0.01)),
+            ("command.limits.collective".into(), ParamValue::Double(5.0)),
+            ("publish.tf_rate_hz".into(), ParamValue::Double(10.0)),
+        ],
+        ..Inputs::default()
+    };
+    run(&mut e, &noisy);
+    let s = &e.output().states[0];
+    let var = 0.01f64.powi(2) / config.dt();
+    assert!((s.imu.angular_velocity_covariance[0] - var).abs() < 1e-12 * var);
+    // A gyro that was ideal now reads noise (the vehicle is not rotating).
+    let g = e.outputs(0).unwrap().imu.gyro;
+    assert!(g.norm() > 0.0, "{g:?}");
+    // The new collective limit rejects a command the old one allowed.
+    run(
+        &mut e,
+        &Inputs {
+            commands: vec![to(0, wire(Mode::Rates, [9.81, 0.0, 0.0, 0.0]))],
+            ..Inputs::default()
+        },
+    );
+    assert_eq!(e.counters().rejected, 1);
+    // /tf every 100 ticks now.
+    let tf_ticks: Vec<u64> = (0..300)
+        .filter_map(|_| match e.tick(&none) {
+            Tick::Stepped(o) => o.tf.map(|_| o.tick),
+            Tick::Halted { .. } => None,
+        })
+        .collect();
+    assert_eq!(tf_ticks, [100, 200, 300]);
+}
+
+#[test]
+fn refused_parameter_changes_change_nothing() {
+    let config = airborne();
+    let (mut a, mut b) = (node(&config), node(&config));
+    let none = Inputs::default();
+    let bad = Inputs {
+        parameters: vec![
+            ("command.timeout".into(), ParamValue::Double(0.1)),
+            ("airframe.mass".into(), ParamValue::Double(9.0)),
+        ],
+        ..Inputs::default()
+    };
+    let Tick::Stepped(out) = a.tick(&bad) else {
+        panic!("halted")
+    };
+    assert_eq!(out.events, [Event::ParametersRefused]);
+    assert!(out.parameter_event.is_none());
+    run(&mut b, &none);
+    assert_eq!(a.spec().config, b.spec().config);
+    assert_eq!(a.output().states, b.output().states);
+}

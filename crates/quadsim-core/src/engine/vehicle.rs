@@ -73,6 +73,14 @@ impl Vehicle {
         &self.last
     }
 
+    /// A parameter change: the watchdog's timeout and action, the IMU's noise.
+    pub(super) fn retune(&mut self, config: &crate::config::Config) {
+        let c = &config.command;
+        let timeout = SimTime::from_secs_f64(c.timeout).unwrap_or(SimTime::ZERO);
+        self.watchdog.retune(timeout, c.failsafe);
+        self.sim.set_imu(config.imu.clone());
+    }
+
     /// Back to the initial state, motors turning at the initial command (as at start-up).
     pub(super) fn reset(&mut self) {
         self.sim.reset();
