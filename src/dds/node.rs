@@ -3,11 +3,12 @@
 //! loop thread: `publish()` and `take()` cost microseconds and a stalled reliable reader could
 //! otherwise block the loop.
 
+use ros2_client::dds::rustdds::{self, DomainParticipant, QosPolicies, TopicKind};
 use ros2_client::qos::{
     Durability as DdsDurability, History, Reliability as DdsReliability, WhenFull,
 };
 use ros2_client::{
-    Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, Publisher, QosProfile,
+    Context, ContextOptions, MessageTypeName, NodeName, NodeOptions, Publisher, QosProfile,
     Subscription,
 };
 use std::collections::HashMap;
@@ -25,6 +26,7 @@ use crate::os;
 use crate::ros::msgs::{from_cdr, to_cdr, Command, StepRequest, StepResponse, TriggerResponse};
 use crate::ros::params::{ParamService, ParamStore};
 use crate::ros::qos::{Durability, Qos, Reliability};
+use crate::ros::schema::{self, type_hash_user_data, MsgType, SrvType};
 use crate::ros::topics::Topics;
 use crate::stats::Histogram;
 
@@ -278,63 +280,74 @@ fn create(
         topics, qos, flow, ..
     } = endpoints;
     let flow = *flow;
+    let dp = ctx.domain_participant();
+    // Each topic carries its Jazzy type hash in USER_DATA, as Jazzy's rmw announces it
+    // (vendor/rustdds patch 4): every endpoint created on it inherits it.
+    let topic =
+        |name: &str, ty: &MsgType, p: &QosProfile| typed_topic(&dp, name, ty, p).map_err(dds(name));
     macro_rules! publisher {
-        ($topic:expr, $pkg:expr, $ty:expr, $q:expr) => {{
-            let (ns, base) = split_name($topic);
+        ($topic:expr, $ty:expr, $q:expr) => {{
             let p = profile($q, flow);
-            let name = Name::new(ns, base).map_err(dds($topic))?;
-            let t = node
-                .create_topic(&name, MessageTypeName::new($pkg, $ty), &p)
-                .map_err(dds($topic))?;
+            let t = topic($topic, &$ty, &p)?;
             node.create_publisher(&t, Some(p)).map_err(dds($topic))?
         }};
     }
     let fq = id.fully_qualified();
-    let dp = ctx.domain_participant();
-    let server = |base: &str, pkg: &str, ty: &str| {
+    let server = |base: &str, ty: &SrvType| {
         let name = format!("{fq}/{base}");
-        DualServer::new(&dp, &name, pkg, ty).map_err(|e| NodeError::Dds {
+        DualServer::new(&dp, &name, ty).map_err(|e| NodeError::Dds {
             what: name.clone(),
             source: e.into(),
         })
     };
     let cmd = {
-        let (ns, base) = split_name(&topics.cmd);
         let p = profile(&qos.cmd, flow);
-        let name = Name::new(ns, base).map_err(dds(&topics.cmd))?;
-        let t = node
-            .create_topic(&name, MessageTypeName::new("quadsim_msgs", "Command"), &p)
-            .map_err(dds(&topics.cmd))?;
+        let t = topic(&topics.cmd, &schema::COMMAND, &p)?;
         node.create_subscription(&t, Some(p))
             .map_err(dds(&topics.cmd))?
     };
     Ok(Entities {
-        pose: publisher!(&topics.pose, "geometry_msgs", "PoseStamped", &qos.pose),
-        twist: publisher!(&topics.twist, "geometry_msgs", "TwistStamped", &qos.twist),
-        odom: publisher!(&topics.odom, "nav_msgs", "Odometry", &qos.odom),
-        imu: publisher!(&topics.imu, "sensor_msgs", "Imu", &qos.imu),
-        tf: publisher!(&topics.tf, "tf2_msgs", "TFMessage", &qos.tf),
-        clock: publisher!(&topics.clock, "rosgraph_msgs", "Clock", &qos.clock),
+        pose: publisher!(&topics.pose, schema::POSE_STAMPED, &qos.pose),
+        twist: publisher!(&topics.twist, schema::TWIST_STAMPED, &qos.twist),
+        odom: publisher!(&topics.odom, schema::ODOMETRY, &qos.odom),
+        imu: publisher!(&topics.imu, schema::IMU, &qos.imu),
+        tf: publisher!(&topics.tf, schema::TF_MESSAGE, &qos.tf),
+        clock: publisher!(&topics.clock, schema::CLOCK, &qos.clock),
         diagnostics: publisher!(
             &topics.diagnostics,
-            "diagnostic_msgs",
-            "DiagnosticArray",
+            schema::DIAGNOSTIC_ARRAY,
             &qos.diagnostics
         ),
+        parameter_events: publisher!(
+            &topics.parameter_events,
+            schema::PARAMETER_EVENT,
+            &Qos::PARAMETER_EVENTS
+        ),
         cmd,
-        reset: server("reset", "std_srvs", "Trigger")?,
-        step: server("step", "quadsim_msgs", "Step")?,
+        reset: server("reset", &schema::TRIGGER)?,
+        step: server("step", &schema::STEP)?,
         params: ParamService::ALL
             .into_iter()
-            .map(|s| Ok((s, server(s.name(), "rcl_interfaces", s.type_name())?)))
+            .map(|s| Ok((s, server(s.name(), s.srv_type())?)))
             .collect::<Result<_, NodeError>>()?,
-        parameter_events: {
-            let q = profile(&Qos::PARAMETER_EVENTS, WriterFlow::KeepLast);
-            let t = ctx.get_parameter_events_topic();
-            node.create_publisher(&t, Some(q))
-                .map_err(dds(&topics.parameter_events))?
-        },
     })
+}
+
+/// The topic `name` (absolute) of `ty`, its type hash in USER_DATA (`typehash=RIHS01_...;`),
+/// as `ros2_client::Node::create_topic` would make it otherwise.
+fn typed_topic(
+    dp: &DomainParticipant,
+    name: &str,
+    ty: &MsgType,
+    p: &QosProfile,
+) -> rustdds::dds::CreateResult<rustdds::Topic> {
+    let (pkg, short) = ty.name.split_once("/msg/").unwrap_or(("", ty.name));
+    dp.create_topic(
+        format!("rt{name}"),
+        MessageTypeName::new(pkg, short).dds_msg_type(),
+        &QosPolicies::from(p).with_user_data(type_hash_user_data(ty.hash)),
+        TopicKind::NoKey,
+    )
 }
 
 /// The running DDS thread.

@@ -18,6 +18,7 @@ use ros2_client::dds::rustdds::{
 use rustdds::dds::adapters::no_key::{Decode, DefaultDecoder};
 
 use crate::dds::raw::RawCdr;
+use crate::ros::schema::{type_hash_user_data, SrvType};
 
 /// The request/reply form a request came in, and what its reply must carry.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -138,15 +139,16 @@ fn qos() -> QosPolicies {
 }
 
 impl DualServer {
-    /// The service `name` (absolute, e.g. `/quad/quadsim/reset`) of type `pkg/srv/Type`.
+    /// The service `name` (absolute, e.g. `/quad/quadsim/reset`) of type `ty`; both endpoints
+    /// announce its type hash in USER_DATA, as Jazzy's rmw does.
     pub fn new(
         dp: &DomainParticipant,
         name: &str,
-        pkg: &str,
-        ty: &str,
+        ty: &SrvType,
     ) -> rustdds::dds::CreateResult<Self> {
-        let q = qos();
-        let dds_type = |part: &str| format!("{pkg}::srv::dds_::{ty}_{part}_");
+        let (pkg, ty_name) = ty.parts();
+        let q = qos().with_user_data(type_hash_user_data(ty.hash));
+        let dds_type = |part: &str| format!("{pkg}::srv::dds_::{ty_name}_{part}_");
         let rq = dp.create_topic(
             format!("rq{name}Request"),
             dds_type("Request"),

@@ -135,8 +135,10 @@ pub fn replay<R: Read + Seek>(
             .split_once("/msg/")
             .ok_or_else(|| NodeError::TypeName(c.type_name.clone()))?;
         let (ns, base) = split_name(&c.topic);
-        // Replay keeps the recorded timing, as the node did in real time.
-        let p = profile(&c.qos, WriterFlow::KeepLast);
+        // Every recorded message reaches a matched reliable reader: unacknowledged samples stay
+        // for repair (a reader that stalled ~130 ms lost 129 of 2001 poses with keep-last
+        // eviction), and a full window makes the write wait rather than drop.
+        let p = profile(&c.qos, WriterFlow::Lossless);
         let t = node
             .create_topic(
                 &Name::new(ns, base).map_err(dds(&c.topic))?,

@@ -9,6 +9,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::msgs::{from_cdr, parameter_type, to_cdr, DecodeError, Parameter, ParameterValue};
+use super::schema::{self, SrvType};
 use crate::config::{is_runtime, Config, ParamValue};
 
 /// `rcl_interfaces/msg/FloatingPointRange`.
@@ -131,15 +132,15 @@ impl ParamService {
         }
     }
 
-    /// Its type in `rcl_interfaces/srv`.
-    pub fn type_name(self) -> &'static str {
+    /// Its type, in `rcl_interfaces/srv`.
+    pub fn srv_type(self) -> &'static SrvType {
         match self {
-            ParamService::Describe => "DescribeParameters",
-            ParamService::GetTypes => "GetParameterTypes",
-            ParamService::Get => "GetParameters",
-            ParamService::List => "ListParameters",
-            ParamService::Set => "SetParameters",
-            ParamService::SetAtomically => "SetParametersAtomically",
+            ParamService::Describe => &schema::DESCRIBE_PARAMETERS,
+            ParamService::GetTypes => &schema::GET_PARAMETER_TYPES,
+            ParamService::Get => &schema::GET_PARAMETERS,
+            ParamService::List => &schema::LIST_PARAMETERS,
+            ParamService::Set => &schema::SET_PARAMETERS,
+            ParamService::SetAtomically => &schema::SET_PARAMETERS_ATOMICALLY,
         }
     }
 }
@@ -152,7 +153,7 @@ pub struct BadRequest {
     pub why: String,
 }
 
-pub const USE_SIM_TIME: &str = "use_sim_time";
+use crate::config::USE_SIM_TIME;
 
 /// The parameters as the services see them: the config in effect (with the changes accepted so
 /// far) and `use_sim_time`.

@@ -194,6 +194,54 @@ pub const COMMAND: MsgType = MsgType {
     hash: "RIHS01_cbd615bf61118ec517c59c9d6c7ffd960315240e63073227d31f1839bb8c81fc",
 };
 
+/// One service type: `pkg/srv/Type` and its RIHS01 hash on Jazzy (as the wheels' and msg/'s
+/// `share/<pkg>/srv/<Type>.json` give it; tests/python/test_rclpy_jazzy.py checks them against
+/// those files), which its request and reply endpoints announce.
+#[derive(Debug)]
+pub struct SrvType {
+    pub name: &'static str,
+    pub hash: &'static str,
+}
+
+impl SrvType {
+    /// (`pkg`, `Type`).
+    pub fn parts(&self) -> (&'static str, &'static str) {
+        let (pkg, ty) = self.name.split_once("/srv/").unwrap_or(("", self.name));
+        (pkg, ty)
+    }
+}
+
+macro_rules! srv {
+    ($($id:ident = $name:literal, $hash:literal;)*) => {
+        $(pub const $id: SrvType = SrvType { name: $name, hash: $hash };)*
+    };
+}
+
+srv! {
+    TRIGGER = "std_srvs/srv/Trigger",
+        "RIHS01_eeff2cd6fa5ad9d27cdf4dec64818317839b62f212a91e6b5304b634b2062c5f";
+    STEP = "quadsim_msgs/srv/Step",
+        "RIHS01_ac496dd1931e7809a499767e08dc5b4076ffb6e0d1ab2b3143001ef3d910709c";
+    DESCRIBE_PARAMETERS = "rcl_interfaces/srv/DescribeParameters",
+        "RIHS01_845b484d71eb0673dae682f2e3ba3c4851a65a3dcfb97bddd82c5b57e91e4cff";
+    GET_PARAMETER_TYPES = "rcl_interfaces/srv/GetParameterTypes",
+        "RIHS01_da199c878688b3e530bdfe3ca8f74cb9fa0c303101e980a9e8f260e25e1c80ca";
+    GET_PARAMETERS = "rcl_interfaces/srv/GetParameters",
+        "RIHS01_bf9803d5c74cf989a5de3e0c2e99444599a627c7ff75f97b8c05b01003675cbc";
+    LIST_PARAMETERS = "rcl_interfaces/srv/ListParameters",
+        "RIHS01_3e6062bfbb27bfb8730d4cef2558221f51a11646d78e7bb30a1e83afac3aad9d";
+    SET_PARAMETERS = "rcl_interfaces/srv/SetParameters",
+        "RIHS01_56eed9a67e169f9cb6c1f987bc88f868c14a8fc9f743a263bc734c154015d7e0";
+    SET_PARAMETERS_ATOMICALLY = "rcl_interfaces/srv/SetParametersAtomically",
+        "RIHS01_0e192ef259c07fc3c07a13191d27002222e65e00ccec653ca05e856f79285fcd";
+}
+
+/// An endpoint's USER_DATA as Jazzy's rmw writes it (rmw_dds_common's
+/// `encode_type_hash_for_user_data_qos`): `typehash=<RIHS01_...>;`.
+pub fn type_hash_user_data(hash: &str) -> Vec<u8> {
+    format!("typehash={hash};").into_bytes()
+}
+
 impl MsgType {
     /// `pkg/Type`, the short form used after `MSG:` in a schema.
     pub fn short_name(&self) -> String {

@@ -66,7 +66,10 @@ def test_node_recording_after_sigint_is_finalized(start_node, make_peer):
     assert {t: len(v) for t, v in rec.messages.items()} == {
         t: n for t, n in by_channel.items() if n
     }
-    assert summary.per_topic == by_channel, summary.text
+    # The summary names every recorded channel, with 0 for one that got nothing (here
+    # /parameter_events); the MCAP's statistics count only channels with messages.
+    assert {t: n for t, n in summary.per_topic.items() if n} == by_channel, summary.text
+    assert set(summary.per_topic) >= set(by_channel) | {"/parameter_events"}, summary.text
     assert {"config", "period_ns", "seed", "stamp_offset_ns", "node", "clock"} <= set(
         rec.metadata["quadsim"]
     )

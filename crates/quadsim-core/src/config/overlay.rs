@@ -41,6 +41,20 @@ fn value_error(e: ciborium::value::Error) -> String {
     }
 }
 
+/// The parameter every ROS 2 node accepts; quadsim's stamps are its own clock whatever it says,
+/// so it is checked (a bool) and otherwise left out of the config.
+pub const USE_SIM_TIME: &str = "use_sim_time";
+
+fn sim_time(v: Value) -> Result<(), ConfigError> {
+    match v {
+        Value::Bool(_) => Ok(()),
+        _ => Err(parse_error(
+            format!("{PREFIX}.{USE_SIM_TIME}"),
+            "expected a bool (true or false)".into(),
+        )),
+    }
+}
+
 fn key_is(v: &Value, k: &str) -> bool {
     matches!(v, Value::Text(t) if t == k)
 }
@@ -124,6 +138,12 @@ impl Config {
                         format!("unknown key {ek:?}, expected `ros__parameters`"),
                     ));
                 }
+                let mut params = params;
+                if let Value::Map(entries) = &mut params {
+                    if let Some(i) = entries.iter().position(|(k, _)| key_is(k, USE_SIM_TIME)) {
+                        sim_time(entries.remove(i).1)?;
+                    }
+                }
                 merge(&mut v, params);
             }
         }
@@ -139,6 +159,10 @@ impl Config {
         for (key, text) in params {
             let value: Value = serde_saphyr::from_str(text)
                 .map_err(|e| parse_error(format!("{PREFIX}.{key}"), e.to_string()))?;
+            if key == USE_SIM_TIME {
+                sim_time(value)?;
+                continue;
+            }
             let mut patch = value;
             for part in key.rsplit('.') {
                 patch = Value::Map(vec![(Value::Text(part.to_string()), patch)]);
@@ -173,6 +197,21 @@ mod tests {
             .unwrap();
         assert_eq!(c.airframe.mass, 2.0);
         assert_eq!(c.airframe.arm_length, Config::default().airframe.arm_length);
+    }
+
+    #[test]
+    fn use_sim_time_is_accepted_as_a_bool_and_left_out_of_the_config() {
+        let c = Config::default()
+            .overlay_params(&[("use_sim_time".into(), "true".into())])
+            .unwrap();
+        assert_eq!(c, Config::default());
+        let e = Config::default()
+            .overlay_params(&[("use_sim_time".into(), "3".into())])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("use_sim_time: expected a bool"), "{e}");
+        let file = "quadsim:\n  ros__parameters:\n    use_sim_time: true\n    seed: 3\n";
+        assert_eq!(Config::default().overlay_params_file(file).unwrap().seed, 3);
     }
 
     #[test]
