@@ -24,8 +24,12 @@ use crate::ros::schema::{type_hash_user_data, SrvType};
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ReplyTo {
     /// rmw_fastrtps: reply with the related sample identity {client's reply reader, request's
-    /// sequence number}.
-    Enhanced(SampleIdentity),
+    /// sequence number}; `reader`: that reply reader, when the request named it, and the only
+    /// reader the reply goes to (other clients, of either form, never see it).
+    Enhanced {
+        id: SampleIdentity,
+        reader: Option<GUID>,
+    },
     /// rmw_cyclonedds (and ros2-client's Cyclone mapping): echo the header before the reply.
     Header([u8; 16]),
 }
@@ -64,15 +68,18 @@ pub fn form(
     let enhanced = |rsi: SampleIdentity| {
         // Fast DDS names its reply reader and leaves the sequence number unknown: the request
         // is then identified by its own sequence number.
-        let seq = if rsi.sequence_number == SequenceNumber::UNKNOWN {
-            own.sequence_number
-        } else {
-            rsi.sequence_number
-        };
-        ReplyTo::Enhanced(SampleIdentity {
-            writer_guid: rsi.writer_guid,
-            sequence_number: seq,
-        })
+        let named = rsi.sequence_number == SequenceNumber::UNKNOWN;
+        ReplyTo::Enhanced {
+            id: SampleIdentity {
+                writer_guid: rsi.writer_guid,
+                sequence_number: if named {
+                    own.sequence_number
+                } else {
+                    rsi.sequence_number
+                },
+            },
+            reader: named.then_some(rsi.writer_guid),
+        }
     };
     let fast_dds = writer.to_bytes()[..2] == VENDOR_EPROSIMA;
     match (fast_dds, rsi, body.len() >= 16) {
@@ -199,10 +206,14 @@ impl DualServer {
     pub fn reply(&self, to: ReplyTo, cdr: &[u8]) -> Result<(), ServiceError> {
         let body = cdr.get(4..).unwrap_or_default();
         let (msg, opts) = match to {
-            ReplyTo::Enhanced(id) => (
-                RawCdr(body.to_vec()),
-                WriteOptionsBuilder::new().related_sample_identity(id),
-            ),
+            ReplyTo::Enhanced { id, reader } => {
+                let opts = WriteOptionsBuilder::new().related_sample_identity(id);
+                let opts = match reader {
+                    Some(r) => opts.to_single_reader(r),
+                    None => opts,
+                };
+                (RawCdr(body.to_vec()), opts)
+            }
             ReplyTo::Header(h) => {
                 let mut b = h.to_vec();
                 b.extend_from_slice(body);
@@ -242,12 +253,26 @@ mod tests {
         };
         let body = [5u8, 0, 0, 0];
         let (to, req) = form(w, Some(rsi), id(w, 42), &body).unwrap();
-        assert_eq!(to, ReplyTo::Enhanced(id(reader, 42)));
+        let to_reader = |seq| ReplyTo::Enhanced {
+            id: id(reader, seq),
+            reader: Some(reader),
+        };
+        assert_eq!(to, to_reader(42));
         assert_eq!(req, &body);
         // Even a request of 16 bytes or more is not mistaken for the header form.
         let long = [1u8; 24];
         let (to, req) = form(w, Some(rsi), id(w, 3), &long).unwrap();
-        assert_eq!((to, req.len()), (ReplyTo::Enhanced(id(reader, 3)), 24));
+        assert_eq!((to, req.len()), (to_reader(3), 24));
+        // A request identified by its own sample identity: the reply names it and goes to
+        // every reply reader (the client's is not known).
+        let (to, _) = form(w, None, id(w, 7), &body).unwrap();
+        assert_eq!(
+            to,
+            ReplyTo::Enhanced {
+                id: id(w, 7),
+                reader: None
+            }
+        );
     }
 
     #[test]
