@@ -46,14 +46,20 @@ RUN apt-get update \
     && rm -rf /var/lib/apt/lists/*
 
 # From tests/python/requirements.txt, at its pinned versions: conftest.py's MCAP readers, and
-# Cyclone DDS Python (tests/python/quadsim_dds, which conftest's start_node imports, needs it; its
-# wheel bundles its own libddsc, apart from ROS's). Noble's Python is externally managed (hence
+# Cyclone DDS Python (tests/python/quadsim_dds, which conftest's start_node imports, and the
+# commander's cyclonedds backend need it; its wheel bundles its own libddsc, apart from ROS's). Noble's Python is externally managed (hence
 # --break-system-packages); numpy stays Debian's, the one ROS's compiled modules are built against.
 COPY tests/python/requirements.txt /tmp/requirements.txt
 RUN grep -E '^(mcap|mcap-ros2-support|cyclonedds)==' /tmp/requirements.txt \
         > /tmp/requirements-jazzy.txt \
     && pip install --no-cache-dir --break-system-packages -r /tmp/requirements-jazzy.txt \
     && rm /tmp/requirements.txt /tmp/requirements-jazzy.txt
+
+# The commander package (python/: quadsim_commander), which the commander tests and the example
+# mission import. --no-deps: rclpy and the messages are ROS's (apt), cyclonedds is pinned above.
+COPY python/ /tmp/quadsim-commander/
+RUN pip install --no-cache-dir --break-system-packages --no-deps /tmp/quadsim-commander \
+    && rm -rf /tmp/quadsim-commander
 
 # msg/ as a colcon workspace: rclpy (and ros2 bag play) get quadsim_msgs/msg/Command and
 # quadsim_msgs/srv/Step.

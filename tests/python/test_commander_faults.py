@@ -13,8 +13,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from conftest import read_mcap, REPO
 from quadsim_commander import (
     Backend,
     Commander,
@@ -25,11 +23,13 @@ from quadsim_commander import (
     fly,
     is_landed,
 )
-from quadsim_commander.testing import (
+
+from commander_testing import (
     recording_metadata,
     require_backend,
     with_backends,
 )
+from conftest import read_mcap, REPO
 
 TIMEOUT_TICKS = 500  # command.timeout 0.5 s at 1 kHz
 NS = 1_000_000

@@ -460,9 +460,37 @@ def test_jazzy_pip_packages_come_pinned_from_requirements(jazzy_df: Dockerfile) 
     for name in picked:
         assert name in pinned, f"the Jazzy image picks {name}, which requirements.txt lacks"
     for ins in final.of("RUN"):
-        if "pip install" in ins.args:
+        if "pip install" in ins.args and ins is not _commander_install(final):
             assert "-r /tmp/requirements-jazzy.txt" in ins.args, "pip installs only pinned names"
             assert "numpy" not in picked, "numpy must stay Debian's (ROS is built against it)"
+
+
+def _commander_install(stage: Stage) -> Instruction | None:
+    """The RUN that pip-installs the commander package (python/, copied to a directory)."""
+    copied = {
+        ins.words()[-1].rstrip("/")
+        for ins in stage.of("COPY")
+        if "from" not in ins.flags and ins.words()[0].rstrip("/") == "python"
+    }
+    for ins in stage.of("RUN"):
+        words = ins.words()
+        if "pip" in words and "install" in words and copied & {w.rstrip("/") for w in words}:
+            return ins
+    return None
+
+
+def test_jazzy_image_installs_the_commander_package(jazzy_df: Dockerfile) -> None:
+    """python/ (quadsim-commander) is pip-installed, without its dependencies: rclpy and the
+    messages are ROS's apt packages, numpy is Debian's, cyclonedds comes pinned from
+    requirements.txt."""
+    final = jazzy_df.stages[-1]
+    ins = _commander_install(final)
+    assert ins is not None, "docker/jazzy/Dockerfile does not COPY python/ and pip install it"
+    words = ins.words()
+    for flag in ("--no-deps", "--break-system-packages", "--no-cache-dir"):
+        assert flag in words, f"{JAZZY_DOCKERFILE}:{ins.line}: pip install {flag}"
+    assert "-e" not in words and "--editable" not in words, "a real install, not editable"
+    assert (REPO / "python" / "pyproject.toml").is_file()
 
 
 def test_jazzy_image_builds_msg_with_colcon(jazzy_df: Dockerfile) -> None:
@@ -554,14 +582,13 @@ def _top_level_imports(path: Path) -> set[str]:
 
 
 def _jazzy_python_files() -> list[Path]:
-    """What the Jazzy image runs: conftest, the commander tests, the rclpy side of the package
-    (backend_cyclonedds.py is imported only when that backend is asked for), quadsim_dds (which
-    conftest's start_node imports) and the example missions."""
+    """What the Jazzy image runs: conftest and commander_testing, the commander tests, the
+    commander package (python/quadsim_commander, installed), quadsim_dds (which conftest's
+    start_node imports) and the example missions."""
     py = REPO / "tests" / "python"
-    files = [py / "conftest.py"]
+    files = [py / "conftest.py", py / "commander_testing.py"]
     files += sorted(py.glob("test_commander_*.py")) + sorted(py.glob("test_mission_*.py"))
-    pkg = py / "quadsim_commander"
-    files += [p for p in sorted(pkg.glob("*.py")) if p.name != "backend_cyclonedds.py"]
+    files += sorted((REPO / "python" / "quadsim_commander").glob("*.py"))
     files += sorted((py / "quadsim_dds").glob("*.py"))
     files += sorted((py / "examples").glob("*.py"))  # compose.yaml's commander
     return [f for f in files if f.is_file()]
@@ -574,6 +601,8 @@ def test_jazzy_image_provides_every_module_its_tests_import(jazzy_df: Dockerfile
     local = {p.stem for p in (REPO / "tests" / "python").glob("*.py")}
     local |= {p.name for p in (REPO / "tests" / "python").iterdir() if (p / "__init__.py").exists()}
     local.add("quadsim_msgs")  # the colcon workspace
+    if _commander_install(final) is not None:  # pip install python/ (checked above)
+        local.add("quadsim_commander")
     problems = []
     for f in _jazzy_python_files():
         for mod in sorted(_top_level_imports(f)):

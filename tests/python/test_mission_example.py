@@ -10,8 +10,8 @@ import subprocess
 import sys
 import time
 
+from commander_testing import require_backend, with_backends
 from conftest import REPO
-from quadsim_commander.testing import require_backend, with_backends
 
 EXAMPLE = REPO / "tests" / "python" / "examples" / "fly_mission.py"
 

@@ -9,10 +9,10 @@ import math
 import time
 
 import numpy as np
-
 from quadsim_commander import Commander, fly, hover_trajectory, is_landed
+
+from commander_testing import require_backend, with_backends
 from conftest import read_mcap
-from quadsim_commander.testing import require_backend, with_backends
 
 HEIGHT = 1.5
 HOLD_TOL = 0.05

@@ -12,11 +12,11 @@ import time
 
 import numpy as np
 import pytest
+from quadsim_commander import Commander
 
 import seed_reference as ref
+from commander_testing import require_backend, with_backends
 from conftest import read_mcap, SCENARIO_DIR, SEED_CONFIG, run_sim
-from quadsim_commander import Commander
-from quadsim_commander.testing import require_backend, with_backends
 
 NS_PER_TICK = 1_000_000
 N_TICKS = 10_000

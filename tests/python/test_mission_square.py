@@ -8,10 +8,10 @@ from __future__ import annotations
 import time
 
 import numpy as np
-
 from quadsim_commander import Commander, fly, square_corners, square_trajectory
+
+from commander_testing import require_backend, with_backends
 from conftest import read_mcap
-from quadsim_commander.testing import require_backend, with_backends
 
 ALTITUDE = 2.0
 SIDE = 2.0

@@ -13,7 +13,7 @@ import time
 
 import pytest
 
-from quadsim_commander.testing import rclpy_missing
+from commander_testing import rclpy_missing
 
 WHY = rclpy_missing()
 pytestmark = pytest.mark.skipif(WHY is not None, reason=f"real Jazzy rclpy not here: {WHY}")

@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """Fly a closed-loop hover and a waypoint square against a running quadsim node.
 
-The controller (quadsim_commander.control: position PD → attitude → body rates) runs here, in
-Python, at ``--control-hz`` and commands the node in MODE_RATES. Missions:
+Needs the commander package: ``pip install './python[cyclonedds]'`` (or ``[rclpy]``) from the
+repo root. The controller (quadsim_commander.control: position PD → attitude → body rates) runs
+here, in Python, at ``--control-hz`` and commands the node in MODE_RATES. Missions:
 
 * ``hover``: take off from where the vehicle is, hold 1.5 m for 5 s, land, cut the motors;
 * ``square``: take off to 2 m and fly a 2 m square (minimum-jerk legs, 1 s at each corner),
@@ -20,8 +21,9 @@ Run it against a node, in two terminals (same ``ROS_DOMAIN_ID``, same namespace)
     python3 tests/python/examples/fly_mission.py
 
 Options: ``--namespace /quad`` (the node's, ``-r __ns:=...``), ``--domain N`` (default
-``ROS_DOMAIN_ID``), ``--backend auto|cyclonedds|rclpy`` (rclpy needs a sourced Jazzy and the
-colcon-built msg/ package; see the README; default ``$QUADSIM_COMMANDER_BACKEND``),
+``ROS_DOMAIN_ID``), ``--backend auto|cyclonedds|rclpy`` (rclpy needs Jazzy's rclpy and
+quadsim_msgs built from msg/; see the README's "Python commander"; default
+``$QUADSIM_COMMANDER_BACKEND``),
 ``--mission hover|square|both``, ``--control-hz 100``.
 
 With ``--spawn`` the script starts the node itself (``target/release/quadsim`` or
@@ -44,11 +46,7 @@ import tempfile
 import time
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
-REPO = HERE.parents[2]
-sys.path.insert(0, str(HERE.parent))  # tests/python: quadsim_commander (and quadsim_dds)
-
-from quadsim_commander import (  # noqa: E402
+from quadsim_commander import (
     Commander,
     FlightLog,
     fly,
@@ -57,7 +55,9 @@ from quadsim_commander import (  # noqa: E402
     square_corners,
     square_trajectory,
 )
-from quadsim_commander.control import Segment, Trajectory, distance  # noqa: E402
+from quadsim_commander.control import Segment, Trajectory, distance
+
+REPO = Path(__file__).resolve().parents[3]
 
 
 def spawn_node(args: argparse.Namespace, domain: int) -> subprocess.Popen:

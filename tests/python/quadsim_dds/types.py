@@ -1,100 +1,87 @@
-"""Cyclone DDS mirrors of the ROS 2 types quadsim speaks on the wire.
+"""Cyclone DDS mirrors of the ROS 2 types quadsim speaks on the wire, for the test suite's peer.
 
-Every class is a plain (final) :class:`IdlStruct`, so Cyclone serializes it as XCDR1, the
-encoding rmw and RustDDS use; an appendable/mutable/XCDR2 type would never match the node, and
-silently so. Type names follow the rmw mangling ``pkg::msg::dds_::Type_`` (``srv`` for services),
-field order is the ``.msg`` order. Services use the rmw_cyclonedds wire form: every request and
-reply starts with the 16-byte header ``{uint64 client_guid, int64 seq}`` (see
+The types the commander needs (messages, services, ros_discovery_info) are defined once, in the
+installed package (:mod:`quadsim_commander._dds_types`, ``pip install ./python``), and
+re-exported here; the ones only tests use (/tf, /clock) are defined below. Every class is a plain
+(final) :class:`IdlStruct`, so Cyclone serializes it as XCDR1, the encoding rmw and RustDDS use;
+type names follow the rmw mangling ``pkg::msg::dds_::Type_``, field order is the ``.msg`` order.
+Services use the rmw_cyclonedds wire form (a 16-byte ``{client_guid, seq}`` header: see
 :mod:`quadsim_dds.peer`).
 """
 
 from dataclasses import dataclass, field
 
 from cyclonedds.idl import IdlStruct
-from cyclonedds.idl.types import array, float64, int32, int64, sequence, uint8, uint32, uint64
+from cyclonedds.idl.types import sequence
 
-# ---- builtin_interfaces / std_msgs ------------------------------------------------------------
+from quadsim_commander._dds_types import (
+    MODE_MIXER,
+    MODE_MOTORS,
+    MODE_RATES,
+    STATE_TYPES,
+    Command_,
+    DiagnosticArray_,
+    DiagnosticStatus_,
+    Gid_,
+    Header_,
+    Imu_,
+    KeyValue_,
+    NodeEntitiesInfo_,
+    Odometry_,
+    ParticipantEntitiesInfo_,
+    Point_,
+    Pose_,
+    PoseStamped_,
+    PoseWithCovariance_,
+    Quaternion_,
+    Step_Request_,
+    Step_Response_,
+    Time_,
+    Trigger_Request_,
+    Trigger_Response_,
+    Twist_,
+    TwistStamped_,
+    TwistWithCovariance_,
+    Vector3_,
+)
 
-
-@dataclass
-class Time_(IdlStruct, typename="builtin_interfaces::msg::dds_::Time_"):
-    sec: int32 = 0
-    nanosec: uint32 = 0
-
-    def nanos(self) -> int:
-        """The stamp in integer nanoseconds."""
-        return self.sec * 1_000_000_000 + self.nanosec
-
-    @staticmethod
-    def from_nanos(ns: int) -> "Time_":
-        return Time_(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-
-@dataclass
-class Header_(IdlStruct, typename="std_msgs::msg::dds_::Header_"):
-    stamp: Time_ = field(default_factory=Time_)
-    frame_id: str = ""
-
-
-# ---- geometry_msgs ----------------------------------------------------------------------------
-
-
-@dataclass
-class Point_(IdlStruct, typename="geometry_msgs::msg::dds_::Point_"):
-    x: float64 = 0.0
-    y: float64 = 0.0
-    z: float64 = 0.0
-
-
-@dataclass
-class Vector3_(IdlStruct, typename="geometry_msgs::msg::dds_::Vector3_"):
-    x: float64 = 0.0
-    y: float64 = 0.0
-    z: float64 = 0.0
-
-
-@dataclass
-class Quaternion_(IdlStruct, typename="geometry_msgs::msg::dds_::Quaternion_"):
-    x: float64 = 0.0
-    y: float64 = 0.0
-    z: float64 = 0.0
-    w: float64 = 1.0
-
-
-@dataclass
-class Pose_(IdlStruct, typename="geometry_msgs::msg::dds_::Pose_"):
-    position: Point_ = field(default_factory=Point_)
-    orientation: Quaternion_ = field(default_factory=Quaternion_)
-
-
-@dataclass
-class PoseStamped_(IdlStruct, typename="geometry_msgs::msg::dds_::PoseStamped_"):
-    header: Header_ = field(default_factory=Header_)
-    pose: Pose_ = field(default_factory=Pose_)
-
-
-@dataclass
-class Twist_(IdlStruct, typename="geometry_msgs::msg::dds_::Twist_"):
-    linear: Vector3_ = field(default_factory=Vector3_)
-    angular: Vector3_ = field(default_factory=Vector3_)
-
-
-@dataclass
-class TwistStamped_(IdlStruct, typename="geometry_msgs::msg::dds_::TwistStamped_"):
-    header: Header_ = field(default_factory=Header_)
-    twist: Twist_ = field(default_factory=Twist_)
+__all__ = [
+    "MODE_MIXER",
+    "MODE_MOTORS",
+    "MODE_RATES",
+    "STATE_TYPES",
+    "Clock_",
+    "Command_",
+    "DiagnosticArray_",
+    "DiagnosticStatus_",
+    "Gid_",
+    "Header_",
+    "Imu_",
+    "KeyValue_",
+    "NodeEntitiesInfo_",
+    "Odometry_",
+    "ParticipantEntitiesInfo_",
+    "Point_",
+    "Pose_",
+    "PoseStamped_",
+    "PoseWithCovariance_",
+    "Quaternion_",
+    "Step_Request_",
+    "Step_Response_",
+    "TFMessage_",
+    "Time_",
+    "Transform_",
+    "TransformStamped_",
+    "Trigger_Request_",
+    "Trigger_Response_",
+    "Twist_",
+    "TwistStamped_",
+    "TwistWithCovariance_",
+    "Vector3_",
+]
 
 
-@dataclass
-class PoseWithCovariance_(IdlStruct, typename="geometry_msgs::msg::dds_::PoseWithCovariance_"):
-    pose: Pose_ = field(default_factory=Pose_)
-    covariance: array[float64, 36] = field(default_factory=lambda: [0.0] * 36)
-
-
-@dataclass
-class TwistWithCovariance_(IdlStruct, typename="geometry_msgs::msg::dds_::TwistWithCovariance_"):
-    twist: Twist_ = field(default_factory=Twist_)
-    covariance: array[float64, 36] = field(default_factory=lambda: [0.0] * 36)
+# ---- tf2_msgs / rosgraph_msgs (the node's /tf and /clock; the commander reads neither) ---------
 
 
 @dataclass
@@ -110,28 +97,6 @@ class TransformStamped_(IdlStruct, typename="geometry_msgs::msg::dds_::Transform
     transform: Transform_ = field(default_factory=Transform_)
 
 
-# ---- nav_msgs / sensor_msgs / tf2_msgs / rosgraph_msgs / diagnostic_msgs ----------------------
-
-
-@dataclass
-class Odometry_(IdlStruct, typename="nav_msgs::msg::dds_::Odometry_"):
-    header: Header_ = field(default_factory=Header_)
-    child_frame_id: str = ""
-    pose: PoseWithCovariance_ = field(default_factory=PoseWithCovariance_)
-    twist: TwistWithCovariance_ = field(default_factory=TwistWithCovariance_)
-
-
-@dataclass
-class Imu_(IdlStruct, typename="sensor_msgs::msg::dds_::Imu_"):
-    header: Header_ = field(default_factory=Header_)
-    orientation: Quaternion_ = field(default_factory=Quaternion_)
-    orientation_covariance: array[float64, 9] = field(default_factory=lambda: [0.0] * 9)
-    angular_velocity: Vector3_ = field(default_factory=Vector3_)
-    angular_velocity_covariance: array[float64, 9] = field(default_factory=lambda: [0.0] * 9)
-    linear_acceleration: Vector3_ = field(default_factory=Vector3_)
-    linear_acceleration_covariance: array[float64, 9] = field(default_factory=lambda: [0.0] * 9)
-
-
 @dataclass
 class TFMessage_(IdlStruct, typename="tf2_msgs::msg::dds_::TFMessage_"):
     transforms: sequence[TransformStamped_] = field(default_factory=list)
@@ -140,108 +105,3 @@ class TFMessage_(IdlStruct, typename="tf2_msgs::msg::dds_::TFMessage_"):
 @dataclass
 class Clock_(IdlStruct, typename="rosgraph_msgs::msg::dds_::Clock_"):
     clock: Time_ = field(default_factory=Time_)
-
-
-@dataclass
-class KeyValue_(IdlStruct, typename="diagnostic_msgs::msg::dds_::KeyValue_"):
-    key: str = ""
-    value: str = ""
-
-
-@dataclass
-class DiagnosticStatus_(IdlStruct, typename="diagnostic_msgs::msg::dds_::DiagnosticStatus_"):
-    level: uint8 = 0  # `byte` in the .msg: one octet on the wire
-    name: str = ""
-    message: str = ""
-    hardware_id: str = ""
-    values: sequence[KeyValue_] = field(default_factory=list)
-
-    def as_dict(self) -> dict[str, str]:
-        """The key/value pairs as a dict."""
-        return {kv.key: kv.value for kv in self.values}
-
-
-@dataclass
-class DiagnosticArray_(IdlStruct, typename="diagnostic_msgs::msg::dds_::DiagnosticArray_"):
-    header: Header_ = field(default_factory=Header_)
-    status: sequence[DiagnosticStatus_] = field(default_factory=list)
-
-
-# ---- quadsim_msgs -----------------------------------------------------------------------------
-
-MODE_RATES = 0  # u = [collective m/s², roll rate, pitch rate, yaw rate rad/s (body)]
-MODE_MIXER = 1  # u = [u_c, u_p, u_q, u_r], the seed's mixer inputs
-MODE_MOTORS = 2  # u = [F1, F2, F3, F4] N
-
-
-@dataclass
-class Command_(IdlStruct, typename="quadsim_msgs::msg::dds_::Command_"):
-    header: Header_ = field(default_factory=Header_)
-    mode: uint8 = MODE_RATES
-    u: array[float64, 4] = field(default_factory=lambda: [0.0] * 4)
-
-
-# ---- services (rmw_cyclonedds wire form: 16-byte request id before the payload) ---------------
-
-
-@dataclass
-class Trigger_Request_(IdlStruct, typename="std_srvs::srv::dds_::Trigger_Request_"):
-    client_guid: uint64 = 0
-    seq: int64 = 0
-    structure_needs_at_least_one_member: uint8 = 0
-
-
-@dataclass
-class Trigger_Response_(IdlStruct, typename="std_srvs::srv::dds_::Trigger_Response_"):
-    client_guid: uint64 = 0
-    seq: int64 = 0
-    success: bool = False
-    message: str = ""
-
-
-@dataclass
-class Step_Request_(IdlStruct, typename="quadsim_msgs::srv::dds_::Step_Request_"):
-    client_guid: uint64 = 0
-    seq: int64 = 0
-    ticks: uint32 = 0
-
-
-@dataclass
-class Step_Response_(IdlStruct, typename="quadsim_msgs::srv::dds_::Step_Response_"):
-    client_guid: uint64 = 0
-    seq: int64 = 0
-    success: bool = False
-    tick: uint64 = 0
-
-
-# ---- rmw_dds_common: ros_discovery_info (Jazzy: 16-byte Gid) ----------------------------------
-
-
-@dataclass
-class Gid_(IdlStruct, typename="rmw_dds_common::msg::dds_::Gid_"):
-    data: array[uint8, 16] = field(default_factory=lambda: [0] * 16)
-
-
-@dataclass
-class NodeEntitiesInfo_(IdlStruct, typename="rmw_dds_common::msg::dds_::NodeEntitiesInfo_"):
-    node_namespace: str = ""
-    node_name: str = ""
-    reader_gid_seq: sequence[Gid_] = field(default_factory=list)
-    writer_gid_seq: sequence[Gid_] = field(default_factory=list)
-
-
-@dataclass
-class ParticipantEntitiesInfo_(
-    IdlStruct, typename="rmw_dds_common::msg::dds_::ParticipantEntitiesInfo_"
-):
-    gid: Gid_ = field(default_factory=Gid_)
-    node_entities_info_seq: sequence[NodeEntitiesInfo_] = field(default_factory=list)
-
-
-STATE_TYPES: dict[str, type] = {
-    "pose": PoseStamped_,
-    "twist": TwistStamped_,
-    "odom": Odometry_,
-    "imu": Imu_,
-}
-"""The per-tick state topics under the node's namespace and their types."""

@@ -1,9 +1,12 @@
-"""The rclpy backend: a plain rclpy node on ROS 2 Jazzy, with the colcon-built ``quadsim_msgs``.
+"""The rclpy backend: a plain rclpy node on ROS 2 Jazzy, with ``quadsim_msgs`` built from ``msg/``.
 
-Needs a sourced Jazzy (``source /opt/ros/jazzy/setup.bash``) and the ``msg/`` package built with
-colcon (``colcon build --base-paths msg && source install/setup.bash``). Importing this module
-imports rclpy; :mod:`quadsim_commander` only does so when this backend is asked for (or ``auto``
-finds rclpy).
+Needs Jazzy's rclpy and message packages (``pip install 'quadsim-commander[rclpy]'``: the
+ros-jazzy wheels from PyPI; or a sourced ``/opt/ros/jazzy/setup.bash``) and ``quadsim_msgs``,
+which no index has: build the repo's ``msg/`` (``tests/jazzy/build-msgs VENV`` into a venv with
+those wheels, or ``colcon build --base-paths msg && source install/setup.bash``).
+
+Importing this module imports rclpy; :mod:`quadsim_commander` only does so when this backend is
+asked for (or ``auto`` finds rclpy).
 
 * Its own :class:`rclpy.context.Context` (initialized with the commander's domain id, no signal
   handlers) and node, spun by a :class:`~rclpy.executors.MultiThreadedExecutor` on a background
@@ -22,7 +25,7 @@ rmw_cyclonedds_cpp request/reply forms, detected per request.
 from __future__ import annotations
 
 import threading
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import rclpy  # noqa: F401  (fails early and clearly when ROS 2 is not sourced)
@@ -69,7 +72,6 @@ CMD_QOS = QoSProfile(
     reliability=ReliabilityPolicy.BEST_EFFORT,
     durability=DurabilityPolicy.VOLATILE,
 )
-
 
 
 class RclpyBackend(Backend):
@@ -127,7 +129,7 @@ class RclpyBackend(Backend):
             self._context.try_shutdown()
             raise
 
-    def _store(self, which: str):
+    def _store(self, which: str) -> Callable[[Any], None]:
         def callback(msg: Any) -> None:
             self._latest[which] = msg  # one reference assignment: atomic under the GIL
 

@@ -13,9 +13,9 @@ Modules:
 * :mod:`~quadsim_commander.state` — the frozen dataclasses the getters return (SI units, tuples,
   quaternions (w, x, y, z)) and :class:`Mode`.
 * :mod:`~quadsim_commander.backend` — the :class:`Backend` interface and its two
-  implementations, imported only when used: ``backend_cyclonedds`` (Cyclone DDS Python, no ROS,
-  built on the suite's :mod:`quadsim_dds`) and ``backend_rclpy`` (rclpy on Jazzy with the
-  colcon-built ``quadsim_msgs``; services need ``RMW_IMPLEMENTATION=rmw_cyclonedds_cpp``).
+  implementations, imported only when used: ``backend_cyclonedds`` (Cyclone DDS Python, no ROS:
+  ``pip install 'quadsim-commander[cyclonedds]'``) and ``backend_rclpy`` (rclpy on ROS 2 Jazzy:
+  ``[rclpy]``, plus ``quadsim_msgs`` built from the repo's ``msg/``; any RMW).
 * :mod:`~quadsim_commander.control` — a pure cascaded position → attitude → body-rate
   controller for MODE_RATES and reference trajectories (no I/O).
 * :mod:`~quadsim_commander.mission` — :func:`fly`: the closed loop, lockstep or real time.

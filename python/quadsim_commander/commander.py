@@ -37,10 +37,20 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Self, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
-from .backend import Backend, BackendName, normalize_namespace, open_backend, resolve_domain
+from .backend import (
+    STATE_TOPICS,
+    Backend,
+    BackendName,
+    normalize_namespace,
+    open_backend,
+    resolve_domain,
+)
 from .state import Imu, Mode, Odometry, Pose, SentCommand, State, Twist
+
+if TYPE_CHECKING:  # typing.Self is Python 3.11+; annotations are not evaluated at runtime
+    from typing_extensions import Self
 
 T = TypeVar("T")
 
@@ -306,8 +316,8 @@ class Commander:
             want = tick * self.period_ns
 
             def arrived() -> bool:
-                for which in ("pose", "twist", "odom", "imu"):
-                    m = self.backend.latest(which)  # type: ignore[arg-type]
+                for which in STATE_TOPICS:
+                    m = self.backend.latest(which)
                     if m is None or m.stamp_ns < want:
                         return False
                 return True

@@ -18,8 +18,9 @@ Frames (DESIGN §3, REP-103/105/145): world ENU z-up, body FLU.
   message (so every field is of the same tick).
 
 The ``*_from_msg`` functions read messages by attribute name only (``msg.header.stamp.sec``,
-``msg.pose.position.x``, ...), which the Cyclone DDS mirrors (:mod:`quadsim_dds.types`) and the
-rclpy message classes share, so both backends use them.
+``msg.pose.position.x``, ...), which the Cyclone DDS mirrors
+(:mod:`quadsim_commander._dds_types`) and the rclpy message classes share, so both backends use
+them.
 """
 
 from __future__ import annotations
