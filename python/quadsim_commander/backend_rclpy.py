@@ -9,14 +9,19 @@ Importing this module imports rclpy; :mod:`quadsim_commander` only does so when 
 asked for (or ``auto`` finds rclpy).
 
 * Its own :class:`rclpy.context.Context` (initialized with the commander's domain id, no signal
-  handlers) and node, spun by a :class:`~rclpy.executors.MultiThreadedExecutor` on a background
-  thread, so that a program can use several commanders and keep its own rclpy setup.
+  handlers) and node, spun by a :class:`~rclpy.executors.SingleThreadedExecutor` on a background
+  thread, so that a program can use several commanders and keep its own rclpy setup. One thread:
+  rclpy's MultiThreadedExecutor hands every callback to a thread pool, and at the node's 4 kHz of
+  state messages that overhead kept it far behind (measured: ~200-600 callbacks a second per
+  topic instead of 1000, and service replies waiting up to 1.5 s behind them).
 * State subscriptions reliable, volatile, keep-last 1 (DESIGN §3: the node's reliable state
-  writers match them); each callback only stores the message, converted when asked for. The
-  service clients are in their own callback group, so that their replies never wait behind the
-  4 kHz of state callbacks.
+  writers match them); each callback only stores the message, converted when asked for.
 * Command publisher best effort, volatile, keep-last 1 (the node's subscription is best effort).
-* ``<ns>/<node>/reset`` (std_srvs/Trigger) and ``<ns>/<node>/step`` (quadsim_msgs/Step).
+* ``<ns>/<node>/reset`` (std_srvs/Trigger) and ``<ns>/<node>/step`` (quadsim_msgs/Step): the
+  caller's thread sends with ``call_async`` and waits on an event that the future's done
+  callback sets (in the executor thread); it never blocks inside a callback, so nothing waits
+  for it there. A request times out and is dropped after ``timeout``; it is never resent, since
+  a resent ``step`` could be executed twice.
 
 **RMW.** Any: the node answers both the rmw_fastrtps_cpp (Jazzy's default) and the
 rmw_cyclonedds_cpp request/reply forms, detected per request.
@@ -25,6 +30,7 @@ rmw_cyclonedds_cpp request/reply forms, detected per request.
 from __future__ import annotations
 
 import threading
+import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -35,9 +41,9 @@ from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Odometry
 from quadsim_msgs.msg import Command
 from quadsim_msgs.srv import Step
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.client import Client
 from rclpy.context import Context
-from rclpy.executors import MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import get_rmw_implementation_identifier
@@ -92,42 +98,42 @@ class RclpyBackend(Backend):
         try:
             self.rmw = get_rmw_implementation_identifier()
             self._node = Node(node_name, context=self._context, start_parameter_services=False)
-            state_group = MutuallyExclusiveCallbackGroup()
-            srv_group = MutuallyExclusiveCallbackGroup()
             self._subs = [
                 self._node.create_subscription(
-                    msg_type,
-                    f"{namespace}/{which}",
-                    self._store(which),
-                    STATE_QOS,
-                    callback_group=state_group,
+                    msg_type, f"{namespace}/{which}", self._store(which), STATE_QOS
                 )
                 for which, msg_type in STATE_MSGS.items()
             ]
             self._subs.append(
                 self._node.create_subscription(
-                    DiagnosticArray,
-                    "/diagnostics",
-                    self._store("diagnostics"),
-                    STATE_QOS,
-                    callback_group=state_group,
+                    DiagnosticArray, "/diagnostics", self._store("diagnostics"), STATE_QOS
                 )
             )
             self._pub = self._node.create_publisher(Command, f"{namespace}/cmd", CMD_QOS)
             base = f"{namespace}/{target}"
-            self._reset = self._node.create_client(
-                Trigger, f"{base}/reset", callback_group=srv_group
-            )
-            self._step = self._node.create_client(Step, f"{base}/step", callback_group=srv_group)
-            self._executor = MultiThreadedExecutor(num_threads=2, context=self._context)
+            self._reset = self._node.create_client(Trigger, f"{base}/reset")
+            self._step = self._node.create_client(Step, f"{base}/step")
+            self._executor = SingleThreadedExecutor(context=self._context)
             self._executor.add_node(self._node)
+            self._stop = threading.Event()
+            self._spin_error: BaseException | None = None
             self._thread = threading.Thread(
-                target=self._executor.spin, name="quadsim-commander-rclpy", daemon=True
+                target=self._spin, name="quadsim-commander-rclpy", daemon=True
             )
             self._thread.start()
         except BaseException:
             self._context.try_shutdown()
             raise
+
+    def _spin(self) -> None:
+        """The executor thread: every callback (state, diagnostics, service replies) runs here."""
+        try:
+            while not self._stop.is_set() and self._context.ok():
+                self._executor.spin_once(timeout_sec=0.1)
+        except ExternalShutdownException:
+            pass
+        except BaseException as e:  # a callback raised: calls fail with it instead of hanging
+            self._spin_error = e
 
     def _store(self, which: str) -> Callable[[Any], None]:
         def callback(msg: Any) -> None:
@@ -153,15 +159,33 @@ class RclpyBackend(Backend):
         m = self._latest.get("diagnostics")
         return None if m is None else diagnostics_from_msg(m)
 
-    def _call(self, client: Any, request: Any, timeout: float) -> Any:
-        if not client.service_is_ready() and not client.wait_for_service(timeout_sec=timeout):
-            raise TimeoutError(f"no server for {client.srv_name} in {timeout} s ({self.rmw})")
-        # Client.call (Jazzy): waits on an Event that the spinning executor sets; None on
-        # timeout (the pending request is dropped).
-        reply = client.call(request, timeout_sec=timeout)
-        if reply is None:
-            raise TimeoutError(f"no reply from {client.srv_name} in {timeout} s ({self.rmw})")
-        return reply
+    def _call(self, client: Client, request: Any, timeout: float) -> Any:
+        """Sends ``request`` once the server is discovered and waits (in the caller's thread)
+        for its reply; :class:`TimeoutError` without either in ``timeout`` s."""
+        deadline = time.monotonic() + timeout
+        while not client.service_is_ready():
+            self._check_spinning()
+            if time.monotonic() >= deadline:
+                raise TimeoutError(f"no server for {client.srv_name} in {timeout} s ({self.rmw})")
+            time.sleep(0.005)
+        done = threading.Event()
+        future = client.call_async(request)
+        future.add_done_callback(lambda _f: done.set())
+        while not done.wait(min(0.1, max(0.0, deadline - time.monotonic()))):
+            self._check_spinning()
+            if time.monotonic() >= deadline:
+                client.remove_pending_request(future)
+                raise TimeoutError(f"no reply from {client.srv_name} in {timeout} s ({self.rmw})")
+        exc = future.exception()
+        if exc is not None:
+            raise exc
+        return future.result()
+
+    def _check_spinning(self) -> None:
+        if self._spin_error is not None:
+            raise RuntimeError(f"the rclpy executor thread failed: {self._spin_error!r}")
+        if not self._thread.is_alive():
+            raise RuntimeError("the rclpy executor thread is not running (backend closed?)")
 
     def call_reset(self, timeout: float) -> tuple[bool, str]:
         rep = self._call(self._reset, Trigger.Request(), timeout)
@@ -186,8 +210,10 @@ class RclpyBackend(Backend):
             return
         self._closed = True
         try:
-            self._executor.shutdown(timeout_sec=2.0)
+            self._stop.set()
+            self._executor.wake()
             self._thread.join(timeout=2.0)
+            self._executor.shutdown(timeout_sec=2.0)
             self._node.destroy_node()
         finally:
             self._context.try_shutdown()
