@@ -10,23 +10,12 @@
 from __future__ import annotations
 
 import importlib
-import os
 
 import pytest
 
 BACKENDS = ("cyclonedds", "rclpy")
 
 RCLPY_SKIP = "rclpy backend not tested here: {why}; tests/run installs it"
-
-
-COMMANDER_RCLPY_PENDING = (
-    None
-    if os.environ.get("QUADSIM_TEST_RCLPY_COMMANDER") == "1"
-    else "the commander's rclpy backend runs here (real Jazzy rclpy on Fast DDS, tests/run installs "
-    "it) but its suites are not yet held to CI: each takes ~100 s and the first service call "
-    "after discovery can wait for Fast DDS's 3 s heartbeat (issue 12, open); "
-    "QUADSIM_TEST_RCLPY_COMMANDER=1 runs them. test_rclpy_jazzy.py runs real rclpy in CI"
-)
 
 
 def rclpy_missing() -> str | None:
@@ -45,9 +34,11 @@ def rclpy_missing() -> str | None:
 
 
 def require_backend(name: str) -> str:
-    """``name`` when that backend can run here, else :func:`pytest.skip` with the reason."""
+    """``name`` when that backend can run here, else :func:`pytest.skip` with the reason (only
+    where rclpy or quadsim_msgs is not installed: tests/run installs both, so there every
+    commander and mission test runs with both backends)."""
     if name == "rclpy":
-        why = rclpy_missing() or COMMANDER_RCLPY_PENDING
+        why = rclpy_missing()
         if why is not None:
             pytest.skip(RCLPY_SKIP.format(why=why))
     elif name == "cyclonedds":
