@@ -114,6 +114,9 @@ fn print_node_summary(s: &NodeSummary) -> ExitCode {
     let h = &s.dds.handoff;
     if h.publish.count() > 0 {
         let f = |h: &quadsim::stats::Histogram| {
+            if h.count() == 0 {
+                return "n/a (sim-time stamps)".to_string();
+            }
             let p = h.percentiles();
             format!(
                 "{:.1}/{:.1}/{:.1}/{:.1}",

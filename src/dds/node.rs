@@ -18,7 +18,7 @@ use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use crate::config::{Config, ParamValue, QosParams};
+use crate::config::{ClockMode, Config, ParamValue, QosParams};
 use crate::dds::link::{DdsEnd, Reply, Request};
 use crate::dds::raw::RawCdr;
 use crate::dds::service::{DualServer, ReplyTo};
@@ -517,6 +517,7 @@ fn serve(
     };
     let mut warn_reply = RateLimit::default();
     let mut warn_request = RateLimit::default();
+    let wall_stamps = store.config().clock == ClockMode::Realtime;
     loop {
         let stopping = stop.load(Ordering::Relaxed);
         // Replies first, then the queue: whatever the loop queued before a reply (the last
@@ -532,8 +533,11 @@ fn serve(
                 let waited = taken.saturating_sub(b.queued_ns);
                 let h = &mut r.handoff;
                 h.queued_to_taken.record(waited);
-                h.stamp_to_queued
-                    .record((wall as i64 - b.stamp_ns as i64 - waited as i64).max(0) as u64);
+                // Only wall-clock stamps (realtime) say when the tick was due.
+                if wall_stamps {
+                    let lag = wall as i64 - b.stamp_ns as i64 - waited as i64;
+                    h.stamp_to_queued.record(lag.max(0) as u64);
+                }
                 // `publish()` takes its message: the copies of the bytes are made here, and
                 // the box goes back to the loop to be refilled.
                 for s in &b.cdr.states {
