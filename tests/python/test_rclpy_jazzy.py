@@ -350,3 +350,66 @@ def test_parameters_from_rclpy_list_get_set_take_effect_at_a_tick_and_resimulate
     # recorded config it would diverge at tick 201).
     r = subprocess.run([str(quadsim_bin), "resim", str(node.record)], capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_lockstep_from_rclpy_with_use_sim_time(start_node, dds_domain):
+    """1000 ticks stepped from rclpy (10 at a time): 1000 poses, and the node's clock
+    (use_sim_time, /clock from quadsim) reads 1.000 s."""
+    import rclpy
+    from geometry_msgs.msg import PoseStamped
+    from quadsim_msgs.srv import Step
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+
+    start_node(params={"clock": "lockstep"}, record=False)
+    ctx = Context()
+    ctx.init(args=[], domain_id=dds_domain)
+    node = Node(
+        "jazzy_lockstep",
+        context=ctx,
+        parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)],
+    )
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    stamps: list[int] = []
+    node.create_subscription(
+        PoseStamped,
+        "/quad/pose",
+        lambda m: stamps.append(m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec),
+        10,
+    )
+    step = node.create_client(Step, "/quad/quadsim/step")
+    thread = threading.Thread(target=ex.spin, daemon=True)
+    thread.start()
+    try:
+        assert step.wait_for_service(timeout_sec=15)
+        assert node.get_clock().ros_time_is_active  # use_sim_time: the clock follows /clock
+        # Wait until our pose reader is matched: a volatile reader gets only what comes after.
+        deadline = time.monotonic() + 15
+        while node.count_publishers("/quad/pose") == 0 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.5)
+        tick = None
+        for _ in range(100):
+            rep = step.call(Step.Request(ticks=10), timeout_sec=10.0)
+            assert rep is not None and rep.success, rep
+            tick = rep.tick
+            # Keep-last 10 at the reader: take each step's 10 poses before the next.
+            end = time.monotonic() + 5
+            while (not stamps or stamps[-1] < tick * 1_000_000) and time.monotonic() < end:
+                time.sleep(0.0005)
+        assert tick == 1000
+        end = time.monotonic() + 5
+        while node.get_clock().now().nanoseconds < 1_000_000_000 and time.monotonic() < end:
+            time.sleep(0.01)
+        assert node.get_clock().now().nanoseconds == 1_000_000_000
+        ticks = sorted(set(stamps))
+        assert ticks[-1] == 1_000_000_000
+        assert [t for t in ticks if t > 0] == [k * 1_000_000 for k in range(1, 1001)], len(ticks)
+    finally:
+        ex.shutdown(timeout_sec=2.0)
+        node.destroy_node()
+        ctx.try_shutdown()
+        thread.join(timeout=2.0)
