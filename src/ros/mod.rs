@@ -9,6 +9,7 @@ pub mod msgs;
 pub mod params;
 pub mod qos;
 pub mod schema;
+pub mod sim_interfaces;
 pub mod topics;
 #[cfg(test)]
 mod type_hash;

@@ -156,6 +156,25 @@ impl Simulator {
         self.params.ground && b.p.z <= 0.0 && b.v.z <= 0.0
     }
 
+    /// Puts the body at `body` now (a teleport between two steps): the motors, the IMU's
+    /// biases and the RNG carry on; ground contact is decided afresh, as after a step.
+    pub fn set_body(&mut self, body: RigidBody) {
+        self.vehicle.body = body;
+        self.landed = self.on_ground(&body);
+    }
+
+    /// The body's linear and angular acceleration in the world frame [m/s², rad/s²] in the
+    /// current state under its current motor thrusts (zero while it rests on the ground).
+    pub fn acceleration(&self) -> (Vector3<f64>, Vector3<f64>) {
+        if self.landed {
+            return (Vector3::zeros(), Vector3::zeros());
+        }
+        let b = &self.vehicle.body;
+        let (thrust, torque) = self.model.wrench(&self.vehicle.motors);
+        let d = self.model.body_derivative(b, thrust, &torque);
+        (d.v, crate::dynamics::rotate(&b.q, &d.w))
+    }
+
     /// Saturated motor thrust commands [N] for `cmd` in the current state.
     pub fn motor_commands(&self, cmd: &Command) -> (Vector4<f64>, Saturated) {
         let raw = match cmd.mode {

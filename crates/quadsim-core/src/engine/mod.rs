@@ -13,11 +13,13 @@
 //! Steady state allocates nothing: the messages, the event list and the diagnostics are updated
 //! in place.
 
+mod entity;
 mod report;
 #[cfg(test)]
 mod tests;
 mod vehicle;
 
+pub use entity::{EntityPatch, EntityStateSet, EntityView, PatchError};
 pub use report::{Health, RecorderHealth};
 
 use crate::command::{Command, CommandLimits, Rejection};
@@ -274,6 +276,8 @@ pub struct Engine {
     /// The last parameter changes, and the tick whose output carries them.
     parameter_event: ParameterEvent,
     parameters_at: Option<u64>,
+    /// Teleports so far ([`Engine::set_entity_state`]).
+    entity_states_set: Vec<EntityStateSet>,
 }
 
 impl Engine {
@@ -317,6 +321,7 @@ impl Engine {
             reported_at: None,
             parameter_event: ParameterEvent::default(),
             parameters_at: None,
+            entity_states_set: Vec::new(),
             vehicles,
             spec,
         };
@@ -453,10 +458,7 @@ impl Engine {
             };
         }
         for &v in &inputs.resets {
-            if let Some(vehicle) = self.vehicles.get_mut(v) {
-                vehicle.reset();
-                self.counters.resets += 1;
-                self.reset_ticks.push(self.tick);
+            if self.reset_now(v) {
                 self.events.push(Event::Reset { vehicle: v });
             }
         }
@@ -513,6 +515,23 @@ impl Engine {
             self.update_tf();
         }
         Tick::Stepped(self.output())
+    }
+
+    /// Puts vehicle `v` back at its initial state now, before the next tick (as a reset in the
+    /// next tick's inputs would, first thing); false if there is no such vehicle. A teleport
+    /// asked for earlier at this boundary is undone, and forgotten: resim replays a boundary's
+    /// resets before its teleports.
+    pub fn reset_now(&mut self, v: usize) -> bool {
+        let Some(vehicle) = self.vehicles.get_mut(v) else {
+            return false;
+        };
+        vehicle.reset();
+        self.counters.resets += 1;
+        self.reset_ticks.push(self.tick);
+        let tick = self.tick;
+        self.entity_states_set
+            .retain(|s| !(s.tick == tick && s.vehicle == v));
+        true
     }
 
     /// Applies parameter changes now, at the current tick (all or none): the config, the

@@ -415,3 +415,161 @@ fn refused_parameter_changes_change_nothing() {
     assert_eq!(a.spec().config, b.spec().config);
     assert_eq!(a.output().states, b.output().states);
 }
+
+fn drag_free() -> Config {
+    let mut c = Config::default();
+    c.airframe.linear_drag = [0.0; 3];
+    c
+}
+
+#[test]
+fn a_teleported_vehicle_flies_ballistically_from_its_new_state() {
+    // Motors off (`command.initial: idle`), no drag: after the teleport only gravity acts, so
+    // p(t) = p0 + v0 t − g t²/2 exactly (RK4 integrates a quadratic without error).
+    let config = drag_free();
+    let mut e = node(&config);
+    run(&mut e, &Inputs::default());
+    let (p0, v0) = (
+        nalgebra::Vector3::new(3.0, -2.0, 50.0),
+        nalgebra::Vector3::new(1.5, 0.5, 4.0),
+    );
+    let body = e
+        .set_entity_state(
+            0,
+            &EntityPatch {
+                position: Some(p0),
+                velocity: Some(v0),
+                ..EntityPatch::default()
+            },
+        )
+        .unwrap();
+    assert_eq!((body.p, body.v), (p0, v0));
+    let view = e.entity(0).unwrap();
+    assert_eq!(view.body, body);
+    // In free fall with the motors stopped the acceleration is gravity alone.
+    assert_eq!(
+        view.linear_acceleration,
+        nalgebra::Vector3::new(0.0, 0.0, -9.81)
+    );
+    for _ in 0..500 {
+        run(&mut e, &Inputs::default());
+    }
+    let t = 0.5;
+    let p = e.output().states[0].pose.pose.position;
+    let want = p0 + v0 * t + nalgebra::Vector3::new(0.0, 0.0, -0.5 * 9.81 * t * t);
+    for (got, want) in [(p.x, want.x), (p.y, want.y), (p.z, want.z)] {
+        assert!((got - want).abs() < 1e-9, "{got} vs {want}");
+    }
+    assert_eq!(
+        e.entity_states_set(),
+        &[EntityStateSet {
+            tick: 1,
+            vehicle: 0,
+            body
+        }]
+    );
+}
+
+#[test]
+fn replaying_a_recorded_teleport_with_set_body_is_bit_exact() {
+    let config = airborne();
+    let (mut a, mut b) = (node(&config), node(&config));
+    let hover = Inputs {
+        commands: vec![to(0, wire(Mode::Rates, [9.81, 0.2, 0.0, 0.1]))],
+        ..Inputs::default()
+    };
+    for _ in 0..20 {
+        run(&mut a, &hover);
+        run(&mut b, &hover);
+    }
+    let q = nalgebra::Quaternion::new(0.9, 0.1, -0.2, 0.3);
+    a.set_entity_state(
+        0,
+        &EntityPatch {
+            orientation: Some(q),
+            angular_velocity: Some(nalgebra::Vector3::new(0.0, 0.0, 1.0)),
+            ..EntityPatch::default()
+        },
+    )
+    .unwrap_err();
+    let patch = EntityPatch {
+        orientation: Some(q / q.norm() * 1.0005),
+        angular_velocity: Some(nalgebra::Vector3::new(0.0, 0.0, 1.0)),
+        ..EntityPatch::default()
+    };
+    let set = a.set_entity_state(0, &patch).unwrap();
+    // The new attitude is of unit norm and spins at 1 rad/s about the world's z.
+    assert!((set.q.norm() - 1.0).abs() < 1e-15);
+    let w = a.entity(0).unwrap().angular_velocity;
+    assert!(
+        (w - nalgebra::Vector3::new(0.0, 0.0, 1.0)).norm() < 1e-12,
+        "{w}"
+    );
+    let recorded = a.entity_states_set()[0];
+    assert!(b.set_body(recorded.vehicle, recorded.body));
+    for _ in 0..200 {
+        run(&mut a, &hover);
+        run(&mut b, &hover);
+        assert_eq!(a.output().states, b.output().states);
+    }
+}
+
+#[test]
+fn a_refused_teleport_changes_nothing_and_says_why() {
+    let mut e = node(&Config::default());
+    let before = e.entity(0).unwrap();
+    let bad = |p: EntityPatch| p;
+    let cases = [
+        (
+            bad(EntityPatch {
+                position: Some(nalgebra::Vector3::new(0.0, 0.0, -1.0)),
+                ..EntityPatch::default()
+            }),
+            PatchError::BelowGround(-1.0),
+        ),
+        (
+            bad(EntityPatch {
+                orientation: Some(nalgebra::Quaternion::new(0.0, 0.0, 0.0, 0.0)),
+                ..EntityPatch::default()
+            }),
+            PatchError::Orientation(0.0),
+        ),
+        (
+            bad(EntityPatch {
+                velocity: Some(nalgebra::Vector3::new(f64::NAN, 0.0, 0.0)),
+                ..EntityPatch::default()
+            }),
+            PatchError::NonFinite("velocity"),
+        ),
+    ];
+    for (patch, why) in cases {
+        assert_eq!(e.set_entity_state(0, &patch), Err(why));
+    }
+    assert_eq!(
+        e.set_entity_state(1, &EntityPatch::default()),
+        Err(PatchError::NoVehicle(1))
+    );
+    assert_eq!(e.entity(0).unwrap(), before);
+    assert!(e.entity_states_set().is_empty());
+    // On the ground the acceleration is zero: the ground carries the weight.
+    assert_eq!(before.linear_acceleration, nalgebra::Vector3::zeros());
+}
+
+#[test]
+fn a_reset_after_a_teleport_at_one_boundary_undoes_it_and_forgets_it() {
+    let mut e = node(&airborne());
+    let initial = e.entity(0).unwrap().body;
+    let up = EntityPatch {
+        position: Some(nalgebra::Vector3::new(0.0, 0.0, 20.0)),
+        ..EntityPatch::default()
+    };
+    e.set_entity_state(0, &up).unwrap();
+    assert!(e.reset_now(0));
+    assert_eq!(e.entity(0).unwrap().body, initial);
+    assert!(e.entity_states_set().is_empty());
+    // A teleport after the reset stands.
+    let set = e.set_entity_state(0, &up).unwrap();
+    assert_eq!(e.entity_states_set().len(), 1);
+    assert_eq!(e.entity(0).unwrap().body, set);
+    assert_eq!((e.reset_ticks(), e.counters().resets), (&[0][..], 1));
+}

@@ -73,6 +73,19 @@ impl Vehicle {
         &self.last
     }
 
+    /// The simulator's current body (after a teleport, ahead of `last`).
+    pub(super) fn body(&self) -> &crate::dynamics::RigidBody {
+        &self.sim.vehicle().body
+    }
+
+    pub(super) fn set_body(&mut self, body: crate::dynamics::RigidBody) {
+        self.sim.set_body(body);
+    }
+
+    pub(super) fn acceleration(&self) -> (nalgebra::Vector3<f64>, nalgebra::Vector3<f64>) {
+        self.sim.acceleration()
+    }
+
     /// A parameter change: the watchdog's timeout and action, the IMU's noise.
     pub(super) fn retune(&mut self, config: &crate::config::Config) {
         let c = &config.command;

@@ -1,0 +1,149 @@
+//! Reading and setting a vehicle's state between two ticks (ROS 2 Simulation Interfaces'
+//! `GetEntityState` / `SetEntityState`): a teleport takes effect at the tick boundary where it
+//! is asked for, and is kept, as the exact state it produced, for the recording (so that resim
+//! puts the same bits back at the same boundary).
+
+use nalgebra::{Quaternion, Vector3};
+
+use super::Engine;
+use crate::dynamics::{rotate, rotate_inverse, RigidBody};
+use crate::time::Stamp;
+
+/// A change to a vehicle's state; each part is optional and the rest is kept. Velocities are
+/// in the world frame (as /twist publishes them); an orientation need not be of unit norm.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EntityPatch {
+    pub position: Option<Vector3<f64>>,
+    pub orientation: Option<Quaternion<f64>>,
+    pub velocity: Option<Vector3<f64>>,
+    pub angular_velocity: Option<Vector3<f64>>,
+}
+
+/// Why a patch was refused (nothing changed).
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+pub enum PatchError {
+    #[error("no vehicle {0}")]
+    NoVehicle(usize),
+    #[error("the orientation is not a rotation (norm {0}; a quaternion of norm near 1 is)")]
+    Orientation(f64),
+    #[error("the {0} is not finite")]
+    NonFinite(&'static str),
+    #[error("the position is below the ground (z = {0} m < 0)")]
+    BelowGround(f64),
+}
+
+/// A teleport as it took effect: at the boundary before tick `tick` + 1, vehicle `vehicle` was
+/// put at `body`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EntityStateSet {
+    pub tick: u64,
+    pub vehicle: usize,
+    pub body: RigidBody,
+}
+
+/// A vehicle's ground-truth state now, in the world frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EntityView {
+    /// The current tick's stamp.
+    pub stamp: Stamp,
+    pub body: RigidBody,
+    /// Angular velocity in the world frame [rad/s] (`body.w` is in the body frame).
+    pub angular_velocity: Vector3<f64>,
+    /// Linear and angular acceleration in the world frame [m/s², rad/s²].
+    pub linear_acceleration: Vector3<f64>,
+    pub angular_acceleration: Vector3<f64>,
+}
+
+/// How far from 1 a quaternion's norm may be: further, it is not meant as a rotation.
+const NORM_TOLERANCE: f64 = 1e-3;
+
+impl Engine {
+    /// Vehicle `v`'s state now (after any teleport at this boundary).
+    pub fn entity(&self, v: usize) -> Option<EntityView> {
+        let vehicle = self.vehicles.get(v)?;
+        let body = *vehicle.body();
+        let (lin, ang) = vehicle.acceleration();
+        Some(EntityView {
+            stamp: self.stamp(self.tick),
+            angular_velocity: rotate(&body.q, &body.w),
+            body,
+            linear_acceleration: lin,
+            angular_acceleration: ang,
+        })
+    }
+
+    /// Applies `patch` to vehicle `v` now, before the next tick; returns the state it made.
+    /// Unset parts keep their world-frame values (a new orientation keeps the angular velocity
+    /// in the world frame). With ground contact on, a position below z = 0 is refused.
+    pub fn set_entity_state(
+        &mut self,
+        v: usize,
+        patch: &EntityPatch,
+    ) -> Result<RigidBody, PatchError> {
+        let ground = self.spec.config.ground.enabled;
+        let vehicle = self.vehicles.get(v).ok_or(PatchError::NoVehicle(v))?;
+        let old = *vehicle.body();
+        let finite = |x: &Vector3<f64>, what| {
+            x.iter()
+                .all(|c| c.is_finite())
+                .then_some(*x)
+                .ok_or(PatchError::NonFinite(what))
+        };
+        let p = patch
+            .position
+            .map_or(Ok(old.p), |p| finite(&p, "position"))?;
+        if ground && p.z < 0.0 {
+            return Err(PatchError::BelowGround(p.z));
+        }
+        let q = match patch.orientation {
+            None => old.q,
+            Some(q) => {
+                let n = q.norm();
+                if !n.is_finite() || (n - 1.0).abs() > NORM_TOLERANCE {
+                    return Err(PatchError::Orientation(n));
+                }
+                q / n
+            }
+        };
+        let v_world = patch
+            .velocity
+            .map_or(Ok(old.v), |x| finite(&x, "velocity"))?;
+        let w_world = patch
+            .angular_velocity
+            .map_or(Ok(rotate(&old.q, &old.w)), |x| {
+                finite(&x, "angular velocity")
+            })?;
+        let body = RigidBody {
+            p,
+            q,
+            v: v_world,
+            w: if patch.angular_velocity.is_none() && patch.orientation.is_none() {
+                old.w
+            } else {
+                rotate_inverse(&q, &w_world)
+            },
+        };
+        self.set_body(v, body);
+        Ok(body)
+    }
+
+    /// Puts vehicle `v` at exactly `body` now (what resim does with a recorded teleport);
+    /// false if there is no such vehicle.
+    pub fn set_body(&mut self, v: usize, body: RigidBody) -> bool {
+        let Some(vehicle) = self.vehicles.get_mut(v) else {
+            return false;
+        };
+        vehicle.set_body(body);
+        self.entity_states_set.push(EntityStateSet {
+            tick: self.tick,
+            vehicle: v,
+            body,
+        });
+        true
+    }
+
+    /// Every teleport so far, in order.
+    pub fn entity_states_set(&self) -> &[EntityStateSet] {
+        &self.entity_states_set
+    }
+}

@@ -1,0 +1,502 @@
+//! ROS 2 Simulation Interfaces (`simulation_interfaces`, release 2.1.0: the simulator-agnostic
+//! standard that Gazebo, Isaac Sim and O3DE serve): the mirrors of the services quadsim serves
+//! under `~/` (`/quad/quadsim/get_simulator_features`, ...), their Jazzy type hashes, what
+//! quadsim says it supports, and the entity filters. A `SetEntityState` request from a client
+//! built on release 1.x (no `set_*` flags) is read too: pose and twist are then both set.
+
+use serde::{Deserialize, Serialize};
+
+use super::msgs::{from_cdr, to_cdr, DecodeError, Header, Pose, Twist, Vector3};
+use super::schema::SrvType;
+
+/// `simulation_interfaces/msg/Result` codes, and the services' own (above 100).
+pub mod result {
+    pub const FEATURE_UNSUPPORTED: u8 = 0;
+    pub const OK: u8 = 1;
+    pub const NOT_FOUND: u8 = 2;
+    pub const INCORRECT_STATE: u8 = 3;
+    pub const OPERATION_FAILED: u8 = 4;
+    /// `SetSimulationState`.
+    pub const ALREADY_IN_TARGET_STATE: u8 = 101;
+    pub const INCORRECT_TRANSITION: u8 = 103;
+    /// `SetEntityState`.
+    pub const INVALID_POSE: u8 = 101;
+}
+
+/// `simulation_interfaces/msg/SimulationState` values.
+pub mod state {
+    pub const STOPPED: u8 = 0;
+    pub const PLAYING: u8 = 1;
+    pub const PAUSED: u8 = 2;
+}
+
+/// `simulation_interfaces/srv/ResetSimulation` scope bits (0 means all of them).
+pub mod scope {
+    pub const TIME: u8 = 1;
+    pub const STATE: u8 = 2;
+}
+
+/// `EntityCategory.CATEGORY_ROBOT`: what a vehicle is.
+pub const CATEGORY_ROBOT: u8 = 1;
+/// `Bounds` types.
+const BOUNDS_EMPTY: u8 = 0;
+const BOUNDS_BOX: u8 = 1;
+const BOUNDS_SPHERE: u8 = 3;
+
+/// The `SimulatorFeatures` quadsim supports, and only those: entity filtering by box (and
+/// sphere, which every simulator must) and by category (6, 8); entity state get and set (10,
+/// 11); reset, of the state only (20, 22: the time stays monotonic, for /clock and the
+/// recording; nothing is ever spawned); simulation state get, set and pause (24, 25, 26);
+/// single and multiple steps through `StepSimulation` (31, 32; not the `SimulateSteps` action).
+pub const FEATURES: [u16; 11] = [6, 8, 10, 11, 20, 22, 24, 25, 26, 31, 32];
+
+/// What `GetSimulatorFeatures` says besides the list.
+pub const CUSTOM_INFO: &str = "quadsim: one quadcopter at 1 kHz. Entities are the vehicles, \
+category ROBOT, no tags. ResetSimulation resets the state, never the time (SCOPE_TIME alone is \
+unsupported). SetSimulationState: PLAYING, PAUSED (the clock and the vehicle hold, also in \
+realtime), STOPPED (reset and paused). StepSimulation steps when paused. SetEntityState: pose \
+and twist in the world frame, applied at the next tick boundary and recorded; acceleration is \
+ignored.";
+
+/// `simulation_interfaces/msg/Result`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SimResult {
+    pub result: u8,
+    pub error_message: String,
+}
+
+impl SimResult {
+    pub fn ok() -> Self {
+        SimResult {
+            result: result::OK,
+            error_message: String::new(),
+        }
+    }
+
+    pub fn err(code: u8, why: impl Into<String>) -> Self {
+        SimResult {
+            result: code,
+            error_message: why.into(),
+        }
+    }
+}
+
+/// `simulation_interfaces/msg/SimulatorFeatures`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SimulatorFeatures {
+    pub features: Vec<u16>,
+    pub spawn_formats: Vec<String>,
+    pub custom_info: String,
+}
+
+/// `simulation_interfaces/msg/TagsFilter`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TagsFilter {
+    pub tags: Vec<String>,
+    pub filter_mode: u8,
+}
+
+/// `simulation_interfaces/msg/Bounds`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Bounds {
+    pub kind: u8,
+    pub points: Vec<Vector3>,
+}
+
+/// `simulation_interfaces/msg/EntityFilters` (`categories`: `EntityCategory` is one `uint8`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct EntityFilters {
+    pub filter: String,
+    pub categories: Vec<u8>,
+    pub tags: TagsFilter,
+    pub bounds: Bounds,
+}
+
+/// `simulation_interfaces/msg/EntityState` (`acceleration` is a `geometry_msgs/Accel`, laid out
+/// as a `Twist`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct EntityState {
+    pub header: Header,
+    pub pose: Pose,
+    pub twist: Twist,
+    pub acceleration: Twist,
+}
+
+/// `simulation_interfaces/srv/SetEntityState` request (2.1.0).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SetEntityStateRequest {
+    pub entity: String,
+    pub state: EntityState,
+    pub set_pose: bool,
+    pub set_twist: bool,
+    pub set_acceleration: bool,
+}
+
+/// The same request from a release 1.x client.
+#[derive(Deserialize)]
+struct SetEntityStateRequestV1 {
+    entity: String,
+    state: EntityState,
+}
+
+/// The services, served at `~/<name>`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SimService {
+    GetSimulatorFeatures,
+    ResetSimulation,
+    StepSimulation,
+    GetSimulationState,
+    SetSimulationState,
+    GetEntities,
+    GetEntitiesStates,
+    GetEntityState,
+    SetEntityState,
+}
+
+macro_rules! srv_types {
+    ($($id:ident = $name:literal, $hash:literal;)*) => {
+        $(pub const $id: SrvType = SrvType { name: $name, hash: $hash };)*
+    };
+}
+
+// The hashes of release 2.1.0 as Jazzy's rosidl computes them (the build of
+// tests/jazzy/build-msgs writes them to share/simulation_interfaces/srv/<Type>.json;
+// tests/python/test_sim_interfaces.py checks them against those files).
+srv_types! {
+    GET_SIMULATOR_FEATURES = "simulation_interfaces/srv/GetSimulatorFeatures",
+        "RIHS01_abb9439c8cf196722a469fb6c68b44b484f198c2a1356ac38849a29c2a20a794";
+    RESET_SIMULATION = "simulation_interfaces/srv/ResetSimulation",
+        "RIHS01_4ce285d7ff9b8ac70dcc95161f32bf54c05a6f4b13427990e41ab40c36c39646";
+    STEP_SIMULATION = "simulation_interfaces/srv/StepSimulation",
+        "RIHS01_913fe0653690ce6bf8f09f316e6a626747012e9fca31e26719910d417aa8565c";
+    GET_SIMULATION_STATE = "simulation_interfaces/srv/GetSimulationState",
+        "RIHS01_3362dcebee4b1afebbf9c4beee5c79c1455385aded62092a892d61fde8644f30";
+    SET_SIMULATION_STATE = "simulation_interfaces/srv/SetSimulationState",
+        "RIHS01_a868b916dce49974f637ba252141258c4b07b0c06858b88af560e3eb6bfbcb30";
+    GET_ENTITIES = "simulation_interfaces/srv/GetEntities",
+        "RIHS01_cb90004c48cd50f37732fb008e22c34c261dd680a723bf0f85d8437ea4498bf7";
+    GET_ENTITIES_STATES = "simulation_interfaces/srv/GetEntitiesStates",
+        "RIHS01_0a76170d0c1c90e1eaf805cfab78ea801d1f82df309a28c1f0fae4b570f19754";
+    GET_ENTITY_STATE = "simulation_interfaces/srv/GetEntityState",
+        "RIHS01_749c91f2a2353d98367b64f2995a0f5842ce92a08ec1ffb3e185540a91557fb5";
+    SET_ENTITY_STATE = "simulation_interfaces/srv/SetEntityState",
+        "RIHS01_fba636c91d38832dbd4f6896ffce54ff98fd9929962b0533546b56ce00f988ac";
+}
+
+impl SimService {
+    pub const ALL: [SimService; 9] = [
+        SimService::GetSimulatorFeatures,
+        SimService::ResetSimulation,
+        SimService::StepSimulation,
+        SimService::GetSimulationState,
+        SimService::SetSimulationState,
+        SimService::GetEntities,
+        SimService::GetEntitiesStates,
+        SimService::GetEntityState,
+        SimService::SetEntityState,
+    ];
+
+    /// The service's name under the node (`~/<name>`), as Gazebo names them under its node.
+    pub fn name(self) -> &'static str {
+        match self {
+            SimService::GetSimulatorFeatures => "get_simulator_features",
+            SimService::ResetSimulation => "reset_simulation",
+            SimService::StepSimulation => "step_simulation",
+            SimService::GetSimulationState => "get_simulation_state",
+            SimService::SetSimulationState => "set_simulation_state",
+            SimService::GetEntities => "get_entities",
+            SimService::GetEntitiesStates => "get_entities_states",
+            SimService::GetEntityState => "get_entity_state",
+            SimService::SetEntityState => "set_entity_state",
+        }
+    }
+
+    pub fn srv_type(self) -> &'static SrvType {
+        match self {
+            SimService::GetSimulatorFeatures => &GET_SIMULATOR_FEATURES,
+            SimService::ResetSimulation => &RESET_SIMULATION,
+            SimService::StepSimulation => &STEP_SIMULATION,
+            SimService::GetSimulationState => &GET_SIMULATION_STATE,
+            SimService::SetSimulationState => &SET_SIMULATION_STATE,
+            SimService::GetEntities => &GET_ENTITIES,
+            SimService::GetEntitiesStates => &GET_ENTITIES_STATES,
+            SimService::GetEntityState => &GET_ENTITY_STATE,
+            SimService::SetEntityState => &SET_ENTITY_STATE,
+        }
+    }
+
+    /// Reads a request of this service (CDR with its encapsulation header).
+    pub fn decode(self, cdr: &[u8]) -> Result<SimRequest, DecodeError> {
+        #[derive(Deserialize)]
+        struct One<T>(T);
+        Ok(match self {
+            SimService::GetSimulatorFeatures => SimRequest::Features,
+            SimService::GetSimulationState => SimRequest::GetState,
+            SimService::ResetSimulation => SimRequest::Reset {
+                scope: from_cdr::<One<u8>>(cdr)?.0,
+            },
+            SimService::StepSimulation => SimRequest::Step {
+                steps: from_cdr::<One<u64>>(cdr)?.0,
+            },
+            SimService::SetSimulationState => SimRequest::SetState {
+                state: from_cdr::<One<u8>>(cdr)?.0,
+            },
+            SimService::GetEntities | SimService::GetEntitiesStates => SimRequest::Entities {
+                filters: from_cdr::<One<EntityFilters>>(cdr)?.0,
+                states: self == SimService::GetEntitiesStates,
+            },
+            SimService::GetEntityState => SimRequest::GetEntity {
+                entity: from_cdr::<One<String>>(cdr)?.0,
+            },
+            SimService::SetEntityState => {
+                SimRequest::SetEntity(Box::new(match from_cdr::<SetEntityStateRequest>(cdr) {
+                    Ok(r) => r,
+                    Err(e) => match from_cdr::<SetEntityStateRequestV1>(cdr) {
+                        Ok(v1) => SetEntityStateRequest {
+                            entity: v1.entity,
+                            state: v1.state,
+                            set_pose: true,
+                            set_twist: true,
+                            set_acceleration: false,
+                        },
+                        Err(_) => return Err(e),
+                    },
+                }))
+            }
+        })
+    }
+}
+
+/// A request as read, for the loop (all but `Features`, which the DDS thread answers).
+#[derive(Clone, Debug, PartialEq)]
+pub enum SimRequest {
+    Features,
+    Reset {
+        scope: u8,
+    },
+    Step {
+        steps: u64,
+    },
+    GetState,
+    SetState {
+        state: u8,
+    },
+    Entities {
+        filters: EntityFilters,
+        states: bool,
+    },
+    GetEntity {
+        entity: String,
+    },
+    SetEntity(Box<SetEntityStateRequest>),
+}
+
+/// A response, to be written as CDR.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SimResponse {
+    Features(SimulatorFeatures),
+    /// `ResetSimulation`, `StepSimulation`, `SetSimulationState`, `SetEntityState`.
+    Result(SimResult),
+    State {
+        state: u8,
+        result: SimResult,
+    },
+    Entities {
+        result: SimResult,
+        entities: Vec<String>,
+        /// `GetEntitiesStates`: one per entity.
+        states: Option<Vec<EntityState>>,
+    },
+    Entity {
+        result: SimResult,
+        state: EntityState,
+    },
+}
+
+impl SimResponse {
+    /// What `GetSimulatorFeatures` answers.
+    pub fn features() -> Self {
+        SimResponse::Features(SimulatorFeatures {
+            features: FEATURES.to_vec(),
+            spawn_formats: Vec::new(),
+            custom_info: CUSTOM_INFO.into(),
+        })
+    }
+
+    pub fn to_cdr(&self, buf: &mut Vec<u8>) {
+        match self {
+            SimResponse::Features(f) => to_cdr(f, buf),
+            SimResponse::Result(r) => to_cdr(r, buf),
+            SimResponse::State { state, result } => to_cdr(&(state, result), buf),
+            SimResponse::Entities {
+                result,
+                entities,
+                states: None,
+            } => to_cdr(&(result, entities), buf),
+            SimResponse::Entities {
+                result,
+                entities,
+                states: Some(s),
+            } => to_cdr(&(result, entities, s), buf),
+            SimResponse::Entity { result, state } => to_cdr(&(result, state), buf),
+        }
+    }
+}
+
+/// Whether an entity named `name`, a sphere of `radius` [m] at `position`, passes `filters`
+/// (name regex, categories, bounds: sphere or box); an error result for a filter quadsim does
+/// not support (tags, convex hulls) or one that is malformed.
+pub fn passes(
+    filters: &EntityFilters,
+    name: &str,
+    position: &nalgebra::Vector3<f64>,
+    radius: f64,
+) -> Result<bool, SimResult> {
+    let unsupported = |why: &str| SimResult::err(result::FEATURE_UNSUPPORTED, why);
+    if !filters.tags.tags.is_empty() {
+        return Err(unsupported(
+            "entities have no tags (no ENTITY_TAGS feature)",
+        ));
+    }
+    if !filters.filter.is_empty() {
+        let re = regex::Regex::new(&filters.filter).map_err(|e| {
+            SimResult::err(
+                result::OPERATION_FAILED,
+                format!(
+                    "filter {:?} is not a regular expression: {e}",
+                    filters.filter
+                ),
+            )
+        })?;
+        if !re.is_match(name) {
+            return Ok(false);
+        }
+    }
+    if !filters.categories.is_empty() && !filters.categories.contains(&CATEGORY_ROBOT) {
+        return Ok(false);
+    }
+    let v = |p: &Vector3| nalgebra::Vector3::new(p.x, p.y, p.z);
+    let b = &filters.bounds;
+    let bad = |why: &str| SimResult::err(result::OPERATION_FAILED, why);
+    match b.kind {
+        BOUNDS_EMPTY => Ok(true),
+        BOUNDS_SPHERE => match b.points.as_slice() {
+            [c, r, ..] => Ok((position - v(c)).norm() <= r.x + radius),
+            _ => Err(bad(
+                "sphere bounds need two points: the centre and (radius, _, _)",
+            )),
+        },
+        BOUNDS_BOX => match b.points.as_slice() {
+            [a, c, ..] => {
+                let (a, c) = (v(a), v(c));
+                let (lo, hi) = (a.inf(&c), a.sup(&c));
+                // The sphere overlaps the box when the box's nearest point is within reach.
+                let nearest = position.sup(&lo).inf(&hi);
+                Ok((position - nearest).norm() <= radius)
+            }
+            _ => Err(bad("box bounds need two points: opposite corners")),
+        },
+        _ => Err(unsupported(
+            "only sphere and box bounds (no ENTITY_BOUNDS_CONVEX)",
+        )),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn with_bounds(kind: u8, points: &[[f64; 3]]) -> EntityFilters {
+        EntityFilters {
+            bounds: Bounds {
+                kind,
+                points: points
+                    .iter()
+                    .map(|p| Vector3 {
+                        x: p[0],
+                        y: p[1],
+                        z: p[2],
+                    })
+                    .collect(),
+            },
+            ..EntityFilters::default()
+        }
+    }
+
+    #[test]
+    fn filters_by_name_category_and_bounds() {
+        let at = nalgebra::Vector3::new(1.0, 2.0, 3.0);
+        let all = EntityFilters::default();
+        assert_eq!(passes(&all, "quad", &at, 0.2), Ok(true));
+        let named = |f: &str| EntityFilters {
+            filter: f.into(),
+            ..EntityFilters::default()
+        };
+        assert_eq!(passes(&named("^qu"), "quad", &at, 0.2), Ok(true));
+        assert_eq!(passes(&named("ad$"), "quad", &at, 0.2), Ok(true));
+        assert_eq!(passes(&named("^ad"), "quad", &at, 0.2), Ok(false));
+        assert_eq!(
+            passes(&named("("), "quad", &at, 0.2).map_err(|e| e.result),
+            Err(result::OPERATION_FAILED)
+        );
+        let humans = EntityFilters {
+            categories: vec![2],
+            ..EntityFilters::default()
+        };
+        assert_eq!(passes(&humans, "quad", &at, 0.2), Ok(false));
+        // A sphere of radius 1 about (1, 2, 4.1) reaches a 0.2 m vehicle at (1, 2, 3); not at 4.3.
+        let s = |z: f64| with_bounds(BOUNDS_SPHERE, &[[1.0, 2.0, z], [1.0, 0.0, 0.0]]);
+        assert_eq!(passes(&s(4.1), "quad", &at, 0.2), Ok(true));
+        assert_eq!(passes(&s(4.3), "quad", &at, 0.2), Ok(false));
+        // Corners in any order.
+        let b = with_bounds(BOUNDS_BOX, &[[5.0, 5.0, 5.0], [0.0, 0.0, 0.0]]);
+        assert_eq!(passes(&b, "quad", &at, 0.2), Ok(true));
+        let b = with_bounds(BOUNDS_BOX, &[[-5.0, -5.0, -5.0], [5.0, 5.0, 2.85]]);
+        assert_eq!(passes(&b, "quad", &at, 0.2), Ok(true));
+        let b = with_bounds(BOUNDS_BOX, &[[-5.0, -5.0, -5.0], [5.0, 5.0, 2.5]]);
+        assert_eq!(passes(&b, "quad", &at, 0.2), Ok(false));
+        let code = |f: &EntityFilters| passes(f, "quad", &at, 0.2).map_err(|e| e.result);
+        assert_eq!(
+            code(&with_bounds(2, &[[0.0; 3]; 4])),
+            Err(result::FEATURE_UNSUPPORTED)
+        );
+        assert_eq!(
+            code(&with_bounds(BOUNDS_SPHERE, &[[0.0; 3]])),
+            Err(result::OPERATION_FAILED)
+        );
+        let tagged = EntityFilters {
+            tags: TagsFilter {
+                tags: vec!["x".into()],
+                filter_mode: 0,
+            },
+            ..EntityFilters::default()
+        };
+        assert_eq!(code(&tagged), Err(result::FEATURE_UNSUPPORTED));
+    }
+
+    #[test]
+    fn set_entity_state_requests_of_both_releases_are_read() {
+        let mut req = SetEntityStateRequest {
+            entity: "quad".into(),
+            set_pose: true,
+            ..SetEntityStateRequest::default()
+        };
+        req.state.pose.position.z = 4.0;
+        req.state.pose.orientation.w = 1.0;
+        let mut cdr = Vec::new();
+        to_cdr(&req, &mut cdr);
+        let got = SimService::SetEntityState.decode(&cdr).unwrap();
+        assert_eq!(got, SimRequest::SetEntity(Box::new(req.clone())));
+        // 1.x: no flags; everything but the acceleration is set.
+        to_cdr(&(&req.entity, &req.state), &mut cdr);
+        let SimRequest::SetEntity(v1) = SimService::SetEntityState.decode(&cdr).unwrap() else {
+            panic!("not a SetEntity");
+        };
+        assert_eq!(
+            (v1.set_pose, v1.set_twist, v1.set_acceleration),
+            (true, true, false)
+        );
+        assert_eq!(v1.state, req.state);
+        assert!(SimService::SetEntityState.decode(&cdr[..10]).is_err());
+    }
+}
