@@ -14,6 +14,7 @@ use std::sync::Arc;
 use crate::config::ParamValue;
 use crate::ros::encoded::Encoded;
 use crate::ros::msgs::Command;
+use crate::ros::sim_interfaces::{SimRequest, SimResponse};
 
 /// One tick's messages for the DDS thread, encoded once on the loop thread (the recorder wrote
 /// the same bytes); the box goes back to the loop once published.
@@ -34,24 +35,39 @@ pub struct TickFrame {
 pub enum Request {
     /// `~/reset`: back to the initial state.
     Reset { token: u64 },
-    /// `~/step` (lockstep): advance `ticks` ticks.
+    /// `~/step` (when paused, as lockstep starts): advance `ticks` ticks.
     Step { token: u64, ticks: u32 },
     /// Parameter changes already accepted (and answered) by the parameter services: applied
     /// at the next tick.
     Parameters(Vec<(String, ParamValue)>),
+    /// A Simulation Interfaces request, answered with [`Reply::Sim`] (`GetSimulatorFeatures`
+    /// never comes here: the DDS thread answers it).
+    Sim { token: u64, req: SimRequest },
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq)]
 pub enum Reply {
     Reset {
         token: u64,
     },
-    /// `tick`: the tick reached; `success` false when not in lockstep mode.
+    /// `tick`: the tick reached; `success` false when the simulation was not paused.
     Step {
         token: u64,
         success: bool,
         tick: u64,
     },
+    Sim {
+        token: u64,
+        resp: Box<SimResponse>,
+    },
+}
+
+impl Reply {
+    pub fn token(&self) -> u64 {
+        match self {
+            Reply::Reset { token } | Reply::Step { token, .. } | Reply::Sim { token, .. } => *token,
+        }
+    }
 }
 
 /// A queue that keeps the newest `capacity` items, counting what it had to drop.

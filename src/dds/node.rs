@@ -27,6 +27,7 @@ use crate::ros::msgs::{from_cdr, to_cdr, Command, StepRequest, StepResponse, Tri
 use crate::ros::params::{ParamService, ParamStore};
 use crate::ros::qos::{Durability, Qos, Reliability};
 use crate::ros::schema::{self, type_hash_user_data, MsgType, SrvType};
+use crate::ros::sim_interfaces::{SimRequest, SimResponse, SimService};
 use crate::ros::topics::Topics;
 use crate::stats::Histogram;
 
@@ -259,6 +260,8 @@ struct Entities {
     /// The parameter services, and `/parameter_events`.
     params: Vec<(ParamService, DualServer)>,
     parameter_events: Publisher<RawCdr>,
+    /// The ROS 2 Simulation Interfaces services.
+    sim: Vec<(SimService, DualServer)>,
 }
 
 /// What the node's topics and services are, and how its writers behave.
@@ -330,6 +333,10 @@ fn create(
             .into_iter()
             .map(|s| Ok((s, server(s.name(), s.srv_type())?)))
             .collect::<Result<_, NodeError>>()?,
+        sim: SimService::ALL
+            .into_iter()
+            .map(|s| Ok((s, server(s.name(), s.srv_type())?)))
+            .collect::<Result<_, NodeError>>()?,
     })
 }
 
@@ -367,13 +374,26 @@ pub struct DdsThread {
 pub const TEARDOWN_GRACE: Duration = Duration::from_millis(1500);
 
 impl DdsThread {
-    /// Wakes the thread (its `stop` flag must be set), takes its report and waits up to `grace`
-    /// for its teardown. A teardown that takes longer is left to the process's exit, with a
-    /// warning that says so: a node must stop promptly when asked even if RustDDS does not.
+    /// Wakes the thread (its `stop` flag must be set), takes its report and waits for its
+    /// teardown, both within `grace`. A thread that takes longer is left to the process's exit,
+    /// with a warning that says so: a node must stop promptly when asked even if RustDDS does
+    /// not.
     pub fn finish(self, grace: Duration) -> DdsReport {
         let _ = self.waker.wake();
-        let report = self.report.recv().unwrap_or_default();
         let t0 = Instant::now();
+        // A thread stuck inside RustDDS (seen once after a 10 s network cut) must not keep
+        // the node from exiting: its report is waited for within the same grace.
+        let report = match self.report.recv_timeout(grace) {
+            Ok(r) => r,
+            Err(_) => {
+                log::warn!(
+                    "the DDS thread did not stop serving within {} ms of the stop; exiting \
+                     without its report (its counts read 0)",
+                    grace.as_millis()
+                );
+                return DdsReport::default();
+            }
+        };
         while !self.join.is_finished() && t0.elapsed() < grace {
             std::thread::sleep(Duration::from_millis(5));
         }
@@ -394,7 +414,7 @@ const WAKE: mio::Token = mio::Token(0);
 const CMD: mio::Token = mio::Token(1);
 const RESET: mio::Token = mio::Token(2);
 const STEP: mio::Token = mio::Token(3);
-/// The parameter services' tokens follow, one each.
+/// The parameter services' tokens follow, one each, then the Simulation Interfaces'.
 const PARAMS: usize = 4;
 
 /// Starts the node on its own thread; returns once every entity exists (or why not). With `rt`
@@ -436,6 +456,13 @@ pub fn spawn(
                     .and_then(|()| {
                         e.params.iter_mut().enumerate().try_for_each(|(i, (_, s))| {
                             let token = mio::Token(PARAMS + i);
+                            r.register(&mut s.requests, token, mio::Interest::READABLE)
+                        })
+                    })
+                    .and_then(|()| {
+                        let first = PARAMS + e.params.len();
+                        e.sim.iter_mut().enumerate().try_for_each(|(i, (_, s))| {
+                            let token = mio::Token(first + i);
                             r.register(&mut s.requests, token, mio::Interest::READABLE)
                         })
                     })
@@ -495,6 +522,8 @@ fn teardown(e: Entities, node: ros2_client::Node, ctx: Context) {
 enum Pending {
     Reset(ReplyTo),
     Step(ReplyTo),
+    /// The index of the service in `Entities::sim`.
+    Sim(usize, ReplyTo),
 }
 
 fn serve(
@@ -666,9 +695,58 @@ fn serve(
                 }
             }
         }
+        for (i, (service, server)) in e.sim.iter().enumerate() {
+            let (mut errors, mut failed) = (Vec::new(), Vec::new());
+            let mut answered = 0;
+            more |= drain(
+                || {
+                    let req = server.receive().map_err(|e| e.to_string())?;
+                    req.map(|req| {
+                        service
+                            .decode(&req.cdr)
+                            .map(|s| (req.reply_to, s))
+                            .map_err(|e| e.to_string())
+                    })
+                    .transpose()
+                },
+                |(reply_to, req)| {
+                    answered += 1;
+                    if req == SimRequest::Features {
+                        let mut cdr = Vec::new();
+                        SimResponse::features().to_cdr(&mut cdr);
+                        if let Err(err) = server.reply(reply_to, &cdr) {
+                            failed.push(err.to_string());
+                        }
+                    } else {
+                        next_token += 1;
+                        pending.insert(next_token, Pending::Sim(i, reply_to));
+                        let _ = link.requests.send(Request::Sim {
+                            token: next_token,
+                            req,
+                        });
+                    }
+                },
+                |err| errors.push(err),
+            );
+            r.requests += answered;
+            for err in errors {
+                request_error(service.name(), err, &mut r);
+            }
+            for err in failed {
+                r.reply_errors += 1;
+                if warn_reply.ready() {
+                    log::warn!(
+                        "~/{} reply not sent ({err}); {} failed replies so far",
+                        service.name(),
+                        r.reply_errors
+                    );
+                }
+            }
+        }
         for reply in replies {
             let mut cdr = Vec::new();
-            let sent = match (reply, pending.remove(&reply_token(&reply))) {
+            let token = reply.token();
+            let sent = match (reply, pending.remove(&token)) {
                 (Reply::Reset { .. }, Some(Pending::Reset(to))) => {
                     let m = TriggerResponse {
                         success: true,
@@ -684,6 +762,13 @@ fn serve(
                     e.step
                         .reply(to, &cdr)
                         .map_err(|err| ("step", err.to_string()))
+                }
+                (Reply::Sim { resp, .. }, Some(Pending::Sim(i, to))) => {
+                    let (service, server) = &e.sim[i];
+                    resp.to_cdr(&mut cdr);
+                    server
+                        .reply(to, &cdr)
+                        .map_err(|err| (service.name(), err.to_string()))
                 }
                 _ => Ok(()),
             };
@@ -757,12 +842,6 @@ fn changes_text(changes: &[(String, ParamValue)]) -> String {
         .map(|(k, v)| format!("{k}={v:?}"))
         .collect::<Vec<_>>()
         .join(", ")
-}
-
-fn reply_token(r: &Reply) -> u64 {
-    match *r {
-        Reply::Reset { token } | Reply::Step { token, .. } => token,
-    }
 }
 
 #[cfg(test)]

@@ -6,7 +6,9 @@ use std::collections::{BTreeSet, VecDeque};
 
 use crate::command::Mode;
 use crate::config::ParamValue;
-use crate::engine::{Engine, EngineSpec, Inputs, Tick, VehicleCommand, VehicleSpec};
+use crate::engine::{
+    Engine, EngineSpec, EntityStateSet, Inputs, Tick, VehicleCommand, VehicleSpec,
+};
 use crate::ros::encoded::Encoded;
 use crate::ros::msgs::{self, from_cdr};
 use crate::runtime::sink::{Collected, Collector, Sink};
@@ -23,6 +25,8 @@ pub struct Rerun {
     /// The last tick to run to.
     last_tick: u64,
     resets: BTreeSet<u64>,
+    /// Recorded teleports not yet due, in order.
+    teleports: VecDeque<EntityStateSet>,
     /// Recorded commands not yet due: (tick, command).
     pending: VecDeque<(u64, msgs::Command)>,
     /// Recorded parameter changes not yet due: (tick, changes).
@@ -52,6 +56,7 @@ impl Rerun {
             need_mode,
             last_tick,
             resets,
+            teleports: VecDeque::new(),
             pending: VecDeque::new(),
             parameters: VecDeque::new(),
             inputs: Inputs::default(),
@@ -61,6 +66,11 @@ impl Rerun {
             halted: false,
             applied: 0,
         }
+    }
+
+    /// The recorded teleports (`quadsim.stats` `entity_states`), in the order they happened.
+    pub fn teleports(&mut self, sets: Vec<EntityStateSet>) {
+        self.teleports = sets.into();
     }
 
     /// A recorded command, taken at `tick` (one that does not decode is left out).
@@ -132,8 +142,13 @@ impl Rerun {
                 if k > 0 || !self.at_start {
                     self.due(k);
                 }
+                // A boundary's resets, then its teleports, as the session applied them.
                 if self.resets.contains(&k) {
-                    self.inputs.resets.push(0);
+                    e.reset_now(0);
+                }
+                while let Some(t) = self.teleports.front().filter(|t| t.tick <= k) {
+                    e.set_body(t.vehicle, t.body);
+                    self.teleports.pop_front();
                 }
                 // A session that stops on a non-finite state (`on_non_finite: stop`) ends there.
                 self.halted = matches!(e.tick(&self.inputs), Tick::Halted { .. });

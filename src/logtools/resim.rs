@@ -1,7 +1,8 @@
 //! `quadsim resim FILE`: re-runs the simulation a recording came from (its recorded config,
-//! initial state, seed, and the recorded commands at the ticks they took effect; resets at their
-//! ticks) and compares the state streams message by message. Same code, same inputs: the CDR
-//! bytes must be identical; the first difference is reported by tick, field and both values.
+//! initial state, seed, and the recorded commands at the ticks they took effect; resets and
+//! teleports (Simulation Interfaces `SetEntityState`) at theirs) and compares the state streams
+//! message by message. Same code, same inputs: the CDR bytes must be identical; the first
+//! difference is reported by tick, field and both values.
 //!
 //! Parameter changes (`/parameter_events`) are inputs too, logged at the tick they took effect.
 //!
@@ -19,7 +20,7 @@ use mcap::records::{Metadata, Record};
 use super::rerun::Rerun;
 use crate::command::Mode;
 use crate::config::Config;
-use crate::engine::{EngineSpec, VehicleSpec};
+use crate::engine::{parse_entity_states, EngineSpec, VehicleSpec};
 use crate::record::{RecordError, Recording};
 use crate::ros::msgs::{self, from_cdr, to_cdr, Imu, Odometry, PoseStamped, TwistStamped};
 use crate::ros::topics::{Topic, Topics};
@@ -363,12 +364,20 @@ pub fn resim_from<R: Read + Seek>(file: R) -> Result<ResimReport, ResimError> {
                     ))
                 })?,
         };
+        let teleports = match stats.get("entity_states") {
+            None => Vec::new(),
+            Some(s) => parse_entity_states(s).map_err(|e| {
+                ResimError::NotQuadsim(format!(
+                    "metadata `quadsim.stats` has entity_states entry {e:?}, not \
+                     tick:vehicle:<13 numbers>"
+                ))
+            })?,
+        };
         let spec = EngineSpec::node(&config, offset, "");
         let vehicle = VehicleSpec::single(&config);
-        (
-            Rerun::new(spec, vehicle, resets, u64::MAX, false, false),
-            None,
-        )
+        let mut rerun = Rerun::new(spec, vehicle, resets, u64::MAX, false, false);
+        rerun.teleports(teleports);
+        (rerun, None)
     };
 
     let mut channels: BTreeMap<u16, Topic> = BTreeMap::new();

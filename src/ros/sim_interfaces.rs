@@ -161,7 +161,7 @@ macro_rules! srv_types {
 
 // The hashes of release 2.1.0 as Jazzy's rosidl computes them (the build of
 // tests/jazzy/build-msgs writes them to share/simulation_interfaces/srv/<Type>.json;
-// tests/python/test_sim_interfaces.py checks them against those files).
+// tests/python/test_rclpy_jazzy.py checks what the endpoints announce against those files).
 srv_types! {
     GET_SIMULATOR_FEATURES = "simulation_interfaces/srv/GetSimulatorFeatures",
         "RIHS01_abb9439c8cf196722a469fb6c68b44b484f198c2a1356ac38849a29c2a20a794";

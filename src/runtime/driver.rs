@@ -6,8 +6,10 @@ use std::time::Duration;
 
 use super::pacing::{Schedule, TickAction};
 use super::session::Session;
+use super::sim_service::{Control, RunState};
 use crate::config::{ClockMode, RealtimeParams};
 use crate::os;
+use crate::ros::sim_interfaces::{result, SimResponse, SimResult};
 
 /// How the real-time setup went (each privileged step can fail without root).
 #[derive(Clone, Debug, Default)]
@@ -110,8 +112,12 @@ pub fn prepare(mode: ClockMode, rt: &RealtimeParams, plan: Option<&ThreadPlan>) 
     }
 }
 
-/// Runs `session` until `stop` is set or `max_ticks` steps are done. In `realtime` tick k is due
-/// k periods after `setup.start_ns` (after this call when that is `None`).
+/// Runs `session` until `stop` is set or `max_ticks` steps are done. Time runs (playing) from
+/// the start in `realtime` (tick k due k periods after `setup.start_ns`, or after this call when
+/// that is `None`) and `fast`; `lockstep` starts paused. Paused, ticks run only on step
+/// requests, as fast as the sinks take them; `SetSimulationState` plays, pauses or stops any
+/// mode, and playing after a pause is paced in real time again from where the clock stopped
+/// (in `lockstep` too; `fast` plays unpaced).
 pub fn run(
     mode: ClockMode,
     session: &mut Session,
@@ -125,32 +131,85 @@ pub fn run(
             || s.halted_at().is_some()
             || max_ticks.is_some_and(|m| s.tick() >= m)
     };
-    match mode {
-        ClockMode::Realtime => {
-            let sched = Schedule {
-                start_ns: setup.start_ns.unwrap_or_else(os::monotonic_ns),
-                period_ns: session.period_ns(),
-                max_catch_up: rt.max_catch_up,
-            };
-            while !done(session) {
+    let mut state = match mode {
+        ClockMode::Lockstep => RunState::Paused,
+        ClockMode::Realtime | ClockMode::Fast => RunState::Playing,
+    };
+    let mut sched = Schedule {
+        start_ns: setup.start_ns.unwrap_or_else(os::monotonic_ns),
+        period_ns: session.period_ns(),
+        max_catch_up: rt.max_catch_up,
+    };
+    while !done(session) {
+        if state == RunState::Playing {
+            if mode != ClockMode::Fast {
                 os::sleep_until(sched.deadline(session.tick() + 1));
-                session.handle_requests();
-                let now = os::monotonic_ns();
-                let due = sched.due_tick(now);
-                while session.tick() < due && !done(session) {
-                    let j = session.tick() + 1;
-                    let publish = sched.action(j, now) == TickAction::Publish;
-                    session.step(Some(sched.lateness(j, now)), publish);
+            }
+            let controls = session.handle_requests();
+            state = control(session, state, controls, stop, &done);
+            if state != RunState::Playing {
+                continue;
+            }
+            match mode {
+                ClockMode::Realtime => {
+                    let now = os::monotonic_ns();
+                    let due = sched.due_tick(now);
+                    while session.tick() < due && !done(session) {
+                        let j = session.tick() + 1;
+                        let publish = sched.action(j, now) == TickAction::Publish;
+                        session.step(Some(sched.lateness(j, now)), publish);
+                    }
+                }
+                // Sim time, played at real-time pace: every tick published, time waits for
+                // the sinks rather than losing messages.
+                ClockMode::Lockstep => {
+                    let due = sched.due_tick(os::monotonic_ns());
+                    while session.tick() < due && !done(session) {
+                        session.wait_for_dds(stop);
+                        session.step(None, true);
+                    }
+                }
+                ClockMode::Fast => {
+                    session.wait_for_dds(stop);
+                    session.step(None, true);
                 }
             }
-            let end = os::monotonic_ns();
-            setup.elapsed_ns = end.saturating_sub(sched.start_ns);
-            setup.due_ticks = sched.due_tick(end);
-            setup
+        } else {
+            let controls = session.wait_requests(Duration::from_millis(20));
+            state = control(session, state, controls, stop, &done);
+            if state == RunState::Playing {
+                // The clock resumes where it stopped: tick k + 1 is due one period from now.
+                let now = os::monotonic_ns();
+                sched.start_ns = now.saturating_sub(session.tick() * sched.period_ns);
+            }
         }
-        ClockMode::Lockstep => {
-            while !done(session) {
-                for (token, ticks) in session.wait_requests(Duration::from_millis(20)) {
+    }
+    if mode == ClockMode::Realtime {
+        let end = os::monotonic_ns();
+        setup.elapsed_ns = end.saturating_sub(sched.start_ns);
+        setup.due_ticks = sched.due_tick(end);
+    }
+    setup
+}
+
+/// Serves the driver's requests in `state`; returns the state after them. Steps run only when
+/// paused, each to its end (or the run's), before their reply.
+fn control(
+    session: &mut Session,
+    mut state: RunState,
+    controls: Vec<Control>,
+    stop: &AtomicBool,
+    done: &dyn Fn(&Session) -> bool,
+) -> RunState {
+    for c in controls {
+        match c {
+            Control::Step {
+                token,
+                ticks,
+                standard,
+            } => {
+                let paused = state == RunState::Paused;
+                if paused {
                     for _ in 0..ticks {
                         if done(session) {
                             break;
@@ -158,20 +217,50 @@ pub fn run(
                         session.wait_for_dds(stop);
                         session.step(None, true);
                     }
-                    session.reply_step(token, session.halted_at().is_none());
                 }
+                let ok = paused && session.halted_at().is_none();
+                if !standard {
+                    session.reply_step(token, ok);
+                    continue;
+                }
+                let result = if ok {
+                    SimResult::ok()
+                } else if paused {
+                    SimResult::err(
+                        result::OPERATION_FAILED,
+                        "the run halted (on_non_finite: stop)",
+                    )
+                } else {
+                    let why = "the simulation is not paused: pause it first (SetSimulationState \
+                               STATE_PAUSED)";
+                    SimResult::err(result::INCORRECT_STATE, why)
+                };
+                session.reply_sim(token, SimResponse::Result(result));
             }
-            setup
-        }
-        ClockMode::Fast => {
-            while !done(session) {
-                session.handle_requests();
-                session.wait_for_dds(stop);
-                session.step(None, true);
+            Control::GetState { token } => session.reply_sim(
+                token,
+                SimResponse::State {
+                    state: state.wire(),
+                    result: SimResult::ok(),
+                },
+            ),
+            Control::SetState {
+                token,
+                state: target,
+            } => {
+                let (next, reset, result) = state.set(target);
+                if reset {
+                    session.reset();
+                }
+                if next != state {
+                    log::info!("simulation {next:?} at tick {}", session.tick());
+                }
+                state = next;
+                session.reply_sim(token, SimResponse::Result(result));
             }
-            setup
         }
     }
+    state
 }
 
 #[cfg(test)]

@@ -7,4 +7,5 @@ pub mod launch;
 pub mod offline;
 pub mod pacing;
 pub mod session;
+pub mod sim_service;
 pub mod sink;

@@ -8,6 +8,7 @@ use std::io::BufWriter;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
+use super::sim_service::{self, Answer, Control, Entity};
 use super::sink::{DdsSink, Flush, Frame, McapSink, Sink};
 use crate::config::{ClockMode, Config};
 use crate::dds::link::{LoopEnd, Reply, Request};
@@ -17,6 +18,7 @@ use crate::engine::{
 use crate::failsafe::FailsafeEvent;
 use crate::record::{RecordError, RecordStats, RecorderWatch, SessionLog};
 use crate::ros::encoded::Encoded;
+use crate::ros::sim_interfaces::SimResponse;
 use crate::stats::{Histogram, Percentiles};
 
 pub use crate::engine::FailsafeChange;
@@ -92,7 +94,6 @@ pub struct Session {
     cdr: Encoded,
     dds: DdsSink,
     log: Option<McapSink<BufWriter<File>>>,
-    clock_mode: ClockMode,
     pub lateness: Histogram,
     window: Histogram,
     window_late: u64,
@@ -101,6 +102,8 @@ pub struct Session {
     /// `link.undecodable` as last handed to the engine.
     undecodable_seen: u64,
     warnings: Warnings,
+    /// The vehicles as Simulation Interfaces entities (index = vehicle).
+    entities: Vec<Entity>,
 }
 
 impl Session {
@@ -128,7 +131,6 @@ impl Session {
             cdr: Encoded::default(),
             dds: DdsSink { link },
             log: log.map(|l| McapSink::new(l, flush)),
-            clock_mode: config.clock,
             lateness: Histogram::default(),
             window: Histogram::default(),
             window_late: 0,
@@ -136,6 +138,10 @@ impl Session {
             skipped: 0,
             undecodable_seen: 0,
             warnings: Warnings::default(),
+            entities: vec![Entity {
+                name: sim_service::entity_name(&node_name),
+                radius: config.airframe.arm_length,
+            }],
         };
         s.emit(true, true, s.engine.stamp(0));
         s
@@ -161,45 +167,77 @@ impl Session {
         self.engine.failsafe_changes()
     }
 
-    /// Serves `~/reset` (applied before the next tick) and answers `~/step` outside lockstep;
-    /// returns the step requests.
-    pub fn handle_requests(&mut self) -> Vec<(u64, u32)> {
-        let mut steps = Vec::new();
+    /// Serves what arrived from the service clients (resets and teleports take effect at once,
+    /// before the next tick; parameter changes at the next tick); returns what is the
+    /// driver's to serve.
+    pub fn handle_requests(&mut self) -> Vec<Control> {
+        let mut controls = Vec::new();
         while let Ok(r) = self.dds.link.requests.try_recv() {
-            steps.extend(self.serve(r));
+            controls.extend(self.serve(r));
         }
-        steps
+        controls
     }
 
-    fn serve(&mut self, r: Request) -> Option<(u64, u32)> {
+    fn serve(&mut self, r: Request) -> Option<Control> {
         match r {
             Request::Reset { token } => {
-                self.inputs.resets.push(0);
-                let _ = self.dds.link.replies.send(Reply::Reset { token });
-                self.dds.link.wake_dds();
+                self.reset();
+                self.reply(Reply::Reset { token });
                 None
             }
-            Request::Step { token, ticks } if self.clock_mode == ClockMode::Lockstep => {
-                Some((token, ticks))
-            }
-            Request::Step { token, .. } => {
-                self.reply_step(token, false);
-                None
-            }
+            Request::Step { token, ticks } => Some(Control::Step {
+                token,
+                ticks: ticks.into(),
+                standard: false,
+            }),
             Request::Parameters(changes) => {
                 self.inputs.parameters.extend(changes);
                 None
             }
+            Request::Sim { token, req } => {
+                match sim_service::answer(&mut self.engine, &self.entities, token, req) {
+                    Answer::Now { resp, reset } => {
+                        if reset {
+                            self.reset();
+                        }
+                        self.reply_sim(token, resp);
+                        None
+                    }
+                    Answer::Driver(c) => Some(c),
+                }
+            }
         }
     }
 
+    /// Every vehicle back at its initial state, now.
+    pub fn reset(&mut self) {
+        for v in 0..self.entities.len() {
+            self.engine.reset_now(v);
+        }
+        log::info!("reset to the initial state at tick {}", self.tick());
+    }
+
+    /// Sends a reply to the DDS thread and wakes it.
+    pub fn reply(&self, reply: Reply) {
+        let _ = self.dds.link.replies.send(reply);
+        self.dds.link.wake_dds();
+    }
+
+    /// Answers a Simulation Interfaces request.
+    pub fn reply_sim(&self, token: u64, resp: SimResponse) {
+        self.reply(Reply::Sim {
+            token,
+            resp: Box::new(resp),
+        });
+    }
+
     /// Waits up to `timeout` for a service request, then serves what arrived.
-    pub fn wait_requests(&mut self, timeout: Duration) -> Vec<(u64, u32)> {
+    pub fn wait_requests(&mut self, timeout: Duration) -> Vec<Control> {
         match self.dds.link.requests.recv_timeout(timeout) {
             Ok(r) => {
-                let mut steps: Vec<_> = self.serve(r).into_iter().collect();
-                steps.extend(self.handle_requests());
-                steps
+                let mut controls: Vec<_> = self.serve(r).into_iter().collect();
+                controls.extend(self.handle_requests());
+                controls
             }
             Err(_) => Vec::new(),
         }
@@ -216,12 +254,11 @@ impl Session {
     }
 
     pub fn reply_step(&self, token: u64, success: bool) {
-        let _ = self.dds.link.replies.send(Reply::Step {
+        self.reply(Reply::Step {
             token,
             success,
             tick: self.tick(),
         });
-        self.dds.link.wake_dds();
     }
 
     /// Runs one tick: requests and commands due, the engine's step, outputs. `lateness_ns` is
@@ -372,6 +409,10 @@ impl Session {
             (
                 "reset_ticks".into(),
                 join(&mut e.reset_ticks().iter().map(u64::to_string)),
+            ),
+            (
+                "entity_states".into(),
+                crate::engine::format_entity_states(e.entity_states_set()),
             ),
         ]);
         let rec = self.log.take().map(|l| l.log.finish(stats).map(|(_, s)| s));

@@ -206,8 +206,20 @@ def test_every_endpoint_carries_its_jazzy_type_hash(start_node, jazzy):
     got["/parameter_events"].discard("INVALID")
     assert got == want
     # Services: the request reader and reply writer announce the service type's hash.
-    for srv, ty in (("reset", "std_srvs/srv/Trigger"), ("step", "quadsim_msgs/srv/Step"),
-                    ("get_parameters", "rcl_interfaces/srv/GetParameters")):
+    sim = [
+        "GetSimulatorFeatures", "ResetSimulation", "StepSimulation", "GetSimulationState",
+        "SetSimulationState", "GetEntities", "GetEntitiesStates", "GetEntityState",
+        "SetEntityState",
+    ]
+    services = [("reset", "std_srvs/srv/Trigger"), ("step", "quadsim_msgs/srv/Step"),
+                ("get_parameters", "rcl_interfaces/srv/GetParameters")]
+    # The Simulation Interfaces, against the standard's own build (tests/jazzy/build-msgs).
+    services += [
+        ("".join("_" + c.lower() if c.isupper() else c for c in t).lstrip("_"),
+         f"simulation_interfaces/srv/{t}")
+        for t in sim
+    ]
+    for srv, ty in services:
         rq = n.get_subscriptions_info_by_topic(f"rq/quad/quadsim/{srv}Request", no_mangle=True)
         rr = n.get_publishers_info_by_topic(f"rr/quad/quadsim/{srv}Reply", no_mangle=True)
         assert {str(i.topic_type_hash) for i in rq + rr} == {_jazzy_hash(ty)}, (srv, rq, rr)

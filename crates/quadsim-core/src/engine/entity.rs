@@ -147,3 +147,81 @@ impl Engine {
         &self.entity_states_set
     }
 }
+
+/// Teleports as the recording's `quadsim.stats` metadata holds them (`entity_states`): one
+/// `tick:vehicle:px py pz qw qx qy qz vx vy vz wx wy wz` per teleport (the body exactly: each
+/// number in the shortest form that reads back to the same bits), separated by `;`.
+pub fn format_entity_states(sets: &[EntityStateSet]) -> String {
+    let one = |s: &EntityStateSet| {
+        let xs: Vec<String> = s.body.to_array().iter().map(|x| format!("{x:?}")).collect();
+        format!("{}:{}:{}", s.tick, s.vehicle, xs.join(" "))
+    };
+    sets.iter().map(one).collect::<Vec<_>>().join(";")
+}
+
+/// Reads what [`format_entity_states`] wrote; the entry that does not read, on error.
+pub fn parse_entity_states(text: &str) -> Result<Vec<EntityStateSet>, String> {
+    text.split(';')
+        .filter(|e| !e.is_empty())
+        .map(|e| {
+            let bad = || e.to_string();
+            let mut parts = e.splitn(3, ':');
+            let tick = parts.next().and_then(|t| t.parse().ok()).ok_or_else(bad)?;
+            let vehicle = parts.next().and_then(|v| v.parse().ok()).ok_or_else(bad)?;
+            let xs: Vec<f64> = parts
+                .next()
+                .ok_or_else(bad)?
+                .split(' ')
+                .map(|x| x.parse().map_err(|_| bad()))
+                .collect::<Result<_, _>>()?;
+            let [px, py, pz, qw, qx, qy, qz, vx, vy, vz, wx, wy, wz] = xs[..] else {
+                return Err(bad());
+            };
+            Ok(EntityStateSet {
+                tick,
+                vehicle,
+                body: RigidBody {
+                    p: Vector3::new(px, py, pz),
+                    q: Quaternion::new(qw, qx, qy, qz),
+                    v: Vector3::new(vx, vy, vz),
+                    w: Vector3::new(wx, wy, wz),
+                },
+            })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn teleports_read_back_to_the_same_bits() {
+        let body = RigidBody {
+            p: Vector3::new(0.1 + 0.2, -1e-300, 5.0),
+            q: Quaternion::new(0.6, 0.0, -0.0, 0.8000000000000002),
+            v: Vector3::new(1.0 / 3.0, f64::MIN_POSITIVE, -2.5e17),
+            w: Vector3::new(0.0, 1e-7, std::f64::consts::PI),
+        };
+        let sets = [
+            EntityStateSet {
+                tick: 7,
+                vehicle: 0,
+                body,
+            },
+            EntityStateSet {
+                tick: 12,
+                vehicle: 2,
+                body,
+            },
+        ];
+        let text = format_entity_states(&sets);
+        let back = parse_entity_states(&text).unwrap();
+        assert_eq!(back, sets);
+        let bits = |b: &RigidBody| b.to_array().map(f64::to_bits);
+        assert_eq!(bits(&back[0].body), bits(&body));
+        assert_eq!(parse_entity_states(""), Ok(vec![]));
+        assert_eq!(parse_entity_states("3:0:1 2"), Err("3:0:1 2".into()));
+        assert_eq!(parse_entity_states("x:0:1"), Err("x:0:1".into()));
+    }
+}

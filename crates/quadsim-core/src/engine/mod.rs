@@ -19,7 +19,9 @@ mod report;
 mod tests;
 mod vehicle;
 
-pub use entity::{EntityPatch, EntityStateSet, EntityView, PatchError};
+pub use entity::{
+    format_entity_states, parse_entity_states, EntityPatch, EntityStateSet, EntityView, PatchError,
+};
 pub use report::{Health, RecorderHealth};
 
 use crate::command::{Command, CommandLimits, Rejection};

@@ -1,0 +1,315 @@
+//! The ROS 2 Simulation Interfaces on the loop thread, between two ticks: entity queries and
+//! teleports answered from the engine, resets, and the simulation state (playing, paused,
+//! stopped) that the drivers keep. Pure: no clock, no I/O.
+
+use crate::convert::{pose_of, WORLD_FRAME};
+use crate::engine::{Engine, EntityPatch, EntityView, PatchError};
+use crate::ros::msgs::{Twist, Vector3};
+use crate::ros::sim_interfaces::{
+    passes, result, scope, state, EntityFilters, EntityState, SetEntityStateRequest, SimRequest,
+    SimResponse, SimResult,
+};
+
+/// What the driver does with a request the session does not answer itself.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Control {
+    /// Advance `ticks` ticks if paused; `standard`: a `StepSimulation` (else `~/step`).
+    Step {
+        token: u64,
+        ticks: u64,
+        standard: bool,
+    },
+    GetState {
+        token: u64,
+    },
+    SetState {
+        token: u64,
+        state: u8,
+    },
+}
+
+/// Whether time runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RunState {
+    Playing,
+    Paused,
+    /// Paused after a reset (`SetSimulationState` `STATE_STOPPED`).
+    Stopped,
+}
+
+impl RunState {
+    pub fn wire(self) -> u8 {
+        match self {
+            RunState::Playing => state::PLAYING,
+            RunState::Paused => state::PAUSED,
+            RunState::Stopped => state::STOPPED,
+        }
+    }
+
+    /// The state after asking for `target` (`reset`: the vehicles go back to their initial
+    /// state first), and the result to answer; an unchanged state on refusal.
+    pub fn set(self, target: u8) -> (RunState, bool, SimResult) {
+        let next = match target {
+            state::PLAYING => RunState::Playing,
+            state::PAUSED => RunState::Paused,
+            state::STOPPED => RunState::Stopped,
+            3 => {
+                return (
+                    self,
+                    false,
+                    SimResult::err(
+                        result::FEATURE_UNSUPPORTED,
+                        "quadsim quits on SIGINT or SIGTERM (the recording is finalized then)",
+                    ),
+                )
+            }
+            _ => {
+                return (
+                    self,
+                    false,
+                    SimResult::err(
+                        result::FEATURE_UNSUPPORTED,
+                        format!("state {target}: quadsim has one world, always loaded"),
+                    ),
+                )
+            }
+        };
+        if next == self {
+            let why = format!("already {}", next.name());
+            return (
+                self,
+                false,
+                SimResult::err(result::ALREADY_IN_TARGET_STATE, why),
+            );
+        }
+        (next, next == RunState::Stopped, SimResult::ok())
+    }
+
+    fn name(self) -> &'static str {
+        match self {
+            RunState::Playing => "playing",
+            RunState::Paused => "paused",
+            RunState::Stopped => "stopped",
+        }
+    }
+}
+
+/// The Simulation Interfaces view of one vehicle: its entity name and size.
+#[derive(Clone, Debug)]
+pub struct Entity {
+    pub name: String,
+    /// The radius of the sphere that bounds filters test against [m] (the arm length).
+    pub radius: f64,
+}
+
+/// The entity name of the one vehicle of node `fq` (`/quad/quadsim`): its namespace's last
+/// part (`quad`), or the node's name at the root.
+pub fn entity_name(fq: &str) -> String {
+    let (ns, name) = fq.rsplit_once('/').unwrap_or(("", fq));
+    ns.rsplit('/')
+        .find(|s| !s.is_empty())
+        .unwrap_or(name)
+        .to_string()
+}
+
+fn v3(v: &nalgebra::Vector3<f64>) -> Vector3 {
+    Vector3 {
+        x: v.x,
+        y: v.y,
+        z: v.z,
+    }
+}
+
+fn state_msg(v: &EntityView) -> EntityState {
+    let mut s = EntityState::default();
+    s.header.stamp = v.stamp.into();
+    s.header.frame_id = WORLD_FRAME.into();
+    s.pose = pose_of(&v.body);
+    s.twist = Twist {
+        linear: v3(&v.body.v),
+        angular: v3(&v.angular_velocity),
+    };
+    s.acceleration = Twist {
+        linear: v3(&v.linear_acceleration),
+        angular: v3(&v.angular_acceleration),
+    };
+    s
+}
+
+/// What a request asks of the session now (`reset`: put the vehicles back), or the driver.
+pub enum Answer {
+    Now { resp: SimResponse, reset: bool },
+    Driver(Control),
+}
+
+/// Answers `req` (token `token`) against the engine's vehicles `entities` (index = vehicle).
+/// Teleports take effect at once; a reset is left to the caller (`reset: true`).
+pub fn answer(engine: &mut Engine, entities: &[Entity], token: u64, req: SimRequest) -> Answer {
+    let now = |resp| Answer::Now { resp, reset: false };
+    match req {
+        SimRequest::Features => now(SimResponse::features()),
+        SimRequest::Reset { scope: s } => {
+            if s == 0 || s & scope::STATE != 0 {
+                let mut r = SimResult::ok();
+                if s == 0 || s & scope::TIME != 0 {
+                    r.error_message = "the state was reset; the time never is (it stays \
+                                       monotonic: SCOPE_TIME is unsupported)"
+                        .into();
+                }
+                Answer::Now {
+                    resp: SimResponse::Result(r),
+                    reset: true,
+                }
+            } else {
+                now(SimResponse::Result(SimResult::err(
+                    result::FEATURE_UNSUPPORTED,
+                    format!(
+                        "scope {s}: quadsim resets the state (SCOPE_STATE); the time stays \
+                         monotonic and nothing is ever spawned"
+                    ),
+                )))
+            }
+        }
+        SimRequest::Step { steps } => Answer::Driver(Control::Step {
+            token,
+            ticks: steps,
+            standard: true,
+        }),
+        SimRequest::GetState => Answer::Driver(Control::GetState { token }),
+        SimRequest::SetState { state } => Answer::Driver(Control::SetState { token, state }),
+        SimRequest::Entities { filters, states } => {
+            now(entities_matching(engine, entities, &filters, states))
+        }
+        SimRequest::GetEntity { entity } => now(match find(entities, &entity) {
+            Ok(i) => SimResponse::Entity {
+                result: SimResult::ok(),
+                state: engine.entity(i).map(|v| state_msg(&v)).unwrap_or_default(),
+            },
+            Err(result) => SimResponse::Entity {
+                result,
+                state: EntityState::default(),
+            },
+        }),
+        SimRequest::SetEntity(req) => now(SimResponse::Result(set_entity(engine, entities, &req))),
+    }
+}
+
+fn find(entities: &[Entity], name: &str) -> Result<usize, SimResult> {
+    entities.iter().position(|e| e.name == name).ok_or_else(|| {
+        let known: Vec<&str> = entities.iter().map(|e| e.name.as_str()).collect();
+        SimResult::err(
+            result::NOT_FOUND,
+            format!("no entity {name:?} (entities: {})", known.join(", ")),
+        )
+    })
+}
+
+fn entities_matching(
+    engine: &Engine,
+    entities: &[Entity],
+    filters: &EntityFilters,
+    with_states: bool,
+) -> SimResponse {
+    let mut names = Vec::new();
+    let mut states = Vec::new();
+    for (i, e) in entities.iter().enumerate() {
+        let Some(view) = engine.entity(i) else {
+            continue;
+        };
+        match passes(filters, &e.name, &view.body.p, e.radius) {
+            Ok(true) => {
+                names.push(e.name.clone());
+                states.push(state_msg(&view));
+            }
+            Ok(false) => {}
+            Err(result) => {
+                return SimResponse::Entities {
+                    result,
+                    entities: Vec::new(),
+                    states: with_states.then(Vec::new),
+                }
+            }
+        }
+    }
+    SimResponse::Entities {
+        result: SimResult::ok(),
+        entities: names,
+        states: with_states.then_some(states),
+    }
+}
+
+fn set_entity(engine: &mut Engine, entities: &[Entity], req: &SetEntityStateRequest) -> SimResult {
+    let i = match find(entities, &req.entity) {
+        Ok(i) => i,
+        Err(r) => return r,
+    };
+    let frame = &req.state.header.frame_id;
+    if !frame.is_empty() && frame != WORLD_FRAME {
+        return SimResult::err(
+            result::OPERATION_FAILED,
+            format!("frame {frame:?}: states are set in {WORLD_FRAME:?} (or an empty frame)"),
+        );
+    }
+    let s = &req.state;
+    let v = |x: &Vector3| nalgebra::Vector3::new(x.x, x.y, x.z);
+    let o = &s.pose.orientation;
+    let mut patch = EntityPatch::default();
+    if req.set_pose {
+        patch.position = Some(v(&s.pose.position));
+        patch.orientation = Some(nalgebra::Quaternion::new(o.w, o.x, o.y, o.z));
+    }
+    if req.set_twist {
+        patch.velocity = Some(v(&s.twist.linear));
+        patch.angular_velocity = Some(v(&s.twist.angular));
+    }
+    match engine.set_entity_state(i, &patch) {
+        Ok(_) if req.set_acceleration => SimResult {
+            result: result::OK,
+            error_message: "the acceleration is ignored (it follows from the motors)".into(),
+        },
+        Ok(_) => SimResult::ok(),
+        Err(e @ PatchError::NonFinite("velocity" | "angular velocity")) => {
+            SimResult::err(result::OPERATION_FAILED, e.to_string())
+        }
+        Err(e) => SimResult::err(result::INVALID_POSE, e.to_string()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn entity_names_come_from_the_namespace() {
+        assert_eq!(entity_name("/quad/quadsim"), "quad");
+        assert_eq!(entity_name("/a/b/quadsim"), "b");
+        assert_eq!(entity_name("/quadsim"), "quadsim");
+    }
+
+    #[test]
+    fn simulation_state_transitions() {
+        use RunState::*;
+        assert_eq!(Playing.set(state::PAUSED), (Paused, false, SimResult::ok()));
+        assert_eq!(
+            Paused.set(state::PLAYING),
+            (Playing, false, SimResult::ok())
+        );
+        assert_eq!(
+            Playing.set(state::STOPPED),
+            (Stopped, true, SimResult::ok())
+        );
+        assert_eq!(Stopped.set(state::PAUSED), (Paused, false, SimResult::ok()));
+        let (s, reset, r) = Paused.set(state::PAUSED);
+        assert_eq!(
+            (s, reset, r.result),
+            (Paused, false, result::ALREADY_IN_TARGET_STATE)
+        );
+        for target in [3, 4, 5, 200] {
+            let (s, reset, r) = Playing.set(target);
+            assert_eq!(
+                (s, reset, r.result),
+                (Playing, false, result::FEATURE_UNSUPPORTED)
+            );
+        }
+    }
+}

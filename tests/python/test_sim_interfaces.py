@@ -1,0 +1,302 @@
+"""ROS 2 Simulation Interfaces (simulation_interfaces 2.1.0, built by tests/jazzy/build-msgs from
+the standard's own files) served by the node, driven by a client written against the standard:
+a real Jazzy rclpy on Fast DDS that asks GetSimulatorFeatures first and uses only what it says.
+Pause holds the clock and the vehicle in real time, steps advance it by exactly the steps asked,
+teleports and resets take effect at a tick boundary and resim replays them bit for bit; lockstep
+starts paused and can be played; the Cyclone peer (the other request/reply form) is answered in
+the same run.
+
+Without the Jazzy wheels these tests skip, loudly, with the reason."""
+
+from __future__ import annotations
+
+import math
+import struct
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+from commander_testing import rclpy_missing
+
+WHY = rclpy_missing()
+pytestmark = pytest.mark.skipif(WHY is not None, reason=f"real Jazzy rclpy not here: {WHY}")
+NS = "/quad/quadsim"
+
+
+class Standard:
+    """A Simulation Interfaces client on its own rclpy context, subscribed to /quad/pose (raw:
+    the header stamp and position read from the CDR)."""
+
+    def __init__(self, domain: int):
+        import rclpy  # noqa: F401
+        from geometry_msgs.msg import PoseStamped
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        from simulation_interfaces import srv
+
+        self.srv = srv
+        self.ctx = Context()
+        self.ctx.init(args=[], domain_id=domain)
+        self.node = Node("standard_client", context=self.ctx, start_parameter_services=False)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        self.lock = threading.Lock()
+        self.poses: list[tuple[int, float]] = []  # (stamp ns, z)
+
+        def on_pose(m: bytes) -> None:
+            sec, nsec = struct.unpack_from("<iI", m, 4)
+            (flen,) = struct.unpack_from("<I", m, 12)
+            off = 16 + flen
+            off += (-off + 4) % 8  # the doubles are 8-aligned after the 4-byte header
+            z = struct.unpack_from("<d", m, off + 16)[0]
+            with self.lock:
+                self.poses.append((sec * 1_000_000_000 + nsec, z))
+
+        self.node.create_subscription(PoseStamped, "/quad/pose", on_pose, 1000, raw=True)
+        self.clients = {}
+        for name, ty in [
+            ("get_simulator_features", srv.GetSimulatorFeatures),
+            ("get_simulation_state", srv.GetSimulationState),
+            ("set_simulation_state", srv.SetSimulationState),
+            ("step_simulation", srv.StepSimulation),
+            ("reset_simulation", srv.ResetSimulation),
+            ("get_entities", srv.GetEntities),
+            ("get_entities_states", srv.GetEntitiesStates),
+            ("get_entity_state", srv.GetEntityState),
+            ("set_entity_state", srv.SetEntityState),
+        ]:
+            self.clients[name] = (self.node.create_client(ty, f"{NS}/{name}"), ty)
+        self.thread = threading.Thread(target=self.ex.spin, daemon=True)
+        self.thread.start()
+
+    def ready(self, timeout: float = 20.0) -> None:
+        for name, (c, _) in self.clients.items():
+            assert c.wait_for_service(timeout_sec=timeout), name
+        end = time.monotonic() + timeout
+        while self.node.count_publishers("/quad/pose") == 0 and time.monotonic() < end:
+            time.sleep(0.05)
+        time.sleep(0.5)
+
+    def call(self, name: str, **fields):
+        c, ty = self.clients[name]
+        req = ty.Request()
+        for k, v in fields.items():
+            setattr(req, k, v)
+        rep = c.call(req, timeout_sec=10.0)
+        assert rep is not None, f"{name}: no reply in 10 s"
+        return rep
+
+    def state(self) -> int:
+        rep = self.call("get_simulation_state")
+        assert rep.result.result == rep.result.RESULT_OK, rep
+        return rep.state.state
+
+    def set_state(self, state: int):
+        from simulation_interfaces.msg import SimulationState
+
+        return self.call("set_simulation_state", state=SimulationState(state=state)).result
+
+    def poses_now(self) -> list[tuple[int, float]]:
+        with self.lock:
+            return list(self.poses)
+
+    def settle(self, quiet: float = 0.3, timeout: float = 5.0) -> list[tuple[int, float]]:
+        """The poses once none has arrived for ``quiet`` s."""
+        end = time.monotonic() + timeout
+        n = -1
+        while time.monotonic() < end:
+            p = self.poses_now()
+            if len(p) == n:
+                return p
+            n = len(p)
+            time.sleep(quiet)
+        return self.poses_now()
+
+    def close(self) -> None:
+        self.ex.shutdown(timeout_sec=2.0)
+        self.node.destroy_node()
+        self.ctx.try_shutdown()
+        self.thread.join(timeout=2.0)
+
+
+@pytest.fixture
+def standard(dds_domain):
+    s = Standard(dds_domain)
+    yield s
+    s.close()
+
+
+def test_a_standard_client_pauses_steps_teleports_and_resets_a_realtime_node(
+    start_node, standard, quadsim_bin
+):
+    from geometry_msgs.msg import Point, Pose, Quaternion
+    from simulation_interfaces.msg import (
+        EntityFilters,
+        EntityState,
+        Result,
+        SimulationState,
+        SimulatorFeatures,
+    )
+
+    node = start_node()
+    s = standard
+    s.ready()
+    ok = Result.RESULT_OK
+    f = s.call("get_simulator_features").features
+    F = SimulatorFeatures
+    for want in [
+        F.SIMULATION_STATE_GETTING,
+        F.SIMULATION_STATE_SETTING,
+        F.SIMULATION_STATE_PAUSE,
+        F.STEP_SIMULATION_SINGLE,
+        F.STEP_SIMULATION_MULTIPLE,
+        F.ENTITY_STATE_GETTING,
+        F.ENTITY_STATE_SETTING,
+        F.SIMULATION_RESET,
+        F.SIMULATION_RESET_STATE,
+    ]:
+        assert want in f.features, (want, list(f.features))
+    # Truthful: no spawning, no time reset, no action, no worlds.
+    for never in [F.SPAWNING, F.SIMULATION_RESET_TIME, F.STEP_SIMULATION_ACTION, F.WORLD_LOADING]:
+        assert never not in f.features, never
+
+    assert s.state() == SimulationState.STATE_PLAYING
+    # Stepping while playing is refused.
+    assert s.call("step_simulation", steps=1).result.result == Result.RESULT_INCORRECT_STATE
+
+    # Pause: the clock and the vehicle hold; nothing is published.
+    assert s.set_state(SimulationState.STATE_PAUSED).result == ok
+    assert s.state() == SimulationState.STATE_PAUSED
+    held = s.settle()
+    time.sleep(1.0)
+    assert s.poses_now() == held, "poses published while paused"
+    last = held[-1][0]
+    again = s.set_state(SimulationState.STATE_PAUSED)
+    assert again.result == SetSimulationStateAlready(), again
+
+    # Ten steps: exactly ten poses, one period apart, from where the clock stopped.
+    assert s.call("step_simulation", steps=10).result.result == ok
+    after = s.settle()
+    new = [t for t, _ in after[len(held) :]]
+    assert new == [last + k * 1_000_000 for k in range(1, 11)], new
+
+    # Entities: the vehicle, by name, category and bounds.
+    assert list(s.call("get_entities").entities) == ["quad"]
+    assert list(s.call("get_entities", filters=EntityFilters(filter="^nope")).entities) == []
+    es = s.call("get_entities_states")
+    assert list(es.entities) == ["quad"] and len(es.states) == 1
+    st = s.call("get_entity_state", entity="quad")
+    assert st.result.result == ok and st.state.header.frame_id == "world", st
+    assert st.state.pose.position.z == 0.0  # resting on the ground
+    missing = s.call("get_entity_state", entity="ghost").result
+    assert missing.result == Result.RESULT_NOT_FOUND and "ghost" in missing.error_message
+
+    # Teleport 10 m up (paused: seen at once, flown from on the next step).
+    up = EntityState()
+    up.header.frame_id = "world"
+    up.pose = Pose(position=Point(x=1.0, y=-2.0, z=10.0), orientation=Quaternion(w=1.0))
+    r = s.call("set_entity_state", entity="quad", state=up, set_pose=True)
+    assert r.result.result == ok, r
+    st = s.call("get_entity_state", entity="quad").state
+    assert (st.pose.position.x, st.pose.position.y, st.pose.position.z) == (1.0, -2.0, 10.0)
+    assert abs(st.acceleration.linear.z + 9.81) < 1e-9, st.acceleration  # motors off: free fall
+    bad = EntityState()
+    bad.pose.orientation = Quaternion(x=0.0, y=0.0, z=0.0, w=0.0)
+    r = s.call("set_entity_state", entity="quad", state=bad, set_pose=True).result
+    assert r.result == SetEntityStateInvalidPose() and "not a rotation" in r.error_message, r
+
+    # 200 steps of free fall from rest under linear drag (the default airframe: m = 0.8 kg,
+    # c_z = 0.1 N·s/m; motors off): z(t) = z0 − (g/λ)(t − (1 − e^(−λt))/λ), λ = c_z/m.
+    # (A burst of 200 outruns the pose writer's keep-last 10: the last pose is what counts.)
+    start = s.settle()[-1][0]
+    assert s.call("step_simulation", steps=200).result.result == ok
+    end = s.settle()[-1]
+    assert end[0] == start + 200_000_000, (end, start)
+    lam, t = 0.1 / 0.8, 0.2
+    z = 10.0 - 9.81 / lam * (t - (1 - math.exp(-lam * t)) / lam)
+    assert abs(end[1] - z) < 1e-9, (end, z)
+
+    # Reset (the state, not the time): back on the ground, the clock goes on.
+    r = s.call("reset_simulation", scope=2).result  # SCOPE_STATE
+    assert r.result == ok, r
+    assert s.call("get_entity_state", entity="quad").state.pose.position.z == 0.0
+    time_only = s.call("reset_simulation", scope=1).result  # SCOPE_TIME
+    assert time_only.result == Result.RESULT_FEATURE_UNSUPPORTED, time_only
+
+    # Play: real time again, from where the clock stood (not from the wall clock, which ran on
+    # for the seconds paused). A loaded machine may cost the reader a few poses, never the
+    # node its cadence.
+    held = s.settle()
+    paused_for = time.time_ns() - held[-1][0]
+    assert s.set_state(SimulationState.STATE_PLAYING).result == ok
+    time.sleep(1.0)
+    played = s.poses_now()[len(held) :]
+    assert len(played) > 100, len(played)
+    stamps = [t for t, _ in played]
+    assert paused_for > 1_000_000_000
+    assert 0 < stamps[0] - held[-1][0] < paused_for / 4, (stamps[0], held[-1][0], paused_for)
+    assert all(b > a and (b - a) % 1_000_000 == 0 for a, b in zip(stamps, stamps[1:]))
+    print(f"played {len(played)} poses in 1 s after a pause of {paused_for / 1e9:.2f} s", file=sys.stderr)
+
+    summary = node.stop()
+    assert summary.resets == 1, summary.text
+    r = subprocess.run([str(quadsim_bin), "resim", str(node.record)], capture_output=True, text=True)
+    assert r.returncode == 0 and "bit-identical" in r.stdout, r.stdout + r.stderr
+
+
+def SetSimulationStateAlready() -> int:
+    from simulation_interfaces.srv import SetSimulationState
+
+    return SetSimulationState.Response.ALREADY_IN_TARGET_STATE
+
+
+def SetEntityStateInvalidPose() -> int:
+    from simulation_interfaces.srv import SetEntityState
+
+    return SetEntityState.Response.INVALID_POSE
+
+
+def test_lockstep_starts_paused_plays_in_real_time_and_stops(start_node, standard, make_peer):
+    from simulation_interfaces.msg import Result, SimulationState
+
+    from sim_types import GetSimulationState_Request_, GetSimulationState_Response_
+
+    start_node(params={"clock": "lockstep"}, record=False)
+    s = standard
+    s.ready()
+    assert s.state() == SimulationState.STATE_PAUSED
+    assert s.call("step_simulation", steps=5).result.result == Result.RESULT_OK
+    assert [t for t, _ in s.settle()][-1] == 5_000_000
+
+    # Played, lockstep runs at real-time pace on its sim clock.
+    assert s.set_state(SimulationState.STATE_PLAYING).result == Result.RESULT_OK
+    t0 = time.monotonic()
+    time.sleep(1.0)
+    assert s.set_state(SimulationState.STATE_PAUSED).result == Result.RESULT_OK
+    wall = time.monotonic() - t0
+    held = s.settle()
+    ran = (held[-1][0] - 5_000_000) / 1e9
+    print(f"lockstep played {ran:.3f} s of sim time in {wall:.3f} s of wall time", file=sys.stderr)
+    assert 0.05 < ran <= wall + 0.05, (ran, wall)
+
+    # The Cyclone peer's GetSimulationState (16-byte header form) in the same run.
+    peer = make_peer()
+    rep = peer.call(
+        "get_simulation_state",
+        GetSimulationState_Request_(),
+        GetSimulationState_Response_,
+        timeout=10,
+    )
+    assert (rep.state.state, rep.result.result) == (SimulationState.STATE_PAUSED, 1), rep
+
+    # Stopped: reset and paused; stepping needs a pause first.
+    assert s.set_state(SimulationState.STATE_STOPPED).result == Result.RESULT_OK
+    assert s.state() == SimulationState.STATE_STOPPED
+    assert s.call("get_entity_state", entity="quad").state.pose.position.z == 0.0
+    assert s.call("step_simulation", steps=1).result.result == Result.RESULT_INCORRECT_STATE
+    assert s.set_state(SimulationState.STATE_PAUSED).result == Result.RESULT_OK
+    assert s.call("step_simulation", steps=1).result.result == Result.RESULT_OK
