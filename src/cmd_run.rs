@@ -25,14 +25,18 @@ pub fn node(
         anyhow::bail!("topic remapping is not supported (got {:?})", ros.remaps);
     }
     let mut cfg = load_config(config)?;
+    let mut files = Vec::new();
     for f in &ros.params_files {
         let text = std::fs::read_to_string(f)
             .with_context(|| format!("cannot read params file {}", f.display()))?;
         cfg = cfg
             .overlay_params_file(&text)
             .with_context(|| format!("params file {}", f.display()))?;
+        files.push(text);
     }
     cfg = cfg.overlay_params(&ros.params)?;
+    let files: Vec<&str> = files.iter().map(String::as_str).collect();
+    let use_sim_time = quadsim::config::use_sim_time(&files, &ros.params).unwrap_or(false);
     let domain_id = quadsim::dds::node::domain_from_env()?;
     let identity = NodeIdentity {
         namespace: absolute_namespace(ros.namespace.as_deref().unwrap_or(DEFAULT_NAMESPACE)),
@@ -62,6 +66,7 @@ pub fn node(
             identity,
             record,
             max_ticks,
+            use_sim_time,
         },
         |id| {
             // Scripts and tests wait for this exact line (target `quadsim`): keep its form.

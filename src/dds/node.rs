@@ -271,6 +271,8 @@ pub struct Endpoints {
     pub flow: WriterFlow,
     /// The config in effect: what the parameter services start from.
     pub config: Config,
+    /// `use_sim_time` as given at start.
+    pub use_sim_time: bool,
 }
 
 fn create(
@@ -429,7 +431,7 @@ pub fn spawn(
 ) -> Result<DdsThread, NodeError> {
     let (ready_tx, ready_rx) = std::sync::mpsc::channel();
     let (report_tx, report) = std::sync::mpsc::channel();
-    let endpoints_config = endpoints.config.clone();
+    let (endpoints_config, use_sim_time) = (endpoints.config.clone(), endpoints.use_sim_time);
     let join = std::thread::Builder::new()
         .name("quadsim-dds".into())
         .spawn(move || {
@@ -473,7 +475,7 @@ pub fn spawn(
                 Ok((ctx, node, e, poll, waker)) => {
                     let notes = rt.map(setup_realtime).unwrap_or_default();
                     let _ = ready_tx.send(Ok((waker, notes)));
-                    let store = ParamStore::new(endpoints_config);
+                    let store = ParamStore::new(endpoints_config, use_sim_time);
                     let _ = report_tx.send(serve(&e, poll, &link, &stop, store));
                     teardown(e, node, ctx);
                 }

@@ -181,10 +181,11 @@ const OK: SetParametersResult = SetParametersResult {
 };
 
 impl ParamStore {
-    pub fn new(config: Config) -> Self {
+    /// The store of `config`, with `use_sim_time` as given at start.
+    pub fn new(config: Config, use_sim_time: bool) -> Self {
         ParamStore {
             config,
-            use_sim_time: false,
+            use_sim_time,
         }
     }
 
@@ -421,7 +422,11 @@ mod tests {
 
     #[test]
     fn list_follows_prefixes_and_depth_as_rclcpp_does() {
-        let s = ParamStore::new(Config::default());
+        assert_eq!(
+            ParamStore::new(Config::default(), true).get("use_sim_time"),
+            Some(ParamValue::Bool(true))
+        );
+        let s = ParamStore::new(Config::default(), false);
         let all = s.list(&[], 0);
         assert!(all.names.contains(&"use_sim_time".to_string()));
         assert!(all.names.contains(&"airframe.mass".to_string()));
@@ -445,7 +450,7 @@ mod tests {
 
     #[test]
     fn get_describe_and_types_answer_each_name_in_order() {
-        let mut s = ParamStore::new(Config::default());
+        let mut s = ParamStore::new(Config::default(), false);
         let q = NamesRequest {
             names: vec!["command.timeout".into(), "nope".into(), "seed".into()],
         };
@@ -472,7 +477,7 @@ mod tests {
 
     #[test]
     fn set_applies_each_valid_change_and_refuses_the_others_with_the_reason() {
-        let mut s = ParamStore::new(Config::default());
+        let mut s = ParamStore::new(Config::default(), false);
         let q = SetRequest {
             parameters: vec![
                 param("command.timeout", ParamValue::Double(0.2)),
@@ -512,7 +517,7 @@ mod tests {
 
     #[test]
     fn set_atomically_sets_all_or_nothing() {
-        let mut s = ParamStore::new(Config::default());
+        let mut s = ParamStore::new(Config::default(), false);
         let q = SetRequest {
             parameters: vec![
                 param("command.timeout", ParamValue::Double(0.2)),
@@ -544,7 +549,7 @@ mod tests {
 
     #[test]
     fn a_request_that_does_not_decode_is_named() {
-        let mut s = ParamStore::new(Config::default());
+        let mut s = ParamStore::new(Config::default(), false);
         let e = s
             .serve(ParamService::Set, &[0, 1, 0, 0, 9], &mut Vec::new())
             .unwrap_err();

@@ -27,6 +27,8 @@ pub struct NodeSetup {
     pub record: Option<PathBuf>,
     /// Stop after this many ticks (`--duration`).
     pub max_ticks: Option<u64>,
+    /// The `use_sim_time` parameter given at start (`-p`, params files).
+    pub use_sim_time: bool,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -127,6 +129,7 @@ pub fn run(
         identity,
         record,
         max_ticks,
+        use_sim_time,
     } = setup;
     let stop = Arc::new(AtomicBool::new(false));
     {
@@ -160,6 +163,7 @@ pub fn run(
                 ClockMode::Lockstep | ClockMode::Fast => node::WriterFlow::Lossless,
             },
             config: config.clone(),
+            use_sim_time,
         },
         dds_end,
         dds_stop.clone(),

@@ -289,6 +289,7 @@ def test_parameters_from_rclpy_list_get_set_take_effect_at_a_tick_and_resimulate
             "initial_state.position": [0.0, 0.0, 2.0],
             "command.initial": "hover",
             "command.failsafe": "cut",  # the failsafe drops the vehicle: visible in the state
+            "use_sim_time": True,  # as a launch file passes it: reported as given
         }
     )
     peer = make_peer()
@@ -327,7 +328,9 @@ def test_parameters_from_rclpy_list_get_set_take_effect_at_a_tick_and_resimulate
     assert not bad[0].successful and "command.timeout: must be > 0" in bad[0].reason, bad
     ro = set_(Parameter("airframe.mass", Parameter.Type.DOUBLE, 2.0))
     assert not ro[0].successful and "read-only" in ro[0].reason, ro
-    assert set_(Parameter("use_sim_time", Parameter.Type.BOOL, True))[0].successful
+    given = _done(jazzy, client.get_parameters(["use_sim_time"])).values
+    assert [(v.type, v.bool_value) for v in given] == [(1, True)], given
+    assert set_(Parameter("use_sim_time", Parameter.Type.BOOL, False))[0].successful
     after = _done(jazzy, client.get_parameters(["command.timeout"])).values
     assert after[0].double_value == 0.2, after  # the refused change left the accepted one
 

@@ -7,7 +7,7 @@ mod overlay;
 mod params;
 mod validate;
 
-pub use overlay::USE_SIM_TIME;
+pub use overlay::{use_sim_time, USE_SIM_TIME};
 pub use params::{is_runtime, ParamError, ParamValue, RUNTIME_KEYS};
 
 use serde::{Deserialize, Serialize};

@@ -173,9 +173,54 @@ impl Config {
     }
 }
 
+/// The `use_sim_time` that params files (their sections for this node, in order) and then
+/// `-p` pairs set, the last one winning; `None` if none does. Read after the overlays accepted
+/// them (they check that it is a bool).
+pub fn use_sim_time(files: &[&str], params: &[(String, String)]) -> Option<bool> {
+    let mut out = None;
+    for text in files {
+        let Ok(Value::Map(sections)) = serde_saphyr::from_str::<Value>(text) else {
+            continue;
+        };
+        for (k, section) in sections {
+            let (Value::Text(k), Value::Map(entries)) = (k, section) else {
+                continue;
+            };
+            if !is_node_section(&k) {
+                continue;
+            }
+            for (_, params) in entries {
+                let Value::Map(params) = params else { continue };
+                for (pk, pv) in params {
+                    if let (true, Value::Bool(b)) = (key_is(&pk, USE_SIM_TIME), pv) {
+                        out = Some(b);
+                    }
+                }
+            }
+        }
+    }
+    for (key, text) in params {
+        if key == USE_SIM_TIME {
+            out = serde_saphyr::from_str::<bool>(text).ok().or(out);
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn use_sim_time_is_read_from_params_files_then_overrides() {
+        let file = "quadsim:\n  ros__parameters:\n    use_sim_time: true\n    seed: 3\n";
+        let other = "other_node:\n  ros__parameters:\n    use_sim_time: false\n";
+        assert_eq!(use_sim_time(&[], &[]), None);
+        assert_eq!(use_sim_time(&[file, other], &[]), Some(true));
+        let p = |v: &str| vec![(USE_SIM_TIME.to_string(), v.to_string())];
+        assert_eq!(use_sim_time(&[file], &p("false")), Some(false));
+        assert_eq!(use_sim_time(&[], &p("true")), Some(true));
+    }
 
     #[test]
     fn overrides_set_nested_keys_and_keep_the_rest() {
