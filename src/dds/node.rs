@@ -686,16 +686,7 @@ fn serve(
             for err in errors.into_iter().chain(bad) {
                 request_error(service.name(), err, &mut r);
             }
-            for err in failed {
-                r.reply_errors += 1;
-                if warn_reply.ready() {
-                    log::warn!(
-                        "~/{} reply not sent ({err}); {} failed replies so far",
-                        service.name(),
-                        r.reply_errors
-                    );
-                }
-            }
+            reply_failed(service.name(), failed, &mut r, &mut warn_reply);
         }
         for (i, (service, server)) in e.sim.iter().enumerate() {
             let (mut errors, mut failed) = (Vec::new(), Vec::new());
@@ -734,16 +725,7 @@ fn serve(
             for err in errors {
                 request_error(service.name(), err, &mut r);
             }
-            for err in failed {
-                r.reply_errors += 1;
-                if warn_reply.ready() {
-                    log::warn!(
-                        "~/{} reply not sent ({err}); {} failed replies so far",
-                        service.name(),
-                        r.reply_errors
-                    );
-                }
-            }
+            reply_failed(service.name(), failed, &mut r, &mut warn_reply);
         }
         for reply in replies {
             let mut cdr = Vec::new();
@@ -775,13 +757,7 @@ fn serve(
                 _ => Ok(()),
             };
             if let Err((what, err)) = sent {
-                r.reply_errors += 1;
-                if warn_reply.ready() {
-                    log::warn!(
-                        "~/{what} reply not sent ({err}); {} failed replies so far",
-                        r.reply_errors
-                    );
-                }
+                reply_failed(what, vec![err], &mut r, &mut warn_reply);
             }
         }
         // Wakes when a command or request arrives (so it reaches the loop before its next tick)
@@ -793,6 +769,19 @@ fn serve(
             Duration::from_millis(10)
         };
         let _ = poll.poll(&mut events, Some(timeout));
+    }
+}
+
+/// Counts replies that could not be sent, warning at most once a second.
+fn reply_failed(what: &str, failed: Vec<String>, r: &mut DdsReport, warn: &mut RateLimit) {
+    for err in failed {
+        r.reply_errors += 1;
+        if warn.ready() {
+            log::warn!(
+                "~/{what} reply not sent ({err}); {} failed replies so far",
+                r.reply_errors
+            );
+        }
     }
 }
 

@@ -211,11 +211,14 @@ impl SrvType {
     }
 }
 
+/// `ID = "pkg/srv/Type", "RIHS01_...";` lines as [`SrvType`] constants.
 macro_rules! srv {
     ($($id:ident = $name:literal, $hash:literal;)*) => {
-        $(pub const $id: SrvType = SrvType { name: $name, hash: $hash };)*
+        $(pub const $id: $crate::ros::schema::SrvType =
+            $crate::ros::schema::SrvType { name: $name, hash: $hash };)*
     };
 }
+pub(crate) use srv;
 
 srv! {
     TRIGGER = "std_srvs/srv/Trigger",

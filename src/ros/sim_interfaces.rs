@@ -7,7 +7,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::msgs::{from_cdr, to_cdr, DecodeError, Header, Pose, Twist, Vector3};
-use super::schema::SrvType;
+use super::schema::{srv, SrvType};
 
 /// `simulation_interfaces/msg/Result` codes, and the services' own (above 100).
 pub mod result {
@@ -153,16 +153,10 @@ pub enum SimService {
     SetEntityState,
 }
 
-macro_rules! srv_types {
-    ($($id:ident = $name:literal, $hash:literal;)*) => {
-        $(pub const $id: SrvType = SrvType { name: $name, hash: $hash };)*
-    };
-}
-
 // The hashes of release 2.1.0 as Jazzy's rosidl computes them (the build of
 // tests/jazzy/build-msgs writes them to share/simulation_interfaces/srv/<Type>.json;
 // tests/python/test_rclpy_jazzy.py checks what the endpoints announce against those files).
-srv_types! {
+srv! {
     GET_SIMULATOR_FEATURES = "simulation_interfaces/srv/GetSimulatorFeatures",
         "RIHS01_abb9439c8cf196722a469fb6c68b44b484f198c2a1356ac38849a29c2a20a794";
     RESET_SIMULATION = "simulation_interfaces/srv/ResetSimulation",
