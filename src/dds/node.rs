@@ -536,7 +536,9 @@ fn serve(
     mut store: ParamStore,
 ) -> DdsReport {
     let mut r = DdsReport::default();
-    let mut events = mio::Events::with_capacity(16);
+    let mut events = mio::Events::with_capacity(32);
+    // The readers to take from on this pass (bit = mio token); all of them at first.
+    let (mut fired, mut wakes) = (u64::MAX, 0u64);
     let mut pending: HashMap<u64, Pending> = HashMap::new();
     let mut next_token = 0u64;
     let count = |ok: bool, r: &mut DdsReport| {
@@ -598,15 +600,27 @@ fn serve(
         if stopping {
             return r;
         }
+        // Only the readers that poll said are readable (or that were left with samples), and
+        // all of them on a sweep: each take on a reader costs even when it has nothing.
+        let due = |t: mio::Token| fired & (1u64 << t.0.min(63)) != 0;
+        let mut again = 0u64;
+        let mut more = |t: mio::Token, bounded: bool| {
+            if bounded {
+                again |= 1u64 << t.0.min(63);
+            }
+        };
         let (mut received, mut undecodable) = (0, 0);
-        let mut more = drain(
-            || e.cmd.take(),
-            |(WireCommand(cmd), _info)| {
-                received += 1;
-                link.commands.push(cmd);
-            },
-            |_| undecodable += 1,
-        );
+        if due(CMD) {
+            let bounded = drain(
+                || e.cmd.take(),
+                |(WireCommand(cmd), _info)| {
+                    received += 1;
+                    link.commands.push(cmd);
+                },
+                |_| undecodable += 1,
+            );
+            more(CMD, bounded);
+        }
         r.commands_received += received;
         r.command_errors += undecodable;
         // The session counts these as rejected commands, and warns.
@@ -621,48 +635,57 @@ fn serve(
             }
         };
         let mut reset_errors = Vec::new();
-        more |= drain(
-            || e.reset.receive().map_err(|e| e.to_string()),
-            |req| {
-                next_token += 1;
-                r.requests += 1;
-                pending.insert(next_token, Pending::Reset(req.reply_to));
-                let _ = link.requests.send(Request::Reset { token: next_token });
-            },
-            |err| reset_errors.push(err),
-        );
+        if due(RESET) {
+            let bounded = drain(
+                || e.reset.receive().map_err(|e| e.to_string()),
+                |req| {
+                    next_token += 1;
+                    r.requests += 1;
+                    pending.insert(next_token, Pending::Reset(req.reply_to));
+                    let _ = link.requests.send(Request::Reset { token: next_token });
+                },
+                |err| reset_errors.push(err),
+            );
+            more(RESET, bounded);
+        }
         for err in reset_errors {
             request_error("reset", err, &mut r);
         }
         let mut step_errors = Vec::new();
-        more |= drain(
-            || {
-                let req = e.step.receive().map_err(|e| e.to_string())?;
-                req.map(|req| {
-                    from_cdr::<StepRequest>(&req.cdr)
-                        .map(|s| (req.reply_to, s))
-                        .map_err(|e| e.to_string())
-                })
-                .transpose()
-            },
-            |(reply_to, req)| {
-                next_token += 1;
-                r.requests += 1;
-                pending.insert(next_token, Pending::Step(reply_to));
-                let _ = link.requests.send(Request::Step {
-                    token: next_token,
-                    ticks: req.ticks,
-                });
-            },
-            |err| step_errors.push(err),
-        );
+        let bounded = due(STEP)
+            && drain(
+                || {
+                    let req = e.step.receive().map_err(|e| e.to_string())?;
+                    req.map(|req| {
+                        from_cdr::<StepRequest>(&req.cdr)
+                            .map(|s| (req.reply_to, s))
+                            .map_err(|e| e.to_string())
+                    })
+                    .transpose()
+                },
+                |(reply_to, req)| {
+                    next_token += 1;
+                    r.requests += 1;
+                    pending.insert(next_token, Pending::Step(reply_to));
+                    let _ = link.requests.send(Request::Step {
+                        token: next_token,
+                        ticks: req.ticks,
+                    });
+                },
+                |err| step_errors.push(err),
+            );
+        more(STEP, bounded);
         for err in step_errors {
             request_error("step", err, &mut r);
         }
-        for (service, server) in &e.params {
+        for (i, (service, server)) in e.params.iter().enumerate() {
+            let token = mio::Token(PARAMS + i);
+            if !due(token) {
+                continue;
+            }
             let (mut errors, mut bad, mut failed) = (Vec::new(), Vec::new(), Vec::new());
             let mut answered = 0;
-            more |= drain(
+            let bounded = drain(
                 || server.receive().map_err(|e| e.to_string()),
                 |req| {
                     answered += 1;
@@ -682,6 +705,7 @@ fn serve(
                 },
                 |err| errors.push(err),
             );
+            more(token, bounded);
             r.requests += answered;
             for err in errors.into_iter().chain(bad) {
                 request_error(service.name(), err, &mut r);
@@ -689,9 +713,13 @@ fn serve(
             reply_failed(service.name(), failed, &mut r, &mut warn_reply);
         }
         for (i, (service, server)) in e.sim.iter().enumerate() {
+            let token = mio::Token(PARAMS + e.params.len() + i);
+            if !due(token) {
+                continue;
+            }
             let (mut errors, mut failed) = (Vec::new(), Vec::new());
             let mut answered = 0;
-            more |= drain(
+            let bounded = drain(
                 || {
                     let req = server.receive().map_err(|e| e.to_string())?;
                     req.map(|req| {
@@ -721,6 +749,7 @@ fn serve(
                 },
                 |err| errors.push(err),
             );
+            more(token, bounded);
             r.requests += answered;
             for err in errors {
                 request_error(service.name(), err, &mut r);
@@ -763,12 +792,20 @@ fn serve(
         // Wakes when a command or request arrives (so it reaches the loop before its next tick)
         // and when the loop has queued a tick's messages; the timeout is only a safety net.
         // A reader left with samples after `MAX_TAKES` is drained again at once.
-        let timeout = if more {
+        let timeout = if again != 0 {
             Duration::ZERO
         } else {
             Duration::from_millis(10)
         };
         let _ = poll.poll(&mut events, Some(timeout));
+        wakes += 1;
+        fired = again
+            | events
+                .iter()
+                .fold(0u64, |m, ev| m | 1u64 << ev.token().0.min(63));
+        if events.is_empty() || wakes % SWEEP_EVERY == 0 {
+            fired = u64::MAX;
+        }
     }
 }
 
@@ -784,6 +821,10 @@ fn reply_failed(what: &str, failed: Vec<String>, r: &mut DdsReport, warn: &mut R
         }
     }
 }
+
+/// Every this many wake-ups the DDS thread takes from every reader, readable or not (a
+/// notification missed would otherwise leave a request waiting; at 1 kHz, 32 ms at most).
+const SWEEP_EVERY: u64 = 32;
 
 /// The most samples (or errors) taken from one reader per wake-up: a reader that keeps
 /// failing cannot hold the thread, and what it still holds is taken on the next pass.
