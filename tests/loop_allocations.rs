@@ -83,7 +83,7 @@ fn steady_state(clock: ClockMode, record: bool) {
             go(s);
         }
         while let Some(f) = dds_end.outgoing.pop() {
-            dds_end.spare.push(f).unwrap();
+            dds_end.spare.push(f);
         }
     };
     // Warm-up: the diagnostics' strings and every recycled buffer reach their size.

@@ -1,15 +1,16 @@
-//! The handoffs between the loop thread and the DDS thread: bounded lock-free queues that drop
-//! their oldest entry when full (the loop never blocks), and a channel for service requests.
+//! The handoffs between the loop thread and the DDS thread: bounded queues that drop their
+//! oldest entry when full (the loop never waits for room; a lock held for a few instructions at
+//! most), and a channel for service requests.
 //!
 //! A tick's messages travel as CDR in a [`TickFrame`] box that the DDS thread hands back once it
 //! has published it ([`LoopEnd::spare`]): after the first few ticks the loop refills a returned
 //! box in place and allocates nothing per tick (a free on another thread's arena, or a malloc
 //! that waits for one, is a lock the loop would otherwise share with the DDS thread).
 
-use crossbeam_queue::ArrayQueue;
+use std::collections::VecDeque;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{channel, Receiver, Sender};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex, PoisonError};
 
 use crate::config::ParamValue;
 use crate::ros::encoded::Encoded;
@@ -71,18 +72,32 @@ impl Reply {
 }
 
 /// A queue that keeps the newest `capacity` items, counting what it had to drop.
+///
+/// A mutex around a preallocated ring, not a lock-free queue: under SCHED_FIFO the loop and the
+/// DDS thread share one CPU, the loop above, and a lock-free queue's consumer spins while a
+/// producer it preempted mid-push finishes, which that producer then never can (crossbeam's
+/// `ArrayQueue::pop` spinning in the loop thread was a node that never stopped after a network
+/// cut). A contended lock sleeps instead, the holder runs its few instructions and wakes it.
 #[derive(Debug)]
 pub struct DropOldest<T> {
-    q: ArrayQueue<T>,
+    q: Mutex<VecDeque<T>>,
+    capacity: usize,
     dropped: AtomicU64,
 }
 
 impl<T> DropOldest<T> {
     pub fn new(capacity: usize) -> Self {
+        let capacity = capacity.max(1);
         DropOldest {
-            q: ArrayQueue::new(capacity.max(1)),
+            q: Mutex::new(VecDeque::with_capacity(capacity)),
+            capacity,
             dropped: AtomicU64::new(0),
         }
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, VecDeque<T>> {
+        // A panic while holding it cannot leave the ring inconsistent: take it as it is.
+        self.q.lock().unwrap_or_else(PoisonError::into_inner)
     }
 
     pub fn push(&self, item: T) {
@@ -91,7 +106,16 @@ impl<T> DropOldest<T> {
 
     /// [`push`](Self::push), handing back the oldest item when it had to be dropped.
     pub fn push_evicting(&self, item: T) -> Option<T> {
-        let evicted = self.q.force_push(item);
+        let evicted = {
+            let mut q = self.lock();
+            let evicted = if q.len() >= self.capacity {
+                q.pop_front()
+            } else {
+                None
+            };
+            q.push_back(item);
+            evicted
+        };
         if evicted.is_some() {
             self.dropped.fetch_add(1, Ordering::Relaxed);
         }
@@ -99,22 +123,31 @@ impl<T> DropOldest<T> {
     }
 
     pub fn pop(&self) -> Option<T> {
-        self.q.pop()
+        self.lock().pop_front()
     }
 
     pub fn dropped(&self) -> u64 {
         self.dropped.load(Ordering::Relaxed)
     }
 
+    /// How many items wait.
+    pub fn len(&self) -> usize {
+        self.lock().len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
     /// Room for at least `n` more items.
     pub fn has_room(&self, n: usize) -> bool {
-        self.q.len() + n <= self.q.capacity()
+        self.lock().len() + n <= self.capacity
     }
 }
 
 /// Published [`TickFrame`] boxes on their way back to the loop (at most as many as can wait in
-/// the outgoing queue, plus one).
-pub type Spare = ArrayQueue<Box<TickFrame>>;
+/// the outgoing queue, plus one; a box beyond that is freed).
+pub type Spare = DropOldest<Box<TickFrame>>;
 
 /// The loop thread's side.
 pub struct LoopEnd {
@@ -145,7 +178,7 @@ pub struct DdsEnd {
 /// Both ends; `out_capacity` messages may wait for DDS, `cmd_capacity` commands for the loop.
 pub fn link(out_capacity: usize, cmd_capacity: usize) -> (LoopEnd, DdsEnd) {
     let outgoing = Arc::new(DropOldest::new(out_capacity));
-    let spare = Arc::new(ArrayQueue::new(out_capacity.max(1) + 1));
+    let spare = Arc::new(DropOldest::new(out_capacity.max(1) + 1));
     let commands = Arc::new(DropOldest::new(cmd_capacity));
     let (req_tx, req_rx) = channel();
     let (rep_tx, rep_rx) = channel();
@@ -181,7 +214,7 @@ impl LoopEnd {
         b.stamp_ns = stamp_ns;
         b.queued_ns = queued_ns;
         if let Some(old) = self.outgoing.push_evicting(b) {
-            let _ = self.spare.push(old);
+            self.spare.push(old);
         }
     }
 
@@ -217,7 +250,7 @@ mod tests {
         loop_end.push_frame(&encoded(1, true), true, 1, 10);
         let b = dds_end.outgoing.pop().unwrap();
         let ptr = b.cdr.states[0].odom.as_ptr();
-        dds_end.spare.push(b).unwrap();
+        dds_end.spare.push(b);
         loop_end.push_frame(&encoded(2, false), false, 2, 20);
         let b = dds_end.outgoing.pop().unwrap();
         assert_eq!(b.cdr, encoded(2, false));
@@ -234,7 +267,7 @@ mod tests {
             let b = dds_end.outgoing.pop().expect("a frame queued");
             assert_eq!((b.queued_ns, b.cdr.tf.is_some()), (tick, tick % 10 == 0));
             seen.insert(&*b as *const TickFrame as usize);
-            dds_end.spare.push(b).unwrap();
+            dds_end.spare.push(b);
         }
         // One box, allocated at the first tick, refilled ever since.
         assert_eq!(seen.len(), 1);

@@ -1,4 +1,4 @@
-//! The DDS edge: the node's participant on its own thread ([`node`]), the lock-free handoff
+//! The DDS edge: the node's participant on its own thread ([`node`]), the bounded handoff
 //! between it and the loop thread ([`link`]), and publication of already encoded CDR ([`raw`]).
 
 pub mod link;

@@ -595,7 +595,7 @@ fn serve(
             if let Some(p) = &b.cdr.parameter_event {
                 raw(&e.parameter_events, p, &mut r);
             }
-            let _ = link.spare.push(b);
+            link.spare.push(b);
         }
         if stopping {
             return r;

@@ -294,7 +294,7 @@ mod tests {
             let reply = dds.replies.recv_timeout(Duration::from_secs(5)).unwrap();
             while let Some(f) = dds.outgoing.pop() {
                 frames.push(f.cdr.clock.is_some());
-                dds.spare.push(f).unwrap();
+                dds.spare.push(f);
             }
             reply
         };
