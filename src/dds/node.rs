@@ -240,6 +240,14 @@ fn setup_realtime(rt: DdsRealtime) -> Vec<String> {
             Ok(()) => notes.push(format!("RustDDS event loop SCHED_FIFO priority {ep}")),
             Err(e) => notes.push(format!("RustDDS event loop SCHED_FIFO not permitted ({e})")),
         }
+        // On the DDS thread's CPU, below it: it runs once the DDS thread has published the
+        // whole tick and sleeps, and sends the tick's samples in one wake-up.
+        if let Some(cpu) = rt.cpu {
+            match os::set_thread_affinity(tid, &[cpu]) {
+                Ok(()) => notes.push(format!("RustDDS event loop on CPU {cpu}")),
+                Err(e) => notes.push(format!("RustDDS event loop not pinned ({e})")),
+            }
+        }
     }
     notes
 }

@@ -27,10 +27,12 @@ pub struct RealtimeSetup {
 /// at `p` and the DDS thread at `p − 1`, both on `cpu`, so that the DDS thread, woken by the
 /// loop after a tick, runs as soon as the loop sleeps instead of waiting for an idle CPU to wake
 /// up (measured here: queued → DDS thread 7 µs p50 / 26 µs p99 on one CPU, 27 / 60–120 µs
-/// across two); RustDDS's event loop (which sends what the DDS thread publishes) at `p − 2` and
-/// the recorder at `p − 3`, on any CPU. (The event loop on the DDS thread's CPU sends a tick's
-/// samples in one wake-up, node CPU 15.8 → 11 %, but nodes then failed to stop within 5 s of
-/// SIGINT after network cuts: left out.) Below the loop, never beside it: a thread at the
+/// across two); RustDDS's event loop (which sends what the DDS thread publishes) at `p − 2` on
+/// the same CPU, so that it sends a tick's samples in one wake-up once the DDS thread has
+/// published them all (node CPU 19.2 → 13.9 %, `benches/node_vs_bare.py`, medians of 3
+/// interleaved); the recorder at `p − 3`, on any CPU. Nothing on that CPU may spin waiting for
+/// a thread below it, which would never run: the queues between them take a lock that sleeps
+/// (`dds::link`). Below the loop, never beside it: a thread at the
 /// loop's priority is not preempted by it (the recorder used to inherit the loop's 80, and its
 /// chunk compression held back the DDS thread). Priorities that would reach 0 are left out
 /// (normal scheduling).
