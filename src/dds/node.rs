@@ -427,6 +427,21 @@ const STEP: mio::Token = mio::Token(3);
 /// The parameter services' tokens follow, one each, then the Simulation Interfaces'.
 const PARAMS: usize = 4;
 
+/// The token of parameter service `i`.
+fn param_token(i: usize) -> mio::Token {
+    mio::Token(PARAMS + i)
+}
+
+/// The token of Simulation Interfaces service `i`, after `params` parameter services.
+fn sim_token(params: usize, i: usize) -> mio::Token {
+    mio::Token(PARAMS + params + i)
+}
+
+/// A token's bit in the DDS thread's readiness mask (tokens past 63 share the last bit).
+fn bit(t: mio::Token) -> u64 {
+    1u64 << t.0.min(63)
+}
+
 /// Starts the node on its own thread; returns once every entity exists (or why not). With `rt`
 /// the thread (and RustDDS's event loop) runs under SCHED_FIFO where permitted, set once the
 /// participant's own threads exist so that they do not inherit it.
@@ -465,14 +480,13 @@ pub fn spawn(
                     .and_then(|()| r.register(&mut e.step.requests, STEP, mio::Interest::READABLE))
                     .and_then(|()| {
                         e.params.iter_mut().enumerate().try_for_each(|(i, (_, s))| {
-                            let token = mio::Token(PARAMS + i);
-                            r.register(&mut s.requests, token, mio::Interest::READABLE)
+                            r.register(&mut s.requests, param_token(i), mio::Interest::READABLE)
                         })
                     })
                     .and_then(|()| {
-                        let first = PARAMS + e.params.len();
+                        let n = e.params.len();
                         e.sim.iter_mut().enumerate().try_for_each(|(i, (_, s))| {
-                            let token = mio::Token(first + i);
+                            let token = sim_token(n, i);
                             r.register(&mut s.requests, token, mio::Interest::READABLE)
                         })
                     })
@@ -610,11 +624,11 @@ fn serve(
         }
         // Only the readers that poll said are readable (or that were left with samples), and
         // all of them on a sweep: each take on a reader costs even when it has nothing.
-        let due = |t: mio::Token| fired & (1u64 << t.0.min(63)) != 0;
+        let due = |t: mio::Token| fired & bit(t) != 0;
         let mut again = 0u64;
         let mut more = |t: mio::Token, bounded: bool| {
             if bounded {
-                again |= 1u64 << t.0.min(63);
+                again |= bit(t);
             }
         };
         let (mut received, mut undecodable) = (0, 0);
@@ -687,7 +701,7 @@ fn serve(
             request_error("step", err, &mut r);
         }
         for (i, (service, server)) in e.params.iter().enumerate() {
-            let token = mio::Token(PARAMS + i);
+            let token = param_token(i);
             if !due(token) {
                 continue;
             }
@@ -721,7 +735,7 @@ fn serve(
             reply_failed(service.name(), failed, &mut r, &mut warn_reply);
         }
         for (i, (service, server)) in e.sim.iter().enumerate() {
-            let token = mio::Token(PARAMS + e.params.len() + i);
+            let token = sim_token(e.params.len(), i);
             if !due(token) {
                 continue;
             }
@@ -807,10 +821,7 @@ fn serve(
         };
         let _ = poll.poll(&mut events, Some(timeout));
         wakes += 1;
-        fired = again
-            | events
-                .iter()
-                .fold(0u64, |m, ev| m | 1u64 << ev.token().0.min(63));
+        fired = again | events.iter().fold(0u64, |m, ev| m | bit(ev.token()));
         if events.is_empty() || wakes % SWEEP_EVERY == 0 {
             fired = u64::MAX;
         }

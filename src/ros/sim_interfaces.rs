@@ -369,7 +369,7 @@ pub fn passes(
     if !filters.categories.is_empty() && !filters.categories.contains(&CATEGORY_ROBOT) {
         return Ok(false);
     }
-    let v = |p: &Vector3| nalgebra::Vector3::new(p.x, p.y, p.z);
+    let v = nalgebra::Vector3::from;
     let b = &filters.bounds;
     let bad = |why: &str| SimResult::err(result::OPERATION_FAILED, why);
     match b.kind {

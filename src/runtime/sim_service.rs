@@ -112,26 +112,18 @@ pub fn entity_name(fq: &str) -> String {
         .to_string()
 }
 
-fn v3(v: &nalgebra::Vector3<f64>) -> Vector3 {
-    Vector3 {
-        x: v.x,
-        y: v.y,
-        z: v.z,
-    }
-}
-
 fn state_msg(v: &EntityView) -> EntityState {
     let mut s = EntityState::default();
     s.header.stamp = v.stamp.into();
     s.header.frame_id = WORLD_FRAME.into();
     s.pose = pose_of(&v.body);
     s.twist = Twist {
-        linear: v3(&v.body.v),
-        angular: v3(&v.angular_velocity),
+        linear: Vector3::from(&v.body.v),
+        angular: Vector3::from(&v.angular_velocity),
     };
     s.acceleration = Twist {
-        linear: v3(&v.linear_acceleration),
-        angular: v3(&v.angular_acceleration),
+        linear: Vector3::from(&v.linear_acceleration),
+        angular: Vector3::from(&v.angular_acceleration),
     };
     s
 }
@@ -251,7 +243,7 @@ fn set_entity(engine: &mut Engine, entities: &[Entity], req: &SetEntityStateRequ
         );
     }
     let s = &req.state;
-    let v = |x: &Vector3| nalgebra::Vector3::new(x.x, x.y, x.z);
+    let v = nalgebra::Vector3::from;
     let o = &s.pose.orientation;
     let mut patch = EntityPatch::default();
     if req.set_pose {

@@ -15,18 +15,10 @@ pub const WORLD_FRAME: &str = "world";
 /// The body frame (FLU).
 pub const BODY_FRAME: &str = "base_link";
 
-fn v3(v: &nalgebra::Vector3<f64>) -> Vector3 {
-    Vector3 {
-        x: v.x,
-        y: v.y,
-        z: v.z,
-    }
-}
-
 /// A body state as a `geometry_msgs/Pose`.
 pub fn pose_of(b: &RigidBody) -> Pose {
     Pose {
-        position: v3(&b.p),
+        position: Vector3::from(&b.p),
         orientation: Quaternion {
             x: b.q.i,
             y: b.q.j,
@@ -103,20 +95,20 @@ impl StateMessages {
 
         self.twist.header.stamp = stamp;
         self.twist.twist = Twist {
-            linear: v3(&b.v),
-            angular: v3(&rotate(&b.q, &b.w)),
+            linear: Vector3::from(&b.v),
+            angular: Vector3::from(&rotate(&b.q, &b.w)),
         };
 
         self.odom.header.stamp = stamp;
         self.odom.pose.pose = pose;
         self.odom.twist.twist = Twist {
-            linear: v3(&rotate_inverse(&b.q, &b.v)),
-            angular: v3(&b.w),
+            linear: Vector3::from(&rotate_inverse(&b.q, &b.v)),
+            angular: Vector3::from(&b.w),
         };
 
         self.imu.header.stamp = stamp;
         self.imu.orientation = pose.orientation;
-        self.imu.angular_velocity = v3(&out.imu.gyro);
-        self.imu.linear_acceleration = v3(&out.imu.accel);
+        self.imu.angular_velocity = Vector3::from(&out.imu.gyro);
+        self.imu.linear_acceleration = Vector3::from(&out.imu.accel);
     }
 }

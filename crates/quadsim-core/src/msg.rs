@@ -45,6 +45,22 @@ pub struct Vector3 {
     pub z: f64,
 }
 
+impl From<&nalgebra::Vector3<f64>> for Vector3 {
+    fn from(v: &nalgebra::Vector3<f64>) -> Self {
+        Vector3 {
+            x: v.x,
+            y: v.y,
+            z: v.z,
+        }
+    }
+}
+
+impl From<&Vector3> for nalgebra::Vector3<f64> {
+    fn from(v: &Vector3) -> Self {
+        nalgebra::Vector3::new(v.x, v.y, v.z)
+    }
+}
+
 /// `geometry_msgs/Point`.
 pub type Point = Vector3;
 
