@@ -56,6 +56,7 @@ fn scenario() -> Scenario {
     let at = |t: f64, u: [f64; 4]| TimedCommand {
         t: SimTime::from_secs_f64(t).unwrap(),
         command: Command::new(Mode::Mixer, u),
+        vehicle: None,
     };
     Scenario {
         duration: SimTime::from_secs_f64(60.0).unwrap(),
@@ -172,7 +173,7 @@ fn start_log(path: &Path, options: RecordOptions, config: &Config) -> SessionLog
     SessionLog::start_with_options(
         f,
         options,
-        &Topics::default(),
+        std::slice::from_ref(&Topics::default()),
         &config.qos,
         Extras::default(),
         metadata,
@@ -186,7 +187,7 @@ fn record_encoded(e: &Encoded, path: &Path, options: RecordOptions, config: &Con
     let mut log = start_log(path, options, config);
     let mut start = 0;
     for &(topic, t, end) in &e.index {
-        log.push_cdr(topic, t, &e.data[start..end]);
+        log.push_cdr(topic, 0, t, &e.data[start..end]);
         start = end;
         if log.pending() >= BATCH_MESSAGES {
             log.hand_over().unwrap();
@@ -230,7 +231,7 @@ fn write_encoded(e: &Encoded, path: &Path, options: RecordOptions, config: &Conf
 fn fly_and_record(config: &Config, sc: &Scenario, path: &Path, options: RecordOptions) -> u64 {
     let mut log = start_log(path, options, config);
     fly(config, sc, true, |topic, t, cdr| {
-        log.push_cdr(topic, t, cdr);
+        log.push_cdr(topic, 0, t, cdr);
         if log.pending() >= BATCH_MESSAGES {
             log.hand_over().unwrap();
         }

@@ -41,6 +41,13 @@ quadsim:
       velocity: [0.0, 0.0, 0.0]        # [m/s] world
       body_rates: [0.0, 0.0, 0.0]      # [rad/s] body
 
+    fleet:                     # the vehicles this node flies; one by default, its topics under the node's namespace (/quad/...)
+      # count: 1               # 1..128; default: as many as names, else 1. A fleet puts each vehicle's topics
+                               # under its name (/quad3/pose, /quad3/cmd, TF quad3/base_link), the node at /quadsim
+      names: []                # default quad0 ... quad{count-1}; ROS name tokens, no duplicates
+      spacing: 2.0             # [m] the vehicles spawn on a square grid of this spacing centred on initial_state
+      vehicles: {}             # per-vehicle overrides by name, e.g. {quad3: {initial_state: {position: [6, 0, 0]}, airframe: {mass: 1.0}}}
+
     clock: realtime            # realtime (wall clock) | lockstep (advances on ~/step) | fast (as fast as possible)
 
     command:                   # the ~/cmd subscription (quadsim_msgs/msg/Command)

@@ -69,6 +69,9 @@ pub enum Cmd {
         /// Also write the plotted columns to this CSV file.
         #[arg(long)]
         csv: Option<PathBuf>,
+        /// The vehicle to plot, by name, in a fleet's recording (default: the first).
+        #[arg(long)]
+        vehicle: Option<String>,
     },
     /// Re-run the simulation a recording came from (config, initial state, seed, commands at
     /// their ticks) and compare the state streams; exits non-zero at the first divergence.

@@ -66,15 +66,20 @@ pub fn replay(
     Ok(ExitCode::SUCCESS)
 }
 
-pub fn plot(file: &Path, output: &Path, size: &str, csv: Option<&PathBuf>) -> Result<ExitCode> {
+pub fn plot(
+    file: &Path,
+    output: &Path,
+    size: &str,
+    csv: Option<&PathBuf>,
+    vehicle: Option<&str>,
+) -> Result<ExitCode> {
     use quadsim::logtools::plot;
     let (w, h) = size
         .split_once('x')
         .and_then(|(w, h)| Some((w.parse::<usize>().ok()?, h.parse::<usize>().ok()?)))
         .with_context(|| format!("--size must be WIDTHxHEIGHT, e.g. 900x800 (got {size:?})"))?;
     let (f, len) = open(file)?;
-    let rows = plot::rows_from(f, len, &quadsim::ros::topics::Topics::default())
-        .with_context(|| file.display().to_string())?;
+    let rows = plot::rows_from(f, len, vehicle).with_context(|| file.display().to_string())?;
     std::fs::write(output, plot::figure(&rows, w, h)?)
         .with_context(|| format!("cannot write {}", output.display()))?;
     if let Some(c) = &csv {

@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use quadsim::config::NODE_NAME;
 use quadsim::dds::node::{absolute_namespace, NodeIdentity};
 use quadsim::ros::args::RosArgs;
-use quadsim::ros::topics::DEFAULT_NAMESPACE;
+use quadsim::ros::topics::default_namespace;
 use quadsim::runtime::launch::{self, NodeSetup, NodeSummary};
 use quadsim::time::SimTime;
 
@@ -39,7 +39,7 @@ pub fn node(
     let use_sim_time = quadsim::config::use_sim_time(&files, &ros.params).unwrap_or(false);
     let domain_id = quadsim::dds::node::domain_from_env()?;
     let identity = NodeIdentity {
-        namespace: absolute_namespace(ros.namespace.as_deref().unwrap_or(DEFAULT_NAMESPACE)),
+        namespace: absolute_namespace(ros.namespace.as_deref().unwrap_or(default_namespace(&cfg))),
         name: ros.node_name.unwrap_or_else(|| NODE_NAME.to_string()),
         domain_id,
     };

@@ -22,6 +22,7 @@ pub fn sim(
     let text = std::fs::read_to_string(scenario_path)
         .with_context(|| format!("cannot read scenario {}", scenario_path.display()))?;
     let scenario = Scenario::from_yaml(&text)?;
+    scenario.check_vehicles(&offline::vehicle_names(&config))?;
     let out =
         (!no_record).then(|| out.unwrap_or_else(|| default_recording(Path::new("recordings"))));
     let file = match &out {

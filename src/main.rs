@@ -61,7 +61,8 @@ fn run(cli: cli::Cli, ros_args: &[String]) -> Result<ExitCode> {
             output,
             size,
             csv,
-        } => cmd_logs::plot(&file, &output, &size, csv.as_ref()),
+            vehicle,
+        } => cmd_logs::plot(&file, &output, &size, csv.as_ref(), vehicle.as_deref()),
         Cmd::Resim { file } => cmd_logs::resim(&file),
         Cmd::Salvage { input, output } => {
             cmd_logs::salvage(&input, &output).map(|()| ExitCode::SUCCESS)

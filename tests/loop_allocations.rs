@@ -16,6 +16,7 @@ use std::sync::atomic::Ordering;
 
 use quadsim::config::{ClockMode, Config};
 use quadsim::dds::link::link;
+use quadsim::engine::VehicleCommand;
 use quadsim::record::{Extras, SessionLog};
 use quadsim::ros::msgs::Command;
 use quadsim::ros::topics::Topics;
@@ -56,7 +57,15 @@ fn steady_state(clock: ClockMode, record: bool) {
         };
         let w = BufWriter::new(File::create(&path).unwrap());
         let meta = BTreeMap::from([("mode".to_string(), "run".to_string())]);
-        SessionLog::start(w, &Topics::default(), &config.qos, extras, meta, "").unwrap()
+        SessionLog::start(
+            w,
+            std::slice::from_ref(&Topics::default()),
+            &config.qos,
+            extras,
+            meta,
+            "",
+        )
+        .unwrap()
     });
     let mut s = Session::new(&config, loop_end, log, 0, "/quadsim".into());
     // One tick as the node runs it: a command (made by "the DDS thread"), a bad one now and
@@ -73,9 +82,9 @@ fn steady_state(clock: ClockMode, record: bool) {
             s.handle_requests();
             s.step(Some(1000), true);
         };
-        dds_end.commands.push(c);
+        dds_end.commands.push(VehicleCommand { vehicle: 0, msg: c });
         if let Some(b) = bad {
-            dds_end.commands.push(b);
+            dds_end.commands.push(VehicleCommand { vehicle: 0, msg: b });
         }
         if count {
             assert_eq!(allocations(|| go(s)), 0, "tick {k} allocated");

@@ -164,3 +164,77 @@ fn bad_parameters_and_arguments_name_the_key() {
         text(&o)
     );
 }
+
+#[test]
+fn a_fleet_records_each_vehicle_under_its_name_in_one_node() {
+    let rec = tmp("fleet.mcap");
+    let o = quadsim()
+        .args(["run", "--duration", "0.5", "--record"])
+        .arg(&rec)
+        .args(["--ros-args", "-p", "clock:=fast", "-p", "fleet.count:=3"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("node /quadsim up"), "{}", text(&o));
+    let counts = message_counts(&rec);
+    let get = |t: &str| counts.iter().find(|(n, _)| n == t).map(|c| c.1);
+    for v in ["quad0", "quad1", "quad2"] {
+        for t in ["pose", "twist", "odom", "imu"] {
+            assert_eq!(get(&format!("/{v}/{t}")), Some(501), "/{v}/{t}: {counts:?}");
+        }
+        assert_eq!(get(&format!("/{v}/cmd")), Some(0), "{counts:?}");
+    }
+    // One node: one /clock, one /tf (a transform per vehicle), one /diagnostics.
+    assert_eq!(get("/clock"), Some(501));
+    assert!(
+        !counts.iter().any(|(t, _)| t.starts_with("/quad/")),
+        "{counts:?}"
+    );
+}
+
+#[test]
+fn bad_fleets_fail_before_dds_naming_the_key() {
+    for (params, want) in [
+        (
+            &["fleet.count:=0"][..],
+            "fleet.count: must be 1..=128 (got 0)",
+        ),
+        (
+            &["fleet.names:=[a, b, a]"][..],
+            "fleet.names[2]: duplicates names[0]",
+        ),
+        (
+            &["fleet.names:=[a, 9b]"][..],
+            "fleet.names[1]: must be a ROS name",
+        ),
+        (
+            &["fleet.count:=3", "fleet.names:=[a, b]"][..],
+            "fleet.count: must equal the number of fleet.names",
+        ),
+        (
+            &[
+                "fleet.count:=2",
+                "fleet.vehicles:={quad5: {airframe: {mass: 1.0}}}",
+            ][..],
+            "fleet.vehicles.quad5: no vehicle is named",
+        ),
+        (
+            &["fleet.count:=2", "fleet.spacing:=0.0"][..],
+            "fleet.spacing: must be > 0",
+        ),
+    ] {
+        let mut c = quadsim();
+        c.args(["run", "--no-record", "--ros-args"]);
+        for p in params {
+            c.args(["-p", p]);
+        }
+        let o = c.output().unwrap();
+        let t = text(&o);
+        assert!(!o.status.success(), "{params:?}: {t}");
+        assert!(t.contains(want), "{params:?}: {t}");
+        assert!(
+            !t.contains("up on domain"),
+            "DDS started before the check: {t}"
+        );
+    }
+}

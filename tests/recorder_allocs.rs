@@ -35,7 +35,7 @@ const EXTRAS: Extras = Extras {
 fn session() -> SessionLog<Cursor<Vec<u8>>> {
     SessionLog::start(
         Cursor::new(Vec::new()),
-        &Topics::default(),
+        std::slice::from_ref(&Topics::default()),
         &QosParams::default(),
         EXTRAS,
         BTreeMap::new(),
@@ -77,12 +77,12 @@ fn run<W: Write + Seek + Send>(
             let k = first_tick + b * TICKS_PER_BATCH + i;
             let t = Stamp::from_nanos(k * 1_000_000);
             for (topic, bytes) in msgs {
-                log.push_cdr(*topic, t, bytes);
+                log.push_cdr(*topic, 0, t, bytes);
             }
-            log.push_cdr(Topic::Clock, t, &msgs[0].1[..12]);
-            log.push_cdr(Topic::Diagnostics, t, &msgs[0].1); // not recorded: ignored
+            log.push_cdr(Topic::Clock, 0, t, &msgs[0].1[..12]);
+            log.push_cdr(Topic::Diagnostics, 0, t, &msgs[0].1); // not recorded: ignored
             if k.is_multiple_of(10) {
-                log.command(t, &cmd); // the typed path serializes into a kept scratch buffer
+                log.command(0, t, &cmd); // the typed path serializes into a kept scratch buffer
             }
         }
         if now {
@@ -166,7 +166,7 @@ fn waiting_for_a_writer_that_fell_behind_allocates_nothing() {
     let mut log = SessionLog::start_with_options(
         w,
         options,
-        &Topics::default(),
+        std::slice::from_ref(&Topics::default()),
         &QosParams::default(),
         EXTRAS,
         BTreeMap::new(),

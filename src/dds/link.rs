@@ -13,8 +13,8 @@ use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::{Arc, Mutex, PoisonError};
 
 use crate::config::ParamValue;
+use crate::engine::VehicleCommand;
 use crate::ros::encoded::Encoded;
-use crate::ros::msgs::Command;
 use crate::ros::sim_interfaces::{SimRequest, SimResponse};
 
 /// One tick's messages for the DDS thread, encoded once on the loop thread (the recorder wrote
@@ -34,8 +34,9 @@ pub struct TickFrame {
 /// A request from a service client, answered through [`Reply`] with the same `token`.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Request {
-    /// `~/reset`: back to the initial state.
-    Reset { token: u64 },
+    /// `~/reset` (`vehicle` None: every vehicle) or a fleet vehicle's `/<name>/reset`: back to
+    /// the initial state.
+    Reset { token: u64, vehicle: Option<usize> },
     /// `~/step` (when paused, as lockstep starts): advance `ticks` ticks.
     Step { token: u64, ticks: u32 },
     /// Parameter changes already accepted (and answered) by the parameter services: applied
@@ -153,7 +154,7 @@ pub type Spare = DropOldest<Box<TickFrame>>;
 pub struct LoopEnd {
     pub outgoing: Arc<DropOldest<Box<TickFrame>>>,
     pub spare: Arc<Spare>,
-    pub commands: Arc<DropOldest<Command>>,
+    pub commands: Arc<DropOldest<VehicleCommand>>,
     pub requests: Receiver<Request>,
     pub replies: Sender<Reply>,
     /// Woken after each tick's messages are queued.
@@ -168,7 +169,7 @@ pub struct DdsEnd {
     pub outgoing: Arc<DropOldest<Box<TickFrame>>>,
     /// Where each published [`TickFrame`] box goes back (drop it if this is full).
     pub spare: Arc<Spare>,
-    pub commands: Arc<DropOldest<Command>>,
+    pub commands: Arc<DropOldest<VehicleCommand>>,
     pub requests: Sender<Request>,
     pub replies: Receiver<Reply>,
     /// Counts the commands that failed to decode, for the loop's [`LoopEnd::undecodable`].

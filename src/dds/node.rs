@@ -22,6 +22,7 @@ use crate::config::{ClockMode, Config, ParamValue, QosParams};
 use crate::dds::link::{DdsEnd, Reply, Request};
 use crate::dds::raw::RawCdr;
 use crate::dds::service::{DualServer, ReplyTo};
+use crate::engine::VehicleCommand;
 use crate::os;
 use crate::ros::msgs::{from_cdr, to_cdr, Command, StepRequest, StepResponse, TriggerResponse};
 use crate::ros::params::{ParamService, ParamStore};
@@ -88,6 +89,8 @@ pub enum NodeError {
     ThreadDied,
     #[error("ROS_DOMAIN_ID must be 0..=232 (got {0:?})")]
     DomainId(String),
+    #[error("DDS: a node needs at least one vehicle")]
+    NoVehicle,
 }
 
 /// The ros2-client (or mio) error behind a [`NodeError::Dds`].
@@ -252,17 +255,24 @@ fn setup_realtime(rt: DdsRealtime) -> Vec<String> {
     notes
 }
 
-/// The state, /tf, /clock and /diagnostics writers publish the CDR the loop encoded (the bytes
-/// the recorder wrote).
-struct Entities {
+/// One vehicle's writers, its `cmd` subscription and, in a named fleet, its `/<name>/reset`.
+struct VehicleEntities {
     pose: Publisher<RawCdr>,
     twist: Publisher<RawCdr>,
     odom: Publisher<RawCdr>,
     imu: Publisher<RawCdr>,
+    cmd: Subscription<WireCommand>,
+    reset: Option<DualServer>,
+}
+
+/// The state, /tf, /clock and /diagnostics writers publish the CDR the loop encoded (the bytes
+/// the recorder wrote).
+struct Entities {
+    /// One per vehicle, in the engine's order.
+    vehicles: Vec<VehicleEntities>,
     tf: Publisher<RawCdr>,
     clock: Publisher<RawCdr>,
     diagnostics: Publisher<RawCdr>,
-    cmd: Subscription<WireCommand>,
     reset: DualServer,
     step: DualServer,
     /// The parameter services, and `/parameter_events`.
@@ -274,7 +284,10 @@ struct Entities {
 
 /// What the node's topics and services are, and how its writers behave.
 pub struct Endpoints {
-    pub topics: Topics,
+    /// Each vehicle's (the global topics are the first's).
+    pub topics: Vec<Topics>,
+    /// Each vehicle has its own `/<name>/reset` (a named fleet).
+    pub vehicle_resets: bool,
     pub qos: QosParams,
     pub flow: WriterFlow,
     /// The config in effect: what the parameter services start from.
@@ -290,9 +303,14 @@ fn create(
     endpoints: &Endpoints,
 ) -> Result<Entities, NodeError> {
     let Endpoints {
-        topics, qos, flow, ..
+        topics: fleet,
+        qos,
+        flow,
+        vehicle_resets,
+        ..
     } = endpoints;
     let flow = *flow;
+    let topics = fleet.first().ok_or(NodeError::NoVehicle)?;
     let dp = ctx.domain_participant();
     // Each topic carries its Jazzy type hash in USER_DATA, as Jazzy's rmw announces it
     // (vendor/rustdds patch 4): every endpoint created on it inherits it.
@@ -306,24 +324,34 @@ fn create(
         }};
     }
     let fq = id.fully_qualified();
-    let server = |base: &str, ty: &SrvType| {
-        let name = format!("{fq}/{base}");
+    let named_server = |name: String, ty: &SrvType| {
         DualServer::new(&dp, &name, ty).map_err(|e| NodeError::Dds {
             what: name.clone(),
             source: e.into(),
         })
     };
-    let cmd = {
-        let p = profile(&qos.cmd, flow);
-        let t = topic(&topics.cmd, &schema::COMMAND, &p)?;
-        node.create_subscription(&t, Some(p))
-            .map_err(dds(&topics.cmd))?
-    };
+    let server = |base: &str, ty: &SrvType| named_server(format!("{fq}/{base}"), ty);
+    let mut vehicles = Vec::with_capacity(fleet.len());
+    for t in fleet {
+        let cmd = {
+            let p = profile(&qos.cmd, flow);
+            let topic = topic(&t.cmd, &schema::COMMAND, &p)?;
+            node.create_subscription(&topic, Some(p))
+                .map_err(dds(&t.cmd))?
+        };
+        vehicles.push(VehicleEntities {
+            pose: publisher!(&t.pose, schema::POSE_STAMPED, &qos.pose),
+            twist: publisher!(&t.twist, schema::TWIST_STAMPED, &qos.twist),
+            odom: publisher!(&t.odom, schema::ODOMETRY, &qos.odom),
+            imu: publisher!(&t.imu, schema::IMU, &qos.imu),
+            cmd,
+            reset: vehicle_resets
+                .then(|| named_server(t.reset.clone(), &schema::TRIGGER))
+                .transpose()?,
+        });
+    }
     Ok(Entities {
-        pose: publisher!(&topics.pose, schema::POSE_STAMPED, &qos.pose),
-        twist: publisher!(&topics.twist, schema::TWIST_STAMPED, &qos.twist),
-        odom: publisher!(&topics.odom, schema::ODOMETRY, &qos.odom),
-        imu: publisher!(&topics.imu, schema::IMU, &qos.imu),
+        vehicles,
         tf: publisher!(&topics.tf, schema::TF_MESSAGE, &qos.tf),
         clock: publisher!(&topics.clock, schema::CLOCK, &qos.clock),
         diagnostics: publisher!(
@@ -336,7 +364,6 @@ fn create(
             schema::PARAMETER_EVENT,
             &Qos::PARAMETER_EVENTS
         ),
-        cmd,
         reset: server("reset", &schema::TRIGGER)?,
         step: server("step", &schema::STEP)?,
         params: ParamService::ALL
@@ -421,11 +448,11 @@ impl DdsThread {
 }
 
 const WAKE: mio::Token = mio::Token(0);
-const CMD: mio::Token = mio::Token(1);
-const RESET: mio::Token = mio::Token(2);
-const STEP: mio::Token = mio::Token(3);
-/// The parameter services' tokens follow, one each, then the Simulation Interfaces'.
-const PARAMS: usize = 4;
+const RESET: mio::Token = mio::Token(1);
+const STEP: mio::Token = mio::Token(2);
+/// The parameter services' tokens follow, one each, then the Simulation Interfaces', then two
+/// per vehicle (its `cmd`, its reset).
+const PARAMS: usize = 3;
 
 /// The token of parameter service `i`.
 fn param_token(i: usize) -> mio::Token {
@@ -435,6 +462,12 @@ fn param_token(i: usize) -> mio::Token {
 /// The token of Simulation Interfaces service `i`, after `params` parameter services.
 fn sim_token(params: usize, i: usize) -> mio::Token {
     mio::Token(PARAMS + params + i)
+}
+
+/// The tokens of vehicle `v`'s `cmd` subscription and reset service.
+fn vehicle_tokens(e: &Entities, v: usize) -> (mio::Token, mio::Token) {
+    let base = PARAMS + e.params.len() + e.sim.len() + 2 * v;
+    (mio::Token(base), mio::Token(base + 1))
 }
 
 /// A token's bit in the DDS thread's readiness mask (tokens past 63 share the last bit).
@@ -473,9 +506,19 @@ pub fn spawn(
                 let poll = mio::Poll::new().map_err(dds("poll"))?;
                 let waker = Arc::new(mio::Waker::new(poll.registry(), WAKE).map_err(dds("waker"))?);
                 let r = poll.registry();
-                r.register(&mut e.cmd, CMD, mio::Interest::READABLE)
+                r.register(&mut e.reset.requests, RESET, mio::Interest::READABLE)
                     .and_then(|()| {
-                        r.register(&mut e.reset.requests, RESET, mio::Interest::READABLE)
+                        (0..e.vehicles.len()).try_for_each(|v| {
+                            let (cmd, reset) = vehicle_tokens(&e, v);
+                            let ve = &mut e.vehicles[v];
+                            r.register(&mut ve.cmd, cmd, mio::Interest::READABLE)?;
+                            match &mut ve.reset {
+                                Some(s) => {
+                                    r.register(&mut s.requests, reset, mio::Interest::READABLE)
+                                }
+                                None => Ok(()),
+                            }
+                        })
                     })
                     .and_then(|()| r.register(&mut e.step.requests, STEP, mio::Interest::READABLE))
                     .and_then(|()| {
@@ -544,7 +587,8 @@ fn teardown(e: Entities, node: ros2_client::Node, ctx: Context) {
 }
 
 enum Pending {
-    Reset(ReplyTo),
+    /// `~/reset` (None) or vehicle `v`'s `/<name>/reset`.
+    Reset(Option<usize>, ReplyTo),
     Step(ReplyTo),
     /// The index of the service in `Entities::sim`.
     Sim(usize, ReplyTo),
@@ -595,11 +639,11 @@ fn serve(
                 }
                 // `publish()` takes its message: the copies of the bytes are made here, and
                 // the box goes back to the loop to be refilled.
-                for s in &b.cdr.states {
-                    raw(&e.pose, &s.pose, &mut r);
-                    raw(&e.twist, &s.twist, &mut r);
-                    raw(&e.odom, &s.odom, &mut r);
-                    raw(&e.imu, &s.imu, &mut r);
+                for (s, v) in b.cdr.states.iter().zip(&e.vehicles) {
+                    raw(&v.pose, &s.pose, &mut r);
+                    raw(&v.twist, &s.twist, &mut r);
+                    raw(&v.odom, &s.odom, &mut r);
+                    raw(&v.imu, &s.imu, &mut r);
                 }
                 if let Some(tf) = &b.cdr.tf {
                     raw(&e.tf, tf, &mut r);
@@ -632,16 +676,20 @@ fn serve(
             }
         };
         let (mut received, mut undecodable) = (0, 0);
-        if due(CMD) {
+        for (v, ve) in e.vehicles.iter().enumerate() {
+            let (token, _) = vehicle_tokens(e, v);
+            if !due(token) {
+                continue;
+            }
             let bounded = drain(
-                || e.cmd.take(),
-                |(WireCommand(cmd), _info)| {
+                || ve.cmd.take(),
+                |(WireCommand(msg), _info)| {
                     received += 1;
-                    link.commands.push(cmd);
+                    link.commands.push(VehicleCommand { vehicle: v, msg });
                 },
                 |_| undecodable += 1,
             );
-            more(CMD, bounded);
+            more(token, bounded);
         }
         r.commands_received += received;
         r.command_errors += undecodable;
@@ -657,18 +705,29 @@ fn serve(
             }
         };
         let mut reset_errors = Vec::new();
-        if due(RESET) {
+        let vehicle_resets = e.vehicles.iter().enumerate().filter_map(|(v, ve)| {
+            let server = ve.reset.as_ref()?;
+            Some((Some(v), server, vehicle_tokens(e, v).1))
+        });
+        for (vehicle, server, token) in [(None, &e.reset, RESET)].into_iter().chain(vehicle_resets)
+        {
+            if !due(token) {
+                continue;
+            }
             let bounded = drain(
-                || e.reset.receive().map_err(|e| e.to_string()),
+                || server.receive().map_err(|e| e.to_string()),
                 |req| {
                     next_token += 1;
                     r.requests += 1;
-                    pending.insert(next_token, Pending::Reset(req.reply_to));
-                    let _ = link.requests.send(Request::Reset { token: next_token });
+                    pending.insert(next_token, Pending::Reset(vehicle, req.reply_to));
+                    let _ = link.requests.send(Request::Reset {
+                        token: next_token,
+                        vehicle,
+                    });
                 },
                 |err| reset_errors.push(err),
             );
-            more(RESET, bounded);
+            more(token, bounded);
         }
         for err in reset_errors {
             request_error("reset", err, &mut r);
@@ -782,13 +841,16 @@ fn serve(
             let mut cdr = Vec::new();
             let token = reply.token();
             let sent = match (reply, pending.remove(&token)) {
-                (Reply::Reset { .. }, Some(Pending::Reset(to))) => {
+                (Reply::Reset { .. }, Some(Pending::Reset(vehicle, to))) => {
                     let m = TriggerResponse {
                         success: true,
                         message: "reset to the initial state".into(),
                     };
                     to_cdr(&m, &mut cdr);
-                    e.reset
+                    let server = vehicle
+                        .and_then(|v| e.vehicles.get(v)?.reset.as_ref())
+                        .unwrap_or(&e.reset);
+                    server
                         .reply(to, &cdr)
                         .map_err(|err| ("reset", err.to_string()))
                 }

@@ -9,7 +9,6 @@ use std::io::Read;
 
 use super::canvas::{Canvas, Rgb, BLACK, GRID, SERIES};
 use crate::ros::msgs::{from_cdr, Odometry, PoseStamped, TwistStamped};
-use crate::ros::topics::Topics;
 
 #[derive(Debug, thiserror::Error)]
 pub enum PlotError {
@@ -48,15 +47,26 @@ pub fn euler(q: [f64; 4]) -> [f64; 3] {
     ]
 }
 
-/// The plotted columns at every stamp that has a pose, a twist and an odometry message.
-pub fn rows(bytes: &[u8], topics: &Topics) -> Result<Vec<Row>, PlotError> {
-    rows_from(bytes, bytes.len() as u64, topics)
+/// The plotted columns at every stamp that has a pose, a twist and an odometry message, of
+/// `vehicle` (its name in a fleet: `/<ns>/<vehicle>/pose`) or of the recording's first vehicle.
+pub fn rows(bytes: &[u8], vehicle: Option<&str>) -> Result<Vec<Row>, PlotError> {
+    rows_from(bytes, bytes.len() as u64, vehicle)
+}
+
+/// The namespace of a vehicle's pose topic `topic` (`/quad3` of `/quad3/pose`), if it is one
+/// and of `vehicle` (any, when `None`).
+fn vehicle_prefix<'a>(topic: &'a str, vehicle: Option<&str>) -> Option<&'a str> {
+    let ns = topic.strip_suffix("/pose")?;
+    let name = ns.rsplit('/').next()?;
+    vehicle.is_none_or(|v| v == name).then_some(ns)
 }
 
 /// [`rows`] of the recording streamed from `file` (`len` bytes long): the records pass one
 /// chunk at a time; what is kept is the three topics' plotted fields.
-pub fn rows_from<R: Read>(file: R, len: u64, topics: &Topics) -> Result<Vec<Row>, PlotError> {
+pub fn rows_from<R: Read>(file: R, len: u64, vehicle: Option<&str>) -> Result<Vec<Row>, PlotError> {
     let mut ch: BTreeMap<u16, u8> = BTreeMap::new();
+    // The plotted vehicle's namespace, from the first of its pose channels.
+    let mut prefix: Option<String> = None;
     let mut poses = BTreeMap::new();
     let mut twists = BTreeMap::new();
     let mut odoms = BTreeMap::new();
@@ -64,9 +74,13 @@ pub fn rows_from<R: Read>(file: R, len: u64, topics: &Topics) -> Result<Vec<Row>
         match r {
             Err(e) if i == 0 => return Err(PlotError::NotMcap(e.to_string())),
             Ok(Record::Channel(c)) => {
-                let k = [&topics.pose, &topics.twist, &topics.odom]
+                if prefix.is_none() {
+                    prefix = vehicle_prefix(&c.topic, vehicle).map(str::to_string);
+                }
+                let Some(ns) = &prefix else { continue };
+                let k = ["pose", "twist", "odom"]
                     .iter()
-                    .position(|t| **t == c.topic);
+                    .position(|t| c.topic.strip_prefix(ns.as_str()) == Some(&format!("/{t}")));
                 if let Some(k) = k {
                     ch.insert(c.id, k as u8);
                 }
@@ -93,10 +107,13 @@ pub fn rows_from<R: Read>(file: R, len: u64, topics: &Topics) -> Result<Vec<Row>
             Ok(_) => {}
         }
     }
-    let t0 = *poses
-        .keys()
-        .next()
-        .ok_or_else(|| PlotError::Empty(topics.pose.clone()))?;
+    let t0 = *poses.keys().next().ok_or_else(|| {
+        PlotError::Empty(match (&prefix, vehicle) {
+            (Some(ns), _) => format!("{ns}/pose"),
+            (None, Some(v)) => format!("pose of a vehicle named {v:?}"),
+            (None, None) => "pose".into(),
+        })
+    })?;
     let out: Vec<Row> = poses
         .iter()
         .filter_map(|(t, pose)| {

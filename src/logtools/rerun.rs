@@ -15,7 +15,7 @@ use crate::runtime::sink::{Collected, Collector, Sink};
 
 pub struct Rerun {
     /// What the engine starts from, until its first message is asked for.
-    start: Option<(EngineSpec, VehicleSpec)>,
+    start: Option<(EngineSpec, Vec<VehicleSpec>)>,
     engine: Option<Engine>,
     /// Commands of tick 0 are in force at tick 0 (offline runs) rather than taken by its step
     /// (the node).
@@ -24,11 +24,12 @@ pub struct Rerun {
     need_mode: bool,
     /// The last tick to run to.
     last_tick: u64,
-    resets: BTreeSet<u64>,
+    /// (tick, vehicle) of the recorded resets.
+    resets: BTreeSet<(u64, usize)>,
     /// Recorded teleports not yet due, in order.
     teleports: VecDeque<EntityStateSet>,
-    /// Recorded commands not yet due: (tick, command).
-    pending: VecDeque<(u64, msgs::Command)>,
+    /// Recorded commands not yet due: (tick, command for its vehicle).
+    pending: VecDeque<(u64, VehicleCommand)>,
     /// Recorded parameter changes not yet due: (tick, changes).
     parameters: VecDeque<(u64, Vec<(String, ParamValue)>)>,
     inputs: Inputs,
@@ -43,14 +44,14 @@ pub struct Rerun {
 impl Rerun {
     pub fn new(
         spec: EngineSpec,
-        vehicle: VehicleSpec,
-        resets: BTreeSet<u64>,
+        vehicles: Vec<VehicleSpec>,
+        resets: BTreeSet<(u64, usize)>,
         last_tick: u64,
         at_start: bool,
         need_mode: bool,
     ) -> Self {
         Rerun {
-            start: Some((spec, vehicle)),
+            start: Some((spec, vehicles)),
             engine: None,
             at_start,
             need_mode,
@@ -73,10 +74,12 @@ impl Rerun {
         self.teleports = sets.into();
     }
 
-    /// A recorded command, taken at `tick` (one that does not decode is left out).
-    pub fn command(&mut self, tick: u64, data: &[u8]) {
-        if let Ok(c) = from_cdr::<msgs::Command>(data) {
-            self.pending.push_back((tick, c));
+    /// A recorded command for `vehicle`, taken at `tick` (one that does not decode is left
+    /// out).
+    pub fn command(&mut self, tick: u64, vehicle: usize, data: &[u8]) {
+        if let Ok(msg) = from_cdr::<msgs::Command>(data) {
+            self.pending
+                .push_back((tick, VehicleCommand { vehicle, msg }));
         }
     }
 
@@ -111,12 +114,10 @@ impl Rerun {
             let Some((_, c)) = self.pending.pop_front() else {
                 break;
             };
-            if !self.need_mode || Mode::from_wire(c.mode).is_some() {
+            if !self.need_mode || Mode::from_wire(c.msg.mode).is_some() {
                 self.applied += 1;
             }
-            self.inputs
-                .commands
-                .push(VehicleCommand { vehicle: 0, msg: c });
+            self.inputs.commands.push(c);
         }
     }
 
@@ -125,13 +126,13 @@ impl Rerun {
         self.inputs.clear();
         let engine = match self.engine.take() {
             None => {
-                let Some((spec, vehicle)) = self.start.take() else {
+                let Some((spec, vehicles)) = self.start.take() else {
                     return false;
                 };
                 if self.at_start {
                     self.due(0);
                 }
-                Engine::new(spec, &[vehicle], &self.inputs)
+                Engine::new(spec, &vehicles, &self.inputs)
             }
             Some(mut e) => {
                 let k = e.tick_index();
@@ -143,8 +144,8 @@ impl Rerun {
                     self.due(k);
                 }
                 // A boundary's resets, then its teleports, as the session applied them.
-                if self.resets.contains(&k) {
-                    e.reset_now(0);
+                for &(_, v) in self.resets.range((k, 0)..=(k, usize::MAX)) {
+                    e.reset_now(v);
                 }
                 while let Some(t) = self.teleports.front().filter(|t| t.tick <= k) {
                     e.set_body(t.vehicle, t.body);

@@ -20,10 +20,10 @@ use mcap::records::{Metadata, Record};
 use super::rerun::Rerun;
 use crate::command::Mode;
 use crate::config::Config;
-use crate::engine::{parse_entity_states, EngineSpec, VehicleSpec};
+use crate::engine::{parse_entity_states, parse_resets, EngineSpec, VehicleSpec};
 use crate::record::{RecordError, Recording};
 use crate::ros::msgs::{self, from_cdr, to_cdr, Imu, Odometry, PoseStamped, TwistStamped};
-use crate::ros::topics::{Topic, Topics};
+use crate::ros::topics::{default_namespace, find, fleet_topics, Topic, Topics};
 use crate::runtime::offline;
 use crate::runtime::sink::Collected;
 use crate::scenario::Scenario;
@@ -188,7 +188,8 @@ fn first_difference(
 /// The positional comparison of the recorded state stream with the re-run's, one pair at a
 /// time, up to the first difference.
 struct Comparison<'a> {
-    topics: &'a Topics,
+    /// Each vehicle's.
+    topics: &'a [Topics],
     compared: u64,
     divergence: Option<Divergence>,
 }
@@ -199,10 +200,15 @@ impl Comparison<'_> {
         if self.divergence.is_some() {
             return;
         }
+        let name = |m: &Collected| {
+            self.topics
+                .get(m.1)
+                .map_or_else(|| format!("vehicle {}", m.1), |t| t.name(m.0).to_string())
+        };
         let Some(b) = b else {
             self.divergence = Some(Divergence {
-                tick: tick_of(a.1),
-                topic: self.topics.name(a.0).to_string(),
+                tick: tick_of(a.2),
+                topic: name(a),
                 field: "(message)".into(),
                 recorded: "present".into(),
                 resimulated: "missing".into(),
@@ -213,10 +219,14 @@ impl Comparison<'_> {
             self.compared += 1;
             return;
         }
-        let (field, ra, rb) = first_difference(&fields(a.0, &a.2), &fields(b.0, &b.2), &a.2, &b.2);
+        let (field, ra, rb) = if (a.0, a.1) != (b.0, b.1) {
+            ("(topic)".into(), name(a), name(b))
+        } else {
+            first_difference(&fields(a.0, &a.3), &fields(b.0, &b.3), &a.3, &b.3)
+        };
         self.divergence = Some(Divergence {
-            tick: tick_of(a.1.min(b.1)),
-            topic: self.topics.name(a.0).to_string(),
+            tick: tick_of(a.2.min(b.2)),
+            topic: name(a),
             field,
             recorded: ra,
             resimulated: rb,
@@ -268,19 +278,26 @@ fn compare_commands(
     })
 }
 
-/// The commands `quadsim sim` records of `scenario` in ticks `0 .. max(total, 1)`: (log time,
-/// CDR), each at the tick it takes effect.
-fn scenario_commands(scenario: &Scenario, period: u64, total: u64) -> Vec<(u64, Vec<u8>)> {
-    scenario
-        .commands
-        .iter()
-        .filter(|tc| tc.t.ceil_tick(period) < total.max(1))
-        .map(|tc| {
+/// The commands `quadsim sim` records of `scenario` in ticks `0 .. max(total, 1)` for each
+/// vehicle of `names`: (log time, CDR), each at the tick it takes effect.
+fn scenario_commands(
+    scenario: &Scenario,
+    names: &[String],
+    period: u64,
+    total: u64,
+) -> Vec<Vec<(u64, Vec<u8>)>> {
+    let mut out = vec![Vec::new(); names.len()];
+    for tc in &scenario.commands {
+        if tc.t.ceil_tick(period) >= total.max(1) {
+            continue;
+        }
+        for c in offline::vehicle_commands(tc, names) {
             let mut cdr = Vec::new();
-            to_cdr(&offline::command_msg(tc.t, &tc.command), &mut cdr);
-            (tc.t.ceil_tick(period) * period, cdr)
-        })
-        .collect()
+            to_cdr(&c.msg, &mut cdr);
+            out[c.vehicle].push((tc.t.ceil_tick(period) * period, cdr));
+        }
+    }
+    out
 }
 
 fn last<'a>(metadata: &'a [Metadata], name: &str) -> Option<&'a BTreeMap<String, String>> {
@@ -321,14 +338,14 @@ pub fn resim_from<R: Read + Seek>(file: R) -> Result<ResimReport, ResimError> {
     };
     let empty = BTreeMap::new();
     let stats = last(&metadata, "quadsim.stats").unwrap_or(&empty);
+    let config = Config::from_yaml(meta(quadsim, "config")?)
+        .map_err(|e| ResimError::Config(e.to_string()))?;
     // Topic names: from the node name in the metadata (`/<ns>/<name>`), else the default.
     let ns = quadsim
         .get("node")
         .and_then(|n| n.rsplit_once('/').map(|(ns, _)| ns.to_string()))
-        .unwrap_or_else(|| crate::ros::topics::DEFAULT_NAMESPACE.to_string());
-    let topics = Topics::new(&ns);
-    let config = Config::from_yaml(meta(quadsim, "config")?)
-        .map_err(|e| ResimError::Config(e.to_string()))?;
+        .unwrap_or_else(|| default_namespace(&config).to_string());
+    let topics = fleet_topics(&ns, &config);
     let period = config.period_ns();
     let mode = meta(quadsim, "mode")?.to_string();
     let offset: u64 = match quadsim.get("stamp_offset_ns") {
@@ -346,23 +363,22 @@ pub fn resim_from<R: Read + Seek>(file: R) -> Result<ResimReport, ResimError> {
         let scenario = Scenario::from_yaml(text).map_err(|e| ResimError::Config(e.to_string()))?;
         // The inputs are the recorded commands, not the scenario's; the initial state is the
         // scenario's (offline runs start there).
-        let (spec, vehicle) = offline::engine_spec(&config, &scenario);
+        let (spec, vehicles) = offline::engine_spec(&config, &scenario);
         let ticks = scenario.duration.ceil_tick(period);
-        let r = Rerun::new(spec, vehicle, BTreeSet::new(), ticks, true, true);
+        let r = Rerun::new(spec, vehicles, BTreeSet::new(), ticks, true, true);
         (r, Some(scenario))
     } else {
-        let resets: BTreeSet<u64> = match stats.get("reset_ticks").map(String::as_str) {
-            None | Some("") => BTreeSet::new(),
-            Some(s) => s
-                .split(',')
-                .map(|t| t.parse())
-                .collect::<Result<_, _>>()
+        let resets: BTreeSet<(u64, usize)> = match stats.get("reset_ticks") {
+            None => BTreeSet::new(),
+            Some(s) => parse_resets(s)
                 .map_err(|_| {
                     ResimError::NotQuadsim(format!(
-                        "metadata `quadsim.stats` has reset_ticks = {s:?}, not ticks separated \
-                         by commas"
+                        "metadata `quadsim.stats` has reset_ticks = {s:?}, not ticks (or \
+                         tick:vehicle) separated by commas"
                     ))
-                })?,
+                })?
+                .into_iter()
+                .collect(),
         };
         let teleports = match stats.get("entity_states") {
             None => Vec::new(),
@@ -374,47 +390,48 @@ pub fn resim_from<R: Read + Seek>(file: R) -> Result<ResimReport, ResimError> {
             })?,
         };
         let spec = EngineSpec::node(&config, offset, "");
-        let vehicle = VehicleSpec::single(&config);
-        let mut rerun = Rerun::new(spec, vehicle, resets, u64::MAX, false, false);
+        let vehicles = VehicleSpec::fleet(&config);
+        let mut rerun = Rerun::new(spec, vehicles, resets, u64::MAX, false, false);
         rerun.teleports(teleports);
         (rerun, None)
     };
 
-    let mut channels: BTreeMap<u16, Topic> = BTreeMap::new();
+    let mut channels: BTreeMap<u16, (usize, Topic)> = BTreeMap::new();
     let mut cmp = Comparison {
         topics: &topics,
         compared: 0,
         divergence: None,
     };
     // (log_time, data) of a `sim` recording's commands; (count, largest tick) of state messages.
-    let (mut sim_commands, mut states, mut last_tick) = (Vec::new(), 0u64, 0u64);
+    let mut sim_commands = vec![Vec::new(); topics.len()];
+    let (mut states, mut last_tick) = (0u64, 0u64);
     let records = rec
         .records()
         .map_err(|e| ResimError::NotQuadsim(format!("not a readable MCAP: {e}")))?;
     for r in records {
         match r {
             Ok(Record::Channel(c)) => {
-                let t = topics.topic(&c.topic);
+                let t = find(&topics, &c.topic);
                 let input = |t: &Topic| matches!(t, Topic::Cmd | Topic::ParameterEvents);
-                if let Some(t) = t.filter(|t| input(t) || Topic::STATE.contains(t)) {
+                if let Some(t) = t.filter(|(_, t)| input(t) || Topic::STATE.contains(t)) {
                     channels.insert(c.id, t);
                 }
             }
             Ok(Record::Message { header, data }) => match channels.get(&header.channel_id) {
-                Some(Topic::Cmd) => {
-                    rerun.command(tick_of(header.log_time), &data);
+                Some(&(v, Topic::Cmd)) => {
+                    rerun.command(tick_of(header.log_time), v, &data);
                     if sim {
-                        sim_commands.push((header.log_time, data.into_owned()));
+                        sim_commands[v].push((header.log_time, data.into_owned()));
                     }
                 }
-                Some(Topic::ParameterEvents) => {
+                Some((_, Topic::ParameterEvents)) => {
                     rerun.parameter_event(tick_of(header.log_time), &data);
                 }
-                Some(&t) => {
+                Some(&(v, t)) => {
                     states += 1;
                     last_tick = last_tick.max(tick_of(header.log_time));
                     if cmp.divergence.is_none() {
-                        let a = (t, header.log_time, data.into_owned());
+                        let a = (t, v, header.log_time, data.into_owned());
                         let b = rerun.next_message();
                         cmp.check(&a, b.as_ref(), tick_of);
                     }
@@ -427,21 +444,31 @@ pub fn resim_from<R: Read + Seek>(file: R) -> Result<ResimReport, ResimError> {
             Ok(_) => {}
         }
     }
-    let (mut command_divergence, mut applied) = (None, rerun.applied);
+    let mut command_divergence: Option<CommandDivergence> = None;
+    let mut applied = rerun.applied;
     if let Some(scenario) = scenario {
         // The offline runner applies (and logs) commands in ticks 0 .. max(ticks, 1): later
         // ones, in a recording cut short, could change nothing.
-        let end_tick = last_tick.min(states.div_ceil(4));
+        let end_tick = last_tick.min(states.div_ceil(4 * topics.len() as u64));
         let ticks = (scenario.duration.min(SimTime::from_tick(end_tick, period))).ceil_tick(period);
-        sim_commands.retain(|c| tick_of(c.0) < ticks.max(1));
-        let expected = scenario_commands(&scenario, period, ticks);
-        command_divergence = compare_commands(&sim_commands, &expected, &topics.cmd, tick_of);
-        applied = sim_commands
-            .iter()
-            .filter(|(_, d)| {
-                from_cdr::<msgs::Command>(d).is_ok_and(|c| Mode::from_wire(c.mode).is_some())
-            })
-            .count() as u64;
+        let names = offline::vehicle_names(&config);
+        let expected = scenario_commands(&scenario, &names, period, ticks);
+        applied = 0;
+        for ((recorded, expected), t) in sim_commands.iter_mut().zip(&expected).zip(&topics) {
+            recorded.retain(|c| tick_of(c.0) < ticks.max(1));
+            let d = compare_commands(recorded, expected, &t.cmd, tick_of);
+            // The earliest divergence of any vehicle.
+            command_divergence = match (command_divergence, d) {
+                (Some(a), Some(b)) if b.tick < a.tick => Some(b),
+                (a, b) => a.or(b),
+            };
+            applied += recorded
+                .iter()
+                .filter(|(_, d)| {
+                    from_cdr::<msgs::Command>(d).is_ok_and(|c| Mode::from_wire(c.mode).is_some())
+                })
+                .count() as u64;
+        }
     }
     Ok(ResimReport {
         mode,
@@ -575,21 +602,21 @@ mod tests {
                 let t = topics.topic(&channels[&m.header.channel_id].topic)?;
                 Topic::STATE
                     .contains(&t)
-                    .then_some((t, m.header.log_time, m.data))
+                    .then_some((t, 0, m.header.log_time, m.data))
             })
             .collect();
         // One pose changed at tick 1234, by one part in 10¹².
         let mut altered = original.clone();
         let at = altered
             .iter()
-            .position(|s| s.0 == Topic::Pose && s.1 == 1_234_000_000)
+            .position(|s| s.0 == Topic::Pose && s.2 == 1_234_000_000)
             .unwrap();
-        let mut pose: PoseStamped = from_cdr(&altered[at].2).unwrap();
+        let mut pose: PoseStamped = from_cdr(&altered[at].3).unwrap();
         let was = pose.pose.position.z;
         pose.pose.position.z *= 1.0 + 1e-12;
-        altered[at].2 = cdr(&pose);
+        altered[at].3 = cdr(&pose);
         let mut cmp = Comparison {
-            topics: &topics,
+            topics: std::slice::from_ref(&topics),
             compared: 0,
             divergence: None,
         };

@@ -28,12 +28,12 @@ pub struct Extras {
     pub parameter_events: bool,
 }
 
+/// One vehicle's channels: pose, twist, odom, imu, cmd.
+type VehicleChannels = [ChannelId; 5];
+
 struct Channels {
-    pose: ChannelId,
-    twist: ChannelId,
-    odom: ChannelId,
-    imu: ChannelId,
-    cmd: ChannelId,
+    /// One per vehicle.
+    vehicles: Vec<VehicleChannels>,
     tf: Option<ChannelId>,
     clock: Option<ChannelId>,
     diagnostics: Option<ChannelId>,
@@ -41,14 +41,16 @@ struct Channels {
 }
 
 impl Channels {
-    /// The channel of `topic`; `None` for an optional topic this session does not record.
-    fn of(&self, topic: Topic) -> Option<ChannelId> {
+    /// The channel of `topic` (of `vehicle`, for a vehicle's topics); `None` for an optional
+    /// topic this session does not record, or a vehicle it does not have.
+    fn of(&self, topic: Topic, vehicle: usize) -> Option<ChannelId> {
+        let v = |i: usize| self.vehicles.get(vehicle).map(|c| c[i]);
         match topic {
-            Topic::Pose => Some(self.pose),
-            Topic::Twist => Some(self.twist),
-            Topic::Odom => Some(self.odom),
-            Topic::Imu => Some(self.imu),
-            Topic::Cmd => Some(self.cmd),
+            Topic::Pose => v(0),
+            Topic::Twist => v(1),
+            Topic::Odom => v(2),
+            Topic::Imu => v(3),
+            Topic::Cmd => v(4),
             Topic::Tf => self.tf,
             Topic::Clock => self.clock,
             Topic::Diagnostics => self.diagnostics,
@@ -77,11 +79,12 @@ pub struct SessionLog<W: Write + Seek + Send + 'static> {
 }
 
 impl<W: Write + Seek + Send + 'static> SessionLog<W> {
-    /// Starts the recording: channels, the `quadsim` metadata record and the config attachment
-    /// are written before the recorder thread takes over.
+    /// Starts the recording: channels (the optional topics', then each vehicle's of `topics`),
+    /// the `quadsim` metadata record and the config attachment are written before the recorder
+    /// thread takes over.
     pub fn start(
         w: W,
-        topics: &Topics,
+        topics: &[Topics],
         qos: &QosParams,
         extras: Extras,
         metadata: BTreeMap<String, String>,
@@ -95,13 +98,14 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
     pub fn start_with_options(
         w: W,
         options: RecordOptions,
-        topics: &Topics,
+        fleet: &[Topics],
         qos: &QosParams,
         extras: Extras,
         metadata: BTreeMap<String, String>,
         config_yaml: &str,
     ) -> Result<Self, RecordError> {
         let mut rec = Recorder::with_options(w, options)?;
+        let topics = fleet.first().ok_or(RecordError::NoVehicle)?;
         let mut opt = |on: bool, name: &str, ty, q| -> Result<Option<ChannelId>, RecordError> {
             on.then(|| rec.add_topic(name, ty, q)).transpose()
         };
@@ -119,12 +123,20 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
             &schema::PARAMETER_EVENT,
             &Qos::PARAMETER_EVENTS,
         )?;
+        let vehicles = fleet
+            .iter()
+            .map(|t| {
+                Ok([
+                    rec.add_topic(&t.pose, &schema::POSE_STAMPED, &qos.pose)?,
+                    rec.add_topic(&t.twist, &schema::TWIST_STAMPED, &qos.twist)?,
+                    rec.add_topic(&t.odom, &schema::ODOMETRY, &qos.odom)?,
+                    rec.add_topic(&t.imu, &schema::IMU, &qos.imu)?,
+                    rec.add_topic(&t.cmd, &schema::COMMAND, &qos.cmd)?,
+                ])
+            })
+            .collect::<Result<_, RecordError>>()?;
         let ch = Channels {
-            pose: rec.add_topic(&topics.pose, &schema::POSE_STAMPED, &qos.pose)?,
-            twist: rec.add_topic(&topics.twist, &schema::TWIST_STAMPED, &qos.twist)?,
-            odom: rec.add_topic(&topics.odom, &schema::ODOMETRY, &qos.odom)?,
-            imu: rec.add_topic(&topics.imu, &schema::IMU, &qos.imu)?,
-            cmd: rec.add_topic(&topics.cmd, &schema::COMMAND, &qos.cmd)?,
+            vehicles,
             tf,
             clock,
             diagnostics,
@@ -147,19 +159,22 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
         })
     }
 
-    /// A message of `topic` already serialized as CDR (encapsulation header included: exactly
-    /// what `ros::msgs::to_cdr` writes), logged and published at `t`. Ignored for an optional
-    /// topic this session does not record. Copies the bytes into the batch: no allocation once
-    /// the batches have grown to their steady size.
-    pub fn push_cdr(&mut self, topic: Topic, t: Stamp, cdr: &[u8]) {
-        if let Some(ch) = self.ch.of(topic) {
+    /// A message of `topic` (of vehicle `vehicle`; 0 for the global topics) already
+    /// serialized as CDR (encapsulation header included: exactly what `ros::msgs::to_cdr`
+    /// writes), logged and published at `t`. Ignored for an optional topic this session does
+    /// not record. Copies the bytes into the batch: no allocation once the batches have grown
+    /// to their steady size.
+    pub fn push_cdr(&mut self, topic: Topic, vehicle: usize, t: Stamp, cdr: &[u8]) {
+        if let Some(ch) = self.ch.of(topic, vehicle) {
             self.batch.push_cdr(ch, t, cdr);
         }
     }
 
-    /// A command as received, logged at `t` (the tick it was applied at).
-    pub fn command(&mut self, t: Stamp, c: &Command) {
-        self.batch.push(self.ch.cmd, t, c);
+    /// A command for `vehicle` as received, logged at `t` (the tick it was applied at).
+    pub fn command(&mut self, vehicle: usize, t: Stamp, c: &Command) {
+        if let Some(ch) = self.ch.of(Topic::Cmd, vehicle) {
+            self.batch.push(ch, t, c);
+        }
     }
 
     /// Messages in the batch not yet handed over.
@@ -250,7 +265,7 @@ mod tests {
         };
         let mut log = SessionLog::start(
             Cursor::new(Vec::new()),
-            &topics,
+            std::slice::from_ref(&topics),
             &QosParams::default(),
             extras,
             BTreeMap::from([("mode".into(), "sim".into())]),
@@ -276,13 +291,13 @@ mod tests {
         for k in 0..300u64 {
             let t = Stamp::from_nanos(k * 1_000_000);
             for (topic, data) in &each {
-                log.push_cdr(*topic, t, data);
+                log.push_cdr(*topic, 0, t, data);
             }
             if k % 100 == 0 {
-                log.push_cdr(Topic::Diagnostics, t, &diagnostics);
+                log.push_cdr(Topic::Diagnostics, 0, t, &diagnostics);
             }
             if k % 30 == 0 {
-                log.command(t, &Command::default());
+                log.command(0, t, &Command::default());
             }
             log.hand_over().unwrap();
             if k % 100 == 99 {

@@ -39,6 +39,8 @@ pub enum RecordError {
     NotMcap,
     #[error("recording: too many channels")]
     TooManyChannels,
+    #[error("recording: a session needs at least one vehicle")]
+    NoVehicle,
     #[error("recording: a message on channel {0}, which was never added")]
     UnknownChannel(u16),
     #[error("recording: {0}")]

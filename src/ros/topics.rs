@@ -1,7 +1,41 @@
-//! Topic names of DESIGN §3 under a namespace.
+//! Topic names of DESIGN §3 under a namespace, and a fleet's: one [`Topics`] per vehicle, each
+//! under `<namespace>/<vehicle name>` (the global ones are the same in all).
 
 /// The node's default namespace.
 pub const DEFAULT_NAMESPACE: &str = "quad";
+
+/// The node's default namespace for `config`: `quad`, or the root for a named fleet (whose
+/// vehicles' topics sit under their names: `/quad3/pose`, the node `/quadsim`).
+pub fn default_namespace(config: &crate::config::Config) -> &'static str {
+    if config.fleet.named() {
+        "/"
+    } else {
+        DEFAULT_NAMESPACE
+    }
+}
+
+/// Each vehicle's topics under the node's namespace `ns`: the namespace's own for one vehicle
+/// without a fleet, `<ns>/<name>/...` for each vehicle of a named fleet.
+pub fn fleet_topics(ns: &str, config: &crate::config::Config) -> Vec<Topics> {
+    if !config.fleet.named() {
+        return vec![Topics::new(ns)];
+    }
+    let ns = ns.trim_matches('/');
+    config
+        .fleet
+        .names()
+        .iter()
+        .map(|name| Topics::new(&format!("{ns}/{name}")))
+        .collect()
+}
+
+/// The vehicle and topic that `name` is, in a fleet's topics (global topics: vehicle 0).
+pub fn find(fleet: &[Topics], name: &str) -> Option<(usize, Topic)> {
+    fleet
+        .iter()
+        .enumerate()
+        .find_map(|(i, t)| t.topic(name).map(|topic| (i, topic)))
+}
 
 /// The node's topics (DESIGN §3).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -31,6 +65,8 @@ pub struct Topics {
     pub odom: String,
     pub imu: String,
     pub cmd: String,
+    /// The vehicle's own reset service (a fleet's `/<name>/reset`).
+    pub reset: String,
     /// Global topics (not namespaced, as tf2 and rclpy expect).
     pub tf: String,
     pub clock: String,
@@ -55,6 +91,7 @@ impl Topics {
             odom: name("odom"),
             imu: name("imu"),
             cmd: name("cmd"),
+            reset: name("reset"),
             tf: "/tf".into(),
             clock: "/clock".into(),
             diagnostics: "/diagnostics".into(),
@@ -116,5 +153,24 @@ mod tests {
         assert_eq!(t.topic("/a/imu"), Some(Topic::Imu));
         assert_eq!(t.topic("/tf").map(|x| t.name(x)), Some("/tf"));
         assert_eq!(t.topic("/quad/imu"), None);
+    }
+
+    #[test]
+    fn a_named_fleet_puts_each_vehicle_under_its_name() {
+        use crate::config::Config;
+        let one = Config::default();
+        assert_eq!(fleet_topics("/quad", &one), [Topics::new("quad")]);
+        assert_eq!(default_namespace(&one), "quad");
+        let mut c = Config::default();
+        c.fleet.count = Some(3);
+        assert_eq!(default_namespace(&c), "/");
+        let f = fleet_topics("/", &c);
+        assert_eq!(f[2].pose, "/quad2/pose");
+        assert_eq!(f[0].cmd, "/quad0/cmd");
+        assert_eq!(f[1].tf, "/tf");
+        assert_eq!(fleet_topics("/sim", &c)[1].imu, "/sim/quad1/imu");
+        assert_eq!(find(&f, "/quad1/cmd"), Some((1, Topic::Cmd)));
+        assert_eq!(find(&f, "/tf"), Some((0, Topic::Tf)));
+        assert_eq!(find(&f, "/quad9/cmd"), None);
     }
 }

@@ -15,7 +15,7 @@ use crate::config::{ClockMode, Config};
 use crate::dds::link::link;
 use crate::dds::node::{self, DdsReport, NodeError, NodeIdentity};
 use crate::record::{Extras, RecordError, RecordStats, SessionLog};
-use crate::ros::topics::Topics;
+use crate::ros::topics::{fleet_topics, Topics};
 use crate::stats::Percentiles;
 
 /// Everything `quadsim run` was asked for, already parsed.
@@ -79,7 +79,7 @@ fn open_recording(path: &PathBuf) -> Result<BufWriter<File>, LaunchError> {
 /// stamp offset that maps log times to ticks) and the config attachment.
 fn start_log(
     w: BufWriter<File>,
-    topics: &Topics,
+    topics: &[Topics],
     config: &Config,
     node: &str,
     stamp_offset_ns: u64,
@@ -148,15 +148,16 @@ pub fn run(
 
     // The recording is opened first: an unusable path fails before any DDS traffic.
     let file = record.as_ref().map(open_recording).transpose()?;
-    let topics = Topics::new(&identity.namespace);
+    let topics = fleet_topics(&identity.namespace, &config);
     let depth = config.publish.queue_depth;
-    let (mut loop_end, dds_end) = link(depth * 3, 64);
+    let (mut loop_end, dds_end) = link(depth * 3, 64 * topics.len());
     let dds_stop = Arc::new(AtomicBool::new(false));
     let plan = driver::thread_plan(config.clock, &config.realtime);
     let mut dds = node::spawn(
         identity.clone(),
         node::Endpoints {
             topics: topics.clone(),
+            vehicle_resets: config.fleet.named(),
             qos: config.qos.clone(),
             flow: match config.clock {
                 ClockMode::Realtime => node::WriterFlow::KeepLast,

@@ -3,6 +3,8 @@
 //! Tick `k` is at `k · period`. The state at tick 0 is published first; then each tick applies the
 //! commands due by then (zero-order hold), steps once, and publishes the state at tick `k + 1`.
 //! A scenario whose first command is at t = 0 starts with the motors already turning at it.
+//! A fleet (`fleet` in the config) flies the same way: a command without `vehicle` goes to
+//! every vehicle, in index order.
 
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
@@ -14,7 +16,7 @@ use crate::engine::{Engine, EngineSpec, Inputs, Tick, VehicleCommand, VehicleSpe
 use crate::record::{Extras, RecordError, RecordStats, SessionLog};
 use crate::ros::encoded::Encoded;
 use crate::ros::msgs::{self, Header};
-use crate::ros::topics::Topics;
+use crate::ros::topics::{default_namespace, fleet_topics, Topics};
 use crate::scenario::Scenario;
 use crate::sim::Outputs;
 use crate::time::{SimTime, Stamp};
@@ -41,7 +43,7 @@ const BATCH_TICKS: usize = 250;
 
 fn start_log<W: Write + Seek + Send + 'static>(
     w: W,
-    topics: &Topics,
+    topics: &[Topics],
     config: &Config,
     scenario_text: &str,
 ) -> Result<SessionLog<W>, RecordError> {
@@ -75,13 +77,55 @@ pub fn command_msg(stamp: SimTime, c: &Command) -> msgs::Command {
     }
 }
 
-/// The engine of an offline run of `scenario`: its initial state, the config's seed.
-pub fn engine_spec(config: &Config, scenario: &Scenario) -> (EngineSpec, VehicleSpec) {
-    let vehicle = VehicleSpec {
-        initial: scenario.initial,
-        ..VehicleSpec::single(config)
+/// The engine of an offline run of `scenario`: the config's vehicles (seeds, airframes,
+/// frames), one vehicle at the scenario's initial state, a fleet on its grid around it.
+pub fn engine_spec(config: &Config, scenario: &Scenario) -> (EngineSpec, Vec<VehicleSpec>) {
+    let mut vehicles = VehicleSpec::fleet(config);
+    let centre = config.initial_state.body();
+    let overridden = |name: &str| {
+        let o = config.fleet.vehicles.get(name);
+        o.is_some_and(|o| o.initial_state.position.is_some())
     };
-    (EngineSpec::offline(config), vehicle)
+    for v in &mut vehicles {
+        if config.fleet.named() {
+            // The grid moves with the scenario's start; an override's own position stays.
+            if !overridden(&v.name) {
+                v.initial.p += scenario.initial.p - centre.p;
+            }
+            v.initial.q = scenario.initial.q;
+            v.initial.v = scenario.initial.v;
+            v.initial.w = scenario.initial.w;
+        } else {
+            v.initial = scenario.initial;
+        }
+    }
+    (EngineSpec::offline(config), vehicles)
+}
+
+/// The vehicles' names as a scenario's `vehicle:` gives them: a fleet's, or the default
+/// namespace for the one vehicle of a node without a fleet.
+pub fn vehicle_names(config: &Config) -> Vec<String> {
+    if config.fleet.named() {
+        config.fleet.names()
+    } else {
+        vec![crate::ros::topics::DEFAULT_NAMESPACE.to_string()]
+    }
+}
+
+/// The commands of `tc` for the engine: one per vehicle it is for (`names`: the fleet's).
+pub fn vehicle_commands<'a>(
+    tc: &'a crate::scenario::TimedCommand,
+    names: &'a [String],
+) -> impl Iterator<Item = VehicleCommand> + 'a {
+    let msg = command_msg(tc.t, &tc.command);
+    names
+        .iter()
+        .enumerate()
+        .filter(move |(_, n)| tc.vehicle.as_ref().is_none_or(|v| v == *n))
+        .map(move |(vehicle, _)| VehicleCommand {
+            vehicle,
+            msg: msg.clone(),
+        })
 }
 
 /// Runs `scenario` under `config`, recording to `out` when given. `progress(done, total)` is
@@ -95,7 +139,8 @@ pub fn run<W: Write + Seek + Send + 'static>(
 ) -> Result<(RunSummary, Option<W>), RecordError> {
     let period = config.period_ns();
     let total = scenario.duration.ceil_tick(period);
-    let topics = Topics::default();
+    let topics = fleet_topics(default_namespace(config), config);
+    let names = vehicle_names(config);
     let mut sink = out
         .map(|w| start_log(w, &topics, config, scenario_text))
         .transpose()?
@@ -114,15 +159,12 @@ pub fn run<W: Write + Seek + Send + 'static>(
     let mut due = |tick: u64, inputs: &mut Inputs| {
         inputs.clear();
         while let Some(tc) = next.next_if(|tc| tc.t.ceil_tick(period) <= tick) {
-            inputs.commands.push(VehicleCommand {
-                vehicle: 0,
-                msg: command_msg(tc.t, &tc.command),
-            });
+            inputs.commands.extend(vehicle_commands(tc, &names));
         }
     };
     due(0, &mut inputs);
-    let (spec, vehicle) = engine_spec(config, scenario);
-    let mut engine = Engine::new(spec, &[vehicle], &inputs);
+    let (spec, vehicles) = engine_spec(config, scenario);
+    let mut engine = Engine::new(spec, &vehicles, &inputs);
     let mut cdr = Encoded::default();
     let mut emit = |engine: &Engine, inputs: &Inputs, sink: &mut Option<McapSink<W>>, at| {
         if let Some(s) = sink.as_mut() {
@@ -164,7 +206,7 @@ pub fn run<W: Write + Seek + Send + 'static>(
         }
         None => (None, None),
     };
-    let last = *engine.outputs(0).expect("an offline run flies one vehicle");
+    let last = *engine.outputs(0).expect("an offline run flies a vehicle");
     Ok((
         RunSummary {
             ticks,

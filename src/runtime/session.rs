@@ -12,9 +12,7 @@ use super::sim_service::{self, Answer, Control, Entity};
 use super::sink::{DdsSink, Flush, Frame, McapSink, Sink};
 use crate::config::{ClockMode, Config};
 use crate::dds::link::{LoopEnd, Reply, Request};
-use crate::engine::{
-    Engine, EngineSpec, Event, Health, Inputs, RecorderHealth, Tick, VehicleCommand, VehicleSpec,
-};
+use crate::engine::{Engine, EngineSpec, Event, Health, Inputs, RecorderHealth, Tick, VehicleSpec};
 use crate::failsafe::FailsafeEvent;
 use crate::record::{RecordError, RecordStats, RecorderWatch, SessionLog};
 use crate::ros::encoded::Encoded;
@@ -48,10 +46,14 @@ pub struct Counters {
 #[derive(Default)]
 struct Warnings {
     last_reject: Option<u64>,
+    /// `"<name>: "` of each vehicle of a named fleet, to start its lines with (empty for one
+    /// vehicle without a fleet).
+    who: Vec<String>,
 }
 
 impl Warnings {
     fn event(&mut self, ev: &Event, tick: u64, period_ns: u64, rejected: u64) {
+        let who = |v: &usize| self.who.get(*v).map_or("", String::as_str);
         let mut reject = |why: std::fmt::Arguments<'_>| {
             let quiet = self
                 .last_reject
@@ -62,20 +64,35 @@ impl Warnings {
             }
         };
         match ev {
-            Event::Rejected { why, .. } => reject(format_args!("{why}")),
+            Event::Rejected { why, vehicle } => reject(format_args!("{}{why}", who(vehicle))),
             Event::Undecodable { n } => reject(format_args!("{n} failed to decode")),
             Event::Failsafe {
                 event: FailsafeEvent::Engaged,
-                ..
-            } => log::warn!("failsafe engaged at tick {tick}: no valid command for the timeout"),
-            Event::Failsafe { .. } => log::info!("failsafe cleared at tick {tick}"),
-            Event::Reset { .. } => log::info!("reset to the initial state at tick {tick}"),
-            Event::NonFinite { reset: true, .. } => log::error!(
-                "non-finite state at tick {}: resetting the vehicle",
+                vehicle,
+            } => log::warn!(
+                "{}failsafe engaged at tick {tick}: no valid command for the timeout",
+                who(vehicle)
+            ),
+            Event::Failsafe { vehicle, .. } => {
+                log::info!("{}failsafe cleared at tick {tick}", who(vehicle))
+            }
+            Event::Reset { vehicle } => {
+                log::info!("{}reset to the initial state at tick {tick}", who(vehicle))
+            }
+            Event::NonFinite {
+                reset: true,
+                vehicle,
+            } => log::error!(
+                "{}non-finite state at tick {}: resetting the vehicle",
+                who(vehicle),
                 tick + 1
             ),
-            Event::NonFinite { reset: false, .. } => log::error!(
-                "non-finite state at tick {}: stopping the run (on_non_finite: stop)",
+            Event::NonFinite {
+                reset: false,
+                vehicle,
+            } => log::error!(
+                "{}non-finite state at tick {}: stopping the run (on_non_finite: stop)",
+                who(vehicle),
                 tick + 1
             ),
             Event::Parameters { n } => {
@@ -114,9 +131,20 @@ impl Session {
         stamp_offset_ns: u64,
         node_name: String,
     ) -> Self {
+        let vehicles = VehicleSpec::fleet(config);
+        let entities = vehicles
+            .iter()
+            .map(|v| Entity {
+                name: match config.fleet.named() {
+                    true => v.name.clone(),
+                    false => sim_service::entity_name(&node_name),
+                },
+                radius: v.airframe.arm_length,
+            })
+            .collect();
         let engine = Engine::new(
             EngineSpec::node(config, stamp_offset_ns, &node_name),
-            &[VehicleSpec::single(config)],
+            &vehicles,
             &Inputs::default(),
         );
         let flush_ticks = ((config.record.flush_interval / config.dt()).floor() as u64).max(1);
@@ -137,11 +165,14 @@ impl Session {
             late_ticks: 0,
             skipped: 0,
             undecodable_seen: 0,
-            warnings: Warnings::default(),
-            entities: vec![Entity {
-                name: sim_service::entity_name(&node_name),
-                radius: config.airframe.arm_length,
-            }],
+            warnings: Warnings {
+                last_reject: None,
+                who: match config.fleet.named() {
+                    true => vehicles.iter().map(|v| format!("{}: ", v.name)).collect(),
+                    false => Vec::new(),
+                },
+            },
+            entities,
         };
         s.emit(true, true, s.engine.stamp(0));
         s
@@ -180,8 +211,18 @@ impl Session {
 
     fn serve(&mut self, r: Request) -> Option<Control> {
         match r {
-            Request::Reset { token } => {
-                self.reset();
+            Request::Reset { token, vehicle } => {
+                match vehicle {
+                    None => self.reset(),
+                    Some(v) => {
+                        self.engine.reset_now(v);
+                        log::info!(
+                            "{} reset to its initial state at tick {}",
+                            self.entities.get(v).map_or("?", |e| e.name.as_str()),
+                            self.tick()
+                        );
+                    }
+                }
                 self.reply(Reply::Reset { token });
                 None
             }
@@ -269,10 +310,8 @@ impl Session {
         let undecodable = link.undecodable.load(Ordering::Relaxed);
         self.inputs.undecodable = undecodable.saturating_sub(self.undecodable_seen);
         self.undecodable_seen = undecodable;
-        while let Some(msg) = link.commands.pop() {
-            self.inputs
-                .commands
-                .push(VehicleCommand { vehicle: 0, msg });
+        while let Some(c) = link.commands.pop() {
+            self.inputs.commands.push(c);
         }
         let before = self.engine.tick_index();
         let period = self.engine.period_ns();
@@ -393,12 +432,10 @@ impl Session {
             ("failsafe_engaged".into(), c.failsafe_engaged.to_string()),
             (
                 "failsafe_changes".into(),
-                join(
-                    &mut e
-                        .failsafe_changes()
-                        .iter()
-                        .map(|f| format!("{}:{:?}", f.tick, f.event)),
-                ),
+                join(&mut e.failsafe_changes().iter().map(|f| match f.vehicle {
+                    0 => format!("{}:{:?}", f.tick, f.event),
+                    v => format!("{}:{:?}:{v}", f.tick, f.event),
+                })),
             ),
             ("recorder_dropped".into(), c.recorder_dropped.to_string()),
             ("non_finite".into(), c.non_finite.to_string()),
@@ -408,7 +445,7 @@ impl Session {
             ),
             (
                 "reset_ticks".into(),
-                join(&mut e.reset_ticks().iter().map(u64::to_string)),
+                crate::engine::format_resets(e.reset_ticks()),
             ),
             (
                 "entity_states".into(),
@@ -430,9 +467,12 @@ mod tests {
     fn commands_that_failed_to_decode_count_as_rejected() {
         let (loop_end, dds_end) = link(16, 16);
         let mut s = Session::new(&Config::default(), loop_end, None, 0, "quadsim".into());
-        dds_end.commands.push(Command {
-            mode: 99,
-            ..Command::default()
+        dds_end.commands.push(crate::engine::VehicleCommand {
+            vehicle: 0,
+            msg: Command {
+                mode: 99,
+                ..Command::default()
+            },
         });
         dds_end.undecodable.fetch_add(3, Ordering::Relaxed);
         s.step(None, false);

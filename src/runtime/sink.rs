@@ -31,31 +31,32 @@ pub struct Frame<'a> {
 
 impl Frame<'_> {
     /// Each message of the frame in recording order (parameter changes, commands, state, /tf,
-    /// /clock, /diagnostics) with its log time; `scratch` holds each command's CDR in turn.
-    /// Parameter changes are logged at the tick they took effect, as the commands are.
-    pub fn each(&self, scratch: &mut Vec<u8>, mut put: impl FnMut(Topic, Stamp, &[u8])) {
+    /// /clock, /diagnostics) with its vehicle (0 for the global topics) and log time; `scratch`
+    /// holds each command's CDR in turn. Parameter changes are logged at the tick they took
+    /// effect, as the commands are.
+    pub fn each(&self, scratch: &mut Vec<u8>, mut put: impl FnMut(Topic, usize, Stamp, &[u8])) {
         if let Some(p) = &self.cdr.parameter_event {
-            put(Topic::ParameterEvents, self.commands_at, p);
+            put(Topic::ParameterEvents, 0, self.commands_at, p);
         }
         for c in self.commands {
             to_cdr(&c.msg, scratch);
-            put(Topic::Cmd, self.commands_at, scratch);
+            put(Topic::Cmd, c.vehicle, self.commands_at, scratch);
         }
         let t = self.out.stamp;
         if self.stepped {
-            for s in &self.cdr.states {
+            for (v, s) in self.cdr.states.iter().enumerate() {
                 for (topic, data) in Topic::STATE.into_iter().zip(s.each()) {
-                    put(topic, t, data);
+                    put(topic, v, t, data);
                 }
             }
             for (topic, data) in [(Topic::Tf, &self.cdr.tf), (Topic::Clock, &self.cdr.clock)] {
                 if let Some(d) = data {
-                    put(topic, t, d);
+                    put(topic, 0, t, d);
                 }
             }
         }
         if let Some(d) = &self.cdr.diagnostics {
-            put(Topic::Diagnostics, t, d);
+            put(Topic::Diagnostics, 0, t, d);
         }
     }
 }
@@ -128,8 +129,8 @@ impl<W: Write + Seek + Send + 'static> McapSink<W> {
 impl<W: Write + Seek + Send + 'static> Sink for McapSink<W> {
     fn frame(&mut self, f: &Frame<'_>) {
         let log = &mut self.log;
-        f.each(&mut self.scratch, |topic, t, data| {
-            log.push_cdr(topic, t, data)
+        f.each(&mut self.scratch, |topic, v, t, data| {
+            log.push_cdr(topic, v, t, data)
         });
         if self.failed {
             return;
@@ -168,8 +169,8 @@ impl Sink for DdsSink {
     }
 }
 
-/// One recorded message: (topic, log time [ns], CDR).
-pub type Collected = (Topic, u64, Vec<u8>);
+/// One recorded message: (topic, vehicle, log time [ns], CDR).
+pub type Collected = (Topic, usize, u64, Vec<u8>);
 
 /// Keeps every frame's messages in memory, in the order a recording would hold them.
 #[derive(Debug, Default)]
@@ -192,9 +193,9 @@ impl Collector {
 impl Sink for Collector {
     fn frame(&mut self, f: &Frame<'_>) {
         let (only, messages) = (&self.only, &mut self.messages);
-        f.each(&mut Vec::new(), |topic, t, data| {
+        f.each(&mut Vec::new(), |topic, v, t, data| {
             if only.is_empty() || only.contains(&topic) {
-                messages.push((topic, t.nanos(), data.to_vec()));
+                messages.push((topic, v, t.nanos(), data.to_vec()));
             }
         });
     }

@@ -1,6 +1,7 @@
 //! Scenario files for offline runs (DESIGN §6): a duration, an optional initial state, and a list
-//! of timed commands, each held from its `t` until the next. Parsed strictly, validated with
-//! errors that name the key.
+//! of timed commands, each held from its `t` until the next. A command is for every vehicle, or
+//! (`vehicle: quad3`) for one of a fleet. Parsed strictly, validated with errors that name the
+//! key.
 
 use nalgebra::{Quaternion, Vector3};
 use serde::{Deserialize, Serialize};
@@ -90,13 +91,16 @@ struct CommandEntry {
     t: f64,
     mode: Mode,
     u: Vec<f64>,
+    #[serde(default)]
+    vehicle: Option<String>,
 }
 
-/// A command that takes effect at `t`.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// A command that takes effect at `t`, for `vehicle` (by name; `None`: every vehicle).
+#[derive(Clone, Debug, PartialEq)]
 pub struct TimedCommand {
     pub t: SimTime,
     pub command: Command,
+    pub vehicle: Option<String>,
 }
 
 /// A validated scenario.
@@ -104,8 +108,26 @@ pub struct TimedCommand {
 pub struct Scenario {
     pub duration: SimTime,
     pub initial: RigidBody,
-    /// Strictly increasing in `t`, all within `[0, duration]`.
+    /// In order of `t` (strictly increasing for each vehicle, and for the commands to all),
+    /// all within `[0, duration]`.
     pub commands: Vec<TimedCommand>,
+}
+
+impl Scenario {
+    /// Checks that every command's vehicle is one of `names` (the fleet's).
+    pub fn check_vehicles(&self, names: &[String]) -> Result<(), ScenarioError> {
+        let mut c = Checker::default();
+        for (i, tc) in self.commands.iter().enumerate() {
+            if let Some(v) = &tc.vehicle {
+                c.check(
+                    names.contains(v),
+                    format!("commands[{i}].vehicle"),
+                    format_args!("no vehicle is named {v:?} (the fleet: {names:?})"),
+                );
+            }
+        }
+        Ok(c.finish()?)
+    }
 }
 
 /// (The wrapped errors are part of the message, not a `source()`: nothing prints twice.)
@@ -144,7 +166,9 @@ impl Scenario {
         }
         f.initial_state.check(&mut c, "initial_state");
 
-        let mut prev: Option<f64> = None;
+        // The last time of each target (a vehicle, or all), and of any command.
+        let mut last: Vec<(Option<&str>, usize, f64)> = Vec::new();
+        let mut any: Option<(usize, f64)> = None;
         for (i, e) in f.commands.iter().enumerate() {
             let key = format!("commands[{i}]");
             if c.finite(&format!("{key}.t"), e.t) {
@@ -156,28 +180,39 @@ impl Scenario {
                         f.duration, e.t
                     ),
                 );
-                if let Some(p) = prev {
+                if let Some((j, p)) = any {
                     c.check(
-                        e.t > p,
+                        e.t >= p,
                         format!("{key}.t"),
                         format_args!(
-                            "times must increase: {} is not after commands[{}].t = {p}",
-                            e.t,
-                            i - 1
+                            "times must increase: {} is before commands[{j}].t = {p}",
+                            e.t
+                        ),
+                    );
+                }
+                let target = e.vehicle.as_deref();
+                if let Some(&(_, j, p)) = last.iter().find(|(v, _, _)| *v == target) {
+                    c.check(
+                        e.t != p,
+                        format!("{key}.t"),
+                        format_args!(
+                            "times must increase: {} is not after commands[{j}].t = {p}",
+                            e.t
                         ),
                     );
                     c.check(
                         e.t <= p || ns(e.t) > ns(p),
                         format!("{key}.t"),
                         format_args!(
-                            "times must increase by at least 1 ns: {} s and commands[{}].t = \
+                            "times must increase by at least 1 ns: {} s and commands[{j}].t = \
                              {p} s are the same nanosecond",
-                            e.t,
-                            i - 1
+                            e.t
                         ),
                     );
                 }
-                prev = Some(e.t);
+                last.retain(|(v, _, _)| *v != target);
+                last.push((target, i, e.t));
+                any = Some((i, e.t));
             }
             c.check(
                 e.u.len() == 4,
@@ -197,6 +232,7 @@ impl Scenario {
             .map(|e| TimedCommand {
                 t: SimTime::from_secs_f64(e.t).expect("validated"),
                 command: Command::new(e.mode, [e.u[0], e.u[1], e.u[2], e.u[3]]),
+                vehicle: e.vehicle.clone(),
             })
             .collect();
         Ok(Scenario {
@@ -274,6 +310,35 @@ mod tests {
             e.contains("commands[1].t: times must increase by at least 1 ns"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn commands_name_their_vehicle_and_times_increase_per_vehicle() {
+        let s = Scenario::from_yaml(
+            "duration: 1.0\ncommands:\n- {t: 0.0, mode: rates, u: [9.81, 0, 0, 0]}\n\
+             - {t: 0.5, mode: rates, u: [12, 0, 0, 0], vehicle: quad7}\n\
+             - {t: 0.5, mode: rates, u: [9.81, 0, 0, 1], vehicle: quad2}\n",
+        )
+        .unwrap();
+        assert_eq!(s.commands[0].vehicle, None);
+        assert_eq!(s.commands[2].vehicle.as_deref(), Some("quad2"));
+        let names: Vec<String> = (0..8).map(|i| format!("quad{i}")).collect();
+        s.check_vehicles(&names).unwrap();
+        let e = s.check_vehicles(&names[..3]).unwrap_err().to_string();
+        assert!(
+            e.contains("commands[1].vehicle: no vehicle is named \"quad7\""),
+            "{e}"
+        );
+        // The same vehicle twice at one time, or time going back: refused.
+        for (cmds, want) in [
+            ("- {t: 0.5, mode: rates, u: [0, 0, 0, 0], vehicle: a}\n- {t: 0.5, mode: rates, u: [0, 0, 0, 0], vehicle: a}\n", "commands[1].t: times must increase: 0.5 is not after commands[0].t"),
+            ("- {t: 0.5, mode: rates, u: [0, 0, 0, 0], vehicle: a}\n- {t: 0.2, mode: rates, u: [0, 0, 0, 0], vehicle: b}\n", "commands[1].t: times must increase: 0.2 is before commands[0].t"),
+        ] {
+            let e = Scenario::from_yaml(&format!("duration: 1.0\ncommands:\n{cmds}"))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(want), "{e}");
+        }
     }
 
     #[test]

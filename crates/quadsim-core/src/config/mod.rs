@@ -3,10 +3,15 @@
 //! name the key and the rule). Every key has a documented default; `config/default.yaml` spells
 //! them all out and is embedded in the binary.
 
+mod fleet;
 mod overlay;
 mod params;
 mod validate;
 
+pub use fleet::{
+    is_ros_token, vehicle_seed, AirframeOverride, FleetParams, InitialStateOverride, Member,
+    VehicleOverride, MAX_FLEET,
+};
 pub use overlay::{use_sim_time, USE_SIM_TIME};
 pub use params::{is_runtime, ParamError, ParamValue, RUNTIME_KEYS};
 
@@ -220,7 +225,10 @@ pub struct Config {
     /// vehicle back at `initial_state`, counted) or `stop` (the run ends, exit non-zero).
     pub on_non_finite: NonFinitePolicy,
     /// Where the node starts (and `~/reset` returns). Default: at the origin, on the ground.
+    /// A fleet spawns on a grid centred here.
     pub initial_state: InitialState,
+    /// The vehicles this node flies (one by default).
+    pub fleet: FleetParams,
     /// `realtime` (default), `lockstep` or `fast`.
     pub clock: ClockMode,
     pub command: CommandParams,
@@ -244,6 +252,7 @@ impl Default for Config {
             imu: ImuParams::default(),
             on_non_finite: NonFinitePolicy::Reset,
             initial_state: InitialState::default(),
+            fleet: FleetParams::default(),
             clock: ClockMode::Realtime,
             command: CommandParams::default(),
             qos: QosParams::default(),

@@ -1,6 +1,7 @@
 //! Validation rules for [`Config`], kept apart from parsing. Each rule names its key.
 
 use super::Config;
+use crate::dynamics::Airframe;
 use crate::keypath::{Checker, Violations};
 use crate::qos::Durability;
 
@@ -25,26 +26,7 @@ impl Config {
         };
         c.non_negative(&key("gravity"), self.gravity);
 
-        let a = &self.airframe;
-        c.positive(&key("airframe.mass"), a.mass);
-        c.positive(&key("airframe.arm_length"), a.arm_length);
-        c.positive(&key("airframe.drag_ratio"), a.drag_ratio);
-        for (i, x) in a.inertia.iter().enumerate() {
-            c.positive(&key(&format!("airframe.inertia[{i}]")), *x);
-        }
-        let [ix, iy, iz] = a.inertia;
-        let tol = 1e-12 * (ix + iy + iz).abs();
-        c.check(
-            !(ix + iy < iz - tol || iy + iz < ix - tol || iz + ix < iy - tol),
-            key("airframe.inertia"),
-            format_args!(
-                "principal moments must satisfy the triangle inequality (got {:?})",
-                a.inertia
-            ),
-        );
-        for (i, x) in a.linear_drag.iter().enumerate() {
-            c.non_negative(&key(&format!("airframe.linear_drag[{i}]")), *x);
-        }
+        check_airframe(&mut c, &key("airframe"), &self.airframe);
 
         let m = &self.motors;
         let lo = c.finite(&key("motors.thrust_min"), m.thrust_min);
@@ -90,6 +72,7 @@ impl Config {
         );
 
         self.initial_state.check(&mut c, &key("initial_state"));
+        self.check_fleet(&mut c, P, check_airframe);
 
         let cmd = &self.command;
         c.positive(&key("command.timeout"), cmd.timeout);
@@ -159,5 +142,29 @@ impl Config {
             ),
         );
         c.finish()
+    }
+}
+
+/// The rules of an airframe, keys under `prefix` (the fleet's own and each override).
+fn check_airframe(c: &mut Checker, prefix: &str, a: &Airframe) {
+    let key = |k: &str| format!("{prefix}.{k}");
+    c.positive(&key("mass"), a.mass);
+    c.positive(&key("arm_length"), a.arm_length);
+    c.positive(&key("drag_ratio"), a.drag_ratio);
+    for (i, x) in a.inertia.iter().enumerate() {
+        c.positive(&key(&format!("inertia[{i}]")), *x);
+    }
+    let [ix, iy, iz] = a.inertia;
+    let tol = 1e-12 * (ix + iy + iz).abs();
+    c.check(
+        !(ix + iy < iz - tol || iy + iz < ix - tol || iz + ix < iy - tol),
+        key("inertia"),
+        format_args!(
+            "principal moments must satisfy the triangle inequality (got {:?})",
+            a.inertia
+        ),
+    );
+    for (i, x) in a.linear_drag.iter().enumerate() {
+        c.non_negative(&key(&format!("linear_drag[{i}]")), *x);
     }
 }

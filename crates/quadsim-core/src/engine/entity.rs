@@ -159,6 +159,30 @@ pub fn format_entity_states(sets: &[EntityStateSet]) -> String {
     sets.iter().map(one).collect::<Vec<_>>().join(";")
 }
 
+/// The resets of [`super::Engine::reset_ticks`] for `quadsim.stats`: `tick` for vehicle 0 (as
+/// recordings of one vehicle always had it), `tick:vehicle` for the others, comma-separated.
+pub fn format_resets(resets: &[(u64, usize)]) -> String {
+    let one = |&(tick, v): &(u64, usize)| match v {
+        0 => tick.to_string(),
+        v => format!("{tick}:{v}"),
+    };
+    resets.iter().map(one).collect::<Vec<_>>().join(",")
+}
+
+/// Reads what [`format_resets`] wrote; the entry that does not read, on error.
+pub fn parse_resets(text: &str) -> Result<Vec<(u64, usize)>, String> {
+    text.split(',')
+        .filter(|e| !e.is_empty())
+        .map(|e| {
+            let (tick, v) = e.split_once(':').unwrap_or((e, "0"));
+            tick.parse()
+                .ok()
+                .zip(v.parse().ok())
+                .ok_or_else(|| e.to_string())
+        })
+        .collect()
+}
+
 /// Reads what [`format_entity_states`] wrote; the entry that does not read, on error.
 pub fn parse_entity_states(text: &str) -> Result<Vec<EntityStateSet>, String> {
     text.split(';')
@@ -194,6 +218,16 @@ pub fn parse_entity_states(text: &str) -> Result<Vec<EntityStateSet>, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn resets_read_back_and_one_vehicle_keeps_plain_ticks() {
+        let r = [(3, 0), (3, 1), (7, 12)];
+        assert_eq!(format_resets(&r), "3,3:1,7:12");
+        assert_eq!(parse_resets("3,3:1,7:12").unwrap(), r);
+        assert_eq!(parse_resets("").unwrap(), []);
+        assert_eq!(parse_resets("5,x").unwrap_err(), "x");
+        assert_eq!(parse_resets("5:").unwrap_err(), "5:");
+    }
 
     #[test]
     fn teleports_read_back_to_the_same_bits() {

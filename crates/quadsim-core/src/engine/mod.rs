@@ -20,14 +20,15 @@ mod tests;
 mod vehicle;
 
 pub use entity::{
-    format_entity_states, parse_entity_states, EntityPatch, EntityStateSet, EntityView, PatchError,
+    format_entity_states, format_resets, parse_entity_states, parse_resets, EntityPatch,
+    EntityStateSet, EntityView, PatchError,
 };
 pub use report::{Health, RecorderHealth};
 
 use crate::command::{Command, CommandLimits, Rejection};
 use crate::config::{ClockMode, Config, ParamError, ParamValue};
 use crate::convert::{StateMessages, BODY_FRAME, WORLD_FRAME};
-use crate::dynamics::RigidBody;
+use crate::dynamics::{Airframe, RigidBody};
 use crate::failsafe::{FailsafeAction, FailsafeEvent, InitialCommand, Watchdog};
 use crate::msg::{self, Clock, DiagnosticArray, ParameterEvent, TfMessage};
 use crate::sensors::Imu;
@@ -62,6 +63,8 @@ pub struct EngineSpec {
     pub diagnostics_every: Option<u64>,
     /// The node's fully qualified name, for /diagnostics.
     pub node_name: String,
+    /// /diagnostics carries a status per vehicle besides the node's (a named fleet).
+    pub vehicle_statuses: bool,
 }
 
 fn every(rate_hz: f64, tick_rate: f64) -> u64 {
@@ -87,6 +90,7 @@ impl EngineSpec {
             diagnostics_every: Some(every(p.diagnostics_rate_hz, config.rate_hz)),
             epoch_ns,
             node_name: node_name.to_string(),
+            vehicle_statuses: config.fleet.named(),
             limits: config.command.limits.clone(),
             config: config.clone(),
         }
@@ -108,6 +112,7 @@ impl EngineSpec {
             diagnostics_every: None,
             epoch_ns: 0,
             node_name: String::new(),
+            vehicle_statuses: false,
             // A scenario's commands were checked when it was read; limits are the node's.
             limits: CommandLimits {
                 collective: f64::INFINITY,
@@ -120,10 +125,14 @@ impl EngineSpec {
     }
 }
 
-/// One vehicle: where it starts, its random seed and its frames.
+/// One vehicle: its name, where it starts, its airframe, its random seed and its frames.
 #[derive(Clone, Debug, PartialEq)]
 pub struct VehicleSpec {
+    /// Its name in a fleet (its entity name and diagnostics status); the node's namespace for
+    /// the one vehicle of a node without a fleet.
+    pub name: String,
     pub initial: RigidBody,
+    pub airframe: Airframe,
     pub seed: u64,
     pub world_frame: String,
     pub body_frame: String,
@@ -133,11 +142,33 @@ impl VehicleSpec {
     /// The one vehicle of a config: its initial state and seed, frames `world` and `base_link`.
     pub fn single(config: &Config) -> Self {
         VehicleSpec {
+            name: String::new(),
             initial: config.initial_state.body(),
+            airframe: config.airframe.clone(),
             seed: config.seed,
             world_frame: WORLD_FRAME.into(),
             body_frame: BODY_FRAME.into(),
         }
+    }
+
+    /// Every vehicle of a config: [`VehicleSpec::single`] without a named fleet; otherwise
+    /// each member of the fleet, its body frame `<name>/base_link`.
+    pub fn fleet(config: &Config) -> Vec<Self> {
+        if !config.fleet.named() {
+            return vec![Self::single(config)];
+        }
+        config
+            .fleet()
+            .into_iter()
+            .map(|m| VehicleSpec {
+                body_frame: format!("{}/{BODY_FRAME}", m.name),
+                initial: m.initial_state.body(),
+                airframe: m.airframe,
+                seed: m.seed,
+                world_frame: WORLD_FRAME.into(),
+                name: m.name,
+            })
+            .collect()
     }
 }
 
@@ -270,7 +301,8 @@ pub struct Engine {
     events: Vec<Event>,
     counters: EngineCounters,
     failsafe_changes: Vec<FailsafeChange>,
-    reset_ticks: Vec<u64>,
+    /// (tick, vehicle) of every reset.
+    reset_ticks: Vec<(u64, usize)>,
     halted_at: Option<u64>,
     report: report::Report,
     /// The tick of the last [`Engine::report`].
@@ -291,11 +323,20 @@ impl Engine {
         let (gs, as_) = Imu::new(config.imu.clone()).noise_std(dt);
         let mut states = Vec::with_capacity(vehicles.len());
         let mut tf = TfMessage::default();
+        let report = report::Report::new(
+            &spec.node_name,
+            config.clock,
+            vehicles
+                .iter()
+                .filter(|_| spec.vehicle_statuses)
+                .map(|v| v.name.as_str()),
+        );
         let vehicles: Vec<Vehicle> = vehicles
             .iter()
             .map(|v| {
                 let mut params = config.sim_params();
                 params.seed = v.seed;
+                params.airframe = v.airframe.clone();
                 states.push(StateMessages::framed(
                     gs * gs,
                     as_ * as_,
@@ -319,7 +360,7 @@ impl Engine {
             failsafe_changes: Vec::new(),
             reset_ticks: Vec::new(),
             halted_at: None,
-            report: report::Report::new(&spec.node_name, config.clock),
+            report,
             reported_at: None,
             parameter_event: ParameterEvent::default(),
             parameters_at: None,
@@ -367,9 +408,9 @@ impl Engine {
         &self.failsafe_changes
     }
 
-    /// Ticks at which a vehicle was reset (by request or after a non-finite state): resim
-    /// needs them.
-    pub fn reset_ticks(&self) -> &[u64] {
+    /// (tick, vehicle) of each reset (by request or after a non-finite state): resim needs
+    /// them.
+    pub fn reset_ticks(&self) -> &[(u64, usize)] {
         &self.reset_ticks
     }
 
@@ -380,6 +421,11 @@ impl Engine {
     /// Whether any vehicle's watchdog has its failsafe engaged.
     pub fn failsafe_engaged(&self) -> bool {
         self.vehicles.iter().any(Vehicle::engaged)
+    }
+
+    /// The number of vehicles.
+    pub fn vehicles(&self) -> usize {
+        self.vehicles.len()
     }
 
     /// Vehicle `v`'s outputs at the current tick.
@@ -421,11 +467,13 @@ impl Engine {
             match Command::from_wire(c.msg.mode, c.msg.u, &self.limits) {
                 Ok(cmd) => {
                     self.counters.accepted += 1;
+                    v.counts.accepted += 1;
                     let ev = v.watchdog.command(t, cmd);
                     self.failsafe(c.vehicle, ev);
                 }
                 Err(why) => {
                     self.counters.rejected += 1;
+                    v.counts.rejected += 1;
                     self.events.push(Event::Rejected {
                         vehicle: c.vehicle,
                         why,
@@ -439,6 +487,9 @@ impl Engine {
         if let Some(event) = ev {
             if event == FailsafeEvent::Engaged {
                 self.counters.failsafe_engaged += 1;
+                if let Some(v) = self.vehicles.get_mut(vehicle) {
+                    v.counts.failsafe_engaged += 1;
+                }
             }
             self.failsafe_changes.push(FailsafeChange {
                 tick: self.tick,
@@ -483,7 +534,7 @@ impl Engine {
                 vehicle::Stepped::Finite => {}
                 vehicle::Stepped::Reset => {
                     self.counters.non_finite += 1;
-                    self.reset_ticks.push(at);
+                    self.reset_ticks.push((at, i));
                     self.events.push(Event::NonFinite {
                         vehicle: i,
                         reset: true,
@@ -529,7 +580,7 @@ impl Engine {
         };
         vehicle.reset();
         self.counters.resets += 1;
-        self.reset_ticks.push(self.tick);
+        self.reset_ticks.push((self.tick, v));
         let tick = self.tick;
         self.entity_states_set
             .retain(|s| !(s.tick == tick && s.vehicle == v));
@@ -588,6 +639,7 @@ impl Engine {
             engaged,
             self.halted_at.is_some(),
             health,
+            &self.vehicles,
         )
     }
 }

@@ -3,6 +3,7 @@
 
 use std::fmt::Write as _;
 
+use super::vehicle::Vehicle;
 use super::EngineCounters;
 use crate::config::ClockMode;
 use crate::msg::{DiagnosticArray, DiagnosticStatus, Header, KeyValue};
@@ -59,7 +60,17 @@ const KEYS: [&str; 21] = [
     "non-finite states",
 ];
 
+/// The keys of each vehicle's status in a fleet.
+const VEHICLE_KEYS: [&str; 5] = [
+    "commands accepted",
+    "commands rejected",
+    "failsafe",
+    "failsafe engagements",
+    "landed",
+];
+
 pub(super) struct Report {
+    /// The node's status, then one per vehicle in a fleet.
     msg: DiagnosticArray,
     clock: &'static str,
     /// `non_finite` at the previous report (a new one since is an error).
@@ -67,24 +78,33 @@ pub(super) struct Report {
 }
 
 impl Report {
-    pub(super) fn new(node_name: &str, clock: ClockMode) -> Self {
-        let values = KEYS
-            .iter()
-            .map(|k| KeyValue {
-                key: (*k).into(),
-                value: String::with_capacity(32),
-            })
-            .collect();
+    /// The node's status, and one per vehicle named in `vehicles` (none without a fleet).
+    pub(super) fn new<'a>(
+        node_name: &str,
+        clock: ClockMode,
+        vehicles: impl Iterator<Item = &'a str>,
+    ) -> Self {
+        let status = |name: String, hardware_id: &str, keys: &[&str]| DiagnosticStatus {
+            level: DiagnosticStatus::OK,
+            name,
+            message: String::with_capacity(64),
+            hardware_id: hardware_id.into(),
+            values: keys
+                .iter()
+                .map(|k| KeyValue {
+                    key: (*k).into(),
+                    value: String::with_capacity(32),
+                })
+                .collect(),
+        };
+        let mut statuses = vec![status(format!("{node_name}: simulation"), "quadsim", &KEYS)];
+        statuses.extend(
+            vehicles.map(|v| status(format!("{node_name}: vehicle {v}"), v, &VEHICLE_KEYS)),
+        );
         Report {
             msg: DiagnosticArray {
                 header: Header::default(),
-                status: vec![DiagnosticStatus {
-                    level: DiagnosticStatus::OK,
-                    name: format!("{node_name}: simulation"),
-                    message: String::with_capacity(64),
-                    hardware_id: "quadsim".into(),
-                    values,
-                }],
+                status: statuses,
             },
             clock: match clock {
                 ClockMode::Realtime => "realtime",
@@ -106,6 +126,7 @@ impl Report {
         engaged: bool,
         halted: bool,
         h: &Health<'_>,
+        vehicles: &[Vehicle],
     ) -> &DiagnosticArray {
         let us = |ns: u64| ns as f64 / 1000.0;
         let r = &h.recorder;
@@ -165,6 +186,35 @@ impl Report {
         put(format_args!("{}", r.failed));
         put(format_args!("{}", r.error));
         put(format_args!("{}", c.non_finite));
+        for (s, v) in self.msg.status.iter_mut().skip(1).zip(vehicles) {
+            let engaged = v.engaged();
+            s.level = if engaged {
+                DiagnosticStatus::WARN
+            } else {
+                DiagnosticStatus::OK
+            };
+            s.message.clear();
+            s.message.push_str(if engaged {
+                "failsafe engaged"
+            } else {
+                "running"
+            });
+            let mut v_ = s.values.iter_mut().map(|kv| {
+                kv.value.clear();
+                &mut kv.value
+            });
+            let mut put = |a: std::fmt::Arguments<'_>| {
+                if let Some(s) = v_.next() {
+                    let _ = s.write_fmt(a);
+                }
+            };
+            let n = v.counts;
+            put(format_args!("{}", n.accepted));
+            put(format_args!("{}", n.rejected));
+            put(format_args!("{}", if engaged { "engaged" } else { "ok" }));
+            put(format_args!("{}", n.failsafe_engaged));
+            put(format_args!("{}", v.last().landed));
+        }
         &self.msg
     }
 }

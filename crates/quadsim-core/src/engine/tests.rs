@@ -189,7 +189,7 @@ fn a_reset_puts_the_vehicle_back_where_it_started() {
         e.output().states[0].pose.pose,
         fresh.output().states[0].pose.pose
     );
-    assert_eq!((e.counters().resets, e.reset_ticks()), (1, &[301][..]));
+    assert_eq!((e.counters().resets, e.reset_ticks()), (1, &[(301, 0)][..]));
 }
 
 #[test]
@@ -301,7 +301,10 @@ fn a_non_finite_state_under_stop_halts_at_the_last_finite_tick() {
         e.tick(&Inputs::default()),
         Tick::Stepped(TickOutput { tick: 1, .. })
     ));
-    assert_eq!((e.counters().non_finite, e.reset_ticks()), (1, &[1][..]));
+    assert_eq!(
+        (e.counters().non_finite, e.reset_ticks()),
+        (1, &[(1, 0)][..])
+    );
 }
 
 fn set(key: &str, v: ParamValue) -> Inputs {
@@ -571,5 +574,5 @@ fn a_reset_after_a_teleport_at_one_boundary_undoes_it_and_forgets_it() {
     let set = e.set_entity_state(0, &up).unwrap();
     assert_eq!(e.entity_states_set().len(), 1);
     assert_eq!(e.entity(0).unwrap().body, set);
-    assert_eq!((e.reset_ticks(), e.counters().resets), (&[0][..], 1));
+    assert_eq!((e.reset_ticks(), e.counters().resets), (&[(0, 0)][..], 1));
 }

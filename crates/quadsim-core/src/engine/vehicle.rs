@@ -15,9 +15,18 @@ pub(super) enum Stepped {
     Stopped,
 }
 
+/// What one vehicle counted (its /diagnostics status in a fleet).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub(super) struct VehicleCounts {
+    pub(super) accepted: u64,
+    pub(super) rejected: u64,
+    pub(super) failsafe_engaged: u64,
+}
+
 pub(super) struct Vehicle {
     sim: Simulator,
     pub(super) watchdog: Watchdog,
+    pub(super) counts: VehicleCounts,
     last: Outputs,
 }
 
@@ -51,6 +60,7 @@ impl Vehicle {
         Vehicle {
             sim,
             watchdog: w,
+            counts: VehicleCounts::default(),
             last,
         }
     }
