@@ -76,6 +76,8 @@ quadsim:
       lock_memory: true        # mlockall where permitted
 
     publish:
+      rate_hz: {}              # [Hz] per state topic, e.g. {pose: 100, imu: 500}: divided down from the tick
+                               # (physics stays at rate_hz); a topic not named goes out every tick
       tf_rate_hz: 100.0        # [Hz] /tf world -> base_link
       clock_rate_hz: 1000.0    # [Hz] /clock in lockstep and fast modes
       diagnostics_rate_hz: 1.0 # [Hz] /diagnostics

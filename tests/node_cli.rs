@@ -238,3 +238,58 @@ fn bad_fleets_fail_before_dds_naming_the_key() {
         );
     }
 }
+
+#[test]
+fn state_topics_can_be_decimated_per_topic_while_physics_keeps_the_tick() {
+    let rec = tmp("decimated.mcap");
+    let o = quadsim()
+        .args(["run", "--duration", "2", "--record"])
+        .arg(&rec)
+        .args([
+            "--ros-args",
+            "-p",
+            "clock:=fast",
+            "-p",
+            "fleet.count:=2",
+            "-p",
+            "publish.rate_hz.pose:=100",
+            "-p",
+            "publish.rate_hz.imu:=250",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("quadsim run: 2000 ticks"), "{}", text(&o));
+    let counts = message_counts(&rec);
+    let get = |t: &str| counts.iter().find(|(n, _)| n == t).map(|c| c.1);
+    for v in ["quad0", "quad1"] {
+        assert_eq!(get(&format!("/{v}/pose")), Some(201), "{counts:?}");
+        assert_eq!(get(&format!("/{v}/imu")), Some(501), "{counts:?}");
+        assert_eq!(get(&format!("/{v}/twist")), Some(2001), "{counts:?}");
+    }
+    assert_eq!(get("/clock"), Some(2001));
+    let resim = std::process::Command::new(env!("CARGO_BIN_EXE_quadsim"))
+        .arg("resim")
+        .arg(&rec)
+        .output()
+        .unwrap();
+    assert!(resim.status.success(), "{}", text(&resim));
+    for (p, want) in [
+        (
+            "publish.rate_hz.pose:=2000.0",
+            "publish.rate_hz.pose: must be at most rate_hz",
+        ),
+        (
+            "publish.rate_hz.imu:=0.0",
+            "publish.rate_hz.imu: must be > 0",
+        ),
+        ("publish.rate_hz.cmd:=10.0", "cmd"),
+    ] {
+        let o = quadsim()
+            .args(["run", "--no-record", "--ros-args", "-p", p])
+            .output()
+            .unwrap();
+        assert!(!o.status.success(), "{p}");
+        assert!(text(&o).contains(want), "{p}: {}", text(&o));
+    }
+}

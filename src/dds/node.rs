@@ -640,10 +640,12 @@ fn serve(
                 // `publish()` takes its message: the copies of the bytes are made here, and
                 // the box goes back to the loop to be refilled.
                 for (s, v) in b.cdr.states.iter().zip(&e.vehicles) {
-                    raw(&v.pose, &s.pose, &mut r);
-                    raw(&v.twist, &s.twist, &mut r);
-                    raw(&v.odom, &s.odom, &mut r);
-                    raw(&v.imu, &s.imu, &mut r);
+                    let writers = [&v.pose, &v.twist, &v.odom, &v.imu];
+                    for ((w, cdr), due) in writers.into_iter().zip(s.each()).zip(b.cdr.due) {
+                        if due {
+                            raw(w, cdr, &mut r);
+                        }
+                    }
                 }
                 if let Some(tf) = &b.cdr.tf {
                     raw(&e.tf, tf, &mut r);

@@ -449,7 +449,11 @@ pub fn resim_from<R: Read + Seek>(file: R) -> Result<ResimReport, ResimError> {
     if let Some(scenario) = scenario {
         // The offline runner applies (and logs) commands in ticks 0 .. max(ticks, 1): later
         // ones, in a recording cut short, could change nothing.
-        let end_tick = last_tick.min(states.div_ceil(4 * topics.len() as u64));
+        // The ticks the state messages cover (each topic at its `publish.rate_hz` cadence).
+        let every = EngineSpec::offline(&config).state_every;
+        let per_tick: f64 = every.iter().map(|&n| 1.0 / n as f64).sum::<f64>();
+        let per_vehicle = (states / topics.len() as u64).saturating_sub(4) as f64;
+        let end_tick = last_tick.min((per_vehicle / per_tick).ceil() as u64);
         let ticks = (scenario.duration.min(SimTime::from_tick(end_tick, period))).ceil_tick(period);
         let names = offline::vehicle_names(&config);
         let expected = scenario_commands(&scenario, &names, period, ticks);
@@ -514,6 +518,61 @@ mod tests {
         assert_eq!(r.ticks, 2000);
         assert_eq!((r.messages, r.commands), (4 * 2001, 2));
         assert_eq!((r.command_divergence, r.divergence), (None, None));
+    }
+
+    #[test]
+    fn a_fleet_flies_offline_each_vehicle_its_own_commands_and_resimulates_bit_for_bit() {
+        let config =
+            Config::from_yaml("quadsim:\n  ros__parameters:\n    fleet: {count: 3}\n").unwrap();
+        let text = "duration: 1.0\ninitial_state: {position: [0, 0, 2]}\ncommands:\n\
+                    - {t: 0.0, mode: rates, u: [9.81, 0, 0, 0]}\n\
+                    - {t: 0.2, mode: rates, u: [14, 0, 0, 0], vehicle: quad1}\n\
+                    - {t: 0.2, mode: rates, u: [9.81, 0, 0, 1], vehicle: quad2}\n";
+        let scenario = Scenario::from_yaml(text).unwrap();
+        let (summary, out) = offline::run(
+            &config,
+            &scenario,
+            text,
+            Some(Cursor::new(Vec::new())),
+            |_, _| {},
+        )
+        .unwrap();
+        assert_eq!(summary.ticks, 1000);
+        let bytes = out.unwrap().into_inner();
+        let r = resim(&bytes).unwrap();
+        assert_eq!((r.command_divergence, r.divergence), (None, None));
+        assert_eq!((r.messages, r.commands), (3 * 4 * 1001, 5));
+        // The last pose of each: quad1 climbed, quad2 turned, quad0 hovered where it was.
+        let mut rec = Recording::open(Cursor::new(&bytes[..])).unwrap();
+        let channels = rec.channels().unwrap();
+        let mut last = BTreeMap::new();
+        for m in rec.messages().unwrap().map(Result::unwrap) {
+            let topic = &channels[&m.header.channel_id].topic;
+            if topic.ends_with("/pose") {
+                last.insert(topic.clone(), from_cdr::<PoseStamped>(&m.data).unwrap());
+            }
+        }
+        let p = |v: &str| &last[&format!("/{v}/pose")].pose;
+        assert!(
+            (p("quad0").position.z - 2.0).abs() < 1e-3,
+            "{:?}",
+            p("quad0")
+        );
+        assert!(p("quad1").position.z > 2.5, "{:?}", p("quad1"));
+        assert!((p("quad2").position.z - 2.0).abs() < 1e-3);
+        assert!(p("quad2").orientation.z > 0.2 && p("quad0").orientation.z.abs() < 1e-9);
+        assert_eq!(
+            p("quad0").position.x,
+            -1.0,
+            "the 2 x 2 grid around the start"
+        );
+        assert_eq!(p("quad1").position.x, 1.0);
+        // A vehicle the fleet does not have is refused by name.
+        let bad = Scenario::from_yaml(&text.replace("quad2", "quad9")).unwrap();
+        let e = bad
+            .check_vehicles(&offline::vehicle_names(&config))
+            .unwrap_err();
+        assert!(e.to_string().contains("commands[2].vehicle"), "{e}");
     }
 
     /// A `run` recording: `quadsim` metadata (default config) with `extra`, poses at `times`.

@@ -17,11 +17,19 @@ pub struct StateCdr {
 }
 
 impl StateCdr {
-    fn encode(&mut self, m: &StateMessages) {
-        to_cdr(&m.pose, &mut self.pose);
-        to_cdr(&m.twist, &mut self.twist);
-        to_cdr(&m.odom, &mut self.odom);
-        to_cdr(&m.imu, &mut self.imu);
+    fn encode(&mut self, m: &StateMessages, due: [bool; 4]) {
+        if due[0] {
+            to_cdr(&m.pose, &mut self.pose);
+        }
+        if due[1] {
+            to_cdr(&m.twist, &mut self.twist);
+        }
+        if due[2] {
+            to_cdr(&m.odom, &mut self.odom);
+        }
+        if due[3] {
+            to_cdr(&m.imu, &mut self.imu);
+        }
     }
 
     /// The four in topic order (pose, twist, odom, imu).
@@ -35,6 +43,9 @@ impl StateCdr {
 pub struct Encoded {
     /// One per vehicle.
     pub states: Vec<StateCdr>,
+    /// Which state topics are due (pose, twist, odom, imu): the others are not encoded, their
+    /// buffers stale.
+    pub due: [bool; 4],
     pub tf: Option<Vec<u8>>,
     pub clock: Option<Vec<u8>>,
     pub diagnostics: Option<Vec<u8>>,
@@ -69,7 +80,8 @@ fn copy(dst: &mut Vec<u8>, src: &[u8]) {
 
 impl PartialEq for Encoded {
     fn eq(&self, o: &Self) -> bool {
-        self.states == o.states
+        self.due == o.due
+            && self.states == o.states
             && (
                 &self.tf,
                 &self.clock,
@@ -83,8 +95,9 @@ impl Encoded {
     /// Encodes `out` (and the diagnostics, when given) in place.
     pub fn encode(&mut self, out: &TickOutput<'_>, diagnostics: Option<&DiagnosticArray>) {
         self.states.resize_with(out.states.len(), StateCdr::default);
+        self.due = out.state_due;
         for (cdr, m) in self.states.iter_mut().zip(out.states) {
-            cdr.encode(m);
+            cdr.encode(m, self.due);
         }
         put(&mut self.tf, &mut self.spare, out.tf);
         put(&mut self.clock, &mut self.spare, out.clock.as_ref());
@@ -99,6 +112,7 @@ impl Encoded {
     /// Makes `self` a copy of `src`, reusing its buffers (no allocation once they have grown).
     pub fn copy_from(&mut self, src: &Encoded) {
         self.states.resize_with(src.states.len(), StateCdr::default);
+        self.due = src.due;
         for (d, s) in self.states.iter_mut().zip(&src.states) {
             for (d, s) in [
                 (&mut d.pose, &s.pose),

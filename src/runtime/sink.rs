@@ -44,9 +44,12 @@ impl Frame<'_> {
         }
         let t = self.out.stamp;
         if self.stepped {
+            let due = self.cdr.due;
             for (v, s) in self.cdr.states.iter().enumerate() {
-                for (topic, data) in Topic::STATE.into_iter().zip(s.each()) {
-                    put(topic, v, t, data);
+                for ((topic, data), due) in Topic::STATE.into_iter().zip(s.each()).zip(due) {
+                    if due {
+                        put(topic, v, t, data);
+                    }
                 }
             }
             for (topic, data) in [(Topic::Tf, &self.cdr.tf), (Topic::Clock, &self.cdr.clock)] {

@@ -139,7 +139,7 @@ class Peer:
         self._topics: dict[str, Topic] = {}
         self._collectors: list[Collector] = []
         self._state: dict[str, Collector] = {}
-        self._cmd_writers: dict[bool, DataWriter] = {}
+        self._cmd_writers: dict[tuple[bool, str], DataWriter] = {}
         self._services: dict[str, tuple[DataWriter, DataReader]] = {}
         self._matched_at: dict[str, float] = {}
         self._guid = random.getrandbits(63) | 1
@@ -245,17 +245,21 @@ class Peer:
 
     # ---- commands -----------------------------------------------------------------------------
 
-    def command_writer(self, reliable: bool = True) -> DataWriter:
-        """The peer's writer on ``cmd``: reliable keep-last 10 or best-effort keep-last 1."""
-        if reliable not in self._cmd_writers:
+    def command_writer(self, reliable: bool = True, topic: str = "cmd") -> DataWriter:
+        """The peer's writer on ``topic`` (``cmd``, or a fleet vehicle's ``/quad3/cmd``):
+        reliable keep-last 10 or best-effort keep-last 1."""
+        key = (reliable, self.resolve(topic))
+        if key not in self._cmd_writers:
             qos = reliable_qos(10) if reliable else best_effort_qos(1)
-            t = self._topic("rt" + self.resolve("cmd"), Command_)
-            self._cmd_writers[reliable] = DataWriter(self.dp, t, qos=qos)
-        return self._cmd_writers[reliable]
+            t = self._topic("rt" + key[1], Command_)
+            self._cmd_writers[key] = DataWriter(self.dp, t, qos=qos)
+        return self._cmd_writers[key]
 
-    def wait_command_matched(self, reliable: bool = True, timeout: float = 5.0) -> bool:
-        """Waits until the node's command subscription matched our writer."""
-        w = self.command_writer(reliable)
+    def wait_command_matched(
+        self, reliable: bool = True, timeout: float = 5.0, topic: str = "cmd"
+    ) -> bool:
+        """Waits until the node's command subscription on ``topic`` matched our writer."""
+        w = self.command_writer(reliable, topic)
         return self.wait_for(lambda: len(w.get_matched_subscriptions()) > 0, timeout)
 
     def send(
@@ -265,21 +269,24 @@ class Peer:
         reliable: bool = True,
         frame_id: str = "",
         stamp_ns: int | None = None,
+        topic: str = "cmd",
     ) -> Command_:
-        """Sends one command (stamped ``stamp_ns``, default the wall clock; ``frame_id`` as
-        given); returns it."""
+        """Sends one command on ``topic`` (stamped ``stamp_ns``, default the wall clock;
+        ``frame_id`` as given); returns it."""
         stamp = time.time_ns() if stamp_ns is None else stamp_ns
         cmd = Command_(
             header=Header_(stamp=Time_.from_nanos(stamp), frame_id=frame_id),
             mode=mode,
             u=[float(x) for x in u],
         )
-        self.command_writer(reliable).write(cmd)
+        self.command_writer(reliable, topic).write(cmd)
         return cmd
 
-    def send_rates(self, u: Sequence[float], reliable: bool = True, frame_id: str = "") -> Command_:
+    def send_rates(
+        self, u: Sequence[float], reliable: bool = True, frame_id: str = "", topic: str = "cmd"
+    ) -> Command_:
         """[collective m/s², roll, pitch, yaw rate rad/s (body)]."""
-        return self.send(MODE_RATES, u, reliable, frame_id)
+        return self.send(MODE_RATES, u, reliable, frame_id, topic=topic)
 
     def send_mixer(self, u: Sequence[float], reliable: bool = True, frame_id: str = "") -> Command_:
         """The seed's mixer inputs [u_c, u_p, u_q, u_r]."""
@@ -298,9 +305,14 @@ class Peer:
     # sent before it has discovered our reply reader, which happens at about the same time.
     SERVICE_SETTLE = 0.1
 
+    def service_name(self, srv: str) -> str:
+        """The node's service ``srv`` (``reset`` -> ``/quad/quadsim/reset``), or ``srv`` itself
+        when absolute (a fleet vehicle's ``/quad3/reset``)."""
+        return srv if srv.startswith("/") else f"{self.namespace}/{self.node}/{srv}"
+
     def _service(self, srv: str, req_type: type, rep_type: type) -> tuple[DataWriter, DataReader]:
         if srv not in self._services:
-            base = f"{self.namespace}/{self.node}/{srv}"
+            base = self.service_name(srv)
             w = DataWriter(self.dp, self._topic(f"rq{base}Request", req_type), qos=reliable_qos(10))
             r = DataReader(self.dp, self._topic(f"rr{base}Reply", rep_type), qos=reliable_qos(10))
             self._services[srv] = (w, r)
@@ -321,9 +333,7 @@ class Peer:
             if not self.wait_for(
                 lambda: w.get_matched_subscriptions() and r.get_matched_publications(), timeout
             ):
-                raise ServiceError(
-                    f"no server for {self.namespace}/{self.node}/{srv} in {timeout} s"
-                )
+                raise ServiceError(f"no server for {self.service_name(srv)} in {timeout} s")
             self._matched_at[srv] = time.monotonic()
         time.sleep(max(0.0, self._matched_at[srv] + self.SERVICE_SETTLE - time.monotonic()))
         request.client_guid = self._guid
@@ -337,11 +347,12 @@ class Peer:
                 ):
                     return rep
             time.sleep(0.0005)
-        raise ServiceError(f"no reply from {self.namespace}/{self.node}/{srv} in {timeout} s")
+        raise ServiceError(f"no reply from {self.service_name(srv)} in {timeout} s")
 
-    def call_reset(self, timeout: float = 5.0) -> Trigger_Response_:
-        """``~/reset`` (std_srvs/Trigger): the vehicle back to its initial state."""
-        return self.call("reset", Trigger_Request_(), Trigger_Response_, timeout)
+    def call_reset(self, timeout: float = 5.0, srv: str = "reset") -> Trigger_Response_:
+        """``~/reset`` (std_srvs/Trigger): the vehicle (every vehicle) back to its initial
+        state; ``srv="/quad3/reset"`` resets one vehicle of a fleet."""
+        return self.call(srv, Trigger_Request_(), Trigger_Response_, timeout)
 
     def step(self, ticks: int, timeout: float = 10.0) -> Step_Response_:
         """``~/step`` (quadsim_msgs/Step): in lockstep, advances ``ticks`` ticks and replies when

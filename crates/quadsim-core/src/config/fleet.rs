@@ -59,7 +59,13 @@ macro_rules! partial {
         #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
         #[serde(deny_unknown_fields, default)]
         pub struct $name {
-            $(#[serde(skip_serializing_if = "Option::is_none")] pub $field: Option<$ty>,)*
+            $(
+                #[serde(
+                    skip_serializing_if = "Option::is_none",
+                    deserialize_with = "super::number::lenient"
+                )]
+                pub $field: Option<$ty>,
+            )*
         }
 
         impl $name {
@@ -346,6 +352,20 @@ mod tests {
         assert_eq!(m[0].initial_state.position, [-1.0, 0.0, 0.0]);
         // A named fleet of one is named.
         assert!(config("{names: [solo]}").unwrap().fleet.named());
+        // Integers stand for floats, in a file and in a -p override alike.
+        let c = config("{count: 2, vehicles: {quad1: {airframe: {mass: 2, inertia: [1, 1, 2]}}}}")
+            .unwrap();
+        assert_eq!(c.fleet()[1].airframe.mass, 2.0);
+        let c = Config::default()
+            .overlay_params(&[
+                ("fleet.count".into(), "2".into()),
+                (
+                    "fleet.vehicles".into(),
+                    "{quad1: {airframe: {mass: 3}}}".into(),
+                ),
+            ])
+            .unwrap();
+        assert_eq!(c.fleet()[1].airframe.mass, 3.0);
         // The recording's config reads back the same.
         assert_eq!(Config::from_yaml(&c.to_yaml()).unwrap(), c);
     }
@@ -401,6 +421,10 @@ mod tests {
                 "fleet.vehicles: quad0 and quad1 spawn at the same point",
             ),
             ("{count: 2, colour: red}", "colour"),
+            (
+                "{count: 2, vehicles: {quad1: {airframe: {inertia: [1, 2]}}}}",
+                "inertia",
+            ),
         ];
         for (fleet, want) in cases {
             let err = config(fleet).expect_err(fleet);

@@ -4,6 +4,7 @@
 //! them all out and is embedded in the binary.
 
 mod fleet;
+mod number;
 mod overlay;
 mod params;
 mod validate;
@@ -155,10 +156,52 @@ impl Default for RealtimeParams {
     }
 }
 
+/// Config key `publish.rate_hz`: a state topic published (and recorded) at a lower rate than
+/// the tick's, divided down from it (`None`: every tick). Physics stays at `rate_hz`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StateRates {
+    #[serde(
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "number::lenient"
+    )]
+    pub pose: Option<f64>,
+    #[serde(
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "number::lenient"
+    )]
+    pub twist: Option<f64>,
+    #[serde(
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "number::lenient"
+    )]
+    pub odom: Option<f64>,
+    #[serde(
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "number::lenient"
+    )]
+    pub imu: Option<f64>,
+}
+
+impl StateRates {
+    /// (name, rate) of each state topic, in topic order (pose, twist, odom, imu).
+    pub fn each(&self) -> [(&'static str, Option<f64>); 4] {
+        [
+            ("pose", self.pose),
+            ("twist", self.twist),
+            ("odom", self.odom),
+            ("imu", self.imu),
+        ]
+    }
+}
+
 /// Config key `publish`: rates of the slower topics and the loop → DDS handoff.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PublishParams {
+    /// Per state topic (`pose`, `twist`, `odom`, `imu`) [Hz], at most `rate_hz`; a topic not
+    /// named here goes out every tick (the default for all).
+    pub rate_hz: StateRates,
     /// `/tf` rate [Hz]; divided down from the tick, so at most `rate_hz`. Default 100.
     pub tf_rate_hz: f64,
     /// `/clock` rate in lockstep and fast modes [Hz], at most `rate_hz`. Default 1000.
@@ -173,6 +216,7 @@ pub struct PublishParams {
 impl Default for PublishParams {
     fn default() -> Self {
         PublishParams {
+            rate_hz: StateRates::default(),
             tf_rate_hz: 100.0,
             clock_rate_hz: 1000.0,
             diagnostics_rate_hz: 1.0,

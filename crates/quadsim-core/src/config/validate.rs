@@ -125,6 +125,16 @@ impl Config {
         ] {
             c.positive(&key(&format!("publish.{name}")), hz);
         }
+        for (name, hz) in p.rate_hz.each() {
+            let Some(hz) = hz else { continue };
+            let k = key(&format!("publish.rate_hz.{name}"));
+            c.positive(&k, hz);
+            c.check(
+                hz.is_nan() || hz <= rate,
+                k,
+                format_args!("must be at most rate_hz = {rate} (got {hz})"),
+            );
+        }
         c.check(
             p.queue_depth >= 1,
             key("publish.queue_depth"),

@@ -57,6 +57,8 @@ pub struct EngineSpec {
     /// The watchdog every vehicle starts with.
     pub watchdog: Watchdog,
     pub spin_up: SpinUp,
+    /// Each state topic's cadence in ticks (pose, twist, odom, imu; 1: every tick).
+    pub state_every: [u64; 4],
     /// Publish cadences in ticks (`None`: never).
     pub tf_every: Option<u64>,
     pub clock_every: Option<u64>,
@@ -69,6 +71,15 @@ pub struct EngineSpec {
 
 fn every(rate_hz: f64, tick_rate: f64) -> u64 {
     ((tick_rate / rate_hz).round() as u64).max(1)
+}
+
+/// `publish.rate_hz` as cadences in ticks.
+fn state_every(config: &Config) -> [u64; 4] {
+    config
+        .publish
+        .rate_hz
+        .each()
+        .map(|(_, hz)| hz.map_or(1, |hz| every(hz, config.rate_hz)))
 }
 
 impl EngineSpec {
@@ -84,6 +95,7 @@ impl EngineSpec {
                 config.gravity,
             ),
             spin_up: SpinUp::Always,
+            state_every: state_every(config),
             tf_every: Some(every(p.tf_rate_hz, config.rate_hz)),
             clock_every: (config.clock != ClockMode::Realtime)
                 .then(|| every(p.clock_rate_hz, config.rate_hz)),
@@ -107,6 +119,7 @@ impl EngineSpec {
                 config.gravity,
             ),
             spin_up: SpinUp::IfCommanded,
+            state_every: state_every(config),
             tf_every: None,
             clock_every: None,
             diagnostics_every: None,
@@ -262,6 +275,8 @@ pub struct TickOutput<'a> {
     pub stamp: Stamp,
     /// One per vehicle.
     pub states: &'a [StateMessages],
+    /// Which state topics (pose, twist, odom, imu) are due at this tick (`publish.rate_hz`).
+    pub state_due: [bool; 4],
     /// On the ticks /tf is due: one transform per vehicle.
     pub tf: Option<&'a TfMessage>,
     pub clock: Option<Clock>,
@@ -441,6 +456,7 @@ impl Engine {
             tick: k,
             stamp: self.stamp(k),
             states: &self.states,
+            state_due: self.spec.state_every.map(|n| k.is_multiple_of(n)),
             tf: due(self.spec.tf_every).then_some(&self.tf),
             clock: due(self.spec.clock_every).then(|| Clock {
                 clock: self.stamp(k).into(),

@@ -576,3 +576,73 @@ fn a_reset_after_a_teleport_at_one_boundary_undoes_it_and_forgets_it() {
     assert_eq!(e.entity(0).unwrap().body, set);
     assert_eq!((e.reset_ticks(), e.counters().resets), (&[(0, 0)][..], 1));
 }
+
+#[test]
+fn a_named_fleet_reports_each_vehicle_and_one_reset_leaves_the_others() {
+    let mut config = airborne();
+    config.fleet.count = Some(3);
+    let vehicles = VehicleSpec::fleet(&config);
+    assert_eq!(vehicles[2].body_frame, "quad2/base_link");
+    assert_ne!(vehicles[1].seed, vehicles[2].seed);
+    let mut e = Engine::new(
+        EngineSpec::node(&config, 0, "/quadsim"),
+        &vehicles,
+        &Inputs::default(),
+    );
+    let climb = Inputs {
+        commands: vec![to(1, wire(Mode::Rates, [30.0, 0.0, 0.0, 0.0]))],
+        ..Inputs::default()
+    };
+    run(&mut e, &climb);
+    for _ in 0..299 {
+        run(&mut e, &Inputs::default());
+    }
+    let zs = |e: &Engine| {
+        e.output()
+            .states
+            .iter()
+            .map(|s| s.pose.pose.position.z)
+            .collect::<Vec<_>>()
+    };
+    let before = zs(&e);
+    assert!(before[1] > before[0] + 0.1, "{before:?}");
+    assert!(e.reset_now(1));
+    run(&mut e, &Inputs::default());
+    let after = zs(&e);
+    assert!((after[1] - 5.0).abs() < 1e-3, "{after:?}");
+    assert!(after[0] < before[0], "vehicle 0 kept falling: {after:?}");
+    assert_eq!(e.reset_ticks(), &[(300, 1)]);
+    let d = e.report(&Health::default()).clone();
+    let names: Vec<&str> = d.status.iter().map(|s| s.hardware_id.as_str()).collect();
+    assert_eq!(names, ["quadsim", "quad0", "quad1", "quad2"]);
+    let value = |s: usize, k: &str| {
+        d.status[s]
+            .values
+            .iter()
+            .find(|v| v.key == k)
+            .map(|v| v.value.clone())
+    };
+    assert_eq!(value(2, "commands accepted").as_deref(), Some("1"));
+    assert_eq!(value(1, "commands accepted").as_deref(), Some("0"));
+    // One vehicle without a fleet: the node's status only, as before.
+    assert_eq!(node(&airborne()).report(&Health::default()).status.len(), 1);
+}
+
+#[test]
+fn decimated_state_topics_are_due_at_their_own_cadence() {
+    let mut config = airborne();
+    config.publish.rate_hz.pose = Some(100.0);
+    config.publish.rate_hz.imu = Some(250.0);
+    let mut e = node(&config);
+    assert_eq!(e.output().state_due, [true; 4], "tick 0 has everything");
+    let mut due = [0u32; 4];
+    for _ in 0..1000 {
+        let Tick::Stepped(o) = e.tick(&Inputs::default()) else {
+            panic!("halted")
+        };
+        for (n, d) in due.iter_mut().zip(o.state_due) {
+            *n += d as u32;
+        }
+    }
+    assert_eq!(due, [100, 1000, 1000, 250]);
+}
