@@ -19,6 +19,8 @@ Modules:
 * :mod:`~quadsim_commander.control` — a pure cascaded position → attitude → body-rate
   controller for MODE_RATES and reference trajectories (no I/O).
 * :mod:`~quadsim_commander.mission` — :func:`fly`: the closed loop, lockstep or real time.
+* :mod:`~quadsim_commander.fleet` — :class:`Fleet`: every vehicle found in the graph (one node
+  or several, on any hosts), a commander each, and distributed lockstep over their nodes.
 
 Everything that connects opens a DDS participant: run it where that traffic may go.
 """
@@ -37,6 +39,7 @@ from .control import (
     square_corners,
     square_trajectory,
 )
+from .fleet import Fleet, VehicleInfo, discover
 from .mission import FlightLog, Sample, fly, is_landed
 from .state import Imu, Mode, Odometry, Pose, SentCommand, State, Twist, euler
 
@@ -46,6 +49,7 @@ __all__ = [
     "CommandLimits",
     "Commander",
     "FlightLog",
+    "Fleet",
     "Gains",
     "Imu",
     "Mode",
@@ -60,7 +64,9 @@ __all__ = [
     "State",
     "Trajectory",
     "Twist",
+    "VehicleInfo",
     "connect",
+    "discover",
     "euler",
     "fly",
     "hover_trajectory",

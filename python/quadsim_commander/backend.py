@@ -19,7 +19,7 @@ import abc
 import importlib.util
 import os
 from collections.abc import Sequence
-from typing import Literal
+from typing import Any, Literal
 
 from .state import Imu, Odometry, Pose, Twist
 
@@ -95,6 +95,18 @@ def normalize_namespace(ns: str) -> str:
     return f"/{t}" if t else ""
 
 
+def service_base(namespace: str, target: str) -> str:
+    """Where the node's services are: ``<namespace>/<target>``, or ``target`` itself when it is
+    absolute (a fleet vehicle ``/quad3`` of the node ``/quadsim``)."""
+    return target if target.startswith("/") else f"{namespace}/{target}"
+
+
+def node_of(namespace: str, target: str) -> tuple[str, str]:
+    """The node's (namespace, name) in the graph (see :func:`service_base`)."""
+    ns, _, name = service_base(namespace, target).rpartition("/")
+    return ns or "/", name
+
+
 def rclpy_available() -> bool:
     """Whether ``rclpy`` and ``quadsim_msgs`` (built from the repo's ``msg/``) can be imported
     (without importing them)."""
@@ -102,10 +114,17 @@ def rclpy_available() -> bool:
 
 
 def open_backend(
-    backend: BackendName, namespace: str, domain: int, node_name: str, target: str
+    backend: BackendName,
+    namespace: str,
+    domain: int,
+    node_name: str,
+    target: str,
+    participant: Any = None,
 ) -> Backend:
     """Opens the named backend; ``auto`` takes rclpy where it (and quadsim_msgs) is importable,
-    else Cyclone DDS."""
+    else Cyclone DDS. ``participant``: a Cyclone ``DomainParticipant`` to create the entities
+    in (several backends sharing one: a :class:`~quadsim_commander.fleet.Fleet`), cyclonedds
+    only."""
     if backend == "auto":
         backend = "rclpy" if rclpy_available() else "cyclonedds"
     if backend == "cyclonedds":
@@ -115,7 +134,9 @@ def open_backend(
             raise BackendUnavailable(
                 f"cyclonedds backend: {e} (pip install 'quadsim-commander[cyclonedds]')"
             ) from e
-        return CycloneBackend(namespace, domain, node_name, target)
+        return CycloneBackend(namespace, domain, node_name, target, participant)
+    if participant is not None:
+        raise ValueError("a shared participant needs the cyclonedds backend")
     if backend == "rclpy":
         try:
             from .backend_rclpy import RclpyBackend

@@ -50,7 +50,7 @@ from ._dds_types import (
     Trigger_Request_,
     Trigger_Response_,
 )
-from .backend import Backend, StateTopic
+from .backend import Backend, StateTopic, node_of, service_base
 from .state import CONVERT, Imu, Mode, Odometry, Pose, Twist, diagnostics_from_msg
 
 assert (MODE_RATES, MODE_MIXER, MODE_MOTORS) == (Mode.RATES, Mode.MIXER, Mode.MOTORS)
@@ -178,8 +178,10 @@ class _Discovery:
 class _Entities:
     """Every DDS entity of one backend, under one participant."""
 
-    def __init__(self, namespace: str, domain: int, target: str) -> None:
-        dp = self.dp = DomainParticipant(domain)
+    def __init__(
+        self, namespace: str, domain: int, target: str, dp: DomainParticipant | None
+    ) -> None:
+        dp = self.dp = dp if dp is not None else DomainParticipant(domain)
         self.cmd = DataWriter(dp, Topic(dp, f"rt{namespace}/cmd", Command_), qos=_best_effort_qos())
         self.state = {
             which: _Latest(
@@ -196,7 +198,7 @@ class _Entities:
             diagnostics_from_msg,
         )
         guid = random.getrandbits(63) | 1
-        base = f"{namespace}/{target}"
+        base = service_base(namespace, target)
         # Created from the start, so that the servers are discovered by the first call.
         self.reset = _ServiceClient(dp, f"{base}/reset", Trigger_Request_, Trigger_Response_, guid)
         self.step = _ServiceClient(dp, f"{base}/step", Step_Request_, Step_Response_, guid)
@@ -209,11 +211,18 @@ class CycloneBackend(Backend):
 
     name = "cyclonedds"
 
-    def __init__(self, namespace: str, domain: int, node_name: str, target: str) -> None:
+    def __init__(
+        self,
+        namespace: str,
+        domain: int,
+        node_name: str,
+        target: str,
+        participant: DomainParticipant | None = None,
+    ) -> None:
         self.namespace = namespace
         self.domain = domain
         self.target = target
-        self._e: _Entities | None = _Entities(namespace, domain, target)
+        self._e: _Entities | None = _Entities(namespace, domain, target, participant)
 
     def _live(self) -> _Entities:
         if self._e is None:
@@ -246,7 +255,7 @@ class CycloneBackend(Backend):
         return bool(rep.success), int(rep.tick)
 
     def node_seen(self) -> bool:
-        return (self.namespace or "/", self.target) in self._live().discovery.nodes()
+        return node_of(self.namespace, self.target) in self._live().discovery.nodes()
 
     def ready(self) -> bool:
         e = self._live()

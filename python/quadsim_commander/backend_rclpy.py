@@ -50,7 +50,7 @@ from rclpy.utilities import get_rmw_implementation_identifier
 from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
-from .backend import Backend, StateTopic
+from .backend import Backend, StateTopic, node_of, service_base
 from .state import CONVERT, Mode, diagnostics_from_msg
 
 assert (Command.MODE_RATES, Command.MODE_MIXER, Command.MODE_MOTORS) == (
@@ -110,7 +110,7 @@ class RclpyBackend(Backend):
                 )
             )
             self._pub = self._node.create_publisher(Command, f"{namespace}/cmd", CMD_QOS)
-            base = f"{namespace}/{target}"
+            base = service_base(namespace, target)
             self._reset = self._node.create_client(Trigger, f"{base}/reset")
             self._step = self._node.create_client(Step, f"{base}/step")
             self._executor = SingleThreadedExecutor(context=self._context)
@@ -196,7 +196,8 @@ class RclpyBackend(Backend):
         return bool(rep.success), int(rep.tick)
 
     def node_seen(self) -> bool:
-        return (self.target, self.namespace or "/") in self._node.get_node_names_and_namespaces()
+        ns, name = node_of(self.namespace, self.target)
+        return (name, ns) in self._node.get_node_names_and_namespaces()
 
     def ready(self) -> bool:
         return bool(

@@ -134,6 +134,7 @@ class Commander:
         limits: CommandLimits | None = CommandLimits(),
         wait: bool = True,
         timeout: float = 10.0,
+        participant: Any = None,
     ) -> Commander:
         """Connects to the node ``target`` in ``namespace`` on ``domain`` (default
         ``ROS_DOMAIN_ID``, else 0).
@@ -142,9 +143,12 @@ class Commander:
         quadsim_msgs) or ``"auto"`` (rclpy where importable, else cyclonedds). ``node_name`` is
         our rclpy node's name (the cyclonedds backend has none). ``rate_hz`` must be the node's.
         With ``wait`` (default), returns once the node is up and our command writer and service
-        clients have matched it (:meth:`wait_for_node`), else raises :class:`TimeoutError`."""
+        clients have matched it (:meth:`wait_for_node`), else raises :class:`TimeoutError`.
+        ``target`` may be absolute (``/quadsim``: a fleet vehicle's node, whose services are not
+        under the vehicle's namespace). ``participant``: a Cyclone DDS participant to share
+        (cyclonedds backend; see :class:`~quadsim_commander.fleet.Fleet`)."""
         ns = normalize_namespace(namespace)
-        b = open_backend(backend, ns, resolve_domain(domain), node_name, target)
+        b = open_backend(backend, ns, resolve_domain(domain), node_name, target, participant)
         c = cls(b, rate_hz=rate_hz, limits=limits)
         if wait:
             try:
@@ -287,6 +291,11 @@ class Commander:
     def tick(self) -> int | None:
         """The node's tick after the last :meth:`step` (None before)."""
         return self._tick
+
+    def at_tick(self, tick: int) -> None:
+        """Tells the commander its node is at ``tick`` (a :class:`~quadsim_commander.fleet.Fleet`
+        stepped it): commands sent next are stamped ``tick × period``."""
+        self._tick = int(tick)
 
     @property
     def sim_time(self) -> float | None:

@@ -579,6 +579,62 @@ def netem_available() -> bool:
 _links = 0
 
 
+class Lan:
+    """``n`` hosts on one Ethernet segment: a hub namespace holds a Linux bridge, each host
+    (``10.78.0.<i+1>/24`` on ``lnk0``, multicast routed there) hangs off it by a veth pair. No
+    faults: a LAN for multi-host runs (a fleet over several nodes). Close it (or use it as a
+    context manager)."""
+
+    SUBNET = "10.78.0"
+
+    def __init__(self, n: int):
+        global _links
+        require_private_namespaces()
+        _private_netns_dir()
+        _links += 1
+        tag = f"{os.getpid()}{chr(ord('a') + _links % 26)}"
+        self._namespaces: list[Netns] = []
+        try:
+            self.hub = self._add(Netns(f"ql{tag}hub"))
+            self.hub.ip("link", "add", "br0", "type", "bridge", "mcast_snooping", "0")
+            self.hub.ip("link", "set", "br0", "up")
+            self.hosts: list[Netns] = []
+            for i in range(n):
+                host = self._add(Netns(f"ql{tag}h{i}"))
+                self.hub.ip(
+                    "link", "add", f"v{i}", "type", "veth", "peer", "name", DEV, "netns", host.name
+                )
+                self.hub.ip("link", "set", f"v{i}", "master", "br0")
+                self.hub.ip("link", "set", f"v{i}", "up")
+                _host_side(host, self.address(i))
+                self.hosts.append(host)
+        except BaseException:
+            self.close()
+            raise
+
+    def _add(self, ns: Netns) -> Netns:
+        self._namespaces.append(ns)
+        return ns
+
+    def address(self, i: int) -> str:
+        return f"{self.SUBNET}.{i + 1}"
+
+    def exec(self, i: int) -> list[str]:
+        """Command prefix: run on host ``i`` (own /dev/shm)."""
+        return self.hosts[i].exec_prefix()
+
+    def close(self) -> None:
+        for ns in reversed(self._namespaces):
+            ns.delete()
+        self._namespaces.clear()
+
+    def __enter__(self) -> "Lan":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
 def make_link(kind: str | None = None, seed: int = 0, log_dir: Path | None = None) -> Link:
     """A new link: ``kind`` ``"netem"``, ``"bridge"`` or ``"veth"`` (cuts only), by default ``$QUADSIM_NETLAB_LINK`` or
     netem where the kernel has it, else the bridge. Close it (or use it as a context manager)."""

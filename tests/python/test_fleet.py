@@ -155,3 +155,25 @@ def test_fleet_vehicle_reset_resets_only_that_vehicle(start_node, make_peer):
     assert summary.resets == 1, summary.text
     rec = read_recording(node.record)
     assert rec.stats["reset_ticks"] == "300:3", rec.stats
+
+
+def test_fleet_commander_finds_every_vehicle_of_every_node_and_steps_them_together(
+    start_node, dds_domain
+):
+    """:class:`quadsim_commander.Fleet` on one host: a node with a fleet of three and a node of
+    one vehicle (namespace ``/solo``) make one fleet of four; one ``step`` advances both."""
+    from quadsim_commander import Fleet
+
+    start_node(params={**NOISE_OFF, "fleet.count": 3, "clock": "lockstep"}, name="fleet")
+    start_node(
+        params={**NOISE_OFF, "clock": "lockstep"}, ros_args=("-r", "__ns:=/solo"), name="solo"
+    )
+    with Fleet.connect(domain=dds_domain, expect=4) as fleet:
+        assert fleet.vehicles == ["/quad0", "/quad1", "/quad2", "/solo"], fleet.vehicles
+        assert fleet.nodes == ["/quadsim", "/solo/quadsim"], fleet.nodes
+        assert fleet.node_of["/quad2"] == "/quadsim"
+        fleet["/quad1"].rates(15.0, 0.0, 0.0, 0.0)
+        assert fleet.step(300) == 300
+        z = {n: c.state().position[2] for n, c in fleet}
+        assert all(c.state().stamp_ns == 300 * NS_PER_MS for _, c in fleet)
+    assert z["/quad1"] > 0.1 and all(abs(z[n]) < 1e-9 for n in ("/quad0", "/quad2", "/solo")), z
