@@ -62,20 +62,23 @@ class VehicleInfo:
 
 
 def _graph(dp: Any) -> tuple[list[tuple[Any, str, str]], list[tuple[Any, str, str]]]:
-    """(participant, topic, type) of every writer and every reader seen so far."""
+    """(participant, topic, type) of every writer and every reader alive now (one that was
+    deleted, or whose participant left, is not)."""
     from cyclonedds.builtin import (
         BuiltinDataReader,
         BuiltinTopicDcpsPublication,
         BuiltinTopicDcpsSubscription,
         DcpsEndpoint,
     )
+    from cyclonedds.core import InstanceState
 
     out = []
     for topic in (BuiltinTopicDcpsPublication, BuiltinTopicDcpsSubscription):
         reader = BuiltinDataReader(dp, topic)
         seen = []
         for e in reader.read(N=100_000):
-            if isinstance(e, DcpsEndpoint):
+            alive = e.sample_info.instance_state == InstanceState.Alive
+            if isinstance(e, DcpsEndpoint) and alive:
                 seen.append((e.participant_key, e.topic_name, e.type_name))
         out.append(seen)
     return out[0], out[1]

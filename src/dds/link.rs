@@ -16,6 +16,7 @@ use crate::config::ParamValue;
 use crate::engine::VehicleCommand;
 use crate::ros::encoded::Encoded;
 use crate::ros::sim_interfaces::{SimRequest, SimResponse};
+use crate::ros::topics::Topics;
 
 /// One tick's messages for the DDS thread, encoded once on the loop thread (the recorder wrote
 /// the same bytes); the box goes back to the loop once published.
@@ -61,6 +62,22 @@ pub enum Reply {
     Sim {
         token: u64,
         resp: Box<SimResponse>,
+        /// A vehicle spawned or deleted with this reply: the DDS thread makes (or drops) its
+        /// endpoints before it publishes anything more.
+        change: Option<VehicleEndpoints>,
+    },
+}
+
+/// A change to the node's per-vehicle endpoints.
+#[derive(Clone, Debug, PartialEq)]
+pub enum VehicleEndpoints {
+    /// Vehicle `vehicle` (the next slot) is new, its topics these (and its `/<name>/reset`).
+    Spawned {
+        vehicle: usize,
+        topics: Box<Topics>,
+    },
+    Deleted {
+        vehicle: usize,
     },
 }
 

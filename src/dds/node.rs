@@ -19,7 +19,7 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use crate::config::{ClockMode, Config, ParamValue, QosParams};
-use crate::dds::link::{DdsEnd, Reply, Request};
+use crate::dds::link::{DdsEnd, Reply, Request, VehicleEndpoints};
 use crate::dds::raw::RawCdr;
 use crate::dds::service::{DualServer, ReplyTo};
 use crate::engine::VehicleCommand;
@@ -268,8 +268,8 @@ struct VehicleEntities {
 /// The state, /tf, /clock and /diagnostics writers publish the CDR the loop encoded (the bytes
 /// the recorder wrote).
 struct Entities {
-    /// One per vehicle, in the engine's order.
-    vehicles: Vec<VehicleEntities>,
+    /// One per vehicle, in the engine's order (`None`: deleted).
+    vehicles: Vec<Option<VehicleEntities>>,
     tf: Publisher<RawCdr>,
     clock: Publisher<RawCdr>,
     diagnostics: Publisher<RawCdr>,
@@ -324,32 +324,17 @@ fn create(
         }};
     }
     let fq = id.fully_qualified();
-    let named_server = |name: String, ty: &SrvType| {
+    let server = |base: &str, ty: &SrvType| {
+        let name = format!("{fq}/{base}");
         DualServer::new(&dp, &name, ty).map_err(|e| NodeError::Dds {
             what: name.clone(),
             source: e.into(),
         })
     };
-    let server = |base: &str, ty: &SrvType| named_server(format!("{fq}/{base}"), ty);
-    let mut vehicles = Vec::with_capacity(fleet.len());
-    for t in fleet {
-        let cmd = {
-            let p = profile(&qos.cmd, flow);
-            let topic = topic(&t.cmd, &schema::COMMAND, &p)?;
-            node.create_subscription(&topic, Some(p))
-                .map_err(dds(&t.cmd))?
-        };
-        vehicles.push(VehicleEntities {
-            pose: publisher!(&t.pose, schema::POSE_STAMPED, &qos.pose),
-            twist: publisher!(&t.twist, schema::TWIST_STAMPED, &qos.twist),
-            odom: publisher!(&t.odom, schema::ODOMETRY, &qos.odom),
-            imu: publisher!(&t.imu, schema::IMU, &qos.imu),
-            cmd,
-            reset: vehicle_resets
-                .then(|| named_server(t.reset.clone(), &schema::TRIGGER))
-                .transpose()?,
-        });
-    }
+    let vehicles = fleet
+        .iter()
+        .map(|t| vehicle_entities(&dp, node, t, qos, flow, *vehicle_resets).map(Some))
+        .collect::<Result<_, _>>()?;
     Ok(Entities {
         vehicles,
         tf: publisher!(&topics.tf, schema::TF_MESSAGE, &qos.tf),
@@ -374,6 +359,53 @@ fn create(
             .into_iter()
             .map(|s| Ok((s, server(s.name(), s.srv_type())?)))
             .collect::<Result<_, NodeError>>()?,
+    })
+}
+
+/// One vehicle's endpoints: its four state writers, its `cmd` subscription and, with
+/// `reset`, its `/<name>/reset` server.
+fn vehicle_entities(
+    dp: &DomainParticipant,
+    node: &mut ros2_client::Node,
+    t: &Topics,
+    qos: &QosParams,
+    flow: WriterFlow,
+    reset: bool,
+) -> Result<VehicleEntities, NodeError> {
+    let topic =
+        |name: &str, ty: &MsgType, p: &QosProfile| typed_topic(dp, name, ty, p).map_err(dds(name));
+    let mut publisher = |name: &str, ty: &MsgType, q: &Qos| {
+        let p = profile(q, flow);
+        let t = topic(name, ty, &p)?;
+        node.create_publisher(&t, Some(p)).map_err(dds(name))
+    };
+    let (pose, twist) = (
+        publisher(&t.pose, &schema::POSE_STAMPED, &qos.pose)?,
+        publisher(&t.twist, &schema::TWIST_STAMPED, &qos.twist)?,
+    );
+    let (odom, imu) = (
+        publisher(&t.odom, &schema::ODOMETRY, &qos.odom)?,
+        publisher(&t.imu, &schema::IMU, &qos.imu)?,
+    );
+    let p = profile(&qos.cmd, flow);
+    let cmd = node
+        .create_subscription(&topic(&t.cmd, &schema::COMMAND, &p)?, Some(p))
+        .map_err(dds(&t.cmd))?;
+    let reset = reset
+        .then(|| {
+            DualServer::new(dp, &t.reset, &schema::TRIGGER).map_err(|e| NodeError::Dds {
+                what: t.reset.clone(),
+                source: e.into(),
+            })
+        })
+        .transpose()?;
+    Ok(VehicleEntities {
+        pose,
+        twist,
+        odom,
+        imu,
+        cmd,
+        reset,
     })
 }
 
@@ -464,6 +496,19 @@ fn sim_token(params: usize, i: usize) -> mio::Token {
     mio::Token(PARAMS + params + i)
 }
 
+/// Registers vehicle `v`'s reader and server (if it has them) with the DDS thread's poll.
+fn register_vehicle(e: &mut Entities, v: usize, r: &mio::Registry) -> std::io::Result<()> {
+    let (cmd, reset) = vehicle_tokens(e, v);
+    let Some(ve) = e.vehicles.get_mut(v).and_then(Option::as_mut) else {
+        return Ok(());
+    };
+    r.register(&mut ve.cmd, cmd, mio::Interest::READABLE)?;
+    match &mut ve.reset {
+        Some(s) => r.register(&mut s.requests, reset, mio::Interest::READABLE),
+        None => Ok(()),
+    }
+}
+
 /// The tokens of vehicle `v`'s `cmd` subscription and reset service.
 fn vehicle_tokens(e: &Entities, v: usize) -> (mio::Token, mio::Token) {
     let base = PARAMS + e.params.len() + e.sim.len() + 2 * v;
@@ -508,17 +553,7 @@ pub fn spawn(
                 let r = poll.registry();
                 r.register(&mut e.reset.requests, RESET, mio::Interest::READABLE)
                     .and_then(|()| {
-                        (0..e.vehicles.len()).try_for_each(|v| {
-                            let (cmd, reset) = vehicle_tokens(&e, v);
-                            let ve = &mut e.vehicles[v];
-                            r.register(&mut ve.cmd, cmd, mio::Interest::READABLE)?;
-                            match &mut ve.reset {
-                                Some(s) => {
-                                    r.register(&mut s.requests, reset, mio::Interest::READABLE)
-                                }
-                                None => Ok(()),
-                            }
-                        })
+                        (0..e.vehicles.len()).try_for_each(|v| register_vehicle(&mut e, v, r))
                     })
                     .and_then(|()| r.register(&mut e.step.requests, STEP, mio::Interest::READABLE))
                     .and_then(|()| {
@@ -537,11 +572,17 @@ pub fn spawn(
                 Ok::<_, NodeError>((ctx, node, e, poll, waker))
             })();
             match setup {
-                Ok((ctx, node, e, poll, waker)) => {
+                Ok((ctx, mut node, mut e, poll, waker)) => {
                     let notes = rt.map(setup_realtime).unwrap_or_default();
                     let _ = ready_tx.send(Ok((waker, notes)));
                     let store = ParamStore::new(endpoints_config, use_sim_time);
-                    let _ = report_tx.send(serve(&e, poll, &link, &stop, store));
+                    let mut grow = Grow {
+                        dp: ctx.domain_participant(),
+                        node: &mut node,
+                        endpoints: &endpoints,
+                    };
+                    let report = serve(&mut e, &mut grow, poll, &link, &stop, store);
+                    let _ = report_tx.send(report);
                     teardown(e, node, ctx);
                 }
                 Err(err) => {
@@ -594,8 +635,45 @@ enum Pending {
     Sim(usize, ReplyTo),
 }
 
+/// What the DDS thread needs to make a spawned vehicle's endpoints.
+struct Grow<'a> {
+    dp: DomainParticipant,
+    node: &'a mut ros2_client::Node,
+    endpoints: &'a Endpoints,
+}
+
+impl Grow<'_> {
+    /// Makes (or drops) the endpoints of a vehicle spawned (or deleted); says why not.
+    fn apply(
+        &mut self,
+        e: &mut Entities,
+        change: &VehicleEndpoints,
+        r: &mio::Registry,
+    ) -> Result<(), String> {
+        match change {
+            VehicleEndpoints::Spawned { vehicle, topics } => {
+                let ep = self.endpoints;
+                let ve = vehicle_entities(&self.dp, self.node, topics, &ep.qos, ep.flow, true)
+                    .map_err(|err| err.to_string())?;
+                if e.vehicles.len() <= *vehicle {
+                    e.vehicles.resize_with(*vehicle + 1, || None);
+                }
+                e.vehicles[*vehicle] = Some(ve);
+                register_vehicle(e, *vehicle, r).map_err(|err| err.to_string())
+            }
+            VehicleEndpoints::Deleted { vehicle } => {
+                if let Some(slot) = e.vehicles.get_mut(*vehicle) {
+                    *slot = None; // drops its writers, reader and server: they leave the graph
+                }
+                Ok(())
+            }
+        }
+    }
+}
+
 fn serve(
-    e: &Entities,
+    e_mut: &mut Entities,
+    grow: &mut Grow<'_>,
     mut poll: mio::Poll,
     link: &DdsEnd,
     stop: &AtomicBool,
@@ -622,6 +700,18 @@ fn serve(
         // Replies first, then the queue: whatever the loop queued before a reply (the last
         // pose of a step) goes out before the reply does.
         let replies: Vec<Reply> = link.replies.try_iter().collect();
+        // A spawned vehicle's endpoints exist before its first state goes out.
+        for reply in &replies {
+            if let Reply::Sim {
+                change: Some(c), ..
+            } = reply
+            {
+                if let Err(err) = grow.apply(e_mut, c, poll.registry()) {
+                    log::error!("the endpoints of {c:?} could not be made: {err}");
+                }
+            }
+        }
+        let e: &Entities = e_mut;
         while let Some(b) = link.outgoing.pop() {
             let taken = os::monotonic_ns();
             let raw = |p: &Publisher<RawCdr>, cdr: &[u8], r: &mut DdsReport| {
@@ -639,7 +729,8 @@ fn serve(
                 }
                 // `publish()` takes its message: the copies of the bytes are made here, and
                 // the box goes back to the loop to be refilled.
-                for (s, v) in b.cdr.states.iter().zip(&e.vehicles) {
+                let live = b.cdr.states.iter().zip(&e.vehicles);
+                for (s, v) in live.filter_map(|(s, v)| Some((s, v.as_ref()?))) {
                     let writers = [&v.pose, &v.twist, &v.odom, &v.imu];
                     for ((w, cdr), due) in writers.into_iter().zip(s.each()).zip(b.cdr.due) {
                         if due {
@@ -679,6 +770,7 @@ fn serve(
         };
         let (mut received, mut undecodable) = (0, 0);
         for (v, ve) in e.vehicles.iter().enumerate() {
+            let Some(ve) = ve else { continue };
             let (token, _) = vehicle_tokens(e, v);
             if !due(token) {
                 continue;
@@ -708,7 +800,7 @@ fn serve(
         };
         let mut reset_errors = Vec::new();
         let vehicle_resets = e.vehicles.iter().enumerate().filter_map(|(v, ve)| {
-            let server = ve.reset.as_ref()?;
+            let server = ve.as_ref()?.reset.as_ref()?;
             Some((Some(v), server, vehicle_tokens(e, v).1))
         });
         for (vehicle, server, token) in [(None, &e.reset, RESET)].into_iter().chain(vehicle_resets)
@@ -850,7 +942,7 @@ fn serve(
                     };
                     to_cdr(&m, &mut cdr);
                     let server = vehicle
-                        .and_then(|v| e.vehicles.get(v)?.reset.as_ref())
+                        .and_then(|v| e.vehicles.get(v)?.as_ref()?.reset.as_ref())
                         .unwrap_or(&e.reset);
                     server
                         .reply(to, &cdr)

@@ -7,7 +7,7 @@ use std::collections::{BTreeSet, VecDeque};
 use crate::command::Mode;
 use crate::config::ParamValue;
 use crate::engine::{
-    Engine, EngineSpec, EntityStateSet, Inputs, Tick, VehicleCommand, VehicleSpec,
+    Engine, EngineSpec, EntityStateSet, FleetChange, Inputs, Tick, VehicleCommand, VehicleSpec,
 };
 use crate::ros::encoded::Encoded;
 use crate::ros::msgs::{self, from_cdr};
@@ -28,6 +28,8 @@ pub struct Rerun {
     resets: BTreeSet<(u64, usize)>,
     /// Recorded teleports not yet due, in order.
     teleports: VecDeque<EntityStateSet>,
+    /// Recorded spawns and deletions not yet due, in order.
+    changes: VecDeque<FleetChange>,
     /// Recorded commands not yet due: (tick, command for its vehicle).
     pending: VecDeque<(u64, VehicleCommand)>,
     /// Recorded parameter changes not yet due: (tick, changes).
@@ -58,6 +60,7 @@ impl Rerun {
             last_tick,
             resets,
             teleports: VecDeque::new(),
+            changes: VecDeque::new(),
             pending: VecDeque::new(),
             parameters: VecDeque::new(),
             inputs: Inputs::default(),
@@ -72,6 +75,11 @@ impl Rerun {
     /// The recorded teleports (`quadsim.stats` `entity_states`), in the order they happened.
     pub fn teleports(&mut self, sets: Vec<EntityStateSet>) {
         self.teleports = sets.into();
+    }
+
+    /// The recorded spawns and deletions (`quadsim.stats` `fleet_changes`), in order.
+    pub fn fleet_changes(&mut self, changes: Vec<FleetChange>) {
+        self.changes = changes.into();
     }
 
     /// A recorded command for `vehicle`, taken at `tick` (one that does not decode is left
@@ -121,6 +129,18 @@ impl Rerun {
         }
     }
 
+    /// The vehicle the session spawned as `vehicle` (its next slot), as it made it.
+    fn spawn_spec(
+        &self,
+        e: &Engine,
+        vehicle: usize,
+        name: &str,
+        initial: crate::dynamics::RigidBody,
+    ) -> Option<VehicleSpec> {
+        (vehicle == e.active().len())
+            .then(|| VehicleSpec::spawned(&e.spec().config, vehicle, name, initial))
+    }
+
     /// Runs one more tick (the first: starts the engine); false when there is none.
     fn advance(&mut self) -> bool {
         self.inputs.clear();
@@ -143,13 +163,33 @@ impl Rerun {
                 if k > 0 || !self.at_start {
                     self.due(k);
                 }
-                // A boundary's resets, then its teleports, as the session applied them.
+                // A boundary's spawns, resets, teleports, then deletions: what the session did
+                // (a reset or a teleport reaches only vehicles that exist).
+                let due = |c: &&FleetChange| c.tick() <= k;
+                while let Some(FleetChange::Spawned {
+                    vehicle,
+                    name,
+                    initial,
+                    ..
+                }) = self.changes.front().filter(due)
+                {
+                    if let Some(spec) = self.spawn_spec(&e, *vehicle, name, *initial) {
+                        e.spawn(&spec);
+                    }
+                    self.changes.pop_front();
+                }
                 for &(_, v) in self.resets.range((k, 0)..=(k, usize::MAX)) {
                     e.reset_now(v);
                 }
                 while let Some(t) = self.teleports.front().filter(|t| t.tick <= k) {
                     e.set_body(t.vehicle, t.body);
                     self.teleports.pop_front();
+                }
+                while let Some(c) = self.changes.front().filter(due) {
+                    if let FleetChange::Deleted { vehicle, .. } = c {
+                        e.delete(*vehicle);
+                    }
+                    self.changes.pop_front();
                 }
                 // A session that stops on a non-finite state (`on_non_finite: stop`) ends there.
                 self.halted = matches!(e.tick(&self.inputs), Tick::Halted { .. });

@@ -20,7 +20,9 @@ use mcap::records::{Metadata, Record};
 use super::rerun::Rerun;
 use crate::command::Mode;
 use crate::config::Config;
-use crate::engine::{parse_entity_states, parse_resets, EngineSpec, VehicleSpec};
+use crate::engine::{
+    parse_entity_states, parse_fleet_changes, parse_resets, EngineSpec, FleetChange, VehicleSpec,
+};
 use crate::record::{RecordError, Recording};
 use crate::ros::msgs::{self, from_cdr, to_cdr, Imu, Odometry, PoseStamped, TwistStamped};
 use crate::ros::topics::{default_namespace, find, fleet_topics, Topic, Topics};
@@ -345,7 +347,7 @@ pub fn resim_from<R: Read + Seek>(file: R) -> Result<ResimReport, ResimError> {
         .get("node")
         .and_then(|n| n.rsplit_once('/').map(|(ns, _)| ns.to_string()))
         .unwrap_or_else(|| default_namespace(&config).to_string());
-    let topics = fleet_topics(&ns, &config);
+    let mut topics = fleet_topics(&ns, &config);
     let period = config.period_ns();
     let mode = meta(quadsim, "mode")?.to_string();
     let offset: u64 = match quadsim.get("stamp_offset_ns") {
@@ -389,10 +391,27 @@ pub fn resim_from<R: Read + Seek>(file: R) -> Result<ResimReport, ResimError> {
                 ))
             })?,
         };
+        let changes = match stats.get("fleet_changes") {
+            None => Vec::new(),
+            Some(s) => parse_fleet_changes(s).map_err(|e| {
+                ResimError::NotQuadsim(format!(
+                    "metadata `quadsim.stats` has fleet_changes entry {e:?}, not \
+                     tick:spawn:vehicle:name:<13 numbers> or tick:delete:vehicle"
+                ))
+            })?,
+        };
+        // A spawned vehicle's topics are under the node's namespace, by its name.
+        let node_ns = ns.trim_end_matches('/');
+        for c in &changes {
+            if let FleetChange::Spawned { name, .. } = c {
+                topics.push(Topics::new(&format!("{node_ns}/{name}")));
+            }
+        }
         let spec = EngineSpec::node(&config, offset, "");
         let vehicles = VehicleSpec::fleet(&config);
         let mut rerun = Rerun::new(spec, vehicles, resets, u64::MAX, false, false);
         rerun.teleports(teleports);
+        rerun.fleet_changes(changes);
         (rerun, None)
     };
 

@@ -7,6 +7,7 @@
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
 
+use super::thread::NewTopic;
 use super::{
     Batch, ChannelId, RecordError, RecordOptions, RecordStats, Recorder, RecorderThread,
     RecorderWatch, WriterGone,
@@ -74,6 +75,8 @@ pub struct SessionLog<W: Write + Seek + Send + 'static> {
     th: RecorderThread<W>,
     batch: Batch,
     ch: Channels,
+    /// Channels in the file so far.
+    channels: usize,
     handed: u64,
     dropped: Dropped,
 }
@@ -149,11 +152,13 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
             Stamp::ZERO,
             config_yaml.as_bytes(),
         )?;
+        let channels = rec.channels();
         let th = RecorderThread::spawn(rec, QUEUE_DEPTH)?;
         Ok(SessionLog {
             batch: th.spare().unwrap_or_default(),
             th,
             ch,
+            channels,
             handed: 0,
             dropped: Dropped::default(),
         })
@@ -175,6 +180,33 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
         if let Some(ch) = self.ch.of(Topic::Cmd, vehicle) {
             self.batch.push(ch, t, c);
         }
+    }
+
+    /// A vehicle spawned mid-session: its five channels (`topics`' pose, twist, odom, imu,
+    /// cmd), recorded from now on as vehicle `ch.vehicles.len()`. Hands over the batch first and
+    /// waits for room (a spawn is rare; the loop may wait for the writer once).
+    pub fn add_vehicle(&mut self, topics: &Topics, qos: &QosParams) -> Result<(), RecordError> {
+        let list: Vec<NewTopic> = vec![
+            (topics.pose.clone(), &schema::POSE_STAMPED, qos.pose),
+            (topics.twist.clone(), &schema::TWIST_STAMPED, qos.twist),
+            (topics.odom.clone(), &schema::ODOMETRY, qos.odom),
+            (topics.imu.clone(), &schema::IMU, qos.imu),
+            (topics.cmd.clone(), &schema::COMMAND, qos.cmd),
+        ];
+        let n = self.channels;
+        let ids = [
+            ChannelId::nth(n)?,
+            ChannelId::nth(n + 1)?,
+            ChannelId::nth(n + 2)?,
+            ChannelId::nth(n + 3)?,
+            ChannelId::nth(n + 4)?,
+        ];
+        let gone = |_| RecordError::Io(std::io::Error::other("the recorder stopped"));
+        self.hand_over().map_err(gone)?;
+        self.th.add_topics(list).map_err(gone)?;
+        self.channels += ids.len();
+        self.ch.vehicles.push(ids);
+        Ok(())
     }
 
     /// Messages in the batch not yet handed over.

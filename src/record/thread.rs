@@ -88,7 +88,16 @@ enum Job {
     Batch(Batch),
     Metadata(String, BTreeMap<String, String>),
     Flush,
+    /// Channels to add, in order (a vehicle spawned mid-session).
+    Topics(Vec<NewTopic>),
 }
+
+/// A channel to add: (topic, type, QoS).
+pub type NewTopic = (
+    String,
+    &'static crate::ros::schema::MsgType,
+    crate::ros::qos::Qos,
+);
 
 /// The recorder's queue was closed because the writer thread failed; [`RecorderThread::finish`]
 /// returns why.
@@ -189,6 +198,11 @@ fn write_jobs<W: Write + Seek>(
             }
             Job::Metadata(name, m) => rec.metadata(&name, m)?,
             Job::Flush => rec.flush()?,
+            Job::Topics(topics) => {
+                for (name, ty, qos) in topics {
+                    rec.add_topic(&name, ty, &qos)?;
+                }
+            }
         }
         let s = rec.stats();
         progress.messages.store(s.messages, Ordering::Relaxed);
@@ -278,6 +292,11 @@ impl<W: Write + Seek + Send + 'static> RecorderThread<W> {
         entries: BTreeMap<String, String>,
     ) -> Result<(), WriterGone> {
         self.send_job(Job::Metadata(name.to_string(), entries))
+    }
+
+    /// Queues channels to add (in order: their ids follow the existing channels').
+    pub fn add_topics(&self, topics: Vec<NewTopic>) -> Result<(), WriterGone> {
+        self.send_job(Job::Topics(topics))
     }
 
     /// Asks the writer to close its open chunk (crash safety).

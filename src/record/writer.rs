@@ -26,6 +26,15 @@ pub struct ChannelId {
     slot: usize,
 }
 
+impl ChannelId {
+    /// The id that the `slot`-th [`Recorder::add_topic`] returns (channels are numbered in
+    /// order from 1): a producer names the channels it asks the writer thread to add.
+    pub(crate) fn nth(slot: usize) -> Result<ChannelId, RecordError> {
+        let mcap = u16::try_from(slot + 1).map_err(|_| RecordError::TooManyChannels)?;
+        Ok(ChannelId { mcap, slot })
+    }
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
     /// An MCAP error, shown with its whole cause chain (the mcap crate hides I/O errors such
@@ -160,6 +169,11 @@ impl<W: Write + Seek> Recorder<W> {
     }
 
     /// Adds a topic of type `ty` with the QoS its publisher offers.
+    /// Channels so far.
+    pub fn channels(&self) -> usize {
+        self.stats.per_topic.len()
+    }
+
     pub fn add_topic(
         &mut self,
         topic: &str,
@@ -176,10 +190,9 @@ impl<W: Write + Seek> Recorder<W> {
                 id
             }
         };
-        let slot = self.stats.per_topic.len();
-        let mcap = u16::try_from(slot + 1).map_err(|_| RecordError::TooManyChannels)?;
+        let id = ChannelId::nth(self.stats.per_topic.len())?;
         self.out.channel(Channel {
-            id: mcap,
+            id: id.mcap,
             schema_id,
             topic: topic.to_string(),
             message_encoding: "cdr".to_string(),
@@ -190,7 +203,7 @@ impl<W: Write + Seek> Recorder<W> {
         })?;
         self.stats.per_topic.push((topic.to_string(), 0));
         self.sequences.push(0);
-        Ok(ChannelId { mcap, slot })
+        Ok(id)
     }
 
     /// Writes `msg` as CDR, logged and published at `t`.

@@ -46,6 +46,8 @@ pub struct Encoded {
     /// Which state topics are due (pose, twist, odom, imu): the others are not encoded, their
     /// buffers stale.
     pub due: [bool; 4],
+    /// Which vehicles exist (a deleted one's buffers are stale).
+    pub active: Vec<bool>,
     pub tf: Option<Vec<u8>>,
     pub clock: Option<Vec<u8>>,
     pub diagnostics: Option<Vec<u8>>,
@@ -81,6 +83,7 @@ fn copy(dst: &mut Vec<u8>, src: &[u8]) {
 impl PartialEq for Encoded {
     fn eq(&self, o: &Self) -> bool {
         self.due == o.due
+            && self.active == o.active
             && self.states == o.states
             && (
                 &self.tf,
@@ -96,7 +99,15 @@ impl Encoded {
     pub fn encode(&mut self, out: &TickOutput<'_>, diagnostics: Option<&DiagnosticArray>) {
         self.states.resize_with(out.states.len(), StateCdr::default);
         self.due = out.state_due;
-        for (cdr, m) in self.states.iter_mut().zip(out.states) {
+        self.active.clear();
+        self.active.extend_from_slice(out.active);
+        for ((cdr, m), _) in self
+            .states
+            .iter_mut()
+            .zip(out.states)
+            .zip(&self.active)
+            .filter(|(_, a)| **a)
+        {
             cdr.encode(m, self.due);
         }
         put(&mut self.tf, &mut self.spare, out.tf);
@@ -113,6 +124,7 @@ impl Encoded {
     pub fn copy_from(&mut self, src: &Encoded) {
         self.states.resize_with(src.states.len(), StateCdr::default);
         self.due = src.due;
+        self.active.clone_from(&src.active);
         for (d, s) in self.states.iter_mut().zip(&src.states) {
             for (d, s) in [
                 (&mut d.pose, &s.pose),

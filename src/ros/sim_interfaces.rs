@@ -21,6 +21,11 @@ pub mod result {
     pub const INCORRECT_TRANSITION: u8 = 103;
     /// `SetEntityState`.
     pub const INVALID_POSE: u8 = 101;
+    /// `SpawnEntity`.
+    pub const NAME_NOT_UNIQUE: u8 = 101;
+    pub const NAME_INVALID: u8 = 102;
+    pub const NAMESPACE_INVALID: u8 = 105;
+    pub const SPAWN_INVALID_POSE: u8 = 109;
 }
 
 /// `simulation_interfaces/msg/SimulationState` values.
@@ -43,16 +48,19 @@ const BOUNDS_EMPTY: u8 = 0;
 const BOUNDS_BOX: u8 = 1;
 const BOUNDS_SPHERE: u8 = 3;
 
-/// The `SimulatorFeatures` quadsim supports, and only those: entity filtering by box (and
-/// sphere, which every simulator must) and by category (6, 8); entity state get and set (10,
-/// 11); reset, of the state only (20, 22: the time stays monotonic, for /clock and the
-/// recording; nothing is ever spawned); simulation state get, set and pause (24, 25, 26);
-/// single and multiple steps through `StepSimulation` (31, 32; not the `SimulateSteps` action).
-pub const FEATURES: [u16; 11] = [6, 8, 10, 11, 20, 22, 24, 25, 26, 31, 32];
+/// The `SimulatorFeatures` quadsim supports, and only those: spawning and deleting vehicles
+/// (0, 1); entity filtering by box (and sphere, which every simulator must) and by category (6,
+/// 8); entity state get and set (10, 11); reset, of the state only (20, 22: the time stays
+/// monotonic, for /clock and the recording; spawned vehicles stay, reset to where they were
+/// spawned); simulation state get, set and pause (24, 25, 26); single and multiple steps
+/// through `StepSimulation` (31, 32; not the `SimulateSteps` action).
+pub const FEATURES: [u16; 13] = [0, 1, 6, 8, 10, 11, 20, 22, 24, 25, 26, 31, 32];
 
 /// What `GetSimulatorFeatures` says besides the list.
-pub const CUSTOM_INFO: &str = "quadsim: one quadcopter at 1 kHz. Entities are the vehicles, \
-category ROBOT, no tags. ResetSimulation resets the state, never the time (SCOPE_TIME alone is \
+pub const CUSTOM_INFO: &str = "quadsim: quadcopters at 1 kHz. Entities are the vehicles, \
+category ROBOT, no tags. SpawnEntity starts a vehicle of the configured airframe (any resource \
+is accepted and not read) at initial_pose (world frame), at rest, its topics under \
+<node namespace>/<name>; DeleteEntity removes one. ResetSimulation resets the state, never the time (SCOPE_TIME alone is \
 unsupported). SetSimulationState: PLAYING, PAUSED (the clock and the vehicle hold, also in \
 realtime), STOPPED (reset and paused). StepSimulation steps when paused. SetEntityState: pose \
 and twist in the world frame, applied at the next tick boundary and recorded; acceleration is \
@@ -132,6 +140,23 @@ pub struct SetEntityStateRequest {
     pub set_acceleration: bool,
 }
 
+/// `simulation_interfaces/msg/Resource`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Resource {
+    pub uri: String,
+    pub resource_string: String,
+}
+
+/// `simulation_interfaces/srv/SpawnEntity` request (2.1.0).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SpawnEntityRequest {
+    pub name: String,
+    pub allow_renaming: bool,
+    pub entity_resource: Resource,
+    pub entity_namespace: String,
+    pub initial_pose: super::msgs::PoseStamped,
+}
+
 /// The same request from a release 1.x client.
 #[derive(Deserialize)]
 struct SetEntityStateRequestV1 {
@@ -151,6 +176,8 @@ pub enum SimService {
     GetEntitiesStates,
     GetEntityState,
     SetEntityState,
+    SpawnEntity,
+    DeleteEntity,
 }
 
 // The hashes of release 2.1.0 as Jazzy's rosidl computes them (the build of
@@ -175,10 +202,14 @@ srv! {
         "RIHS01_749c91f2a2353d98367b64f2995a0f5842ce92a08ec1ffb3e185540a91557fb5";
     SET_ENTITY_STATE = "simulation_interfaces/srv/SetEntityState",
         "RIHS01_fba636c91d38832dbd4f6896ffce54ff98fd9929962b0533546b56ce00f988ac";
+    SPAWN_ENTITY = "simulation_interfaces/srv/SpawnEntity",
+        "RIHS01_66860313e11009faddbfc8568e5d410d1a11607fe75eeb1308671dc0406fe3a7";
+    DELETE_ENTITY = "simulation_interfaces/srv/DeleteEntity",
+        "RIHS01_ff7e96a5b83dc8e2bb34b8b034480028b3a24d9f8376b2c0590bac3704be3e28";
 }
 
 impl SimService {
-    pub const ALL: [SimService; 9] = [
+    pub const ALL: [SimService; 11] = [
         SimService::GetSimulatorFeatures,
         SimService::ResetSimulation,
         SimService::StepSimulation,
@@ -188,6 +219,8 @@ impl SimService {
         SimService::GetEntitiesStates,
         SimService::GetEntityState,
         SimService::SetEntityState,
+        SimService::SpawnEntity,
+        SimService::DeleteEntity,
     ];
 
     /// The service's name under the node (`~/<name>`), as Gazebo names them under its node.
@@ -202,6 +235,8 @@ impl SimService {
             SimService::GetEntitiesStates => "get_entities_states",
             SimService::GetEntityState => "get_entity_state",
             SimService::SetEntityState => "set_entity_state",
+            SimService::SpawnEntity => "spawn_entity",
+            SimService::DeleteEntity => "delete_entity",
         }
     }
 
@@ -216,6 +251,8 @@ impl SimService {
             SimService::GetEntitiesStates => &GET_ENTITIES_STATES,
             SimService::GetEntityState => &GET_ENTITY_STATE,
             SimService::SetEntityState => &SET_ENTITY_STATE,
+            SimService::SpawnEntity => &SPAWN_ENTITY,
+            SimService::DeleteEntity => &DELETE_ENTITY,
         }
     }
 
@@ -240,6 +277,10 @@ impl SimService {
                 states: self == SimService::GetEntitiesStates,
             },
             SimService::GetEntityState => SimRequest::GetEntity {
+                entity: from_cdr::<One<String>>(cdr)?.0,
+            },
+            SimService::SpawnEntity => SimRequest::Spawn(Box::new(from_cdr(cdr)?)),
+            SimService::DeleteEntity => SimRequest::Delete {
                 entity: from_cdr::<One<String>>(cdr)?.0,
             },
             SimService::SetEntityState => {
@@ -283,6 +324,10 @@ pub enum SimRequest {
         entity: String,
     },
     SetEntity(Box<SetEntityStateRequest>),
+    Spawn(Box<SpawnEntityRequest>),
+    Delete {
+        entity: String,
+    },
 }
 
 /// A response, to be written as CDR.
@@ -304,6 +349,11 @@ pub enum SimResponse {
     Entity {
         result: SimResult,
         state: EntityState,
+    },
+    /// `SpawnEntity`.
+    Spawned {
+        result: SimResult,
+        entity_name: String,
     },
 }
 
@@ -333,6 +383,10 @@ impl SimResponse {
                 states: Some(s),
             } => to_cdr(&(result, entities, s), buf),
             SimResponse::Entity { result, state } => to_cdr(&(result, state), buf),
+            SimResponse::Spawned {
+                result,
+                entity_name,
+            } => to_cdr(&(result, entity_name), buf),
         }
     }
 }

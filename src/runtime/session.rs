@@ -11,12 +11,13 @@ use std::time::Duration;
 use super::sim_service::{self, Answer, Control, Entity};
 use super::sink::{DdsSink, Flush, Frame, McapSink, Sink};
 use crate::config::{ClockMode, Config};
-use crate::dds::link::{LoopEnd, Reply, Request};
+use crate::dds::link::{LoopEnd, Reply, Request, VehicleEndpoints};
 use crate::engine::{Engine, EngineSpec, Event, Health, Inputs, RecorderHealth, Tick, VehicleSpec};
 use crate::failsafe::FailsafeEvent;
 use crate::record::{RecordError, RecordStats, RecorderWatch, SessionLog};
 use crate::ros::encoded::Encoded;
-use crate::ros::sim_interfaces::SimResponse;
+use crate::ros::sim_interfaces::{SimResponse, SimResult};
+use crate::ros::topics::Topics;
 use crate::stats::{Histogram, Percentiles};
 
 pub use crate::engine::FailsafeChange;
@@ -245,15 +246,72 @@ impl Session {
                         None
                     }
                     Answer::Driver(c) => Some(c),
+                    Answer::Spawn(spec) => {
+                        self.spawn(token, &spec);
+                        None
+                    }
+                    Answer::Delete(v) => {
+                        self.engine.delete(v);
+                        log::info!("{} deleted at tick {}", self.entities[v].name, self.tick());
+                        self.reply(Reply::Sim {
+                            token,
+                            resp: Box::new(SimResponse::Result(SimResult::ok())),
+                            change: Some(VehicleEndpoints::Deleted { vehicle: v }),
+                        });
+                        None
+                    }
                 }
             }
         }
     }
 
+    /// Starts a vehicle now (`SpawnEntity`): in the engine, as an entity, in the recording
+    /// (its channels), then at the DDS thread (its endpoints, before it publishes the vehicle's
+    /// first state), which answers the request.
+    fn spawn(&mut self, token: u64, spec: &VehicleSpec) {
+        let v = self.engine.spawn(spec);
+        self.entities.push(Entity {
+            name: spec.name.clone(),
+            radius: spec.airframe.arm_length,
+        });
+        self.warnings.who.push(format!("{}: ", spec.name));
+        let fq = &self.engine.spec().node_name;
+        let ns = fq.rsplit_once('/').map_or("", |(ns, _)| ns);
+        let topics = Topics::new(&format!("{ns}/{}", spec.name));
+        let qos = &self.engine.spec().config.qos;
+        let recorded = match self.log.as_mut().map(|l| l.log.add_vehicle(&topics, qos)) {
+            Some(Err(e)) => format!("; not recorded ({e})"),
+            _ => String::new(),
+        };
+        let p = spec.initial.p;
+        log::info!(
+            "{} spawned at tick {} at [{}, {}, {}], topics {}/...{recorded}",
+            spec.name,
+            self.tick(),
+            p.x,
+            p.y,
+            p.z,
+            topics.pose.trim_end_matches("/pose"),
+        );
+        self.reply(Reply::Sim {
+            token,
+            resp: Box::new(SimResponse::Spawned {
+                result: SimResult::ok(),
+                entity_name: spec.name.clone(),
+            }),
+            change: Some(VehicleEndpoints::Spawned {
+                vehicle: v,
+                topics: Box::new(topics),
+            }),
+        });
+    }
+
     /// Every vehicle back at its initial state, now.
     pub fn reset(&mut self) {
         for v in 0..self.entities.len() {
-            self.engine.reset_now(v);
+            if self.engine.is_active(v) {
+                self.engine.reset_now(v);
+            }
         }
         log::info!("reset to the initial state at tick {}", self.tick());
     }
@@ -269,6 +327,7 @@ impl Session {
         self.reply(Reply::Sim {
             token,
             resp: Box::new(resp),
+            change: None,
         });
     }
 
@@ -450,6 +509,10 @@ impl Session {
             (
                 "entity_states".into(),
                 crate::engine::format_entity_states(e.entity_states_set()),
+            ),
+            (
+                "fleet_changes".into(),
+                crate::engine::format_fleet_changes(e.fleet_changes()),
             ),
         ]);
         let rec = self.log.take().map(|l| l.log.finish(stats).map(|(_, s)| s));

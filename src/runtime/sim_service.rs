@@ -1,13 +1,17 @@
 //! The ROS 2 Simulation Interfaces on the loop thread, between two ticks: entity queries and
-//! teleports answered from the engine, resets, and the simulation state (playing, paused,
-//! stopped) that the drivers keep. Pure: no clock, no I/O.
+//! teleports answered from the engine, spawns and deletions checked here (the session carries
+//! them out), resets, and the simulation state (playing, paused, stopped) that the drivers
+//! keep. Pure: no clock, no I/O.
 
+use crate::config::{is_ros_token, Config, MAX_FLEET};
 use crate::convert::{pose_of, WORLD_FRAME};
+use crate::dynamics::RigidBody;
+use crate::engine::VehicleSpec;
 use crate::engine::{Engine, EntityPatch, EntityView, PatchError};
 use crate::ros::msgs::{Twist, Vector3};
 use crate::ros::sim_interfaces::{
     passes, result, scope, state, EntityFilters, EntityState, SetEntityStateRequest, SimRequest,
-    SimResponse, SimResult,
+    SimResponse, SimResult, SpawnEntityRequest,
 };
 
 /// What the driver does with a request the session does not answer itself.
@@ -130,12 +134,19 @@ fn state_msg(v: &EntityView) -> EntityState {
 
 /// What a request asks of the session now (`reset`: put the vehicles back), or the driver.
 pub enum Answer {
-    Now { resp: SimResponse, reset: bool },
+    Now {
+        resp: SimResponse,
+        reset: bool,
+    },
     Driver(Control),
+    /// Spawn this vehicle (checked: its name is new and valid, its pose sound).
+    Spawn(Box<VehicleSpec>),
+    /// Delete vehicle `v`.
+    Delete(usize),
 }
 
 /// Answers `req` (token `token`) against the engine's vehicles `entities` (index = vehicle).
-/// Teleports take effect at once; a reset is left to the caller (`reset: true`).
+/// Teleports take effect at once; a reset, a spawn and a deletion are left to the caller.
 pub fn answer(engine: &mut Engine, entities: &[Entity], token: u64, req: SimRequest) -> Answer {
     let now = |resp| Answer::Now { resp, reset: false };
     match req {
@@ -172,7 +183,7 @@ pub fn answer(engine: &mut Engine, entities: &[Entity], token: u64, req: SimRequ
         SimRequest::Entities { filters, states } => {
             now(entities_matching(engine, entities, &filters, states))
         }
-        SimRequest::GetEntity { entity } => now(match find(entities, &entity) {
+        SimRequest::GetEntity { entity } => now(match find(engine, entities, &entity) {
             Ok(i) => SimResponse::Entity {
                 result: SimResult::ok(),
                 state: engine.entity(i).map(|v| state_msg(&v)).unwrap_or_default(),
@@ -183,17 +194,138 @@ pub fn answer(engine: &mut Engine, entities: &[Entity], token: u64, req: SimRequ
             },
         }),
         SimRequest::SetEntity(req) => now(SimResponse::Result(set_entity(engine, entities, &req))),
+        SimRequest::Spawn(req) => match spawn_spec(engine, entities, &req) {
+            Ok(spec) => Answer::Spawn(Box::new(spec)),
+            Err(result) => now(SimResponse::Spawned {
+                result,
+                entity_name: String::new(),
+            }),
+        },
+        SimRequest::Delete { entity } => match find(engine, entities, &entity) {
+            Ok(v) => Answer::Delete(v),
+            Err(r) => now(SimResponse::Result(r)),
+        },
     }
 }
 
-fn find(entities: &[Entity], name: &str) -> Result<usize, SimResult> {
-    entities.iter().position(|e| e.name == name).ok_or_else(|| {
-        let known: Vec<&str> = entities.iter().map(|e| e.name.as_str()).collect();
-        SimResult::err(
-            result::NOT_FOUND,
-            format!("no entity {name:?} (entities: {})", known.join(", ")),
-        )
-    })
+/// The index of the (not deleted) vehicle named `name`.
+fn find(engine: &Engine, entities: &[Entity], name: &str) -> Result<usize, SimResult> {
+    let live = |i: &usize| engine.is_active(*i);
+    (0..entities.len())
+        .filter(live)
+        .find(|&i| entities[i].name == name)
+        .ok_or_else(|| {
+            let known: Vec<&str> = (0..entities.len())
+                .filter(live)
+                .map(|i| entities[i].name.as_str())
+                .collect();
+            SimResult::err(
+                result::NOT_FOUND,
+                format!("no entity {name:?} (entities: {})", known.join(", ")),
+            )
+        })
+}
+
+/// The vehicle a `SpawnEntity` request asks for, or why not: a ROS name token never used in
+/// this session (with `allow_renaming`, the first free `<name>_<n>`, or `quad<n>` for an
+/// empty name), a namespace that is empty or the name, a pose in `world` with a rotation for
+/// orientation, not below the ground and not where another vehicle is. The resource is not
+/// read: every vehicle is the configured airframe.
+fn spawn_spec(
+    engine: &Engine,
+    entities: &[Entity],
+    req: &SpawnEntityRequest,
+) -> Result<VehicleSpec, SimResult> {
+    let config: &Config = &engine.spec().config;
+    let fail = |code, why: String| Err(SimResult::err(code, why));
+    if entities.len() >= MAX_FLEET {
+        return fail(
+            result::OPERATION_FAILED,
+            format!("the fleet has {MAX_FLEET} vehicles, the most one node flies"),
+        );
+    }
+    let taken = |n: &str| entities.iter().any(|e| e.name == n);
+    let name = match req.name.as_str() {
+        "" if !req.allow_renaming => {
+            return fail(
+                result::NAME_INVALID,
+                "an empty name needs allow_renaming".into(),
+            )
+        }
+        n if !n.is_empty() && !is_ros_token(n) => {
+            return fail(
+                result::NAME_INVALID,
+                format!(
+                    "{n:?} is not a ROS name (letters, digits and _, not starting with a digit,                      no __)"
+                ),
+            )
+        }
+        n if !taken(n) && !n.is_empty() => n.to_string(),
+        n if !req.allow_renaming => {
+            return fail(
+                result::NAME_NOT_UNIQUE,
+                format!("{n:?} is taken (names are never reused in a session)"),
+            )
+        }
+        "" => (entities.len()..)
+            .map(|i| format!("quad{i}"))
+            .find(|n| !taken(n))
+            .unwrap_or_default(),
+        n => (1..)
+            .map(|i| format!("{n}_{i}"))
+            .find(|n| !taken(n))
+            .unwrap_or_default(),
+    };
+    if !req.entity_namespace.is_empty() && req.entity_namespace.trim_matches('/') != name {
+        return fail(
+            result::NAMESPACE_INVALID,
+            format!(
+                "a vehicle's topics are under its name ({name:?}); entity_namespace must be                  empty or that (got {:?})",
+                req.entity_namespace
+            ),
+        );
+    }
+    let pose = &req.initial_pose;
+    let frame = &pose.header.frame_id;
+    if !frame.is_empty() && frame != WORLD_FRAME {
+        return fail(
+            result::SPAWN_INVALID_POSE,
+            format!("frame {frame:?}: vehicles spawn in {WORLD_FRAME:?} (or an empty frame)"),
+        );
+    }
+    let p = nalgebra::Vector3::from(&pose.pose.position);
+    let o = &pose.pose.orientation;
+    let q = nalgebra::Quaternion::new(o.w, o.x, o.y, o.z);
+    let norm = q.norm();
+    let rotation = (norm - 1.0).abs() <= 1e-3;
+    if !p.iter().all(|x| x.is_finite()) || !rotation {
+        return fail(
+            result::SPAWN_INVALID_POSE,
+            format!(
+                "the position must be finite and the orientation a rotation (quaternion norm                  {norm})"
+            ),
+        );
+    }
+    if config.ground.enabled && p.z < 0.0 {
+        return fail(
+            result::SPAWN_INVALID_POSE,
+            format!("the position is below the ground (z = {} m < 0)", p.z),
+        );
+    }
+    let near = (0..entities.len())
+        .filter_map(|i| Some((i, engine.entity(i)?)))
+        .find(|(_, v)| (v.body.p - p).norm() < 1e-3);
+    if let Some((i, _)) = near {
+        return fail(
+            result::SPAWN_INVALID_POSE,
+            format!("{} is at that point", entities[i].name),
+        );
+    }
+    let initial = RigidBody {
+        q: q.normalize(),
+        ..RigidBody::at_rest(p)
+    };
+    Ok(VehicleSpec::spawned(config, entities.len(), &name, initial))
 }
 
 fn entities_matching(
@@ -206,7 +338,7 @@ fn entities_matching(
     let mut states = Vec::new();
     for (i, e) in entities.iter().enumerate() {
         let Some(view) = engine.entity(i) else {
-            continue;
+            continue; // deleted
         };
         match passes(filters, &e.name, &view.body.p, e.radius) {
             Ok(true) => {
@@ -231,7 +363,7 @@ fn entities_matching(
 }
 
 fn set_entity(engine: &mut Engine, entities: &[Entity], req: &SetEntityStateRequest) -> SimResult {
-    let i = match find(entities, &req.entity) {
+    let i = match find(engine, entities, &req.entity) {
         Ok(i) => i,
         Err(r) => return r,
     };

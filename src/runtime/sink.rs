@@ -45,7 +45,14 @@ impl Frame<'_> {
         let t = self.out.stamp;
         if self.stepped {
             let due = self.cdr.due;
-            for (v, s) in self.cdr.states.iter().enumerate() {
+            let active = |v: usize| self.cdr.active.get(v).copied().unwrap_or(true);
+            for (v, s) in self
+                .cdr
+                .states
+                .iter()
+                .enumerate()
+                .filter(|(v, _)| active(*v))
+            {
                 for ((topic, data), due) in Topic::STATE.into_iter().zip(s.each()).zip(due) {
                     if due {
                         put(topic, v, t, data);

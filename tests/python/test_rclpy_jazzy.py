@@ -209,7 +209,7 @@ def test_every_endpoint_carries_its_jazzy_type_hash(start_node, jazzy):
     sim = [
         "GetSimulatorFeatures", "ResetSimulation", "StepSimulation", "GetSimulationState",
         "SetSimulationState", "GetEntities", "GetEntitiesStates", "GetEntityState",
-        "SetEntityState",
+        "SetEntityState", "SpawnEntity", "DeleteEntity",
     ]
     services = [("reset", "std_srvs/srv/Trigger"), ("step", "quadsim_msgs/srv/Step"),
                 ("get_parameters", "rcl_interfaces/srv/GetParameters")]

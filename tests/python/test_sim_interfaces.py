@@ -30,7 +30,7 @@ class Standard:
     """A Simulation Interfaces client on its own rclpy context, subscribed to /quad/pose (raw:
     the header stamp and position read from the CDR)."""
 
-    def __init__(self, domain: int):
+    def __init__(self, domain: int, ns: str = NS, pose_topic: str = "/quad/pose"):
         import rclpy  # noqa: F401
         from geometry_msgs.msg import PoseStamped
         from rclpy.context import Context
@@ -56,7 +56,8 @@ class Standard:
             with self.lock:
                 self.poses.append((sec * 1_000_000_000 + nsec, z))
 
-        self.node.create_subscription(PoseStamped, "/quad/pose", on_pose, 1000, raw=True)
+        self.pose_topic = pose_topic
+        self.node.create_subscription(PoseStamped, pose_topic, on_pose, 1000, raw=True)
         self.clients = {}
         for name, ty in [
             ("get_simulator_features", srv.GetSimulatorFeatures),
@@ -68,8 +69,10 @@ class Standard:
             ("get_entities_states", srv.GetEntitiesStates),
             ("get_entity_state", srv.GetEntityState),
             ("set_entity_state", srv.SetEntityState),
+            ("spawn_entity", srv.SpawnEntity),
+            ("delete_entity", srv.DeleteEntity),
         ]:
-            self.clients[name] = (self.node.create_client(ty, f"{NS}/{name}"), ty)
+            self.clients[name] = (self.node.create_client(ty, f"{ns}/{name}"), ty)
         self.thread = threading.Thread(target=self.ex.spin, daemon=True)
         self.thread.start()
 
@@ -77,11 +80,12 @@ class Standard:
         for name, (c, _) in self.clients.items():
             assert c.wait_for_service(timeout_sec=timeout), name
         end = time.monotonic() + timeout
-        while self.node.count_publishers("/quad/pose") == 0 and time.monotonic() < end:
+        while self.node.count_publishers(self.pose_topic) == 0 and time.monotonic() < end:
             time.sleep(0.05)
         time.sleep(0.5)
 
-    def call(self, name: str, **fields):
+    def call(self, service: str, **fields):
+        name = service
         c, ty = self.clients[name]
         req = ty.Request()
         for k, v in fields.items():
@@ -158,10 +162,17 @@ def test_a_standard_client_pauses_steps_teleports_and_resets_a_realtime_node(
         F.ENTITY_STATE_SETTING,
         F.SIMULATION_RESET,
         F.SIMULATION_RESET_STATE,
+        F.SPAWNING,
+        F.DELETING,
     ]:
         assert want in f.features, (want, list(f.features))
-    # Truthful: no spawning, no time reset, no action, no worlds.
-    for never in [F.SPAWNING, F.SIMULATION_RESET_TIME, F.STEP_SIMULATION_ACTION, F.WORLD_LOADING]:
+    # Truthful: no time reset, no action, no worlds, no resource strings.
+    for never in [
+        F.SIMULATION_RESET_TIME,
+        F.STEP_SIMULATION_ACTION,
+        F.WORLD_LOADING,
+        F.SPAWNING_RESOURCE_STRING,
+    ]:
         assert never not in f.features, never
 
     assert s.state() == SimulationState.STATE_PLAYING
@@ -300,3 +311,99 @@ def test_lockstep_starts_paused_plays_in_real_time_and_stops(start_node, standar
     assert s.call("step_simulation", steps=1).result.result == Result.RESULT_INCORRECT_STATE
     assert s.set_state(SimulationState.STATE_PAUSED).result == Result.RESULT_OK
     assert s.call("step_simulation", steps=1).result.result == Result.RESULT_OK
+
+
+def test_a_standard_client_spawns_and_deletes_vehicles_of_a_fleet(
+    start_node, dds_domain, make_peer, quadsim_bin
+):
+    """SpawnEntity and DeleteEntity from a Jazzy rclpy client on a lockstep fleet of two: the
+    spawned vehicle's topics appear in the graph and fly, its name is checked, it leaves the
+    graph when deleted, and the recording (its channels, the spawn and the deletion at their
+    ticks) re-simulates bit for bit."""
+    from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion
+    from simulation_interfaces.msg import Result
+    from simulation_interfaces.srv import SpawnEntity
+
+    node = start_node(params={"fleet.count": 2, "clock": "lockstep"})
+    s = Standard(dds_domain, ns="/quadsim", pose_topic="/quad0/pose")
+    try:
+        s.ready()
+        ok = Result.RESULT_OK
+        assert list(s.call("get_entities").entities) == ["quad0", "quad1"]
+
+        def pose(x: float, y: float, z: float, w: float = 1.0) -> PoseStamped:
+            p = PoseStamped()
+            p.header.frame_id = "world"
+            p.pose = Pose(position=Point(x=x, y=y, z=z), orientation=Quaternion(w=w))
+            return p
+
+        r = s.call("spawn_entity", name="scout", initial_pose=pose(5.0, 5.0, 2.0))
+        assert (r.result.result, r.entity_name) == (ok, "scout"), r
+        taken = s.call("spawn_entity", name="scout", initial_pose=pose(8.0, 5.0, 0.0))
+        assert taken.result.result == SpawnEntity.Response.NAME_NOT_UNIQUE, taken
+        renamed = s.call(
+            "spawn_entity", name="scout", allow_renaming=True, initial_pose=pose(8.0, 5.0, 0.0)
+        )
+        assert (renamed.result.result, renamed.entity_name) == (ok, "scout_1"), renamed
+        bad = s.call("spawn_entity", name="9lives", initial_pose=pose(9.0, 9.0, 0.0))
+        assert bad.result.result == SpawnEntity.Response.NAME_INVALID, bad
+        under = s.call("spawn_entity", name="mole", initial_pose=pose(9.0, 9.0, -1.0))
+        assert under.result.result == SpawnEntity.Response.INVALID_POSE, under
+        on_top = s.call("spawn_entity", name="twin", initial_pose=pose(5.0, 5.0, 2.0))
+        assert on_top.result.result == SpawnEntity.Response.INVALID_POSE, on_top
+        assert list(s.call("get_entities").entities) == ["quad0", "quad1", "scout", "scout_1"]
+        st = s.call("get_entity_state", entity="scout").state
+        assert (st.pose.position.x, st.pose.position.z) == (5.0, 2.0), st
+
+        # Its topics are in the graph; it flies on its own commands.
+        end = time.monotonic() + 10
+        while s.node.count_publishers("/scout/pose") == 0 and time.monotonic() < end:
+            time.sleep(0.05)
+        assert s.node.count_publishers("/scout/pose") == 1
+        peer = make_peer(namespace="/")
+        assert peer.wait_command_matched(topic="/scout/cmd", timeout=10)
+        time.sleep(0.3)  # until the node has discovered our writer too
+        for _ in range(3):
+            peer.send_rates([18.0, 0.0, 0.0, 0.0], topic="/scout/cmd")
+            time.sleep(0.02)
+            assert s.call("step_simulation", steps=100).result.result == ok
+        z = s.call("get_entity_state", entity="scout").state.pose.position.z
+        assert z > 2.1, z
+
+        r = s.call("delete_entity", entity="scout")
+        assert r.result.result == ok, r
+        assert s.call("delete_entity", entity="scout").result.result == Result.RESULT_NOT_FOUND
+        assert list(s.call("get_entities").entities) == ["quad0", "quad1", "scout_1"]
+        # Its endpoints leave the graph: a Cyclone DDS participant sees them disposed. (Fast DDS
+        # 2.14, under rclpy, keeps counting the writer until the node exits: it does not act
+        # on RustDDS's SEDP dispose. Known; see the README.)
+        from quadsim_commander.fleet import find_vehicles
+
+        def vehicles() -> list[str]:
+            return [v.name for v in find_vehicles(peer.dp)]
+
+        end = time.monotonic() + 10
+        while "/scout" in vehicles() and time.monotonic() < end:
+            time.sleep(0.05)
+        assert vehicles() == ["/quad0", "/quad1", "/scout_1"], vehicles()
+        assert s.call("step_simulation", steps=50).result.result == ok
+    finally:
+        s.close()
+    node.stop()
+    from node_util import read_recording
+
+    rec = read_recording(node.record)
+    scout = rec.topic("/scout/pose")
+    assert len(scout) == 300 and len(rec.topic("/scout_1/pose")) == 350, (
+        len(scout),
+        len(rec.topic("/scout_1/pose")),
+    )
+    assert rec.channels["/scout/pose"] == "geometry_msgs/msg/PoseStamped"
+    changes = rec.stats["fleet_changes"].split(";")
+    assert [c.split(":")[1:4] for c in changes] == [
+        ["spawn", "2", "scout"],
+        ["spawn", "3", "scout_1"],
+        ["delete", "2"],
+    ], changes
+    r = subprocess.run([str(quadsim_bin), "resim", str(node.record)], capture_output=True, text=True)
+    assert r.returncode == 0 and "bit-identical" in r.stdout, r.stdout + r.stderr

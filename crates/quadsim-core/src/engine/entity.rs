@@ -60,6 +60,9 @@ const NORM_TOLERANCE: f64 = 1e-3;
 impl Engine {
     /// Vehicle `v`'s state now (after any teleport at this boundary).
     pub fn entity(&self, v: usize) -> Option<EntityView> {
+        if !self.is_active(v) {
+            return None;
+        }
         let vehicle = self.vehicles.get(v)?;
         let body = *vehicle.body();
         let (lin, ang) = vehicle.acceleration();
@@ -81,6 +84,9 @@ impl Engine {
         patch: &EntityPatch,
     ) -> Result<RigidBody, PatchError> {
         let ground = self.spec.config.ground.enabled;
+        if !self.is_active(v) {
+            return Err(PatchError::NoVehicle(v));
+        }
         let vehicle = self.vehicles.get(v).ok_or(PatchError::NoVehicle(v))?;
         let old = *vehicle.body();
         let finite = |x: &Vector3<f64>, what| {

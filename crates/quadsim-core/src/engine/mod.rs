@@ -14,6 +14,7 @@
 //! in place.
 
 mod entity;
+mod fleet;
 mod report;
 #[cfg(test)]
 mod tests;
@@ -23,6 +24,7 @@ pub use entity::{
     format_entity_states, format_resets, parse_entity_states, parse_resets, EntityPatch,
     EntityStateSet, EntityView, PatchError,
 };
+pub use fleet::{format_fleet_changes, parse_fleet_changes, FleetChange};
 pub use report::{Health, RecorderHealth};
 
 use crate::command::{Command, CommandLimits, Rejection};
@@ -164,6 +166,19 @@ impl VehicleSpec {
         }
     }
 
+    /// Vehicle `index` spawned at run time as `name` at `initial`: the config's airframe, its
+    /// own seed, body frame `<name>/base_link`.
+    pub fn spawned(config: &Config, index: usize, name: &str, initial: RigidBody) -> Self {
+        VehicleSpec {
+            name: name.to_string(),
+            initial,
+            airframe: config.airframe.clone(),
+            seed: crate::config::vehicle_seed(config.seed, index),
+            world_frame: WORLD_FRAME.into(),
+            body_frame: format!("{name}/{BODY_FRAME}"),
+        }
+    }
+
     /// Every vehicle of a config: [`VehicleSpec::single`] without a named fleet; otherwise
     /// each member of the fleet, its body frame `<name>/base_link`.
     pub fn fleet(config: &Config) -> Vec<Self> {
@@ -273,8 +288,10 @@ pub struct TickOutput<'a> {
     /// The tick the state is at.
     pub tick: u64,
     pub stamp: Stamp,
-    /// One per vehicle.
+    /// One per vehicle slot (a deleted vehicle's are stale: see `active`).
     pub states: &'a [StateMessages],
+    /// Which vehicles exist (false: deleted, not published).
+    pub active: &'a [bool],
     /// Which state topics (pose, twist, odom, imu) are due at this tick (`publish.rate_hz`).
     pub state_due: [bool; 4],
     /// On the ticks /tf is due: one transform per vehicle.
@@ -312,7 +329,13 @@ pub struct Engine {
     tick: u64,
     vehicles: Vec<Vehicle>,
     states: Vec<StateMessages>,
+    /// Per vehicle slot: not deleted.
+    active: Vec<bool>,
+    /// /tf: a transform per active vehicle (`tf_slots` says whose), and every slot's own.
     tf: TfMessage,
+    tf_slots: Vec<usize>,
+    tf_all: Vec<crate::msg::TransformStamped>,
+    fleet_changes: Vec<FleetChange>,
     events: Vec<Event>,
     counters: EngineCounters,
     failsafe_changes: Vec<FailsafeChange>,
@@ -338,6 +361,7 @@ impl Engine {
         let (gs, as_) = Imu::new(config.imu.clone()).noise_std(dt);
         let mut states = Vec::with_capacity(vehicles.len());
         let mut tf = TfMessage::default();
+        let n = vehicles.len();
         let report = report::Report::new(
             &spec.node_name,
             config.clock,
@@ -369,7 +393,11 @@ impl Engine {
             dt,
             tick: 0,
             states,
+            tf_all: tf.transforms.clone(),
             tf,
+            tf_slots: (0..n).collect(),
+            active: vec![true; n],
+            fleet_changes: Vec::new(),
             events: Vec::with_capacity(16),
             counters: EngineCounters::default(),
             failsafe_changes: Vec::new(),
@@ -433,9 +461,12 @@ impl Engine {
         self.halted_at
     }
 
-    /// Whether any vehicle's watchdog has its failsafe engaged.
+    /// Whether any (active) vehicle's watchdog has its failsafe engaged.
     pub fn failsafe_engaged(&self) -> bool {
-        self.vehicles.iter().any(Vehicle::engaged)
+        self.vehicles
+            .iter()
+            .zip(&self.active)
+            .any(|(v, a)| *a && v.engaged())
     }
 
     /// The number of vehicles.
@@ -456,6 +487,7 @@ impl Engine {
             tick: k,
             stamp: self.stamp(k),
             states: &self.states,
+            active: &self.active,
             state_due: self.spec.state_every.map(|n| k.is_multiple_of(n)),
             tf: due(self.spec.tf_every).then_some(&self.tf),
             clock: due(self.spec.clock_every).then(|| Clock {
@@ -480,6 +512,9 @@ impl Engine {
             let Some(v) = self.vehicles.get_mut(c.vehicle) else {
                 continue;
             };
+            if !self.active[c.vehicle] {
+                continue;
+            }
             match Command::from_wire(c.msg.mode, c.msg.u, &self.limits) {
                 Ok(cmd) => {
                     self.counters.accepted += 1;
@@ -544,6 +579,9 @@ impl Engine {
         let at = self.tick + 1;
         let mut saturated = false;
         for i in 0..self.vehicles.len() {
+            if !self.active[i] {
+                continue;
+            }
             let (stepped, ev) = self.vehicles[i].step(t, self.dt, self.on_non_finite);
             self.failsafe(i, ev);
             match stepped {
@@ -577,7 +615,13 @@ impl Engine {
         self.counters.ticks += 1;
         self.counters.saturated_ticks += saturated as u64;
         let stamp = self.stamp(at);
-        for (v, m) in self.vehicles.iter().zip(&mut self.states) {
+        for ((v, m), _) in self
+            .vehicles
+            .iter()
+            .zip(&mut self.states)
+            .zip(&self.active)
+            .filter(|(_, a)| **a)
+        {
             m.update(stamp, v.last());
         }
         if self.spec.tf_every.is_some_and(|n| at.is_multiple_of(n)) {
@@ -591,6 +635,9 @@ impl Engine {
     /// asked for earlier at this boundary is undone, and forgotten: resim replays a boundary's
     /// resets before its teleports.
     pub fn reset_now(&mut self, v: usize) -> bool {
+        if !self.is_active(v) {
+            return false;
+        }
         let Some(vehicle) = self.vehicles.get_mut(v) else {
             return false;
         };
@@ -635,7 +682,9 @@ impl Engine {
 
     fn update_tf(&mut self) {
         let stamp = self.stamp(self.tick).into();
-        for (tf, m) in self.tf.transforms.iter_mut().zip(&self.states) {
+        let states = &self.states;
+        let each = self.tf_slots.iter().map(|&v| &states[v]);
+        for (tf, m) in self.tf.transforms.iter_mut().zip(each) {
             tf.header.stamp = stamp;
             tf.transform.translation = m.pose.pose.position;
             tf.transform.rotation = m.pose.pose.orientation;

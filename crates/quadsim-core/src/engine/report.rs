@@ -69,9 +69,35 @@ const VEHICLE_KEYS: [&str; 5] = [
     "landed",
 ];
 
+fn status(name: String, hardware_id: &str, keys: &[&str]) -> DiagnosticStatus {
+    DiagnosticStatus {
+        level: DiagnosticStatus::OK,
+        name,
+        message: String::with_capacity(64),
+        hardware_id: hardware_id.into(),
+        values: keys
+            .iter()
+            .map(|k| KeyValue {
+                key: (*k).into(),
+                value: String::with_capacity(32),
+            })
+            .collect(),
+    }
+}
+
+fn vehicle_status(node_name: &str, vehicle: &str) -> DiagnosticStatus {
+    status(
+        format!("{node_name}: vehicle {vehicle}"),
+        vehicle,
+        &VEHICLE_KEYS,
+    )
+}
+
 pub(super) struct Report {
     /// The node's status, then one per vehicle in a fleet.
     msg: DiagnosticArray,
+    /// The vehicle of each status after the node's.
+    slots: Vec<usize>,
     clock: &'static str,
     /// `non_finite` at the previous report (a new one since is an error).
     non_finite_reported: u64,
@@ -84,24 +110,10 @@ impl Report {
         clock: ClockMode,
         vehicles: impl Iterator<Item = &'a str>,
     ) -> Self {
-        let status = |name: String, hardware_id: &str, keys: &[&str]| DiagnosticStatus {
-            level: DiagnosticStatus::OK,
-            name,
-            message: String::with_capacity(64),
-            hardware_id: hardware_id.into(),
-            values: keys
-                .iter()
-                .map(|k| KeyValue {
-                    key: (*k).into(),
-                    value: String::with_capacity(32),
-                })
-                .collect(),
-        };
         let mut statuses = vec![status(format!("{node_name}: simulation"), "quadsim", &KEYS)];
-        statuses.extend(
-            vehicles.map(|v| status(format!("{node_name}: vehicle {v}"), v, &VEHICLE_KEYS)),
-        );
+        statuses.extend(vehicles.map(|v| vehicle_status(node_name, v)));
         Report {
+            slots: (0..statuses.len() - 1).collect(),
             msg: DiagnosticArray {
                 header: Header::default(),
                 status: statuses,
@@ -112,6 +124,20 @@ impl Report {
                 ClockMode::Fast => "fast",
             },
             non_finite_reported: 0,
+        }
+    }
+
+    /// A status for vehicle `slot` (spawned).
+    pub(super) fn add_vehicle(&mut self, node_name: &str, name: &str, slot: usize) {
+        self.msg.status.push(vehicle_status(node_name, name));
+        self.slots.push(slot);
+    }
+
+    /// No more status for vehicle `slot` (deleted).
+    pub(super) fn remove_vehicle(&mut self, slot: usize) {
+        if let Some(i) = self.slots.iter().position(|&s| s == slot) {
+            self.slots.remove(i);
+            self.msg.status.remove(i + 1);
         }
     }
 
@@ -186,7 +212,8 @@ impl Report {
         put(format_args!("{}", r.failed));
         put(format_args!("{}", r.error));
         put(format_args!("{}", c.non_finite));
-        for (s, v) in self.msg.status.iter_mut().skip(1).zip(vehicles) {
+        let each = self.slots.iter().filter_map(|&v| vehicles.get(v));
+        for (s, v) in self.msg.status.iter_mut().skip(1).zip(each) {
             let engaged = v.engaged();
             s.level = if engaged {
                 DiagnosticStatus::WARN
