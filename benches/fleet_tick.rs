@@ -74,7 +74,13 @@ fn main() {
         "{:>5} {:>10} {:>10} {:>10} {:>10} {:>14}",
         "N", "p50 [us]", "p99 [us]", "max [us]", "p50/veh", "of a 1 ms tick"
     );
-    for (n, dec) in [(1, false), (10, false), (30, false), (100, false), (100, true)] {
+    for (n, dec) in [
+        (1, false),
+        (10, false),
+        (30, false),
+        (100, false),
+        (100, true),
+    ] {
         let t = run(n, ticks, dec);
         let q = |p: f64| t[((t.len() - 1) as f64 * p) as usize] as f64 / 1000.0;
         let label = if dec {
