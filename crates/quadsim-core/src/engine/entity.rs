@@ -158,10 +158,7 @@ impl Engine {
 /// `tick:vehicle:px py pz qw qx qy qz vx vy vz wx wy wz` per teleport (the body exactly: each
 /// number in the shortest form that reads back to the same bits), separated by `;`.
 pub fn format_entity_states(sets: &[EntityStateSet]) -> String {
-    let one = |s: &EntityStateSet| {
-        let xs: Vec<String> = s.body.to_array().iter().map(|x| format!("{x:?}")).collect();
-        format!("{}:{}:{}", s.tick, s.vehicle, xs.join(" "))
-    };
+    let one = |s: &EntityStateSet| format!("{}:{}:{}", s.tick, s.vehicle, format_body(&s.body));
     sets.iter().map(one).collect::<Vec<_>>().join(";")
 }
 
@@ -189,6 +186,30 @@ pub fn parse_resets(text: &str) -> Result<Vec<(u64, usize)>, String> {
         .collect()
 }
 
+/// A body as `px py pz qw qx qy qz vx vy vz wx wy wz`, each number in the shortest form that
+/// reads back to the same bits.
+pub(super) fn format_body(body: &RigidBody) -> String {
+    let xs: Vec<String> = body.to_array().iter().map(|x| format!("{x:?}")).collect();
+    xs.join(" ")
+}
+
+/// Reads what [`format_body`] wrote.
+pub(super) fn parse_body(text: &str) -> Option<RigidBody> {
+    let xs: Vec<f64> = text
+        .split(' ')
+        .map(|x| x.parse().ok())
+        .collect::<Option<_>>()?;
+    let [px, py, pz, qw, qx, qy, qz, vx, vy, vz, wx, wy, wz] = xs[..] else {
+        return None;
+    };
+    Some(RigidBody {
+        p: Vector3::new(px, py, pz),
+        q: Quaternion::new(qw, qx, qy, qz),
+        v: Vector3::new(vx, vy, vz),
+        w: Vector3::new(wx, wy, wz),
+    })
+}
+
 /// Reads what [`format_entity_states`] wrote; the entry that does not read, on error.
 pub fn parse_entity_states(text: &str) -> Result<Vec<EntityStateSet>, String> {
     text.split(';')
@@ -198,24 +219,11 @@ pub fn parse_entity_states(text: &str) -> Result<Vec<EntityStateSet>, String> {
             let mut parts = e.splitn(3, ':');
             let tick = parts.next().and_then(|t| t.parse().ok()).ok_or_else(bad)?;
             let vehicle = parts.next().and_then(|v| v.parse().ok()).ok_or_else(bad)?;
-            let xs: Vec<f64> = parts
-                .next()
-                .ok_or_else(bad)?
-                .split(' ')
-                .map(|x| x.parse().map_err(|_| bad()))
-                .collect::<Result<_, _>>()?;
-            let [px, py, pz, qw, qx, qy, qz, vx, vy, vz, wx, wy, wz] = xs[..] else {
-                return Err(bad());
-            };
+            let body = parts.next().and_then(parse_body).ok_or_else(bad)?;
             Ok(EntityStateSet {
                 tick,
                 vehicle,
-                body: RigidBody {
-                    p: Vector3::new(px, py, pz),
-                    q: Quaternion::new(qw, qx, qy, qz),
-                    v: Vector3::new(vx, vy, vz),
-                    w: Vector3::new(wx, wy, wz),
-                },
+                body,
             })
         })
         .collect()

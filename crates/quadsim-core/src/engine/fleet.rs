@@ -5,8 +5,7 @@
 //! resets, teleports, recordings — keeps meaning the same vehicle. Each change is kept for the
 //! recording, so that resim spawns and deletes at the same boundaries.
 
-use nalgebra::{Quaternion, Vector3};
-
+use super::entity::{format_body, parse_body};
 use super::{vehicle, Engine, VehicleSpec};
 use crate::convert::StateMessages;
 use crate::dynamics::RigidBody;
@@ -127,14 +126,7 @@ pub fn format_fleet_changes(changes: &[FleetChange]) -> String {
                 vehicle,
                 name,
                 initial,
-            } => {
-                let xs: Vec<String> = initial
-                    .to_array()
-                    .iter()
-                    .map(|x| format!("{x:?}"))
-                    .collect();
-                format!("{tick}:spawn:{vehicle}:{name}:{}", xs.join(" "))
-            }
+            } => format!("{tick}:spawn:{vehicle}:{name}:{}", format_body(initial)),
             FleetChange::Deleted { tick, vehicle } => format!("{tick}:delete:{vehicle}"),
         })
         .collect::<Vec<_>>()
@@ -153,29 +145,12 @@ pub fn parse_fleet_changes(text: &str) -> Result<Vec<FleetChange>, String> {
             let vehicle = parts.next().and_then(|v| v.parse().ok()).ok_or_else(bad)?;
             match kind {
                 "delete" => Ok(FleetChange::Deleted { tick, vehicle }),
-                "spawn" => {
-                    let name = parts.next().ok_or_else(bad)?.to_string();
-                    let xs: Vec<f64> = parts
-                        .next()
-                        .ok_or_else(bad)?
-                        .split(' ')
-                        .map(|x| x.parse().map_err(|_| bad()))
-                        .collect::<Result<_, _>>()?;
-                    let [px, py, pz, qw, qx, qy, qz, vx, vy, vz, wx, wy, wz] = xs[..] else {
-                        return Err(bad());
-                    };
-                    Ok(FleetChange::Spawned {
-                        tick,
-                        vehicle,
-                        name,
-                        initial: RigidBody {
-                            p: Vector3::new(px, py, pz),
-                            q: Quaternion::new(qw, qx, qy, qz),
-                            v: Vector3::new(vx, vy, vz),
-                            w: Vector3::new(wx, wy, wz),
-                        },
-                    })
-                }
+                "spawn" => Ok(FleetChange::Spawned {
+                    tick,
+                    vehicle,
+                    name: parts.next().ok_or_else(bad)?.to_string(),
+                    initial: parts.next().and_then(parse_body).ok_or_else(bad)?,
+                }),
                 _ => Err(bad()),
             }
         })
@@ -212,7 +187,7 @@ mod tests {
         step(&mut e, 10);
         let spec = VehicleSpec {
             name: "late".into(),
-            initial: RigidBody::at_rest(Vector3::new(5.0, 5.0, 0.0)),
+            initial: RigidBody::at_rest(nalgebra::Vector3::new(5.0, 5.0, 0.0)),
             body_frame: "late/base_link".into(),
             ..VehicleSpec::fleet(&c)[0].clone()
         };
