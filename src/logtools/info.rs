@@ -178,6 +178,29 @@ impl fmt::Display for LogInfo {
                 get("period_ns"),
                 get("seed")
             )?;
+            let config = m.get("config").and_then(|c| crate::config::Config::from_yaml(c).ok());
+            if let Some(c) = config.filter(|c| c.fleet.named()) {
+                let names = c.fleet.names();
+                writeln!(f, "fleet:     {} vehicles: {}", names.len(), names.join(", "))?;
+            }
+            let changes = self.stat("fleet_changes").unwrap_or("");
+            for c in crate::engine::parse_fleet_changes(changes).unwrap_or_default() {
+                match c {
+                    crate::engine::FleetChange::Spawned {
+                        tick,
+                        vehicle,
+                        name,
+                        initial,
+                    } => writeln!(
+                        f,
+                        "  tick {tick}: spawned {name} (vehicle {vehicle}) at [{}, {}, {}]",
+                        initial.p.x, initial.p.y, initial.p.z
+                    )?,
+                    crate::engine::FleetChange::Deleted { tick, vehicle } => {
+                        writeln!(f, "  tick {tick}: deleted vehicle {vehicle}")?
+                    }
+                }
+            }
         }
         if self.metadata.contains_key("quadsim.stats") {
             let s = |k: &str| self.stat(k).unwrap_or("-");

@@ -17,17 +17,31 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--expect", type=int, required=True)
     ap.add_argument("--ticks", type=int, default=3000)
+    ap.add_argument(
+        "--realtime", type=float, default=0.0,
+        help="fly in real time for this many seconds (a command each 10 ms) instead of lockstep",
+    )
     a = ap.parse_args()
     with Fleet.connect(expect=a.expect, timeout=30.0) as fleet:
         t0 = time.monotonic()
-        fleet.step(1)
+        if a.realtime:
+            for _, c in fleet:
+                c.wait_for(lambda c=c: c.state() is not None, 10.0, what="a first state")
+        else:
+            fleet.step(1)
         start = {n: c.state() for n, c in fleet}
         targets = {
             n: Setpoint(position=(s.position[0], s.position[1], 1.0 + 0.1 * i))
             for i, (n, s) in enumerate(sorted(start.items()))
         }
         ctrl = {n: PositionController() for n in fleet.vehicles}
-        for _ in range(a.ticks):
+        if a.realtime:
+            end = time.monotonic() + a.realtime
+            while time.monotonic() < end:
+                for n, c in fleet:
+                    c.rates(*ctrl[n].update(c.state(), targets[n]).as_tuple())
+                time.sleep(0.01)
+        for _ in range(0 if a.realtime else a.ticks):
             for n, c in fleet:
                 cmd = ctrl[n].update(c.state(), targets[n])
                 c.rates(*cmd.as_tuple())

@@ -29,22 +29,25 @@ def _uri() -> str:
     )
 
 
-def _node_params(prefix: str, x: float) -> dict[str, object]:
+def _node_params(prefix: str, x: float, clock: str = "lockstep") -> dict[str, object]:
     return {
-        "clock": "lockstep",
+        "clock": clock,
         "fleet.names": [f"{prefix}{i}" for i in range(5)],
         "initial_state.position": [x, 0.0, 0.0],
         "imu.gyro_noise_density": 0.0,
     }
 
 
-def _fly(lan: netlab.Lan, quadsim_bin: Path, domain: int, tmp: Path) -> dict:
+def _fly(
+    lan: netlab.Lan, quadsim_bin: Path, domain: int, tmp: Path, realtime: float = 0.0
+) -> dict:
+    clock = "realtime" if realtime else "lockstep"
     nodes = [
         NodeProcess(
             quadsim_bin,
             domain,
             tmp,
-            params=_node_params(p, x),
+            params=_node_params(p, x, clock),
             record=tmp / f"{p}.mcap",
             ros_args=("-r", f"__node:=quadsim_{p}"),
             name=f"node_{p}",
@@ -58,13 +61,13 @@ def _fly(lan: netlab.Lan, quadsim_bin: Path, domain: int, tmp: Path) -> dict:
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain), CYCLONEDDS_URI=_uri())
         res = subprocess.run(
             [*lan.exec(2), sys.executable, str(HERE / "fleet_commander.py"), "--expect", "10",
-             "--ticks", str(TICKS)],
+             "--ticks", str(TICKS), "--realtime", str(realtime)],
             capture_output=True, text=True, timeout=240, env=env,
         )
         assert res.returncode == 0, res.stdout + res.stderr + "".join(n.describe() for n in nodes)
         for n in nodes:
             summary = n.stop(timeout=5)
-            assert summary.ticks == TICKS + 1, summary.text
+            assert realtime or summary.ticks == TICKS + 1, summary.text
         return json.loads(res.stdout.strip().splitlines()[-1])
     finally:
         for n in nodes:
@@ -93,3 +96,16 @@ def test_fleet_over_two_hosts_flies_in_distributed_lockstep_bit_for_bit(
     assert first["final"] == again["final"], "the same run twice differs"
     print(f"3000 distributed lockstep ticks of 2 nodes x 5 vehicles: {first['seconds']:.1f} s, "
           f"then {again['seconds']:.1f} s")
+
+
+def test_fleet_over_two_hosts_flies_in_real_time(quadsim_bin, dds_domain, tmp_path):
+    """The same fleet in real time: the commander on the third host finds all ten vehicles and
+    holds each at its own hover point with a command every 10 ms for 6 s."""
+    require_isolated_dds()
+    with netlab.Lan(3) as lan:
+        got = _fly(lan, quadsim_bin, dds_domain, tmp_path, realtime=6.0)
+    names = [f"/{p}{i}" for p in "ab" for i in range(5)]
+    assert got["vehicles"] == names, got["vehicles"]
+    for v in names:
+        p = [float(x) for x in got["final"][v][:3]]
+        assert math.dist(p, got["targets"][v]) < 0.15, (v, p, got["targets"][v])

@@ -407,3 +407,7 @@ def test_a_standard_client_spawns_and_deletes_vehicles_of_a_fleet(
     ], changes
     r = subprocess.run([str(quadsim_bin), "resim", str(node.record)], capture_output=True, text=True)
     assert r.returncode == 0 and "bit-identical" in r.stdout, r.stdout + r.stderr
+    info = subprocess.run([str(quadsim_bin), "info", str(node.record)], capture_output=True, text=True)
+    assert "fleet:     2 vehicles: quad0, quad1" in info.stdout, info.stdout
+    assert "tick 0: spawned scout (vehicle 2) at [5, 5, 2]" in info.stdout, info.stdout
+    assert "tick 300: deleted vehicle 2" in info.stdout, info.stdout
