@@ -178,10 +178,17 @@ impl fmt::Display for LogInfo {
                 get("period_ns"),
                 get("seed")
             )?;
-            let config = m.get("config").and_then(|c| crate::config::Config::from_yaml(c).ok());
+            let config = m
+                .get("config")
+                .and_then(|c| crate::config::Config::from_yaml(c).ok());
             if let Some(c) = config.filter(|c| c.fleet.named()) {
                 let names = c.fleet.names();
-                writeln!(f, "fleet:     {} vehicles: {}", names.len(), names.join(", "))?;
+                writeln!(
+                    f,
+                    "fleet:     {} vehicles: {}",
+                    names.len(),
+                    names.join(", ")
+                )?;
             }
             let changes = self.stat("fleet_changes").unwrap_or("");
             for c in crate::engine::parse_fleet_changes(changes).unwrap_or_default() {

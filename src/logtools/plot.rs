@@ -338,6 +338,27 @@ mod tests {
     }
 
     #[test]
+    fn a_fleet_recording_plots_the_vehicle_asked_for() {
+        use crate::config::Config;
+        use crate::scenario::Scenario;
+        let config =
+            Config::from_yaml("quadsim:\n  ros__parameters:\n    fleet: {count: 3}\n").unwrap();
+        let text = "duration: 0.2\ninitial_state: {position: [0, 0, 2]}\ncommands:\n\
+                    - {t: 0.0, mode: rates, u: [9.81, 0, 0, 0]}\n";
+        let scenario = Scenario::from_yaml(text).unwrap();
+        let out = std::io::Cursor::new(Vec::new());
+        let (_, out) =
+            crate::runtime::offline::run(&config, &scenario, text, Some(out), |_, _| {}).unwrap();
+        let bytes = out.unwrap().into_inner();
+        let x0 = |v: Option<&str>| rows(&bytes, v).map(|r| (r.len(), r[0].p[0]));
+        // The 2 x 2 grid: quad0 at x = -1, quad1 at x = +1; the first by default.
+        assert_eq!(x0(None).unwrap(), (201, -1.0));
+        assert_eq!(x0(Some("quad1")).unwrap(), (201, 1.0));
+        let e = x0(Some("quad7")).unwrap_err().to_string();
+        assert!(e.contains("pose of a vehicle named \"quad7\""), "{e}");
+    }
+
+    #[test]
     fn the_png_has_the_asked_size() {
         let rows: Vec<Row> = (0..500)
             .map(|i| {
