@@ -374,17 +374,20 @@ def test_a_standard_client_spawns_and_deletes_vehicles_of_a_fleet(
         assert r.result.result == ok, r
         assert s.call("delete_entity", entity="scout").result.result == Result.RESULT_NOT_FOUND
         assert list(s.call("get_entities").entities) == ["quad0", "quad1", "scout_1"]
-        # Its endpoints leave the graph: a Cyclone DDS participant sees them disposed. (Fast DDS
-        # 2.14, under rclpy, keeps counting the writer until the node exits: it does not act
-        # on RustDDS's SEDP dispose. Known; see the README.)
+        # Its endpoints leave the graph, for rclpy on Fast DDS (vendor/rustdds patch 5) and a
+        # Cyclone DDS participant alike.
         from quadsim_commander.fleet import find_vehicles
 
         def vehicles() -> list[str]:
             return [v.name for v in find_vehicles(peer.dp)]
 
         end = time.monotonic() + 10
-        while "/scout" in vehicles() and time.monotonic() < end:
+        while (
+            s.node.count_publishers("/scout/pose") or "/scout" in vehicles()
+        ) and time.monotonic() < end:
             time.sleep(0.05)
+        assert s.node.count_publishers("/scout/pose") == 0, "the deleted vehicle's writer stayed"
+        assert s.node.count_subscribers("/scout/cmd") == 0, "its command reader stayed"
         assert vehicles() == ["/quad0", "/quad1", "/scout_1"], vehicles()
         assert s.call("step_simulation", steps=50).result.result == ok
     finally:
