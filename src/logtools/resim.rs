@@ -513,21 +513,25 @@ mod tests {
         buf
     }
 
-    fn offline_recording() -> Vec<u8> {
-        let config = Config::default();
-        let text = "duration: 2.0\ninitial_state: {position: [0, 0, 2]}\ncommands:\n\
-                    - {t: 0.0, mode: rates, u: [9.81, 0, 0, 0]}\n\
-                    - {t: 0.5, mode: rates, u: [10.5, 0.3, -0.2, 0.5]}\n";
+    /// `quadsim sim` of scenario `text` under `config`: (ticks run, the recording).
+    fn record_offline(config: &Config, text: &str) -> (u64, Vec<u8>) {
         let scenario = Scenario::from_yaml(text).unwrap();
-        let (_, out) = offline::run(
-            &config,
+        let (summary, out) = offline::run(
+            config,
             &scenario,
             text,
             Some(Cursor::new(Vec::new())),
             |_, _| {},
         )
         .unwrap();
-        out.unwrap().into_inner()
+        (summary.ticks, out.unwrap().into_inner())
+    }
+
+    fn offline_recording() -> Vec<u8> {
+        let text = "duration: 2.0\ninitial_state: {position: [0, 0, 2]}\ncommands:\n\
+                    - {t: 0.0, mode: rates, u: [9.81, 0, 0, 0]}\n\
+                    - {t: 0.5, mode: rates, u: [10.5, 0.3, -0.2, 0.5]}\n";
+        record_offline(&Config::default(), text).1
     }
 
     #[test]
@@ -547,17 +551,8 @@ mod tests {
                     - {t: 0.0, mode: rates, u: [9.81, 0, 0, 0]}\n\
                     - {t: 0.2, mode: rates, u: [14, 0, 0, 0], vehicle: quad1}\n\
                     - {t: 0.2, mode: rates, u: [9.81, 0, 0, 1], vehicle: quad2}\n";
-        let scenario = Scenario::from_yaml(text).unwrap();
-        let (summary, out) = offline::run(
-            &config,
-            &scenario,
-            text,
-            Some(Cursor::new(Vec::new())),
-            |_, _| {},
-        )
-        .unwrap();
-        assert_eq!(summary.ticks, 1000);
-        let bytes = out.unwrap().into_inner();
+        let (ticks, bytes) = record_offline(&config, text);
+        assert_eq!(ticks, 1000);
         let r = resim(&bytes).unwrap();
         assert_eq!((r.command_divergence, r.divergence), (None, None));
         assert_eq!((r.messages, r.commands), (3 * 4 * 1001, 5));
