@@ -47,8 +47,8 @@ pub struct Counters {
 #[derive(Default)]
 struct Warnings {
     last_reject: Option<u64>,
-    /// `"<name>: "` of each vehicle of a named fleet, to start its lines with (empty for one
-    /// vehicle without a fleet).
+    /// `"<name>: "` of each vehicle, to start its lines with (empty for the one vehicle of a
+    /// node without a fleet; spawned vehicles always have theirs).
     who: Vec<String>,
 }
 
@@ -168,9 +168,10 @@ impl Session {
             undecodable_seen: 0,
             warnings: Warnings {
                 last_reject: None,
+                // One per vehicle slot; the one vehicle of a node without a fleet has none.
                 who: match config.fleet.named() {
                     true => vehicles.iter().map(|v| format!("{}: ", v.name)).collect(),
-                    false => Vec::new(),
+                    false => vec![String::new()],
                 },
             },
             entities,
