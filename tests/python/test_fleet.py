@@ -133,6 +133,7 @@ def test_fleet_vehicle_reset_resets_only_that_vehicle(start_node, make_peer):
     poses = {n: peer.subscribe(f"/{n}/pose", PoseStamped_) for n in ("quad1", "quad3")}
     for n in poses:
         assert peer.wait_command_matched(topic=f"/{n}/cmd", timeout=10), n
+    time.sleep(0.3)  # until the node has discovered our writers too
     for _ in range(3):
         for n in poses:
             peer.send_rates([15.0, 0.0, 0.0, 0.0], topic=f"/{n}/cmd")

@@ -363,12 +363,12 @@ def test_a_standard_client_spawns_and_deletes_vehicles_of_a_fleet(
         peer = make_peer(namespace="/")
         assert peer.wait_command_matched(topic="/scout/cmd", timeout=10)
         time.sleep(0.3)  # until the node has discovered our writer too
-        for _ in range(3):
+        for _ in range(5):  # resent before each step: one lost to a late match costs 100 ticks
             peer.send_rates([18.0, 0.0, 0.0, 0.0], topic="/scout/cmd")
             time.sleep(0.02)
             assert s.call("step_simulation", steps=100).result.result == ok
         z = s.call("get_entity_state", entity="scout").state.pose.position.z
-        assert z > 2.1, z
+        assert z > 2.2, z  # 3.0 m; 2.5 m had the first command been lost
 
         r = s.call("delete_entity", entity="scout")
         assert r.result.result == ok, r
@@ -397,7 +397,7 @@ def test_a_standard_client_spawns_and_deletes_vehicles_of_a_fleet(
 
     rec = read_recording(node.record)
     scout = rec.topic("/scout/pose")
-    assert len(scout) == 300 and len(rec.topic("/scout_1/pose")) == 350, (
+    assert len(scout) == 500 and len(rec.topic("/scout_1/pose")) == 550, (
         len(scout),
         len(rec.topic("/scout_1/pose")),
     )
@@ -413,4 +413,4 @@ def test_a_standard_client_spawns_and_deletes_vehicles_of_a_fleet(
     info = subprocess.run([str(quadsim_bin), "info", str(node.record)], capture_output=True, text=True)
     assert "fleet:     2 vehicles: quad0, quad1" in info.stdout, info.stdout
     assert "tick 0: spawned scout (vehicle 2) at [5, 5, 2]" in info.stdout, info.stdout
-    assert "tick 300: deleted vehicle 2" in info.stdout, info.stdout
+    assert "tick 500: deleted vehicle 2" in info.stdout, info.stdout
