@@ -1,6 +1,8 @@
 //! The DDS side of `quadsim run` (ros2-client): one thread that owns the node, publishes what
-//! the loop queues, takes commands, and serves `~/reset` and `~/step`. Nothing here runs on the
-//! loop thread: `publish()` and `take()` cost microseconds and a stalled reliable reader could
+//! the loop queues, takes each vehicle's commands, serves `~/reset`, `~/step`, the parameter
+//! and Simulation Interfaces services and each fleet vehicle's `/<name>/reset`, and makes (or
+//! drops) a vehicle's endpoints when one is spawned (or deleted). Nothing here runs on the loop
+//! thread: `publish()` and `take()` cost microseconds and a stalled reliable reader could
 //! otherwise block the loop.
 
 use ros2_client::dds::rustdds::{self, DomainParticipant, QosPolicies, TopicKind};
