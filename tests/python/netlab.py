@@ -16,6 +16,9 @@ Bernoulli loss, a fixed one-way delay, and a cut (everything dropped, frames in 
   set down, then up). Nothing between the hosts can be slow, so a test of what happens after
   a cut holds on a loaded machine.
 
+:class:`Lan` is the other topology: N hosts (``10.78.0.<i>/24``) on one Linux bridge in a hub
+namespace, no faults (a fleet over several nodes and a commander, each on its own host).
+
 :func:`make_link` probes for netem once and picks one (``QUADSIM_NETLAB_LINK=netem|bridge``
 forces it). Processes run on a host through :meth:`Link.node_exec` / :meth:`Link.peer_exec`:
 ``ip netns exec`` plus a private ``/dev/shm`` (tmpfs in a new mount namespace), so no shared
