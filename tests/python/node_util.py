@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -153,6 +154,15 @@ def diag_values(diag: Any) -> dict[str, str]:
     """The KeyValues of the node's (single) DiagnosticStatus."""
     assert len(diag.status) == 1, f"expected one DiagnosticStatus, got {len(diag.status)}"
     return {kv.key: kv.value for kv in diag.status[0].values}
+
+
+def skipped_publications(summary_text: str) -> int:
+    """The ticks the node stepped and recorded but did not publish, catching up after waking
+    too late (the machine stalled it past ``realtime.max_catch_up`` periods): from its exit
+    summary. A reader cannot receive those; delivery tests do not count them as lost."""
+    m = re.search(r"(\d+) publications skipped", summary_text)
+    assert m, f"no 'publications skipped' in the exit summary:\n{summary_text}"
+    return int(m.group(1))
 
 
 def delivery(stamps: list[int]) -> tuple[int, int, float]:

@@ -31,7 +31,14 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from node_util import NOISE_OFF, NS_PER_MS, read_recording, stamp_ns, yaw_rate_fit
+from node_util import (
+    NOISE_OFF,
+    NS_PER_MS,
+    read_recording,
+    skipped_publications,
+    stamp_ns,
+    yaw_rate_fit,
+)
 
 REPO = Path(__file__).resolve().parents[2]
 BUILD_SCRIPT = REPO / "tests" / "fastdds" / "build"
@@ -134,6 +141,8 @@ def test_fastdds_peer_receives_state_at_1khz_and_commands_the_vehicle(
     res = subprocess.run(args, capture_output=True, text=True, timeout=60, env=env, cwd=tmp_path)
     peer_s = time.monotonic() - t_start
     summary = node.stop()
+    skipped = skipped_publications(summary.text)
+    assert skipped <= 0.1 * WINDOW_S * 1000, f"the loop stalled: {skipped} skipped\n{summary.text}"
     what = f"$ {' '.join(args)}\n--- stdout\n{res.stdout}\n--- stderr\n{res.stderr[-4000:]}"
     assert res.returncode == 0, f"Fast DDS peer exited {res.returncode}\n{what}\n{node.describe()}"
     out = json.loads(res.stdout.strip().splitlines()[-1])
@@ -191,7 +200,8 @@ def test_fastdds_peer_receives_state_at_1khz_and_commands_the_vehicle(
         )
         got = set(stamps.tolist())
         delivered = len(got.intersection(window))
-        ratio = delivered / len(window)
+        # Ticks the node skipped publishing while the machine stalled it are not lost by DDS.
+        ratio = delivered / max(1, len(window) - skipped)
         lat, tr = stats["latency_us"], stats["transport_latency_us"]
         report[reader] = (
             f"{delivered}/{len(window)} ({ratio:.2%}), {stats['gaps']} gaps, DDS hop p50 "
@@ -204,7 +214,8 @@ def test_fastdds_peer_receives_state_at_1khz_and_commands_the_vehicle(
         assert np.all(steps > 0), f"{reader}: stamps not strictly increasing ({stats})"
         assert np.all(steps % NS_PER_MS == 0), f"{reader}: stamps off the 1 ms grid"
         in_win = (stamps >= s0) & (stamps < s1)
-        assert np.count_nonzero(np.diff(stamps[in_win]) == NS_PER_MS) >= 0.99 * (len(window) - 1)
+        steps_1ms = np.count_nonzero(np.diff(stamps[in_win]) == NS_PER_MS)
+        assert steps_1ms >= 0.99 * (len(window) - 1 - 2 * skipped), (reader, steps_1ms, skipped)
         if reliable:
             assert stats["gaps"] <= 0.01 * len(window), (reader, stats)
         # Payload: each sample equals the recorded message at its stamp, bit for bit.

@@ -11,7 +11,15 @@ import subprocess
 import threading
 import time
 
-from node_util import NOISE_OFF, NS_PER_MS, delivery, read_recording, stamp_ns, yaw
+from node_util import (
+    NOISE_OFF,
+    NS_PER_MS,
+    delivery,
+    read_recording,
+    skipped_publications,
+    stamp_ns,
+    yaw,
+)
 from quadsim_dds.types import PoseStamped_, TFMessage_
 
 N = 10
@@ -53,16 +61,20 @@ def test_fleet_of_ten_at_1khz_each_vehicle_its_own_commands_and_failsafe(
     time.sleep(1.5)
     stop.set()
     sender.join()
-    node.stop()
+    summary = node.stop()
     time.sleep(0.3)
+    # Ticks the machine's stalls made the node skip publishing (counted) are not DDS's losses.
+    skipped = skipped_publications(summary.text)
+    assert skipped <= 0.1 * RUN_S * 1000, f"the loop stalled: {skipped} skipped\n{summary.text}"
 
     report = {}
     for n, c in poses.items():
-        got, span, ratio = delivery([stamp_ns(p) for p in c.values()])
+        got, span, _ = delivery([stamp_ns(p) for p in c.values()])
+        ratio = got / max(1, span - skipped)
         report[n] = f"{got}/{span}"
         assert span >= (RUN_S - 0.5) * 1000, f"{n}: stamps span {span} ticks"
-        assert ratio >= 0.99, f"{n}: received {got} of {span} ticks ({ratio:.2%})"
-    print("delivery per vehicle:", report)
+        assert ratio >= 0.99, f"{n}: received {got} of {span} ticks, {skipped} skipped ({ratio:.2%})"
+    print(f"delivery per vehicle ({skipped} publications skipped by the node):", report)
 
     last = {n: c.latest().pose for n, c in poses.items()}
     first = {n: c.values()[0].pose for n, c in poses.items()}

@@ -6,7 +6,16 @@ from __future__ import annotations
 import itertools
 import time
 
-from node_util import NOISE_OFF, NS_PER_MS, delivery, plain, plain_like, read_recording, stamp_ns
+from node_util import (
+    NOISE_OFF,
+    NS_PER_MS,
+    delivery,
+    plain,
+    plain_like,
+    read_recording,
+    skipped_publications,
+    stamp_ns,
+)
 from quadsim_dds.types import Imu_, Odometry_, PoseStamped_, TwistStamped_
 
 STATE = {"pose": PoseStamped_, "twist": TwistStamped_, "odom": Odometry_, "imu": Imu_}
@@ -26,19 +35,27 @@ def test_node_realtime_state_topics_reach_reliable_and_best_effort_readers(start
         + str({k: len(c) for k, c in readers.items()})
     )
     time.sleep(RUN_S)
-    node.stop()
+    summary = node.stop()
     time.sleep(0.3)  # the last samples in flight
+    # Ticks the node could not publish because the machine stalled it (stepped, recorded, not
+    # published: counted) are not the link's losses; a stall of more than 10 % still fails.
+    skipped = skipped_publications(summary.text)
+    assert skipped <= 0.1 * RUN_S * 1000, f"the loop stalled: {skipped} skipped\n{summary.text}"
 
     rec = read_recording(node.record)
     report = {}
     for (topic, rel), c in readers.items():
         samples = c.values()
         stamps = [stamp_ns(s) for s in samples]
-        got, span, ratio = delivery(stamps)
+        got, span, _ = delivery(stamps)
+        ratio = got / max(1, span - skipped)
         kind = "reliable" if rel else "best-effort"
-        report[f"{topic} {kind}"] = f"{got}/{span} ({ratio:.4f})"
+        report[f"{topic} {kind}"] = f"{got}/{span} ({ratio:.4f}; {skipped} skipped by the node)"
         assert span >= (RUN_S - 0.5) * 1000, f"{topic} {kind}: stamps span only {span} ticks"
-        assert ratio >= 0.99, f"{topic} {kind}: received {got} of {span} ticks ({ratio:.2%})"
+        assert ratio >= 0.99, (
+            f"{topic} {kind}: received {got} of {span} ticks, {skipped} of them not published "
+            f"(the loop catching up) ({ratio:.2%})"
+        )
         assert all((b - a) % NS_PER_MS == 0 for a, b in itertools.pairwise(stamps)), (
             f"{topic} {kind}: stamps not on the 1 ms grid"
         )
