@@ -7,9 +7,7 @@
 
 use super::entity::{format_body, parse_body};
 use super::{vehicle, Engine, VehicleSpec};
-use crate::convert::StateMessages;
 use crate::dynamics::RigidBody;
-use crate::sensors::Imu;
 use crate::time::SimTime;
 
 /// A change of the fleet at the boundary before tick `tick` + 1.
@@ -43,14 +41,10 @@ impl Engine {
     pub fn spawn(&mut self, spec: &VehicleSpec) -> usize {
         let v = self.vehicles.len();
         let config = &self.spec.config;
-        let mut params = config.sim_params();
-        params.seed = spec.seed;
-        params.airframe = spec.airframe.clone();
-        let (gs, as_) = Imu::new(config.imu.clone()).noise_std(self.dt);
-        let mut veh = vehicle::Vehicle::new(params, spec.initial, self.spec.watchdog.clone());
+        let mut veh = vehicle::Vehicle::of(spec, config, self.spec.watchdog.clone());
         let t = SimTime::from_tick(self.tick, self.period_ns);
         let out = veh.start(t, true, self.dt);
-        let mut m = StateMessages::framed(gs * gs, as_ * as_, &spec.world_frame, &spec.body_frame);
+        let mut m = vehicle::messages(spec, config, self.dt);
         m.update(self.stamp(self.tick), &out);
         self.vehicles.push(veh);
         self.states.push(m);
@@ -110,7 +104,6 @@ impl Engine {
             .filter(|(_, a)| **a)
             .map(|(t, _)| t.clone())
             .collect();
-        self.tf_slots = (0..self.active.len()).filter(|&v| self.active[v]).collect();
         self.update_tf();
     }
 }

@@ -331,9 +331,8 @@ pub struct Engine {
     states: Vec<StateMessages>,
     /// Per vehicle slot: not deleted.
     active: Vec<bool>,
-    /// /tf: a transform per active vehicle (`tf_slots` says whose), and every slot's own.
+    /// /tf: a transform per active vehicle, in index order; and every slot's own.
     tf: TfMessage,
-    tf_slots: Vec<usize>,
     tf_all: Vec<crate::msg::TransformStamped>,
     fleet_changes: Vec<FleetChange>,
     events: Vec<Event>,
@@ -358,10 +357,6 @@ impl Engine {
     pub fn new(spec: EngineSpec, vehicles: &[VehicleSpec], inputs: &Inputs) -> Self {
         let config = &spec.config;
         let dt = config.dt();
-        let (gs, as_) = Imu::new(config.imu.clone()).noise_std(dt);
-        let mut states = Vec::with_capacity(vehicles.len());
-        let mut tf = TfMessage::default();
-        let n = vehicles.len();
         let report = report::Report::new(
             &spec.node_name,
             config.clock,
@@ -370,21 +365,15 @@ impl Engine {
                 .filter(|_| spec.vehicle_statuses)
                 .map(|v| v.name.as_str()),
         );
+        let n = vehicles.len();
+        let states = vehicles
+            .iter()
+            .map(|v| vehicle::messages(v, config, dt))
+            .collect();
+        let tf_all: Vec<_> = vehicles.iter().map(vehicle::transform).collect();
         let vehicles: Vec<Vehicle> = vehicles
             .iter()
-            .map(|v| {
-                let mut params = config.sim_params();
-                params.seed = v.seed;
-                params.airframe = v.airframe.clone();
-                states.push(StateMessages::framed(
-                    gs * gs,
-                    as_ * as_,
-                    &v.world_frame,
-                    &v.body_frame,
-                ));
-                tf.transforms.push(vehicle::transform(v));
-                Vehicle::new(params, v.initial, spec.watchdog.clone())
-            })
+            .map(|v| Vehicle::of(v, config, spec.watchdog.clone()))
             .collect();
         let mut e = Engine {
             limits: spec.limits.clone(),
@@ -393,9 +382,10 @@ impl Engine {
             dt,
             tick: 0,
             states,
-            tf_all: tf.transforms.clone(),
-            tf,
-            tf_slots: (0..n).collect(),
+            tf: TfMessage {
+                transforms: tf_all.clone(),
+            },
+            tf_all,
             active: vec![true; n],
             fleet_changes: Vec::new(),
             events: Vec::with_capacity(16),
@@ -467,11 +457,6 @@ impl Engine {
             .iter()
             .zip(&self.active)
             .any(|(v, a)| *a && v.engaged())
-    }
-
-    /// The number of vehicles.
-    pub fn vehicles(&self) -> usize {
-        self.vehicles.len()
     }
 
     /// Vehicle `v`'s outputs at the current tick.
@@ -682,9 +667,8 @@ impl Engine {
 
     fn update_tf(&mut self) {
         let stamp = self.stamp(self.tick).into();
-        let states = &self.states;
-        let each = self.tf_slots.iter().map(|&v| &states[v]);
-        for (tf, m) in self.tf.transforms.iter_mut().zip(each) {
+        let active = self.states.iter().zip(&self.active).filter(|(_, a)| **a);
+        for (tf, (m, _)) in self.tf.transforms.iter_mut().zip(active) {
             tf.header.stamp = stamp;
             tf.transform.translation = m.pose.pose.position;
             tf.transform.rotation = m.pose.pose.orientation;

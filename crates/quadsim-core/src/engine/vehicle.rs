@@ -1,8 +1,11 @@
 //! One vehicle of the engine: its simulator, its watchdog, and the outputs of its current tick.
 
 use super::VehicleSpec;
+use crate::config::Config;
+use crate::convert::StateMessages;
 use crate::failsafe::{FailsafeEvent, Watchdog};
 use crate::msg::{Header, Transform, TransformStamped};
+use crate::sensors::Imu;
 use crate::sim::{Guarded, NonFinitePolicy, Outputs, SimParams, Simulator};
 use crate::time::SimTime;
 
@@ -42,7 +45,21 @@ pub(super) fn transform(v: &VehicleSpec) -> TransformStamped {
     }
 }
 
+/// Vehicle `spec`'s messages: its frames, the IMU covariance of `config` at tick `dt`.
+pub(super) fn messages(spec: &VehicleSpec, config: &Config, dt: f64) -> StateMessages {
+    let (gs, as_) = Imu::new(config.imu.clone()).noise_std(dt);
+    StateMessages::framed(gs * gs, as_ * as_, &spec.world_frame, &spec.body_frame)
+}
+
 impl Vehicle {
+    /// Vehicle `spec` under `config` (with the spec's seed and airframe), watched by `w`.
+    pub(super) fn of(spec: &VehicleSpec, config: &Config, w: Watchdog) -> Self {
+        let mut params = config.sim_params();
+        params.seed = spec.seed;
+        params.airframe = spec.airframe.clone();
+        Vehicle::new(params, spec.initial, w)
+    }
+
     pub(super) fn new(params: SimParams, initial: crate::dynamics::RigidBody, w: Watchdog) -> Self {
         let sim = Simulator::new(params, initial);
         // Until `start` observes tick 0 (observing draws IMU noise: once, there).
