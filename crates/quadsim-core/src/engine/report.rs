@@ -85,6 +85,27 @@ fn status(name: String, hardware_id: &str, keys: &[&str]) -> DiagnosticStatus {
     }
 }
 
+/// Sets `s`'s level and message, empties its values and returns a writer of each value in
+/// turn, in place (no allocation once the strings have grown; writing to a String cannot fail).
+fn refill<'s>(
+    s: &'s mut DiagnosticStatus,
+    level: u8,
+    message: &str,
+) -> impl FnMut(std::fmt::Arguments<'_>) + 's {
+    s.level = level;
+    s.message.clear();
+    s.message.push_str(message);
+    let mut values = s.values.iter_mut().map(|kv| {
+        kv.value.clear();
+        &mut kv.value
+    });
+    move |a| {
+        if let Some(v) = values.next() {
+            let _ = v.write_fmt(a);
+        }
+    }
+}
+
 fn vehicle_status(node_name: &str, vehicle: &str) -> DiagnosticStatus {
     status(
         format!("{node_name}: vehicle {vehicle}"),
@@ -178,63 +199,40 @@ impl Report {
         let Some(s) = self.msg.status.first_mut() else {
             return &self.msg;
         };
-        s.level = level;
-        s.message.clear();
-        s.message.push_str(message);
-        let mut v = s.values.iter_mut().map(|kv| {
-            kv.value.clear();
-            &mut kv.value
-        });
-        // Writing to a String cannot fail; the order is KEYS'.
-        let mut put = |a: std::fmt::Arguments<'_>| {
-            if let Some(s) = v.next() {
-                let _ = s.write_fmt(a);
-            }
-        };
-        put(format_args!("{}", self.clock));
-        put(format_args!("{}", c.ticks));
-        put(format_args!("{:.1}", us(h.lateness_p50_ns)));
-        put(format_args!("{:.1}", us(h.lateness_p99_ns)));
-        put(format_args!("{:.1}", us(h.lateness_max_ns)));
-        put(format_args!("{}", h.late_window));
-        put(format_args!("{}", h.late_session));
-        put(format_args!("{:.1}", us(h.lateness_p99_session_ns)));
-        put(format_args!("{}", h.skipped));
-        put(format_args!("{}", c.accepted));
-        put(format_args!("{}", c.rejected));
-        put(format_args!("{}", if engaged { "engaged" } else { "ok" }));
-        put(format_args!("{}", c.failsafe_engaged));
-        put(format_args!("{}", h.publish_dropped));
-        put(format_args!("{}", h.command_dropped));
-        put(format_args!("{}", r.written));
-        put(format_args!("{}", r.dropped));
-        put(format_args!("{}", r.bytes));
-        put(format_args!("{}", r.failed));
-        put(format_args!("{}", r.error));
-        put(format_args!("{}", c.non_finite));
+        {
+            // The order is KEYS'.
+            let mut put = refill(s, level, message);
+            put(format_args!("{}", self.clock));
+            put(format_args!("{}", c.ticks));
+            put(format_args!("{:.1}", us(h.lateness_p50_ns)));
+            put(format_args!("{:.1}", us(h.lateness_p99_ns)));
+            put(format_args!("{:.1}", us(h.lateness_max_ns)));
+            put(format_args!("{}", h.late_window));
+            put(format_args!("{}", h.late_session));
+            put(format_args!("{:.1}", us(h.lateness_p99_session_ns)));
+            put(format_args!("{}", h.skipped));
+            put(format_args!("{}", c.accepted));
+            put(format_args!("{}", c.rejected));
+            put(format_args!("{}", if engaged { "engaged" } else { "ok" }));
+            put(format_args!("{}", c.failsafe_engaged));
+            put(format_args!("{}", h.publish_dropped));
+            put(format_args!("{}", h.command_dropped));
+            put(format_args!("{}", r.written));
+            put(format_args!("{}", r.dropped));
+            put(format_args!("{}", r.bytes));
+            put(format_args!("{}", r.failed));
+            put(format_args!("{}", r.error));
+            put(format_args!("{}", c.non_finite));
+        }
         let each = self.slots.iter().filter_map(|&v| vehicles.get(v));
         for (s, v) in self.msg.status.iter_mut().skip(1).zip(each) {
             let engaged = v.engaged();
-            s.level = if engaged {
-                DiagnosticStatus::WARN
-            } else {
-                DiagnosticStatus::OK
+            let (level, message) = match engaged {
+                true => (DiagnosticStatus::WARN, "failsafe engaged"),
+                false => (DiagnosticStatus::OK, "running"),
             };
-            s.message.clear();
-            s.message.push_str(if engaged {
-                "failsafe engaged"
-            } else {
-                "running"
-            });
-            let mut v_ = s.values.iter_mut().map(|kv| {
-                kv.value.clear();
-                &mut kv.value
-            });
-            let mut put = |a: std::fmt::Arguments<'_>| {
-                if let Some(s) = v_.next() {
-                    let _ = s.write_fmt(a);
-                }
-            };
+            // The order is VEHICLE_KEYS'.
+            let mut put = refill(s, level, message);
             let n = v.counts;
             put(format_args!("{}", n.accepted));
             put(format_args!("{}", n.rejected));
