@@ -3,7 +3,7 @@
 //! them out), resets, and the simulation state (playing, paused, stopped) that the drivers
 //! keep. Pure: no clock, no I/O.
 
-use crate::config::{is_ros_token, Config, MAX_FLEET};
+use crate::config::{is_ros_token, Config, COINCIDE, MAX_FLEET};
 use crate::convert::{pose_of, WORLD_FRAME};
 use crate::dynamics::RigidBody;
 use crate::engine::VehicleSpec;
@@ -314,7 +314,7 @@ fn spawn_spec(
     }
     let near = (0..entities.len())
         .filter_map(|i| Some((i, engine.entity(i)?)))
-        .find(|(_, v)| (v.body.p - p).norm() < 1e-3);
+        .find(|(_, v)| (v.body.p - p).norm() < COINCIDE);
     if let Some((i, _)) = near {
         return fail(
             result::SPAWN_INVALID_POSE,

@@ -14,8 +14,8 @@ use crate::scenario::InitialState;
 /// The most vehicles one node flies (`fleet.count`).
 pub const MAX_FLEET: usize = 128;
 
-/// Spawn points closer than this [m] coincide.
-const COINCIDE: f64 = 1e-3;
+/// Spawn points closer than this [m] coincide (the config's, and a spawned vehicle's).
+pub const COINCIDE: f64 = 1e-3;
 
 /// Config key `fleet`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -199,13 +199,8 @@ impl Config {
     }
 
     /// The rules of `fleet` (keys under `prefix`); the overridden airframes and initial states
-    /// are checked by `check_airframe` and [`InitialState::check`] like the fleet's own.
-    pub(super) fn check_fleet(
-        &self,
-        c: &mut Checker,
-        prefix: &str,
-        check_airframe: impl Fn(&mut Checker, &str, &Airframe),
-    ) {
+    /// are checked like the fleet's own.
+    pub(super) fn check_fleet(&self, c: &mut Checker, prefix: &str) {
         let f = &self.fleet;
         let key = |k: &str| format!("{prefix}.fleet.{k}");
         let n = f.count();
@@ -257,7 +252,7 @@ impl Config {
                 continue;
             }
             if !o.airframe.is_empty() {
-                check_airframe(
+                super::validate::check_airframe(
                     c,
                     &format!("{k}.airframe"),
                     &o.airframe.apply(&self.airframe),
@@ -274,10 +269,8 @@ impl Config {
         let members = self.fleet();
         for (i, a) in members.iter().enumerate() {
             for b in &members[..i] {
-                let d: f64 = (0..3)
-                    .map(|k| (a.initial_state.position[k] - b.initial_state.position[k]).powi(2))
-                    .sum::<f64>()
-                    .sqrt();
+                let at = |m: &Member| nalgebra::Vector3::from(m.initial_state.position);
+                let d = (at(a) - at(b)).norm();
                 c.check(
                     d >= COINCIDE || d.is_nan(),
                     key("vehicles"),

@@ -11,7 +11,7 @@ mod validate;
 
 pub use fleet::{
     is_ros_token, vehicle_seed, AirframeOverride, FleetParams, InitialStateOverride, Member,
-    VehicleOverride, MAX_FLEET,
+    VehicleOverride, COINCIDE, MAX_FLEET,
 };
 pub use overlay::{use_sim_time, USE_SIM_TIME};
 pub use params::{is_runtime, ParamError, ParamValue, RUNTIME_KEYS};

@@ -72,7 +72,7 @@ impl Config {
         );
 
         self.initial_state.check(&mut c, &key("initial_state"));
-        self.check_fleet(&mut c, P, check_airframe);
+        self.check_fleet(&mut c, P);
 
         let cmd = &self.command;
         c.positive(&key("command.timeout"), cmd.timeout);
@@ -156,7 +156,7 @@ impl Config {
 }
 
 /// The rules of an airframe, keys under `prefix` (the fleet's own and each override).
-fn check_airframe(c: &mut Checker, prefix: &str, a: &Airframe) {
+pub(super) fn check_airframe(c: &mut Checker, prefix: &str, a: &Airframe) {
     let key = |k: &str| format!("{prefix}.{k}");
     c.positive(&key("mass"), a.mass);
     c.positive(&key("arm_length"), a.arm_length);
