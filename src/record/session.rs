@@ -60,6 +60,17 @@ impl Channels {
     }
 }
 
+/// One vehicle's channels, in the order [`VehicleChannels`] holds them.
+fn vehicle_topics(t: &Topics, qos: &QosParams) -> [NewTopic; 5] {
+    [
+        (t.pose.clone(), &schema::POSE_STAMPED, qos.pose),
+        (t.twist.clone(), &schema::TWIST_STAMPED, qos.twist),
+        (t.odom.clone(), &schema::ODOMETRY, qos.odom),
+        (t.imu.clone(), &schema::IMU, qos.imu),
+        (t.cmd.clone(), &schema::COMMAND, qos.cmd),
+    ]
+}
+
 /// Queued jobs (batches, flushes, metadata) the recorder thread accepts before a producer waits
 /// (or, with [`SessionLog::hand_over_now`], drops).
 const QUEUE_DEPTH: usize = 8;
@@ -129,13 +140,9 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
         let vehicles = fleet
             .iter()
             .map(|t| {
-                Ok([
-                    rec.add_topic(&t.pose, &schema::POSE_STAMPED, &qos.pose)?,
-                    rec.add_topic(&t.twist, &schema::TWIST_STAMPED, &qos.twist)?,
-                    rec.add_topic(&t.odom, &schema::ODOMETRY, &qos.odom)?,
-                    rec.add_topic(&t.imu, &schema::IMU, &qos.imu)?,
-                    rec.add_topic(&t.cmd, &schema::COMMAND, &qos.cmd)?,
-                ])
+                let [a, b, c, d, e] =
+                    vehicle_topics(t, qos).map(|(name, ty, q)| rec.add_topic(&name, ty, &q));
+                Ok([a?, b?, c?, d?, e?])
             })
             .collect::<Result<_, RecordError>>()?;
         let ch = Channels {
@@ -186,13 +193,7 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
     /// cmd), recorded from now on as vehicle `ch.vehicles.len()`. Hands over the batch first and
     /// waits for room (a spawn is rare; the loop may wait for the writer once).
     pub fn add_vehicle(&mut self, topics: &Topics, qos: &QosParams) -> Result<(), RecordError> {
-        let list: Vec<NewTopic> = vec![
-            (topics.pose.clone(), &schema::POSE_STAMPED, qos.pose),
-            (topics.twist.clone(), &schema::TWIST_STAMPED, qos.twist),
-            (topics.odom.clone(), &schema::ODOMETRY, qos.odom),
-            (topics.imu.clone(), &schema::IMU, qos.imu),
-            (topics.cmd.clone(), &schema::COMMAND, qos.cmd),
-        ];
+        let list = vehicle_topics(topics, qos).to_vec();
         let n = self.channels;
         let ids = [
             ChannelId::nth(n)?,
