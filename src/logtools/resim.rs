@@ -401,10 +401,9 @@ pub fn resim_from<R: Read + Seek>(file: R) -> Result<ResimReport, ResimError> {
             })?,
         };
         // A spawned vehicle's topics are under the node's namespace, by its name.
-        let node_ns = ns.trim_end_matches('/');
         for c in &changes {
             if let FleetChange::Spawned { name, .. } = c {
-                topics.push(Topics::new(&format!("{node_ns}/{name}")));
+                topics.push(Topics::vehicle(&ns, name));
             }
         }
         let spec = EngineSpec::node(&config, offset, "");

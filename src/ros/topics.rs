@@ -20,12 +20,11 @@ pub fn fleet_topics(ns: &str, config: &crate::config::Config) -> Vec<Topics> {
     if !config.fleet.named() {
         return vec![Topics::new(ns)];
     }
-    let ns = ns.trim_matches('/');
     config
         .fleet
         .names()
         .iter()
-        .map(|name| Topics::new(&format!("{ns}/{name}")))
+        .map(|name| Topics::vehicle(ns, name))
         .collect()
 }
 
@@ -101,6 +100,11 @@ impl Topics {
 }
 
 impl Topics {
+    /// A fleet vehicle's topics: under `<ns>/<name>` (`/quad3/pose` at the root).
+    pub fn vehicle(ns: &str, name: &str) -> Self {
+        Topics::new(&format!("{}/{name}", ns.trim_matches('/')))
+    }
+
     pub fn name(&self, t: Topic) -> &str {
         match t {
             Topic::Pose => &self.pose,

@@ -47,14 +47,41 @@ pub struct Counters {
 #[derive(Default)]
 struct Warnings {
     last_reject: Option<u64>,
-    /// `"<name>: "` of each vehicle, to start its lines with (empty for the one vehicle of a
-    /// node without a fleet; spawned vehicles always have theirs).
-    who: Vec<String>,
+}
+
+/// Vehicle `vehicle`'s name at the start of its log lines (`quad3: `); nothing for the one
+/// vehicle of a node without a fleet (`named` false), whose lines never named it.
+struct Who<'a> {
+    entities: &'a [Entity],
+    named: bool,
+    vehicle: usize,
+}
+
+impl std::fmt::Display for Who<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.entities.get(self.vehicle) {
+            Some(e) if self.named || self.vehicle > 0 => write!(f, "{}: ", e.name),
+            _ => Ok(()),
+        }
+    }
 }
 
 impl Warnings {
-    fn event(&mut self, ev: &Event, tick: u64, period_ns: u64, rejected: u64) {
-        let who = |v: &usize| self.who.get(*v).map_or("", String::as_str);
+    /// Logs `ev`; `entities` name the vehicles (see [`Who`]).
+    fn event(
+        &mut self,
+        ev: &Event,
+        tick: u64,
+        period_ns: u64,
+        rejected: u64,
+        entities: &[Entity],
+        named: bool,
+    ) {
+        let who = |v: &usize| Who {
+            entities,
+            named,
+            vehicle: *v,
+        };
         let mut reject = |why: std::fmt::Arguments<'_>| {
             let quiet = self
                 .last_reject
@@ -166,14 +193,7 @@ impl Session {
             late_ticks: 0,
             skipped: 0,
             undecodable_seen: 0,
-            warnings: Warnings {
-                last_reject: None,
-                // One per vehicle slot; the one vehicle of a node without a fleet has none.
-                who: match config.fleet.named() {
-                    true => vehicles.iter().map(|v| format!("{}: ", v.name)).collect(),
-                    false => vec![String::new()],
-                },
-            },
+            warnings: Warnings::default(),
             entities,
         };
         s.emit(true, true, s.engine.stamp(0));
@@ -275,10 +295,9 @@ impl Session {
             name: spec.name.clone(),
             radius: spec.airframe.arm_length,
         });
-        self.warnings.who.push(format!("{}: ", spec.name));
         let fq = &self.engine.spec().node_name;
         let ns = fq.rsplit_once('/').map_or("", |(ns, _)| ns);
-        let topics = Topics::new(&format!("{ns}/{}", spec.name));
+        let topics = Topics::vehicle(ns, &spec.name);
         let qos = &self.engine.spec().config.qos;
         let recorded = match self.log.as_mut().map(|l| l.log.add_vehicle(&topics, qos)) {
             Some(Err(e)) => format!("; not recorded ({e})"),
@@ -378,7 +397,10 @@ impl Session {
         let stepped = matches!(self.engine.tick(&self.inputs), Tick::Stepped(_));
         let rejected = self.engine.counters().rejected;
         for ev in self.engine.output().events {
-            self.warnings.event(ev, before, period, rejected);
+            let named = self.engine.spec().config.fleet.named();
+            let entities = &self.entities;
+            self.warnings
+                .event(ev, before, period, rejected, entities, named);
         }
         if stepped {
             if let Some(l) = lateness_ns {
