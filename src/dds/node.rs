@@ -314,43 +314,32 @@ fn create(
     let flow = *flow;
     let topics = fleet.first().ok_or(NodeError::NoVehicle)?;
     let dp = ctx.domain_participant();
-    // Each topic carries its Jazzy type hash in USER_DATA, as Jazzy's rmw announces it
-    // (vendor/rustdds patch 4): every endpoint created on it inherits it.
-    let topic =
-        |name: &str, ty: &MsgType, p: &QosProfile| typed_topic(&dp, name, ty, p).map_err(dds(name));
-    macro_rules! publisher {
-        ($topic:expr, $ty:expr, $q:expr) => {{
-            let p = profile($q, flow);
-            let t = topic($topic, &$ty, &p)?;
-            node.create_publisher(&t, Some(p)).map_err(dds($topic))?
-        }};
-    }
-    let fq = id.fully_qualified();
-    let server = |base: &str, ty: &SrvType| {
-        let name = format!("{fq}/{base}");
-        DualServer::new(&dp, &name, ty).map_err(|e| NodeError::Dds {
-            what: name.clone(),
-            source: e.into(),
-        })
-    };
     let vehicles = fleet
         .iter()
         .map(|t| vehicle_entities(&dp, node, t, qos, flow, *vehicle_resets).map(Some))
         .collect::<Result<_, _>>()?;
+    let mut publisher =
+        |name: &str, ty: &MsgType, q: &Qos| raw_publisher(&dp, node, name, ty, q, flow);
+    let fq = id.fully_qualified();
+    let server = |base: &str, ty: &SrvType| dual_server(&dp, &format!("{fq}/{base}"), ty);
+    let tf = publisher(&topics.tf, &schema::TF_MESSAGE, &qos.tf)?;
+    let clock = publisher(&topics.clock, &schema::CLOCK, &qos.clock)?;
+    let diagnostics = publisher(
+        &topics.diagnostics,
+        &schema::DIAGNOSTIC_ARRAY,
+        &qos.diagnostics,
+    )?;
+    let parameter_events = publisher(
+        &topics.parameter_events,
+        &schema::PARAMETER_EVENT,
+        &Qos::PARAMETER_EVENTS,
+    )?;
     Ok(Entities {
         vehicles,
-        tf: publisher!(&topics.tf, schema::TF_MESSAGE, &qos.tf),
-        clock: publisher!(&topics.clock, schema::CLOCK, &qos.clock),
-        diagnostics: publisher!(
-            &topics.diagnostics,
-            schema::DIAGNOSTIC_ARRAY,
-            &qos.diagnostics
-        ),
-        parameter_events: publisher!(
-            &topics.parameter_events,
-            schema::PARAMETER_EVENT,
-            &Qos::PARAMETER_EVENTS
-        ),
+        tf,
+        clock,
+        diagnostics,
+        parameter_events,
         reset: server("reset", &schema::TRIGGER)?,
         step: server("step", &schema::STEP)?,
         params: ParamService::ALL
@@ -374,13 +363,8 @@ fn vehicle_entities(
     flow: WriterFlow,
     reset: bool,
 ) -> Result<VehicleEntities, NodeError> {
-    let topic =
-        |name: &str, ty: &MsgType, p: &QosProfile| typed_topic(dp, name, ty, p).map_err(dds(name));
-    let mut publisher = |name: &str, ty: &MsgType, q: &Qos| {
-        let p = profile(q, flow);
-        let t = topic(name, ty, &p)?;
-        node.create_publisher(&t, Some(p)).map_err(dds(name))
-    };
+    let mut publisher =
+        |name: &str, ty: &MsgType, q: &Qos| raw_publisher(dp, node, name, ty, q, flow);
     let (pose, twist) = (
         publisher(&t.pose, &schema::POSE_STAMPED, &qos.pose)?,
         publisher(&t.twist, &schema::TWIST_STAMPED, &qos.twist)?,
@@ -390,16 +374,12 @@ fn vehicle_entities(
         publisher(&t.imu, &schema::IMU, &qos.imu)?,
     );
     let p = profile(&qos.cmd, flow);
+    let topic = typed_topic(dp, &t.cmd, &schema::COMMAND, &p).map_err(dds(&t.cmd))?;
     let cmd = node
-        .create_subscription(&topic(&t.cmd, &schema::COMMAND, &p)?, Some(p))
+        .create_subscription(&topic, Some(p))
         .map_err(dds(&t.cmd))?;
     let reset = reset
-        .then(|| {
-            DualServer::new(dp, &t.reset, &schema::TRIGGER).map_err(|e| NodeError::Dds {
-                what: t.reset.clone(),
-                source: e.into(),
-            })
-        })
+        .then(|| dual_server(dp, &t.reset, &schema::TRIGGER))
         .transpose()?;
     Ok(VehicleEntities {
         pose,
@@ -408,6 +388,29 @@ fn vehicle_entities(
         imu,
         cmd,
         reset,
+    })
+}
+
+/// A writer of the CDR the loop encoded on topic `name` of `ty` (its type hash in USER_DATA,
+/// as Jazzy's rmw announces it: vendor/rustdds patch 4).
+fn raw_publisher(
+    dp: &DomainParticipant,
+    node: &mut ros2_client::Node,
+    name: &str,
+    ty: &MsgType,
+    q: &Qos,
+    flow: WriterFlow,
+) -> Result<Publisher<RawCdr>, NodeError> {
+    let p = profile(q, flow);
+    let t = typed_topic(dp, name, ty, &p).map_err(dds(name))?;
+    node.create_publisher(&t, Some(p)).map_err(dds(name))
+}
+
+/// The service `name` (absolute) of `ty`, serving both request forms.
+fn dual_server(dp: &DomainParticipant, name: &str, ty: &SrvType) -> Result<DualServer, NodeError> {
+    DualServer::new(dp, name, ty).map_err(|e| NodeError::Dds {
+        what: name.to_string(),
+        source: e.into(),
     })
 }
 
