@@ -61,61 +61,77 @@ class VehicleInfo:
     node: str
 
 
-def _graph(dp: Any) -> tuple[list[tuple[Any, str, str]], list[tuple[Any, str, str]]]:
-    """(participant, topic, type) of every writer and every reader alive now (one that was
-    deleted, or whose participant left, is not)."""
-    from cyclonedds.builtin import (
-        BuiltinDataReader,
-        BuiltinTopicDcpsPublication,
-        BuiltinTopicDcpsSubscription,
-        DcpsEndpoint,
-    )
-    from cyclonedds.core import InstanceState
+class _Graph:
+    """The DDS graph a participant has discovered: its built-in publication and subscription
+    readers, made once and read on each look."""
 
-    out = []
-    for topic in (BuiltinTopicDcpsPublication, BuiltinTopicDcpsSubscription):
-        reader = BuiltinDataReader(dp, topic)
-        seen = []
-        for e in reader.read(N=100_000):
-            alive = e.sample_info.instance_state == InstanceState.Alive
-            if isinstance(e, DcpsEndpoint) and alive:
-                seen.append((e.participant_key, e.topic_name, e.type_name))
-        out.append(seen)
-    return out[0], out[1]
+    def __init__(self, dp: Any) -> None:
+        from cyclonedds.builtin import (
+            BuiltinDataReader,
+            BuiltinTopicDcpsPublication,
+            BuiltinTopicDcpsSubscription,
+        )
+
+        self.writers = BuiltinDataReader(dp, BuiltinTopicDcpsPublication)
+        self.readers = BuiltinDataReader(dp, BuiltinTopicDcpsSubscription)
+
+    @staticmethod
+    def _alive(reader: Any) -> list[tuple[Any, str, str]]:
+        """(participant, topic, type) of every endpoint alive now (one that was deleted, or
+        whose participant left, is not)."""
+        from cyclonedds.builtin import DcpsEndpoint
+        from cyclonedds.core import InstanceState
+
+        return [
+            (e.participant_key, e.topic_name, e.type_name)
+            for e in reader.read(N=100_000)
+            if isinstance(e, DcpsEndpoint)
+            and e.sample_info.instance_state == InstanceState.Alive
+        ]
+
+    def vehicles(self) -> list[VehicleInfo]:
+        """The vehicles in the graph now (see the module docs)."""
+        writers, readers = self._alive(self.writers), self._alive(self.readers)
+        cmd = {(p, t[len("rt") : -len("/cmd")]) for p, t, ty in readers if ty == COMMAND_TYPE}
+        step = {
+            p: t[len("rq") : -len("/stepRequest")]
+            for p, t, ty in readers
+            if ty == STEP_TYPE and t.startswith("rq") and t.endswith("/stepRequest")
+        }
+        found = set()
+        for p, t, ty in writers:
+            if ty != POSE_TYPE or not (t.startswith("rt/") and t.endswith("/pose")):
+                continue
+            ns = t[len("rt") : -len("/pose")]
+            if (p, ns) in cmd and p in step:
+                found.add(VehicleInfo(ns, step[p]))
+        return sorted(found)
 
 
 def find_vehicles(dp: Any) -> list[VehicleInfo]:
     """The vehicles the participant ``dp`` has discovered (see the module docs)."""
-    writers, readers = _graph(dp)
-    cmd = {(p, t[len("rt") : -len("/cmd")]) for p, t, ty in readers if ty == COMMAND_TYPE}
-    step = {
-        p: t[len("rq") : -len("/stepRequest")]
-        for p, t, ty in readers
-        if ty == STEP_TYPE and t.startswith("rq") and t.endswith("/stepRequest")
-    }
-    found = set()
-    for p, t, ty in writers:
-        if ty != POSE_TYPE or not (t.startswith("rt/") and t.endswith("/pose")):
-            continue
-        ns = t[len("rt") : -len("/pose")]
-        if (p, ns) in cmd and p in step:
-            found.add(VehicleInfo(ns, step[p]))
-    return sorted(found)
+    return _Graph(dp).vehicles()
 
 
 def discover(
-    domain: int | None = None, expect: int | None = None, timeout: float = 10.0, settle: float = 0.5
+    domain: int | None = None,
+    expect: int | None = None,
+    timeout: float = 10.0,
+    settle: float = 0.5,
+    participant: Any = None,
 ) -> list[VehicleInfo]:
-    """The vehicles on ``domain``: once ``expect`` are found (else :class:`TimeoutError`), or,
-    without ``expect``, once the set has not changed for ``settle`` seconds."""
+    """The vehicles on ``domain`` (as ``participant`` sees them, or a new participant): once
+    ``expect`` are found (else :class:`TimeoutError`), or, without ``expect``, once the set has
+    not changed for ``settle`` seconds."""
     from cyclonedds.domain import DomainParticipant
 
-    dp = DomainParticipant(resolve_domain(domain))
+    dp = participant if participant is not None else DomainParticipant(resolve_domain(domain))
+    graph = _Graph(dp)
     deadline = time.monotonic() + timeout
     last: list[VehicleInfo] = []
     stable_since = time.monotonic()
     while True:
-        now = find_vehicles(dp)
+        now = graph.vehicles()
         if now != last:
             last, stable_since = now, time.monotonic()
         if expect is not None and len(now) >= expect:
@@ -171,8 +187,8 @@ class Fleet:
                 f"Fleet.connect needs to configure Cyclone DDS domain {domain_id} itself "
                 f"(user data unicast); create no participant on it before ({e})"
             ) from e
-        found = discover(domain_id, expect, timeout=timeout)
         dp = DomainParticipant(domain_id)
+        found = discover(domain_id, expect, timeout=timeout, participant=dp)
         commanders: dict[str, Commander] = {}
         try:
             for v in found:
