@@ -81,9 +81,15 @@ quadsim:
       tf_rate_hz: 100.0        # [Hz] /tf world -> base_link
       clock_rate_hz: 1000.0    # [Hz] /clock in lockstep and fast modes
       diagnostics_rate_hz: 1.0 # [Hz] /diagnostics
+      markers_rate_hz: 10.0    # [Hz] markers (rotor thrust arrows, the path) for RViz/Foxglove; 0 = none
+      markers_trail: 10.0      # [s] of path the markers and the live view show
       queue_depth: 256         # ticks queued between the loop and DDS; oldest dropped (counted) when full
 
     record:
       enabled: true            # record every session to MCAP
       dir: recordings          # recordings/quadsim_<UTC timestamp>.mcap
       flush_interval: 0.1      # [s] between chunk flushes: the most a SIGKILL can lose (<= 0.25)
+
+    live:                      # the live view for Foxglove/Lichtblick (Foxglove WebSocket protocol)
+      enabled: false           # or: quadsim run --live [ADDR]
+      address: 127.0.0.1:8765  # HOST:PORT; anything but loopback lets anyone on that network watch

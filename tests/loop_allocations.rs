@@ -54,6 +54,8 @@ fn steady_state(clock: ClockMode, record: bool) {
             clock: clock != ClockMode::Realtime,
             diagnostics: true,
             parameter_events: true,
+            markers: true,
+            robot_description: true,
         };
         let w = BufWriter::new(File::create(&path).unwrap());
         let meta = BTreeMap::from([("mode".to_string(), "run".to_string())]);

@@ -30,6 +30,8 @@ const EXTRAS: Extras = Extras {
     clock: true,
     diagnostics: false,
     parameter_events: false,
+    markers: false,
+    robot_description: false,
 };
 
 fn session() -> SessionLog<Cursor<Vec<u8>>> {

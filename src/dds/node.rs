@@ -275,6 +275,9 @@ struct Entities {
     tf: Publisher<RawCdr>,
     clock: Publisher<RawCdr>,
     diagnostics: Publisher<RawCdr>,
+    markers: Publisher<RawCdr>,
+    /// Transient local, written once at start: held so that it serves every late joiner.
+    _robot_description: Publisher<RawCdr>,
     reset: DualServer,
     step: DualServer,
     /// The parameter services, and `/parameter_events`.
@@ -296,6 +299,8 @@ pub struct Endpoints {
     pub config: Config,
     /// `use_sim_time` as given at start.
     pub use_sim_time: bool,
+    /// The CDR of `robot_description` (`std_msgs/String` of the URDF).
+    pub robot_description: Vec<u8>,
 }
 
 fn create(
@@ -334,11 +339,21 @@ fn create(
         &schema::PARAMETER_EVENT,
         &Qos::PARAMETER_EVENTS,
     )?;
+    let markers = publisher(&topics.markers, &schema::MARKER_ARRAY, &Qos::MARKERS)?;
+    let robot_description = publisher(&topics.robot_description, &schema::STRING, &Qos::LATCHED)?;
+    robot_description
+        .publish(RawCdr::of(&endpoints.robot_description))
+        .map_err(|e| NodeError::Dds {
+            what: topics.robot_description.clone(),
+            source: DdsCause::Io(std::io::Error::other(format!("{e:?}"))),
+        })?;
     Ok(Entities {
         vehicles,
         tf,
         clock,
         diagnostics,
+        markers,
+        _robot_description: robot_description,
         parameter_events,
         reset: server("reset", &schema::TRIGGER)?,
         step: server("step", &schema::STEP)?,
@@ -745,6 +760,9 @@ fn serve(
                 }
                 if let Some(tf) = &b.cdr.tf {
                     raw(&e.tf, tf, &mut r);
+                }
+                if let Some(m) = &b.cdr.markers {
+                    raw(&e.markers, m, &mut r);
                 }
                 r.handoff
                     .publish

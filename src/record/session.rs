@@ -27,6 +27,10 @@ pub struct Extras {
     pub diagnostics: bool,
     /// `/parameter_events` (the node's parameter changes).
     pub parameter_events: bool,
+    /// `markers` (the rotor thrust arrows and paths).
+    pub markers: bool,
+    /// `robot_description` (the URDF, once).
+    pub robot_description: bool,
 }
 
 /// One vehicle's channels: pose, twist, odom, imu, cmd.
@@ -39,6 +43,8 @@ struct Channels {
     clock: Option<ChannelId>,
     diagnostics: Option<ChannelId>,
     parameter_events: Option<ChannelId>,
+    markers: Option<ChannelId>,
+    robot_description: Option<ChannelId>,
 }
 
 impl Channels {
@@ -56,6 +62,8 @@ impl Channels {
             Topic::Clock => self.clock,
             Topic::Diagnostics => self.diagnostics,
             Topic::ParameterEvents => self.parameter_events,
+            Topic::Markers => self.markers,
+            Topic::RobotDescription => self.robot_description,
         }
     }
 }
@@ -137,6 +145,18 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
             &schema::PARAMETER_EVENT,
             &Qos::PARAMETER_EVENTS,
         )?;
+        let markers = opt(
+            extras.markers,
+            &topics.markers,
+            &schema::MARKER_ARRAY,
+            &Qos::MARKERS,
+        )?;
+        let robot_description = opt(
+            extras.robot_description,
+            &topics.robot_description,
+            &schema::STRING,
+            &Qos::LATCHED,
+        )?;
         let vehicles = fleet
             .iter()
             .map(|t| {
@@ -151,6 +171,8 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
             clock,
             diagnostics,
             parameter_events,
+            markers,
+            robot_description,
         };
         rec.metadata("quadsim", metadata)?;
         rec.attach(
@@ -295,6 +317,7 @@ mod tests {
             clock: true,
             diagnostics: true,
             parameter_events: false,
+            ..Extras::default()
         };
         let mut log = SessionLog::start(
             Cursor::new(Vec::new()),

@@ -49,6 +49,8 @@ pub struct Encoded {
     /// Which vehicles exist (a deleted one's buffers are stale).
     pub active: Vec<bool>,
     pub tf: Option<Vec<u8>>,
+    /// `markers`, on the ticks they are due.
+    pub markers: Option<Vec<u8>>,
     pub clock: Option<Vec<u8>>,
     pub diagnostics: Option<Vec<u8>>,
     /// `/parameter_events`, on a tick that applied parameter changes.
@@ -87,10 +89,17 @@ impl PartialEq for Encoded {
             && self.states == o.states
             && (
                 &self.tf,
+                &self.markers,
                 &self.clock,
                 &self.diagnostics,
                 &self.parameter_event,
-            ) == (&o.tf, &o.clock, &o.diagnostics, &o.parameter_event)
+            ) == (
+                &o.tf,
+                &o.markers,
+                &o.clock,
+                &o.diagnostics,
+                &o.parameter_event,
+            )
     }
 }
 
@@ -111,6 +120,7 @@ impl Encoded {
             cdr.encode(m, self.due);
         }
         put(&mut self.tf, &mut self.spare, out.tf);
+        put(&mut self.markers, &mut self.spare, out.markers);
         put(&mut self.clock, &mut self.spare, out.clock.as_ref());
         put(&mut self.diagnostics, &mut self.spare, diagnostics);
         put(
@@ -137,6 +147,7 @@ impl Encoded {
         }
         for (d, s) in [
             (&mut self.tf, &src.tf),
+            (&mut self.markers, &src.markers),
             (&mut self.clock, &src.clock),
             (&mut self.diagnostics, &src.diagnostics),
             (&mut self.parameter_event, &src.parameter_event),

@@ -197,6 +197,101 @@ pub const COMMAND: MsgType = MsgType {
 /// One service type: `pkg/srv/Type` and its RIHS01 hash on Jazzy (as the wheels' and msg/'s
 /// `share/<pkg>/srv/<Type>.json` give it; tests/python/test_rclpy_jazzy.py checks them against
 /// those files), which its request and reply endpoints announce.
+pub const STRING: MsgType = MsgType {
+    name: "std_msgs/msg/String",
+    text: "string data\n",
+    deps: &[],
+    hash: "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18",
+};
+
+pub const DURATION: MsgType = MsgType {
+    name: "builtin_interfaces/msg/Duration",
+    text: "int32 sec\nuint32 nanosec\n",
+    deps: &[],
+    hash: "",
+};
+
+pub const COLOR_RGBA: MsgType = MsgType {
+    name: "std_msgs/msg/ColorRGBA",
+    text: "float32 r\nfloat32 g\nfloat32 b\nfloat32 a\n",
+    deps: &[],
+    hash: "",
+};
+
+pub const COMPRESSED_IMAGE: MsgType = MsgType {
+    name: "sensor_msgs/msg/CompressedImage",
+    text: "std_msgs/Header header\nstring format\nuint8[] data\n",
+    deps: &[&HEADER],
+    hash: "",
+};
+
+pub const UV_COORDINATE: MsgType = MsgType {
+    name: "visualization_msgs/msg/UVCoordinate",
+    text: "float32 u\nfloat32 v\n",
+    deps: &[],
+    hash: "",
+};
+
+pub const MESH_FILE: MsgType = MsgType {
+    name: "visualization_msgs/msg/MeshFile",
+    text: "string filename\nuint8[] data\n",
+    deps: &[],
+    hash: "",
+};
+
+pub const MARKER: MsgType = MsgType {
+    name: "visualization_msgs/msg/Marker",
+    text: "int32 ARROW=0\nint32 CUBE=1\nint32 SPHERE=2\nint32 CYLINDER=3\nint32 LINE_STRIP=4\n\
+           int32 LINE_LIST=5\nint32 CUBE_LIST=6\nint32 SPHERE_LIST=7\nint32 POINTS=8\n\
+           int32 TEXT_VIEW_FACING=9\nint32 MESH_RESOURCE=10\nint32 TRIANGLE_LIST=11\n\
+           int32 ARROW_STRIP=12\nint32 ADD=0\nint32 MODIFY=0\nint32 DELETE=2\nint32 DELETEALL=3\n\
+           std_msgs/Header header\nstring ns\nint32 id\nint32 type\nint32 action\n\
+           geometry_msgs/Pose pose\ngeometry_msgs/Vector3 scale\nstd_msgs/ColorRGBA color\n\
+           builtin_interfaces/Duration lifetime\nbool frame_locked\ngeometry_msgs/Point[] points\n\
+           std_msgs/ColorRGBA[] colors\nstring texture_resource\n\
+           sensor_msgs/CompressedImage texture\nUVCoordinate[] uv_coordinates\nstring text\n\
+           string mesh_resource\nMeshFile mesh_file\nbool mesh_use_embedded_materials\n",
+    deps: &[
+        &HEADER,
+        &POSE,
+        &VECTOR3,
+        &COLOR_RGBA,
+        &DURATION,
+        &POINT,
+        &COMPRESSED_IMAGE,
+        &UV_COORDINATE,
+        &MESH_FILE,
+    ],
+    hash: "RIHS01_45b13ccf791f225962bf74e746f9644518855d783a6f42ba0cc14fde2b4f3ce0",
+};
+
+pub const MARKER_ARRAY: MsgType = MsgType {
+    name: "visualization_msgs/msg/MarkerArray",
+    text: "Marker[] markers\n",
+    deps: &[&MARKER],
+    hash: "RIHS01_86cb8800b6fb05b5eff1abd7a56f62a5641d3ae9a1c29e78e67e704f1d067dcf",
+};
+
+/// Every type quadsim records as a channel's own.
+pub const RECORDED: [&MsgType; 11] = [
+    &POSE_STAMPED,
+    &TWIST_STAMPED,
+    &ODOMETRY,
+    &IMU,
+    &COMMAND,
+    &TF_MESSAGE,
+    &CLOCK,
+    &DIAGNOSTIC_ARRAY,
+    &PARAMETER_EVENT,
+    &MARKER_ARRAY,
+    &STRING,
+];
+
+/// The recorded type named `name` (`pkg/msg/Type`).
+pub fn by_name(name: &str) -> Option<&'static MsgType> {
+    RECORDED.into_iter().find(|t| t.name == name)
+}
+
 #[derive(Debug)]
 pub struct SrvType {
     pub name: &'static str,

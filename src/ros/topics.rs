@@ -49,6 +49,10 @@ pub enum Topic {
     Diagnostics,
     /// `/parameter_events`: the node's parameter changes, at the tick they took effect.
     ParameterEvents,
+    /// `<ns>/markers`: every vehicle's rotor thrust arrows and path (MarkerArray).
+    Markers,
+    /// `<ns>/robot_description`: the URDF of the airframe(s), transient local.
+    RobotDescription,
 }
 
 impl Topic {
@@ -71,6 +75,9 @@ pub struct Topics {
     pub clock: String,
     pub diagnostics: String,
     pub parameter_events: String,
+    /// The node's (under its namespace, one for the whole fleet).
+    pub markers: String,
+    pub robot_description: String,
 }
 
 impl Topics {
@@ -95,6 +102,8 @@ impl Topics {
             clock: "/clock".into(),
             diagnostics: "/diagnostics".into(),
             parameter_events: "/parameter_events".into(),
+            markers: name("markers"),
+            robot_description: name("robot_description"),
         }
     }
 }
@@ -102,7 +111,12 @@ impl Topics {
 impl Topics {
     /// A fleet vehicle's topics: under `<ns>/<name>` (`/quad3/pose` at the root).
     pub fn vehicle(ns: &str, name: &str) -> Self {
-        Topics::new(&format!("{}/{name}", ns.trim_matches('/')))
+        let node = Topics::new(ns);
+        Topics {
+            markers: node.markers,
+            robot_description: node.robot_description,
+            ..Topics::new(&format!("{}/{name}", ns.trim_matches('/')))
+        }
     }
 
     pub fn name(&self, t: Topic) -> &str {
@@ -116,6 +130,8 @@ impl Topics {
             Topic::Clock => &self.clock,
             Topic::Diagnostics => &self.diagnostics,
             Topic::ParameterEvents => &self.parameter_events,
+            Topic::Markers => &self.markers,
+            Topic::RobotDescription => &self.robot_description,
         }
     }
 
@@ -131,6 +147,8 @@ impl Topics {
             Topic::Clock,
             Topic::Diagnostics,
             Topic::ParameterEvents,
+            Topic::Markers,
+            Topic::RobotDescription,
         ]
         .into_iter()
         .find(|t| self.name(*t) == name)
@@ -172,6 +190,12 @@ mod tests {
         assert_eq!(f[2].pose, "/quad2/pose");
         assert_eq!(f[0].cmd, "/quad0/cmd");
         assert_eq!(f[1].tf, "/tf");
+        assert_eq!(f[1].markers, "/markers");
+        assert_eq!(
+            fleet_topics("/sim", &c)[2].robot_description,
+            "/sim/robot_description"
+        );
+        assert_eq!(Topics::new("quad").markers, "/quad/markers");
         assert_eq!(fleet_topics("/sim", &c)[1].imu, "/sim/quad1/imu");
         assert_eq!(find(&f, "/quad1/cmd"), Some((1, Topic::Cmd)));
         assert_eq!(find(&f, "/tf"), Some((0, Topic::Tf)));

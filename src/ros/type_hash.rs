@@ -166,7 +166,10 @@ mod tests {
 
     /// Every type quadsim records (and the dependencies that carry a hash), with the hash
     /// hard-coded in `schema.rs`.
-    const HASHED: [&MsgType; 14] = [
+    const HASHED: [&MsgType; 17] = [
+        &STRING,
+        &MARKER,
+        &MARKER_ARRAY,
         &PARAMETER_EVENT,
         &PARAMETER,
         &PARAMETER_VALUE,

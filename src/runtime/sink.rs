@@ -31,7 +31,7 @@ pub struct Frame<'a> {
 
 impl Frame<'_> {
     /// Each message of the frame in recording order (parameter changes, commands, state, /tf,
-    /// /clock, /diagnostics) with its vehicle (0 for the global topics) and log time; `scratch`
+    /// markers, /clock, /diagnostics) with its vehicle (0 for the global topics) and log time; `scratch`
     /// holds each command's CDR in turn. Parameter changes are logged at the tick they took
     /// effect, as the commands are.
     pub fn each(&self, scratch: &mut Vec<u8>, mut put: impl FnMut(Topic, usize, Stamp, &[u8])) {
@@ -59,7 +59,11 @@ impl Frame<'_> {
                     }
                 }
             }
-            for (topic, data) in [(Topic::Tf, &self.cdr.tf), (Topic::Clock, &self.cdr.clock)] {
+            for (topic, data) in [
+                (Topic::Tf, &self.cdr.tf),
+                (Topic::Markers, &self.cdr.markers),
+                (Topic::Clock, &self.cdr.clock),
+            ] {
                 if let Some(d) = data {
                     put(topic, 0, t, d);
                 }

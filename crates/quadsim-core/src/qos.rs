@@ -42,4 +42,19 @@ impl Qos {
         durability: Durability::Volatile,
         depth: 1000,
     };
+
+    /// `markers`: reliable, volatile, keep last 10 (RViz's MarkerArray display default).
+    pub const MARKERS: Qos = Qos {
+        reliability: Reliability::Reliable,
+        durability: Durability::Volatile,
+        depth: 10,
+    };
+
+    /// `robot_description`: robot_state_publisher's profile (reliable, transient local, keep
+    /// last 1), so that a viewer started later still gets the model.
+    pub const LATCHED: Qos = Qos {
+        reliability: Reliability::Reliable,
+        durability: Durability::TransientLocal,
+        depth: 1,
+    };
 }

@@ -208,6 +208,11 @@ pub struct PublishParams {
     pub clock_rate_hz: f64,
     /// `/diagnostics` rate [Hz]. Default 1.
     pub diagnostics_rate_hz: f64,
+    /// `markers` (rotor thrust arrows, the path) rate [Hz], at most `rate_hz`; 0: no markers.
+    /// Default 10.
+    pub markers_rate_hz: f64,
+    /// Seconds of path the markers (and the live view) show. Default 10.
+    pub markers_trail: f64,
     /// Ticks of messages queued between the loop and the DDS thread; the oldest is dropped (and
     /// counted) when full. Default 256.
     pub queue_depth: usize,
@@ -220,6 +225,8 @@ impl Default for PublishParams {
             tf_rate_hz: 100.0,
             clock_rate_hz: 1000.0,
             diagnostics_rate_hz: 1.0,
+            markers_rate_hz: 10.0,
+            markers_trail: 10.0,
             queue_depth: 256,
         }
     }
@@ -243,6 +250,25 @@ impl Default for RecordParams {
             enabled: true,
             dir: "recordings".into(),
             flush_interval: 0.1,
+        }
+    }
+}
+
+/// Config key `live`: the live view (Foxglove WebSocket protocol; `quadsim run --live`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LiveParams {
+    /// Serve the live view (CLI `--live [ADDR]` turns it on). Default false.
+    pub enabled: bool,
+    /// `HOST:PORT` to listen on. Default `127.0.0.1:8765` (this machine only).
+    pub address: String,
+}
+
+impl Default for LiveParams {
+    fn default() -> Self {
+        LiveParams {
+            enabled: false,
+            address: "127.0.0.1:8765".into(),
         }
     }
 }
@@ -280,6 +306,7 @@ pub struct Config {
     pub realtime: RealtimeParams,
     pub publish: PublishParams,
     pub record: RecordParams,
+    pub live: LiveParams,
 }
 
 impl Default for Config {
@@ -303,6 +330,7 @@ impl Default for Config {
             realtime: RealtimeParams::default(),
             publish: PublishParams::default(),
             record: RecordParams::default(),
+            live: LiveParams::default(),
         }
     }
 }

@@ -125,6 +125,19 @@ impl Config {
         ] {
             c.positive(&key(&format!("publish.{name}")), hz);
         }
+        c.check(
+            p.markers_rate_hz == 0.0 || (p.markers_rate_hz > 0.0 && p.markers_rate_hz <= rate),
+            key("publish.markers_rate_hz"),
+            format_args!(
+                "must be 0 (no markers) or positive and at most rate_hz = {rate} (got {})",
+                p.markers_rate_hz
+            ),
+        );
+        c.check(
+            p.markers_trail >= 0.0 && p.markers_trail <= 3600.0,
+            key("publish.markers_trail"),
+            format_args!("must be 0 to 3600 seconds (got {})", p.markers_trail),
+        );
         for (name, hz) in p.rate_hz.each() {
             let Some(hz) = hz else { continue };
             let k = key(&format!("publish.rate_hz.{name}"));

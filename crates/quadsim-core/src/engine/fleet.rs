@@ -50,6 +50,9 @@ impl Engine {
         self.states.push(m);
         self.active.push(true);
         self.tf_all.push(vehicle::transform(spec));
+        if self.spec.markers_every.is_some() {
+            self.markers.add(&spec.look());
+        }
         if self.spec.vehicle_statuses {
             self.report.add_vehicle(&self.spec.node_name, &spec.name, v);
         }

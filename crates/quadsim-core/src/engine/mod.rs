@@ -15,6 +15,7 @@
 
 mod entity;
 mod fleet;
+pub mod markers;
 mod report;
 #[cfg(test)]
 mod tests;
@@ -32,7 +33,7 @@ use crate::config::{ClockMode, Config, ParamError, ParamValue};
 use crate::convert::{StateMessages, BODY_FRAME, WORLD_FRAME};
 use crate::dynamics::{Airframe, RigidBody};
 use crate::failsafe::{FailsafeAction, FailsafeEvent, InitialCommand, Watchdog};
-use crate::msg::{self, Clock, DiagnosticArray, ParameterEvent, TfMessage};
+use crate::msg::{self, Clock, DiagnosticArray, MarkerArray, ParameterEvent, TfMessage};
 use crate::sensors::Imu;
 use crate::sim::{NonFinitePolicy, Outputs};
 use crate::time::{SimTime, Stamp};
@@ -65,6 +66,10 @@ pub struct EngineSpec {
     pub tf_every: Option<u64>,
     pub clock_every: Option<u64>,
     pub diagnostics_every: Option<u64>,
+    /// `markers` cadence in ticks (`None`: no markers).
+    pub markers_every: Option<u64>,
+    /// Path points the markers keep per vehicle.
+    pub markers_trail: usize,
     /// The node's fully qualified name, for /diagnostics.
     pub node_name: String,
     /// /diagnostics carries a status per vehicle besides the node's (a named fleet).
@@ -102,6 +107,9 @@ impl EngineSpec {
             clock_every: (config.clock != ClockMode::Realtime)
                 .then(|| every(p.clock_rate_hz, config.rate_hz)),
             diagnostics_every: Some(every(p.diagnostics_rate_hz, config.rate_hz)),
+            markers_every: (p.markers_rate_hz > 0.0)
+                .then(|| every(p.markers_rate_hz, config.rate_hz)),
+            markers_trail: (p.markers_trail * p.markers_rate_hz).ceil() as usize + 1,
             epoch_ns,
             node_name: node_name.to_string(),
             vehicle_statuses: config.fleet.named(),
@@ -125,6 +133,8 @@ impl EngineSpec {
             tf_every: None,
             clock_every: None,
             diagnostics_every: None,
+            markers_every: None,
+            markers_trail: 0,
             epoch_ns: 0,
             node_name: String::new(),
             vehicle_statuses: false,
@@ -154,6 +164,16 @@ pub struct VehicleSpec {
 }
 
 impl VehicleSpec {
+    /// What its markers are drawn from.
+    pub fn look(&self) -> markers::VehicleLook<'_> {
+        markers::VehicleLook {
+            ns: &self.name,
+            world_frame: &self.world_frame,
+            body_frame: &self.body_frame,
+            arm_length: self.airframe.arm_length,
+        }
+    }
+
     /// The one vehicle of a config: its initial state and seed, frames `world` and `base_link`.
     pub fn single(config: &Config) -> Self {
         VehicleSpec {
@@ -296,6 +316,8 @@ pub struct TickOutput<'a> {
     pub state_due: [bool; 4],
     /// On the ticks /tf is due: one transform per vehicle.
     pub tf: Option<&'a TfMessage>,
+    /// On the ticks `markers` is due: every vehicle slot's markers.
+    pub markers: Option<&'a MarkerArray>,
     pub clock: Option<Clock>,
     /// /diagnostics is due: the driver reports its [`Health`] with [`Engine::report`], after
     /// which the output carries it in `diagnostics`.
@@ -334,6 +356,7 @@ pub struct Engine {
     /// /tf: a transform per active vehicle, in index order; and every slot's own.
     tf: TfMessage,
     tf_all: Vec<crate::msg::TransformStamped>,
+    markers: markers::Markers,
     fleet_changes: Vec<FleetChange>,
     events: Vec<Event>,
     counters: EngineCounters,
@@ -371,6 +394,12 @@ impl Engine {
             .map(|v| vehicle::messages(v, config, dt))
             .collect();
         let tf_all: Vec<_> = vehicles.iter().map(vehicle::transform).collect();
+        let mut markers = markers::Markers::new(spec.markers_trail, config.motors.thrust_max);
+        if spec.markers_every.is_some() {
+            for v in vehicles {
+                markers.add(&v.look());
+            }
+        }
         let vehicles: Vec<Vehicle> = vehicles
             .iter()
             .map(|v| Vehicle::of(v, config, spec.watchdog.clone()))
@@ -386,6 +415,7 @@ impl Engine {
                 transforms: tf_all.clone(),
             },
             tf_all,
+            markers,
             active: vec![true; n],
             fleet_changes: Vec::new(),
             events: Vec::with_capacity(16),
@@ -412,6 +442,7 @@ impl Engine {
             m.update(Stamp::at(e.spec.epoch_ns, SimTime::ZERO), &out);
         }
         e.update_tf();
+        e.update_markers();
         e
     }
 
@@ -475,6 +506,7 @@ impl Engine {
             active: &self.active,
             state_due: self.spec.state_every.map(|n| k.is_multiple_of(n)),
             tf: due(self.spec.tf_every).then_some(&self.tf),
+            markers: due(self.spec.markers_every).then_some(&self.markers.msg),
             clock: due(self.spec.clock_every).then(|| Clock {
                 clock: self.stamp(k).into(),
             }),
@@ -612,6 +644,13 @@ impl Engine {
         if self.spec.tf_every.is_some_and(|n| at.is_multiple_of(n)) {
             self.update_tf();
         }
+        if self
+            .spec
+            .markers_every
+            .is_some_and(|n| at.is_multiple_of(n))
+        {
+            self.update_markers();
+        }
         Tick::Stepped(self.output())
     }
 
@@ -672,6 +711,20 @@ impl Engine {
             tf.header.stamp = stamp;
             tf.transform.translation = m.pose.pose.position;
             tf.transform.rotation = m.pose.pose.orientation;
+        }
+    }
+
+    fn update_markers(&mut self) {
+        if self.spec.markers_every.is_none() {
+            return;
+        }
+        let stamp = self.stamp(self.tick).into();
+        for (v, (veh, active)) in self.vehicles.iter().zip(&self.active).enumerate() {
+            let out = veh.last();
+            let p = (&out.body.p).into();
+            let motors = out.motors.into();
+            self.markers
+                .update(v, stamp, p, motors, veh.arm_length(), *active);
         }
     }
 

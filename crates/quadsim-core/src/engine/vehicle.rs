@@ -96,6 +96,10 @@ impl Vehicle {
         self.watchdog.engaged()
     }
 
+    pub(super) fn arm_length(&self) -> f64 {
+        self.sim.params().airframe.arm_length
+    }
+
     pub(super) fn last(&self) -> &Outputs {
         &self.last
     }
