@@ -31,6 +31,10 @@ pub enum Cmd {
         /// Do not record.
         #[arg(long)]
         no_record: bool,
+        /// Serve the live view (Foxglove WebSocket protocol) on ADDR (default: the config's
+        /// live.address, 127.0.0.1:8765); open it in Foxglove or Lichtblick.
+        #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "")]
+        live: Option<String>,
     },
     /// Show what a recording holds: topics, types, counts, rates, duration, config, timing
     /// statistics, failsafe events. Reads finalized and cut-short files.
@@ -54,13 +58,17 @@ pub enum Cmd {
         /// Also publish /clock with the recorded time (for use_sim_time subscribers).
         #[arg(long)]
         clock: bool,
+        /// Also serve the recording to the live view (Foxglove WebSocket protocol) on ADDR
+        /// (default 127.0.0.1:8765), at the recorded pace.
+        #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "")]
+        live: Option<String>,
     },
     /// Draw the seed's five-panel figure (position, attitude quaternion, Euler angles, velocity,
-    /// body rates against time) as a PNG, and optionally export the same columns as CSV.
+    /// body rates against time) as a PNG or SVG, and optionally export the same columns as CSV.
     Plot {
         /// The recording.
         file: PathBuf,
-        /// The PNG to write.
+        /// The figure to write: an SVG if its name ends in .svg, else a PNG.
         #[arg(short = 'o', long = "output")]
         output: PathBuf,
         /// Figure size in pixels, WIDTHxHEIGHT.

@@ -36,6 +36,7 @@ pub fn replay(
     repeat: bool,
     topics: Vec<String>,
     clock: bool,
+    live: Option<String>,
 ) -> Result<ExitCode> {
     anyhow::ensure!(
         rate.is_finite() && rate > 0.0,
@@ -52,6 +53,17 @@ pub fn replay(
         topics,
         clock,
         domain_id: quadsim::dds::node::domain_from_env()?,
+        live: live
+            .map(|a| {
+                let a = if a.is_empty() {
+                    quadsim::live::DEFAULT_ADDRESS
+                } else {
+                    &a
+                };
+                quadsim::live::parse_address(a)
+            })
+            .transpose()
+            .context("--live")?,
     };
     let r = quadsim::logtools::replay::replay(f, &opts, &stop)
         .with_context(|| file.display().to_string())?;
@@ -63,6 +75,9 @@ pub fn replay(
         r.late_p99_ns as f64 / 1000.0,
         r.late_max_ns as f64 / 1000.0
     );
+    if let Some(l) = &r.live {
+        println!("  {l}");
+    }
     Ok(ExitCode::SUCCESS)
 }
 
@@ -80,8 +95,8 @@ pub fn plot(
         .with_context(|| format!("--size must be WIDTHxHEIGHT, e.g. 900x800 (got {size:?})"))?;
     let (f, len) = open(file)?;
     let rows = plot::rows_from(f, len, vehicle).with_context(|| file.display().to_string())?;
-    std::fs::write(output, plot::figure(&rows, w, h)?)
-        .with_context(|| format!("cannot write {}", output.display()))?;
+    let figure = plot::figure(&rows, w, h, plot::Format::of_path(output))?;
+    std::fs::write(output, figure).with_context(|| format!("cannot write {}", output.display()))?;
     if let Some(c) = &csv {
         std::fs::write(c, plot::csv(&rows))
             .with_context(|| format!("cannot write {}", c.display()))?;

@@ -18,6 +18,7 @@ pub fn node(
     duration: Option<f64>,
     record: Option<PathBuf>,
     no_record: bool,
+    live: Option<String>,
     ros_args: &[String],
 ) -> Result<ExitCode> {
     let ros = RosArgs::parse(ros_args)?;
@@ -59,6 +60,19 @@ pub fn node(
     } else {
         Some(record.unwrap_or_else(|| default_recording(Path::new(&cfg.record.dir))))
     };
+    // `--live` with no address takes the config's.
+    if let Some(a) = live {
+        cfg.live.enabled = true;
+        if !a.is_empty() {
+            cfg.live.address = a;
+        }
+    }
+    let live = cfg
+        .live
+        .enabled
+        .then(|| quadsim::live::parse_address(&cfg.live.address))
+        .transpose()
+        .context("live.address")?;
     let clock = cfg.clock;
     let summary = launch::run(
         NodeSetup {
@@ -67,6 +81,7 @@ pub fn node(
             record,
             max_ticks,
             use_sim_time,
+            live,
         },
         |id| {
             // Scripts and tests wait for this exact line (target `quadsim`): keep its form.
@@ -116,6 +131,9 @@ fn print_node_summary(s: &NodeSummary) -> ExitCode {
         "  commands: {} accepted, {} rejected; failsafe engaged {} times; {} resets; DDS: {} published, {} publish errors, {} dropped before publishing",
         c.accepted, c.rejected, c.failsafe_engaged, c.resets, s.dds.published, s.dds.publish_errors, s.publish_dropped
     );
+    if let Some(l) = &s.live {
+        println!("  {l}");
+    }
     let h = &s.dds.handoff;
     if h.publish.count() > 0 {
         let f = |h: &quadsim::stats::Histogram| {

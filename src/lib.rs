@@ -22,6 +22,8 @@ pub use quadsim_core::{
 
 pub mod dds;
 pub mod files;
+#[cfg(feature = "live")]
+pub mod live;
 pub mod logtools;
 pub mod os;
 pub mod record;

@@ -41,7 +41,15 @@ fn run(cli: cli::Cli, ros_args: &[String]) -> Result<ExitCode> {
             duration,
             record,
             no_record,
-        } => cmd_run::node(config.as_deref(), duration, record, no_record, ros_args),
+            live,
+        } => cmd_run::node(
+            config.as_deref(),
+            duration,
+            record,
+            no_record,
+            live,
+            ros_args,
+        ),
         Cmd::Sim {
             scenario,
             config,
@@ -55,7 +63,8 @@ fn run(cli: cli::Cli, ros_args: &[String]) -> Result<ExitCode> {
             repeat,
             topics,
             clock,
-        } => cmd_logs::replay(&file, rate, repeat, topics, clock),
+            live,
+        } => cmd_logs::replay(&file, rate, repeat, topics, clock, live),
         Cmd::Plot {
             file,
             output,

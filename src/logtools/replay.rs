@@ -33,6 +33,8 @@ pub struct ReplayOptions {
     /// Publish `/clock` with the recorded time (for `use_sim_time` subscribers).
     pub clock: bool,
     pub domain_id: u16,
+    /// Also serve the recording to the live view on this address.
+    pub live: Option<std::net::SocketAddr>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -43,6 +45,8 @@ pub enum ReplayError {
     Empty(Vec<String>),
     #[error(transparent)]
     Node(#[from] NodeError),
+    #[error(transparent)]
+    Live(#[from] crate::live::LiveError),
 }
 
 /// What was replayed.
@@ -54,6 +58,8 @@ pub struct ReplayReport {
     pub late_p99_ns: u64,
     pub late_max_ns: u64,
     pub passes: u64,
+    /// What the live view served and dropped.
+    pub live: Option<crate::live::LiveSummary>,
 }
 
 struct Channel {
@@ -120,6 +126,17 @@ pub fn replay<R: Read + Seek>(
 ) -> Result<ReplayReport, ReplayError> {
     let mut rec = Recording::open(file).map_err(not_mcap)?;
     let (channels, t0) = channels(&mut rec, &opts.topics)?;
+    // The live view listens before any DDS traffic: a taken address fails here.
+    let (mut live, routes) = match opts.live {
+        Some(addr) => {
+            let (spec, routes) = live_spec(&channels);
+            let server = crate::live::LiveServer::start(addr, spec)?;
+            log::info!(target: "quadsim", "live view on ws://{}", server.address);
+            (Some(server), routes)
+        }
+        None => (None, BTreeMap::new()),
+    };
+    let mut live_sink = live.as_mut().and_then(|l| l.sink());
     let ctx = Context::with_options(ContextOptions::new().domain_id(opts.domain_id))
         .map_err(dds("context"))?;
     let mut node = ctx
@@ -217,6 +234,15 @@ pub fn replay<R: Read + Seek>(
                     last_clock = Some(t);
                 }
             }
+            if let (Some(sink), Some(&c)) = (&mut live_sink, routes.get(&id)) {
+                match sink.batch() {
+                    Some(mut b) => {
+                        b.push(c, t, &m.data);
+                        sink.send(b);
+                    }
+                    None => sink.drop_messages(1),
+                }
+            }
             let mut body = m.data;
             body.drain(..4);
             match publisher.publish(RawCdr(body)) {
@@ -239,7 +265,33 @@ pub fn replay<R: Read + Seek>(
     drop(clock_pub);
     drop(node);
     drop(ctx);
+    drop(live_sink);
+    report.live = live.map(crate::live::LiveServer::finish);
     Ok(report)
+}
+
+/// The live view of a recording: each replayed channel of a type quadsim records (by its
+/// recorded topic), the scene beside the first markers channel; and which live channel each
+/// recorded channel id goes to.
+fn live_spec(channels: &BTreeMap<u16, Channel>) -> (crate::live::LiveSpec, BTreeMap<u16, usize>) {
+    use crate::live::{LiveChannel, LiveSpec};
+    let mut spec = LiveSpec::default();
+    let mut routes = BTreeMap::new();
+    for (id, c) in channels {
+        let Some(ty) = crate::ros::schema::by_name(&c.type_name) else {
+            continue;
+        };
+        routes.insert(*id, spec.channels.len());
+        if ty.name == crate::ros::schema::MARKER_ARRAY.name && spec.markers.is_none() {
+            spec.markers = Some(spec.channels.len());
+            spec.scene_topic = Some(match c.topic.strip_suffix("markers") {
+                Some(prefix) => format!("{prefix}scene"),
+                None => format!("{}_scene", c.topic),
+            });
+        }
+        spec.channels.push(LiveChannel::of(&c.topic, ty));
+    }
+    (spec, routes)
 }
 
 #[cfg(test)]

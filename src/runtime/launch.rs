@@ -29,6 +29,8 @@ pub struct NodeSetup {
     pub max_ticks: Option<u64>,
     /// The `use_sim_time` parameter given at start (`-p`, params files).
     pub use_sim_time: bool,
+    /// Serve the live view on this address.
+    pub live: Option<std::net::SocketAddr>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -37,6 +39,8 @@ pub enum LaunchError {
     RecordPath { path: String, err: std::io::Error },
     #[error(transparent)]
     Record(#[from] RecordError),
+    #[error(transparent)]
+    Live(#[from] crate::live::LiveError),
     #[error(transparent)]
     Node(#[from] NodeError),
     #[error("cannot start the loop thread: {0}")]
@@ -59,6 +63,8 @@ pub struct NodeSummary {
     pub publish_dropped: u64,
     pub record_path: Option<PathBuf>,
     pub record: Option<Result<RecordStats, RecordError>>,
+    /// What the live view served and dropped.
+    pub live: Option<crate::live::LiveSummary>,
 }
 
 fn open_recording(path: &PathBuf) -> Result<BufWriter<File>, LaunchError> {
@@ -100,6 +106,8 @@ fn start_log(
         clock: config.clock != ClockMode::Realtime,
         diagnostics: true,
         parameter_events: true,
+        markers: config.publish.markers_rate_hz > 0.0,
+        robot_description: true,
     };
     SessionLog::start(w, topics, &config.qos, extras, metadata, &yaml)
 }
@@ -130,6 +138,7 @@ pub fn run(
         record,
         max_ticks,
         use_sim_time,
+        live,
     } = setup;
     let stop = Arc::new(AtomicBool::new(false));
     {
@@ -149,6 +158,22 @@ pub fn run(
     // The recording is opened first: an unusable path fails before any DDS traffic.
     let file = record.as_ref().map(open_recording).transpose()?;
     let topics = fleet_topics(&identity.namespace, &config);
+    let robot_description = crate::ros::urdf::description_cdr(&config);
+    // The live view listens before any DDS traffic: a taken address fails here.
+    let (mut live, live_sink) = match live {
+        Some(addr) => {
+            let (spec, map) = crate::live::sink::node_spec(&topics, robot_description.clone());
+            let mut server = crate::live::LiveServer::start(addr, spec)?;
+            log::info!(
+                target: "quadsim",
+                "live view on ws://{} (Foxglove/Lichtblick: Open connection)",
+                server.address
+            );
+            let sink = server.sink().map(|s| s.with_map(map));
+            (Some(server), sink)
+        }
+        None => (None, None),
+    };
     let depth = config.publish.queue_depth;
     let (mut loop_end, dds_end) = link(depth * 3, 64 * topics.len());
     let dds_stop = Arc::new(AtomicBool::new(false));
@@ -165,6 +190,7 @@ pub fn run(
             },
             config: config.clone(),
             use_sim_time,
+            robot_description,
         },
         dds_end,
         dds_stop.clone(),
@@ -215,6 +241,7 @@ pub fn run(
                 }
             };
             let mut session = Session::new(&config, loop_end, log, stamp_offset_ns, name);
+            session.set_live(live_sink);
             let mut setup = driver::prepare(mode, &rt, plan.as_ref());
             setup.start_ns = start_ns;
             setup.notes.extend(recorder_note);
@@ -269,5 +296,6 @@ pub fn run(
         publish_dropped,
         record_path: record,
         record: record_result,
+        live: live.take().map(crate::live::LiveServer::finish),
     })
 }

@@ -17,7 +17,7 @@ use crate::failsafe::FailsafeEvent;
 use crate::record::{RecordError, RecordStats, RecorderWatch, SessionLog};
 use crate::ros::encoded::Encoded;
 use crate::ros::sim_interfaces::{SimResponse, SimResult};
-use crate::ros::topics::Topics;
+use crate::ros::topics::{Topic, Topics};
 use crate::stats::{Histogram, Percentiles};
 
 pub use crate::engine::FailsafeChange;
@@ -139,6 +139,8 @@ pub struct Session {
     cdr: Encoded,
     dds: DdsSink,
     log: Option<McapSink<BufWriter<File>>>,
+    #[cfg(feature = "live")]
+    live: Option<crate::live::LiveSink>,
     pub lateness: Histogram,
     window: Histogram,
     window_late: u64,
@@ -187,6 +189,8 @@ impl Session {
             cdr: Encoded::default(),
             dds: DdsSink { link },
             log: log.map(|l| McapSink::new(l, flush)),
+            #[cfg(feature = "live")]
+            live: None,
             lateness: Histogram::default(),
             window: Histogram::default(),
             window_late: 0,
@@ -196,6 +200,11 @@ impl Session {
             warnings: Warnings::default(),
             entities,
         };
+        if let Some(log) = &mut s.log {
+            let urdf = crate::ros::urdf::description_cdr(config);
+            let t = s.engine.stamp(0);
+            log.log.push_cdr(Topic::RobotDescription, 0, t, &urdf);
+        }
         s.emit(true, true, s.engine.stamp(0));
         s
     }
@@ -463,6 +472,16 @@ impl Session {
             log.frame(&frame);
         }
         self.dds.frame(&frame);
+        #[cfg(feature = "live")]
+        if let Some(live) = &mut self.live {
+            live.frame(&frame);
+        }
+    }
+
+    /// Feeds the live view from now on.
+    #[cfg(feature = "live")]
+    pub fn set_live(&mut self, live: Option<crate::live::LiveSink>) {
+        self.live = live;
     }
 
     /// For other threads: whether and why the recorder failed.
