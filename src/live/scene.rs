@@ -225,7 +225,7 @@ mod tests {
         assert_eq!(body.cylinders[3].color.expect("colour").r, 1.0);
         let path = &s.entities[1];
         assert_eq!(path.frame_id, "world");
-        assert_eq!(path.lines[0].points.len(), 3);
+        assert_eq!(path.lines[0].points.len(), 10);
         // Vehicle 1 was deleted.
         let gone: Vec<&str> = s.deletions.iter().map(|d| d.id.as_str()).collect();
         assert_eq!(gone, ["quad1/body", "quad1/path"]);

@@ -46,8 +46,9 @@ class FoxgloveClient:
         deadline = time.monotonic() + timeout
         while True:
             try:
-                self.ws = connect(self.url, subprotocols=SUBPROTOCOLS, open_timeout=2,
+                conn = connect(self.url, subprotocols=SUBPROTOCOLS, open_timeout=2,
                                   max_size=None)
+                self.ws = conn.__enter__()
                 break
             except OSError:
                 if time.monotonic() > deadline:

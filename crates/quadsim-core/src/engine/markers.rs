@@ -1,8 +1,7 @@
 //! `markers` (`visualization_msgs/MarkerArray`), what RViz and Foxglove draw of each vehicle
 //! besides its model: an arrow per rotor along its thrust (length and colour by thrust, in the
 //! body frame, frame-locked) and the path of the last `publish.markers_trail` seconds (in the
-//! world frame). Updated in place at `publish.markers_rate_hz`: no allocation once the trails
-//! have filled.
+//! world frame). Updated in place at `publish.markers_rate_hz`: no allocation after the first.
 
 use crate::msg::{ColorRgba, Header, Marker, MarkerArray, Point, Time};
 
@@ -143,10 +142,14 @@ impl Markers {
         path.header.stamp = stamp;
         path.action = if active { Marker::ADD } else { Marker::DELETE };
         if active {
-            if path.points.len() == self.trail_len {
+            // The path starts as all its points at the first position, so that the message
+            // has its full size (and its buffers theirs) from the first update on.
+            if path.points.is_empty() {
+                path.points.resize(self.trail_len, p);
+            } else {
                 path.points.remove(0);
+                path.points.push(p);
             }
-            path.points.push(p);
         }
     }
 }
@@ -203,6 +206,21 @@ mod tests {
         }
         let xs: Vec<f64> = m.msg.markers[4].points.iter().map(|p| p.x).collect();
         assert_eq!(xs, [2.0, 3.0, 4.0]);
+        let mut fresh = Markers::new(3, 4.0);
+        fresh.add(&look());
+        fresh.update(
+            0,
+            Time::default(),
+            Point {
+                x: 7.0,
+                ..Point::default()
+            },
+            [1.0; 4],
+            0.5,
+            true,
+        );
+        assert!(fresh.msg.markers[4].points.iter().all(|p| p.x == 7.0));
+        assert_eq!(fresh.msg.markers[4].points.len(), 3);
         m.update(0, Time::default(), Point::default(), [1.0; 4], 0.5, false);
         assert!(m.msg.markers.iter().all(|m| m.action == Marker::DELETE));
     }
