@@ -428,3 +428,59 @@ def test_lockstep_from_rclpy_with_use_sim_time(start_node, dds_domain):
         node.destroy_node()
         ctx.try_shutdown()
         thread.join(timeout=2.0)
+
+
+def test_rviz_topics_robot_description_and_markers_from_rclpy(start_node, jazzy):
+    """What RViz's RobotModel and MarkerArray displays subscribe to, as they subscribe: the URDF
+    on `/quad/robot_description` (reliable, transient local) reaches a subscriber created after
+    the node published it, parses with a real URDF parser and has the configured airframe's
+    geometry; `/quad/markers` decodes as `visualization_msgs/MarkerArray` with a rotor arrow on
+    each arm of the "+" layout, sized by the hover thrust, and the path in the world frame."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+    from urdf_parser_py.urdf import URDF
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    arm, mass = 0.3, 1.2
+    start_node(record=False, params={"airframe.arm_length": arm, "airframe.mass": mass,
+                                     "initial_state.position": [1.0, 2.0, 3.0],
+                                     "command.initial": "hover"})
+    time.sleep(1.0)  # the URDF went out at start: this subscriber joins late
+    n = jazzy.node
+    urdf: list[str] = []
+    markers: list[MarkerArray] = []
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    subs = [
+        n.create_subscription(String, "/quad/robot_description", lambda m: urdf.append(m.data),
+                              latched),
+        n.create_subscription(MarkerArray, "/quad/markers", markers.append, 10),
+    ]
+    jazzy.spin()
+    assert jazzy.wait(lambda: urdf and len(markers) >= 20, 15), (len(urdf), len(markers))
+    assert subs
+
+    robot = URDF.from_xml_string(urdf[0])
+    assert [link.name for link in robot.links] == ["base_link"]
+    link = robot.links[0]
+    assert link.inertial.mass == pytest.approx(mass)
+    visuals = {v.name: v for v in link.visuals}
+    assert visuals["arm_x"].geometry.size[0] == pytest.approx(2 * arm)
+    assert visuals["arm_y"].geometry.size[1] == pytest.approx(2 * arm)
+    rotors = sorted(tuple(round(x, 9) for x in visuals[f"rotor_{i}"].origin.xyz[:2])
+                    for i in range(1, 5))
+    assert rotors == sorted([(arm, 0.0), (0.0, arm), (-arm, 0.0), (0.0, -arm)])
+
+    last = markers[-1]
+    arrows = [m for m in last.markers if m.type == Marker.ARROW]
+    (path,) = [m for m in last.markers if m.type == Marker.LINE_STRIP]
+    assert len(arrows) == 4 and all(a.header.frame_id == "base_link" for a in arrows)
+    bases = sorted((round(a.points[0].x, 9), round(a.points[0].y, 9)) for a in arrows)
+    assert bases == rotors
+    # Hovering (`command.initial: hover`): each motor gives m g / 4 of the 4 N maximum.
+    hover = mass * 9.81 / 4 / 4.0
+    for a in arrows:
+        assert a.points[1].z - a.points[0].z == pytest.approx(hover * arm, rel=0.02)
+    assert path.header.frame_id == "world"
+    assert path.points[-1].x == pytest.approx(1.0, abs=0.01)
+    assert path.points[-1].z == pytest.approx(3.0, abs=0.05)
