@@ -1,7 +1,5 @@
 //! Log tools over quadsim's MCAP recordings: `info` (what a file holds).
 
-pub mod canvas;
-mod font;
 pub mod info;
 pub mod plot;
 #[cfg(feature = "dds")]

@@ -49,3 +49,60 @@ def test_plot_refuses_a_tiny_figure(tmp_path):
         capture_output=True, text=True,
     )
     assert r.returncode != 0 and "at least 300x300" in r.stderr, r.stderr
+
+
+def png_pixels(data: bytes) -> tuple[int, int, list[bytes]]:
+    """Width, height and RGB rows of an 8-bit RGB or RGBA PNG, unfiltered by hand (types 0-4)."""
+    width, height = png_size(data)
+    pos, idat, ctype = 8, b"", None
+    while pos < len(data):
+        length, kind = struct.unpack(">I4s", data[pos:pos + 8])
+        body = data[pos + 8:pos + 8 + length]
+        pos += 12 + length
+        if kind == b"IHDR":
+            depth, ctype = body[8], body[9]
+            assert depth == 8 and ctype in (2, 6), (depth, ctype)
+        elif kind == b"IDAT":
+            idat += body
+    bpp = 3 if ctype == 2 else 4
+    raw, stride = zlib.decompress(idat), width * bpp
+    rows, prev = [], bytearray(stride)
+    for y in range(height):
+        f, line = raw[y * (stride + 1)], bytearray(raw[y * (stride + 1) + 1:(y + 1) * (stride + 1)])
+        for x in range(stride):
+            a = line[x - bpp] if x >= bpp else 0
+            b, c = prev[x], prev[x - bpp] if x >= bpp else 0
+            if f == 4:
+                p = a + b - c
+                pa, pb, pc = abs(p - a), abs(p - b), abs(p - c)
+                pred = a if pa <= pb and pa <= pc else b if pb <= pc else c
+            else:
+                pred = (0, a, b, (a + b) // 2)[f]
+            line[x] = (line[x] + pred) & 255
+        rows.append(b"".join(bytes(line[x:x + 3]) for x in range(0, stride, bpp)))
+        prev = line
+    return width, height, rows
+
+
+def test_plot_writes_an_svg_and_an_anti_aliased_png(tmp_path):
+    import xml.etree.ElementTree as ET
+
+    mcap_path, _ = run_sim(tmp_path, SCENARIO_DIR / "seed_yaw.yaml", SEED_CONFIG)
+    svg, png = tmp_path / "yaw.svg", tmp_path / "yaw.png"
+    for out in (svg, png):
+        r = subprocess.run(
+            [str(find_quadsim_bin()), "plot", str(mcap_path), "-o", str(out), "--size", "640x720"],
+            capture_output=True, text=True,
+        )
+        assert r.returncode == 0, r.stdout + r.stderr
+    root = ET.parse(svg).getroot()
+    assert root.tag == "{http://www.w3.org/2000/svg}svg"
+    assert (root.get("width"), root.get("height")) == ("640", "720")
+    texts = {(t.text or "").strip() for t in root.iter("{http://www.w3.org/2000/svg}text")}
+    for title in ("Position", "Attitude quaternion", "Euler angles", "Velocity", "Body rates"):
+        assert title in texts, sorted(texts)
+    width, height, rows = png_pixels(png.read_bytes())
+    assert (width, height) == (640, 720)
+    colours = {row[x:x + 3] for row in rows for x in range(0, len(row), 3)}
+    # Anti-aliased lines and text blend into the white: hundreds of colours, not a palette.
+    assert len(colours) > 100, len(colours)
