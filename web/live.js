@@ -22,7 +22,7 @@ scene.add(new THREE.HemisphereLight(0xffffff, 0x8899aa, 2.0));
 const sun = new THREE.DirectionalLight(0xffffff, 1.5);
 sun.position.set(3, -4, 8);
 scene.add(sun);
-const grid = new THREE.GridHelper(40, 40, 0x99a3b0, 0xc8cfd8);
+const grid = new THREE.GridHelper(40, 40, 0x7d8796, 0xaab2be);
 grid.rotation.x = Math.PI / 2; // the grid in the world's x-y plane
 scene.add(grid);
 scene.add(new THREE.AxesHelper(1.0));
@@ -32,7 +32,7 @@ function vehicle(l) {
   const g = new THREE.Group();
   const body = new THREE.MeshStandardMaterial({ color: 0x33363d, roughness: 0.6 });
   const rotor = new THREE.MeshStandardMaterial({ color: 0x4c9be8, transparent: true, opacity: 0.85 });
-  const front = new THREE.MeshStandardMaterial({ color: 0xf2731a, transparent: true, opacity: 0.9 });
+  const front = new THREE.MeshBasicMaterial({ color: 0xf2731a });
   g.add(new THREE.Mesh(new THREE.BoxGeometry(2 * l, 0.06 * l, 0.04 * l), body));
   g.add(new THREE.Mesh(new THREE.BoxGeometry(0.06 * l, 2 * l, 0.04 * l), body));
   const hub = new THREE.Mesh(new THREE.CylinderGeometry(0.15 * l, 0.15 * l, 0.08 * l, 24), body);
@@ -55,7 +55,7 @@ const trailPositions = new Float32Array(TRAIL * 3);
 const trailGeometry = new THREE.BufferGeometry();
 trailGeometry.setAttribute("position", new THREE.BufferAttribute(trailPositions, 3));
 trailGeometry.setDrawRange(0, 0);
-scene.add(new THREE.Line(trailGeometry, new THREE.LineBasicMaterial({ color: 0xff9a1a })));
+scene.add(new THREE.Line(trailGeometry, new THREE.LineBasicMaterial({ color: 0x7b3fb3 })));
 let trailCount = 0;
 
 // PoseStamped from CDR (XCDR1, little endian; alignment counted after the 4-byte header).
@@ -125,8 +125,8 @@ function frame() {
     // A fixed camera that keeps the start in view; the vehicle moves across the picture.
     if (!state.origin) {
       state.origin = [x, y, z];
-      camera.position.set(x - 4.0, y - 6.0, z + 3.0);
-      camera.lookAt(x + 1.0, y, z);
+      camera.position.set(x + 2.0, y - 6.5, z + 2.8);
+      camera.lookAt(x + 2.0, y, z + 0.2);
     }
     const s = new THREE.Vector3(x, y, z).project(camera);
     state.screen = [(s.x + 1) / 2 * window.innerWidth, (1 - s.y) / 2 * window.innerHeight];

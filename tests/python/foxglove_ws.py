@@ -7,6 +7,7 @@ frames (opcode 0x01: uint32 subscription id, uint64 log time [ns], payload; litt
 from __future__ import annotations
 
 import json
+import re
 import struct
 import time
 from dataclasses import dataclass, field
@@ -15,6 +16,7 @@ from typing import Any
 from websockets.sync.client import ClientConnection, connect
 
 SUBPROTOCOLS = ["foxglove.sdk.v1"]
+LIVE = re.compile(r"live view on ws://(\S+)")
 MESSAGE_DATA = 0x01
 
 
@@ -110,3 +112,10 @@ class FoxgloveClient:
     def send_raw(self, frame: str | bytes) -> None:
         assert self.ws is not None
         self.ws.send(frame)
+
+
+def live_url(node) -> str:
+    """The live view's URL, from a running node's log (`live view on ws://HOST:PORT`)."""
+    m = LIVE.search(node.stderr())
+    assert m, node.describe()
+    return f"ws://{m.group(1)}"

@@ -18,10 +18,9 @@ import pytest
 from mcap.reader import make_reader
 
 from conftest import SCENARIO_DIR, find_quadsim_bin, run_sim
-from foxglove_ws import FoxgloveClient
+from foxglove_ws import FoxgloveClient, live_url
 from node_util import skipped_publications
 
-LIVE = re.compile(r"live view on ws://(\S+)")
 SUMMARY = re.compile(
     r"live view: (\d+) messages served, (\d+) dropped at the handoff, (\d+) dropped for slow clients"
 )
@@ -36,12 +35,6 @@ STATE_TYPES = {
     "/tf": "tf2_msgs/msg/TFMessage",
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
 }
-
-
-def live_url(node) -> str:
-    m = LIVE.search(node.stderr())
-    assert m, node.describe()
-    return f"ws://{m.group(1)}"
 
 
 def live_summary(text: str) -> tuple[int, int, int]:

@@ -4,22 +4,10 @@ the size asked for, and the CSV has the seed's five panels' columns at every tic
 from __future__ import annotations
 
 import csv
-import struct
 import subprocess
-import zlib
 
 from conftest import SCENARIO_DIR, SEED_CONFIG, find_quadsim_bin, run_sim
-
-
-def png_size(data: bytes) -> tuple[int, int]:
-    """Width and height from a PNG's IHDR chunk, checking the signature and the chunk CRC."""
-    assert data[:8] == b"\x89PNG\r\n\x1a\n", "not a PNG"
-    length, kind = struct.unpack(">I4s", data[8:16])
-    assert kind == b"IHDR" and length == 13
-    body = data[16:29]
-    (crc,) = struct.unpack(">I", data[29:33])
-    assert zlib.crc32(kind + body) == crc, "bad IHDR CRC"
-    return struct.unpack(">II", body[:8])
+from png_image import png_pixels, png_size
 
 
 def test_plot_of_the_seed_yaw_run(tmp_path):
@@ -49,39 +37,6 @@ def test_plot_refuses_a_tiny_figure(tmp_path):
         capture_output=True, text=True,
     )
     assert r.returncode != 0 and "at least 300x300" in r.stderr, r.stderr
-
-
-def png_pixels(data: bytes) -> tuple[int, int, list[bytes]]:
-    """Width, height and RGB rows of an 8-bit RGB or RGBA PNG, unfiltered by hand (types 0-4)."""
-    width, height = png_size(data)
-    pos, idat, ctype = 8, b"", None
-    while pos < len(data):
-        length, kind = struct.unpack(">I4s", data[pos:pos + 8])
-        body = data[pos + 8:pos + 8 + length]
-        pos += 12 + length
-        if kind == b"IHDR":
-            depth, ctype = body[8], body[9]
-            assert depth == 8 and ctype in (2, 6), (depth, ctype)
-        elif kind == b"IDAT":
-            idat += body
-    bpp = 3 if ctype == 2 else 4
-    raw, stride = zlib.decompress(idat), width * bpp
-    rows, prev = [], bytearray(stride)
-    for y in range(height):
-        f, line = raw[y * (stride + 1)], bytearray(raw[y * (stride + 1) + 1:(y + 1) * (stride + 1)])
-        for x in range(stride):
-            a = line[x - bpp] if x >= bpp else 0
-            b, c = prev[x], prev[x - bpp] if x >= bpp else 0
-            if f == 4:
-                p = a + b - c
-                pa, pb, pc = abs(p - a), abs(p - b), abs(p - c)
-                pred = a if pa <= pb and pa <= pc else b if pb <= pc else c
-            else:
-                pred = (0, a, b, (a + b) // 2)[f]
-            line[x] = (line[x] + pred) & 255
-        rows.append(b"".join(bytes(line[x:x + 3]) for x in range(0, stride, bpp)))
-        prev = line
-    return width, height, rows
 
 
 def test_plot_writes_an_svg_and_an_anti_aliased_png(tmp_path):
