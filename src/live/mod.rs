@@ -154,6 +154,20 @@ impl ServerListener for Listener {
     }
 }
 
+/// `c` as a raw channel of `ctx`: CDR with its `ros2msg` schema.
+fn raw_channel(ctx: &Arc<Context>, c: &LiveChannel) -> Result<Arc<RawChannel>, String> {
+    ChannelBuilder::new(&c.topic)
+        .context(ctx)
+        .message_encoding("cdr")
+        .schema(Schema::new(
+            &c.schema_name,
+            "ros2msg",
+            c.schema_text.clone().into_bytes(),
+        ))
+        .build_raw()
+        .map_err(|e| format!("channel {}: {e}", c.topic))
+}
+
 /// The running view: its server, its thread and the producer's ends of the queues.
 pub struct LiveServer {
     pub address: SocketAddr,
@@ -165,6 +179,9 @@ pub struct LiveServer {
     pub counters: Arc<LiveCounters>,
     tx: Option<SyncSender<Batch>>,
     spare: Option<Receiver<Batch>>,
+    added: Option<std::sync::mpsc::Sender<Vec<LiveChannel>>>,
+    /// Channels at start (the producer numbers the ones it adds after them).
+    channels: usize,
 }
 
 impl LiveServer {
@@ -188,21 +205,10 @@ impl LiveServer {
             .as_ref()
             .and_then(|(c, _, _)| spec.channels.get(*c))
             .map(|c| c.topic.clone());
-        let channels: Vec<Arc<RawChannel>> = spec
+        let mut channels: Vec<Arc<RawChannel>> = spec
             .channels
             .iter()
-            .map(|c| {
-                ChannelBuilder::new(&c.topic)
-                    .context(&ctx)
-                    .message_encoding("cdr")
-                    .schema(Schema::new(
-                        &c.schema_name,
-                        "ros2msg",
-                        c.schema_text.clone().into_bytes(),
-                    ))
-                    .build_raw()
-                    .map_err(|e| LiveError::Bind(address, format!("channel {}: {e}", c.topic)))
-            })
+            .map(|c| raw_channel(&ctx, c).map_err(|e| LiveError::Bind(address, e)))
             .collect::<Result<_, _>>()?;
         let scene = spec.scene_topic.as_ref().map(|t| {
             ChannelBuilder::new(t)
@@ -222,27 +228,47 @@ impl LiveServer {
         let address = SocketAddr::new(address.ip(), server.port());
         let (tx, rx) = std::sync::mpsc::sync_channel::<Batch>(POOL);
         let (spare_tx, spare_rx) = std::sync::mpsc::sync_channel::<Batch>(POOL + 1);
+        let (added_tx, added_rx) = std::sync::mpsc::channel::<Vec<LiveChannel>>();
         for _ in 0..POOL {
             let _ = spare_tx.try_send(Batch::default());
         }
         let stop = Arc::new(AtomicBool::new(false));
         let counters = Arc::new(LiveCounters::default());
+        let n_channels = channels.len();
         let thread = {
             let (stop, counters) = (stop.clone(), counters.clone());
-            let (markers, latched) = (spec.markers, spec.latched);
+            let (markers, latched, ctx) = (spec.markers, spec.latched, ctx.clone());
             std::thread::Builder::new()
                 .name("quadsim-live".into())
                 .spawn(move || {
-                    let log = |c: usize, t: u64, data: &[u8]| {
+                    let log = |channels: &[Arc<RawChannel>], c: usize, t: u64, data: &[u8]| {
                         if let Some(ch) = channels.get(c) {
                             ch.log_with_meta(data, PartialMetadata { log_time: Some(t) });
                         }
                     };
+                    // Channels added (a vehicle spawned), made before any batch sent after them.
+                    let add = |channels: &mut Vec<Arc<RawChannel>>| {
+                        for added in added_rx.try_iter() {
+                            for c in &added {
+                                match raw_channel(&ctx, c) {
+                                    Ok(ch) => channels.push(ch),
+                                    Err(e) => {
+                                        log::warn!("live view: {e}");
+                                        // Keeps the indices the producer predicted.
+                                        if let Some(first) = channels.first() {
+                                            channels.push(first.clone());
+                                        }
+                                    }
+                                }
+                            }
+                        }
+                    };
                     let mut resent = false;
                     loop {
+                        add(&mut channels);
                         if resend.swap(false, Ordering::Relaxed) || !resent {
                             if let Some((c, t, data)) = &latched {
-                                log(*c, *t, data);
+                                log(&channels, *c, *t, data);
                             }
                             resent = true;
                         }
@@ -253,8 +279,9 @@ impl LiveServer {
                             }
                             Err(_) => break,
                         };
+                        add(&mut channels);
                         for (c, t, data) in b.each() {
-                            log(c, t, data);
+                            log(&channels, c, t, data);
                             if Some(c) == markers {
                                 let s = from_cdr::<MarkerArray>(data)
                                     .ok()
@@ -281,6 +308,8 @@ impl LiveServer {
             counters,
             tx: Some(tx),
             spare: Some(spare_rx),
+            added: Some(added_tx),
+            channels: n_channels,
         })
     }
 
@@ -289,6 +318,8 @@ impl LiveServer {
         Some(LiveSink::new(
             self.tx.take()?,
             self.spare.take()?,
+            self.added.take()?,
+            self.channels,
             self.counters.clone(),
         ))
     }

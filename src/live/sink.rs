@@ -3,7 +3,7 @@
 //! ([`node_spec`]) and which channel each (topic, vehicle) goes to.
 
 use std::sync::atomic::Ordering;
-use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
+use std::sync::mpsc::{Receiver, Sender, SyncSender, TrySendError};
 use std::sync::Arc;
 
 use super::{Batch, LiveChannel, LiveCounters, LiveSpec};
@@ -74,6 +74,10 @@ pub fn node_spec(fleet: &[Topics], robot_description: Vec<u8>) -> (LiveSpec, Cha
 pub struct LiveSink {
     tx: SyncSender<Batch>,
     spare: Receiver<Batch>,
+    /// Channels to add (a spawned vehicle's), made by the live thread before the next batch.
+    added: Sender<Vec<LiveChannel>>,
+    /// Channels the view has (the index of the next one).
+    channels: usize,
     counters: Arc<LiveCounters>,
     map: ChannelMap,
     scratch: Vec<u8>,
@@ -83,11 +87,15 @@ impl LiveSink {
     pub(super) fn new(
         tx: SyncSender<Batch>,
         spare: Receiver<Batch>,
+        added: Sender<Vec<LiveChannel>>,
+        channels: usize,
         counters: Arc<LiveCounters>,
     ) -> Self {
         LiveSink {
             tx,
             spare,
+            added,
+            channels,
             counters,
             map: ChannelMap::default(),
             scratch: Vec::new(),
@@ -98,6 +106,20 @@ impl LiveSink {
     pub fn with_map(mut self, map: ChannelMap) -> Self {
         self.map = map;
         self
+    }
+
+    /// A vehicle spawned mid-session: its topics become channels from its first tick on
+    /// (allocates: a spawn is rare).
+    pub fn add_vehicle(&mut self, topics: &Topics) {
+        let list: Vec<LiveChannel> = VEHICLE
+            .iter()
+            .map(|(topic, ty)| LiveChannel::of(topics.name(*topic), ty))
+            .collect();
+        let first = self.channels;
+        self.channels += list.len();
+        if self.added.send(list).is_ok() {
+            self.map.vehicles.push(std::array::from_fn(|i| first + i));
+        }
     }
 
     /// Hands `b` over, or counts its messages as dropped (a full queue, the view gone).
@@ -140,7 +162,7 @@ impl Sink for LiveSink {
                     }
                 });
                 if b.is_empty() {
-                    // Nothing for the view this tick: back into the pool (it has room).
+                    // Nothing for the view this tick: the empty batch goes round to the pool.
                     let _ = self.tx.try_send(b);
                 } else {
                     self.send(b);

@@ -129,7 +129,21 @@ pub fn replay<R: Read + Seek>(
     // The live view listens before any DDS traffic: a taken address fails here.
     let (mut live, routes) = match opts.live {
         Some(addr) => {
-            let (spec, routes) = live_spec(&channels);
+            let (mut spec, routes) = live_spec(&channels);
+            // The URDF is recorded once, at the start: a viewer that subscribes later gets it
+            // too, as from the node's transient-local topic.
+            let described = channels
+                .iter()
+                .find(|(_, c)| c.type_name == crate::ros::schema::STRING.name)
+                .map(|(id, _)| *id);
+            if let Some(id) = described {
+                let first = rec
+                    .messages()
+                    .map_err(not_mcap)?
+                    .map_while(Result::ok)
+                    .find(|m| m.header.channel_id == id);
+                spec.latched = first.map(|m| (routes[&id], m.header.log_time, m.data));
+            }
             let server = crate::live::LiveServer::start(addr, spec)?;
             log::info!(target: "quadsim", "live view on ws://{}", server.address);
             (Some(server), routes)

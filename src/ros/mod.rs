@@ -11,6 +11,6 @@ pub mod qos;
 pub mod schema;
 pub mod sim_interfaces;
 pub mod topics;
-pub mod urdf;
 #[cfg(test)]
 mod type_hash;
+pub mod urdf;

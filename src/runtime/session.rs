@@ -312,6 +312,10 @@ impl Session {
             Some(Err(e)) => format!("; not recorded ({e})"),
             _ => String::new(),
         };
+        #[cfg(feature = "live")]
+        if let Some(live) = &mut self.live {
+            live.add_vehicle(&topics);
+        }
         let p = spec.initial.p;
         log::info!(
             "{} spawned at tick {} at [{}, {}, {}], topics {}/...{recorded}",
