@@ -127,6 +127,7 @@ function frame() {
       state.origin = [x, y, z];
       camera.position.set(x + 2.0, y - 6.5, z + 2.8);
       camera.lookAt(x + 2.0, y, z + 0.2);
+      camera.updateMatrixWorld();
     }
     const s = new THREE.Vector3(x, y, z).project(camera);
     state.screen = [(s.x + 1) / 2 * window.innerWidth, (1 - s.y) / 2 * window.innerHeight];

@@ -100,6 +100,17 @@ def read_recording(path: Path, finalized: bool = True) -> Recording:
     return Recording(path, messages, metadata, summary, channels, truncated)
 
 
+def recorded_bytes(path: Path) -> tuple[dict[str, dict[int, bytes]], dict[str, str]]:
+    """Per topic: log time -> the recorded message bytes; and each topic's schema text."""
+    msgs: dict[str, dict[int, bytes]] = {}
+    schemas: dict[str, str] = {}
+    with open(path, "rb") as f:
+        for schema, channel, message in make_reader(f).iter_messages():
+            msgs.setdefault(channel.topic, {})[message.log_time] = message.data
+            schemas[channel.topic] = schema.data.decode()
+    return msgs, schemas
+
+
 def stamp_ns(msg: Any) -> int:
     """header.stamp in ns (DDS sample or decoded MCAP message)."""
     s = msg.header.stamp

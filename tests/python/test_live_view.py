@@ -15,11 +15,10 @@ import time
 from pathlib import Path
 
 import pytest
-from mcap.reader import make_reader
 
 from conftest import SCENARIO_DIR, find_quadsim_bin, run_sim
 from foxglove_ws import FoxgloveClient, live_url
-from node_util import skipped_publications
+from node_util import recorded_bytes, skipped_publications
 
 SUMMARY = re.compile(
     r"live view: (\d+) messages served, (\d+) dropped at the handoff, (\d+) dropped for slow clients"
@@ -43,17 +42,6 @@ def live_summary(text: str) -> tuple[int, int, int]:
     return int(m.group(1)), int(m.group(2)), int(m.group(3))
 
 
-def recorded(path: Path) -> tuple[dict[str, dict[int, bytes]], dict[str, str]]:
-    """Per topic: log time -> the recorded message bytes; and each topic's schema text."""
-    msgs: dict[str, dict[int, bytes]] = {}
-    schemas: dict[str, str] = {}
-    with open(path, "rb") as f:
-        for schema, channel, message in make_reader(f).iter_messages():
-            msgs.setdefault(channel.topic, {})[message.log_time] = message.data
-            schemas[channel.topic] = schema.data.decode()
-    return msgs, schemas
-
-
 def test_a_client_lists_the_channels_and_gets_the_recorded_poses(start_node, tmp_path):
     node = start_node(extra_args=("--live", "127.0.0.1:0"))
     c = FoxgloveClient(live_url(node)).connect()
@@ -72,7 +60,7 @@ def test_a_client_lists_the_channels_and_gets_the_recorded_poses(start_node, tmp
     finally:
         c.close()
     summary = node.stop()
-    msgs, schemas = recorded(node.record)
+    msgs, schemas = recorded_bytes(node.record)
     for topic in STATE_TYPES:
         if topic in schemas:
             assert c.channels[topic].schema == schemas[topic], topic
@@ -89,7 +77,10 @@ def test_a_client_lists_the_channels_and_gets_the_recorded_poses(start_node, tmp
     markers = c.received["/quad/markers"]
     assert 40 <= len(markers) <= 60, len(markers)  # 10 Hz
     assert all(msgs["/quad/markers"][t] == data for t, data in markers)
-    assert len(c.received["/quad/scene"]) == len(markers)
+    # A scene per markers message (the last may still be on its way when the client closes).
+    scenes = c.received["/quad/scene"]
+    assert len(markers) - 1 <= len(scenes) <= len(markers), (len(scenes), len(markers))
+    assert {t for t, _ in scenes} <= set(msgs["/quad/markers"])
     (_, urdf), *_ = c.received["/quad/robot_description"]
     assert urdf == next(iter(msgs["/quad/robot_description"].values()))
     assert b"<robot" in urdf
@@ -197,7 +188,7 @@ def test_listening_beyond_loopback_warns(start_node):
 
 def test_replay_serves_a_recording_at_its_own_time(tmp_path, dds_domain):
     mcap_path, _ = run_sim(tmp_path, SCENARIO_DIR / "seed_yaw.yaml")
-    msgs, _ = recorded(mcap_path)
+    msgs, _ = recorded_bytes(mcap_path)
     quadsim = find_quadsim_bin()
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -228,3 +219,20 @@ def test_replay_serves_a_recording_at_its_own_time(tmp_path, dds_domain):
 
 if __name__ == "__main__":
     pytest.main([__file__, "-v"])
+
+
+def test_a_fleet_is_served_vehicle_by_vehicle_with_one_scene(start_node):
+    node = start_node(params={"fleet.count": 3}, extra_args=("--live", "127.0.0.1:0"))
+    c = FoxgloveClient(live_url(node)).connect()
+    try:
+        vehicles = [f"/quad{i}/{t}" for i in range(3) for t in ("pose", "twist", "odom", "imu")]
+        c.wait_for_channels([*vehicles, "/markers", "/scene", "/robot_description", "/tf"])
+        c.subscribe("/quad2/pose", "/robot_description", "/scene")
+        c.pump(1.5)
+    finally:
+        c.close()
+    node.stop()
+    assert len(c.received["/quad2/pose"]) > 1000
+    urdf = c.received["/robot_description"][0][1]
+    assert urdf.count(b'type="floating"') == 3 and b"quad2/base_link" in urdf
+    assert c.received["/scene"], "no scene"

@@ -319,12 +319,17 @@ def test_a_standard_client_spawns_and_deletes_vehicles_of_a_fleet(
     """SpawnEntity and DeleteEntity from a Jazzy rclpy client on a lockstep fleet of two: the
     spawned vehicle's topics appear in the graph and fly, its name is checked, it leaves the
     graph when deleted, and the recording (its channels, the spawn and the deletion at their
-    ticks) re-simulates bit for bit."""
+    ticks) re-simulates bit for bit. The live view advertises the spawned vehicle's topics and
+    serves its poses (the recorded bytes)."""
     from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion
     from simulation_interfaces.msg import Result
     from simulation_interfaces.srv import SpawnEntity
 
-    node = start_node(params={"fleet.count": 2, "clock": "lockstep"})
+    from foxglove_ws import FoxgloveClient, live_url
+
+    node = start_node(params={"fleet.count": 2, "clock": "lockstep"},
+                      extra_args=("--live", "127.0.0.1:0"))
+    live = FoxgloveClient(live_url(node)).connect()
     s = Standard(dds_domain, ns="/quadsim", pose_topic="/quad0/pose")
     try:
         s.ready()
@@ -362,6 +367,8 @@ def test_a_standard_client_spawns_and_deletes_vehicles_of_a_fleet(
         assert s.node.count_publishers("/scout/pose") == 1
         peer = make_peer(namespace="/")
         assert peer.wait_command_matched(topic="/scout/cmd", timeout=10)
+        live.wait_for_channels(["/scout/pose", "/scout_1/pose", "/quad1/pose", "/markers"])
+        live.subscribe("/scout/pose")
         time.sleep(0.3)  # until the node has discovered our writer too
         for _ in range(5):  # resent before each step: one lost to a late match costs 100 ticks
             peer.send_rates([18.0, 0.0, 0.0, 0.0], topic="/scout/cmd")
@@ -369,6 +376,9 @@ def test_a_standard_client_spawns_and_deletes_vehicles_of_a_fleet(
             assert s.call("step_simulation", steps=100).result.result == ok
         z = s.call("get_entity_state", entity="scout").state.pose.position.z
         assert z > 2.2, z  # 3.0 m; 2.5 m had the first command been lost
+        live.pump(0.5)
+        live_scout = live.received.get("/scout/pose", [])
+        assert len(live_scout) >= 400, len(live_scout)
 
         r = s.call("delete_entity", entity="scout")
         assert r.result.result == ok, r
@@ -392,9 +402,12 @@ def test_a_standard_client_spawns_and_deletes_vehicles_of_a_fleet(
         assert s.call("step_simulation", steps=50).result.result == ok
     finally:
         s.close()
+        live.close()
     node.stop()
-    from node_util import read_recording
+    from node_util import read_recording, recorded_bytes
 
+    raw = recorded_bytes(node.record)[0]["/scout/pose"]
+    assert all(raw[t] == data for t, data in live_scout)
     rec = read_recording(node.record)
     scout = rec.topic("/scout/pose")
     assert len(scout) == 500 and len(rec.topic("/scout_1/pose")) == 550, (
