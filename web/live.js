@@ -22,9 +22,19 @@ scene.add(new THREE.HemisphereLight(0xffffff, 0x8899aa, 2.0));
 const sun = new THREE.DirectionalLight(0xffffff, 1.5);
 sun.position.set(3, -4, 8);
 scene.add(sun);
-const grid = new THREE.GridHelper(40, 40, 0x7d8796, 0xaab2be);
-grid.rotation.x = Math.PI / 2; // the grid in the world's x-y plane
-scene.add(grid);
+// The ground: a 1 m grid in the world's x-y plane (z = 0), lines both ways, from y = -5 on
+// (in front of the camera: a software-rendered line that crosses behind it is lost whole).
+function ground(half) {
+  const pts = [];
+  for (let i = -half; i <= half; i++) {
+    pts.push(i, -5, 0, i, half, 0);
+    if (i >= -5) pts.push(-half, i, 0, half, i, 0);
+  }
+  const g = new THREE.BufferGeometry();
+  g.setAttribute("position", new THREE.Float32BufferAttribute(pts, 3));
+  return new THREE.LineSegments(g, new THREE.LineBasicMaterial({ color: 0x9aa3b1 }));
+}
+scene.add(ground(20));
 scene.add(new THREE.AxesHelper(1.0));
 
 // The vehicle: arms, hub, rotor discs (motor 1, front +x, orange), as the URDF draws it.
