@@ -39,11 +39,13 @@ pub fn node(
     let files: Vec<&str> = files.iter().map(String::as_str).collect();
     let use_sim_time = quadsim::config::use_sim_time(&files, &ros.params).unwrap_or(false);
     let domain_id = quadsim::dds::node::domain_from_env()?;
-    let identity = NodeIdentity {
+    let mut identity = NodeIdentity {
         namespace: absolute_namespace(ros.namespace.as_deref().unwrap_or(default_namespace(&cfg))),
         name: ros.node_name.unwrap_or_else(|| NODE_NAME.to_string()),
         domain_id,
+        enclave: None,
     };
+    identity.enclave = secure(&identity, ros.enclave.as_deref())?;
     let max_ticks = match duration {
         Some(d) => Some(
             SimTime::from_secs_f64(d)
@@ -99,6 +101,34 @@ pub fn node(
         },
     )?;
     Ok(print_node_summary(&summary))
+}
+
+/// The node's enclave under the ROS_SECURITY_* variables: `None` when security is off, or
+/// under Permissive when it cannot be had (said in a warning); an error under Enforce.
+fn secure(
+    id: &NodeIdentity,
+    enclave: Option<&str>,
+) -> Result<Option<quadsim::dds::security::Enclave>> {
+    use quadsim::dds::security::{resolve, Security, SecurityEnv};
+    let env = SecurityEnv::from_env()?;
+    let name = enclave.map_or_else(|| id.fully_qualified(), str::to_string);
+    Ok(match resolve(&env, &name, cfg!(feature = "security"))? {
+        Security::Off => None,
+        Security::Unsecured(why) => {
+            log::warn!("{why}: running UNSECURED (ROS_SECURITY_STRATEGY=Permissive)");
+            None
+        }
+        Security::Secured(e) => {
+            log::info!(
+                target: "quadsim",
+                "security: enclave {} ({:?}) from {}",
+                e.name,
+                e.strategy,
+                e.dir.display()
+            );
+            Some(e)
+        }
+    })
 }
 
 /// The exit summary; a failed recording makes the exit code non-zero.

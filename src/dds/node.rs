@@ -51,6 +51,8 @@ pub struct NodeIdentity {
     pub namespace: String,
     pub name: String,
     pub domain_id: u16,
+    /// The SROS2 enclave the participant authenticates with (`None`: unsecured).
+    pub enclave: Option<crate::dds::security::Enclave>,
 }
 
 impl NodeIdentity {
@@ -122,6 +124,17 @@ pub fn domain_from_env() -> Result<u16, NodeError> {
             .ok_or(NodeError::DomainId(v)),
         _ => Ok(0),
     }
+}
+
+/// The participant's options: its domain and, with an enclave, DDS Security from its files.
+pub(crate) fn context_options(id: &NodeIdentity) -> ContextOptions {
+    let opts = ContextOptions::new().domain_id(id.domain_id);
+    #[cfg(feature = "security")]
+    if let Some(e) = &id.enclave {
+        // sros2 writes the private key unencrypted.
+        return opts.enable_security(&e.dir, String::new());
+    }
+    opts
 }
 
 /// `map_err(dds(what))`: the error of creating `what`, with its cause.
@@ -557,8 +570,7 @@ pub fn spawn(
         .name("quadsim-dds".into())
         .spawn(move || {
             let setup = (|| {
-                let ctx = Context::with_options(ContextOptions::new().domain_id(id.domain_id))
-                    .map_err(dds("context"))?;
+                let ctx = Context::with_options(context_options(&id)).map_err(dds("context"))?;
                 let mut node = ctx
                     .new_node(
                         NodeName::new(&id.namespace, &id.name).map_err(dds("node name"))?,
@@ -1090,6 +1102,7 @@ mod tests {
             namespace: "/".into(),
             name: "quadsim".into(),
             domain_id: 0,
+            enclave: None,
         };
         assert_eq!(id.fully_qualified(), "/quadsim");
     }

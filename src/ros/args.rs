@@ -16,6 +16,8 @@ pub struct RosArgs {
     pub params_files: Vec<PathBuf>,
     /// Other `-r from:=to` remaps (topic remapping is not supported; kept to report it).
     pub remaps: Vec<(String, String)>,
+    /// `--enclave /x`: the SROS2 enclave (see `dds::security`).
+    pub enclave: Option<String>,
 }
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -58,8 +60,9 @@ impl RosArgs {
                 }
                 "-p" | "--param" => out.params.push(split_assign(value()?)?),
                 "--params-file" => out.params_files.push(PathBuf::from(value()?)),
+                "-e" | "--enclave" => out.enclave = Some(value()?.clone()),
                 // Accepted for compatibility with launch files; quadsim logs to stderr.
-                "--log-level" | "--enclave" => {
+                "--log-level" => {
                     value()?;
                 }
                 "--disable-rosout-logs"
@@ -96,9 +99,12 @@ mod tests {
             "/tmp/p.yaml",
             "--log-level",
             "info",
+            "--enclave",
+            "/drone1/sim",
             "--",
         ]))
         .unwrap();
+        assert_eq!(a.enclave.as_deref(), Some("/drone1/sim"));
         assert_eq!(a.namespace.as_deref(), Some("/drone1"));
         assert_eq!(a.node_name.as_deref(), Some("sim"));
         assert_eq!(

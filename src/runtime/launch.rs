@@ -89,6 +89,7 @@ fn start_log(
     config: &Config,
     node: &str,
     stamp_offset_ns: u64,
+    security: &str,
 ) -> Result<SessionLog<BufWriter<File>>, RecordError> {
     let yaml = config.to_yaml();
     let metadata = BTreeMap::from([
@@ -100,6 +101,7 @@ fn start_log(
         ("stamp_offset_ns".into(), stamp_offset_ns.to_string()),
         ("node".into(), node.to_string()),
         ("clock".into(), format!("{:?}", config.clock).to_lowercase()),
+        ("security".into(), security.to_string()),
     ]);
     let extras = Extras {
         tf: true,
@@ -216,6 +218,10 @@ pub fn run(
     let period_ns = config.period_ns();
     let (started_tx, started_rx) = std::sync::mpsc::sync_channel(1);
     let name = identity.fully_qualified();
+    // What the recording says about security: the enclave's name and strategy, never a key.
+    let security = identity.enclave.as_ref().map_or("off".to_string(), |e| {
+        format!("enclave {} ({:?})", e.name, e.strategy)
+    });
     let looper = std::thread::Builder::new()
         .name("quadsim-loop".into())
         .spawn(move || -> Option<(Session, RealtimeSetup)> {
@@ -231,7 +237,7 @@ pub fn run(
                 .then(|| driver::prepare_recorder(plan.as_ref()))
                 .flatten();
             let log = match file
-                .map(|w| start_log(w, &topics, &config, &name, stamp_offset_ns))
+                .map(|w| start_log(w, &topics, &config, &name, stamp_offset_ns, &security))
                 .transpose()
             {
                 Ok(log) => log,
