@@ -36,6 +36,11 @@ pub enum Cmd {
         #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "")]
         live: Option<String>,
     },
+    /// SROS2 keystores without the ROS CLI (the layout and formats of `ros2 security`).
+    Security {
+        #[command(subcommand)]
+        command: SecurityCmd,
+    },
     /// Show what a recording holds: topics, types, counts, rates, duration, config, timing
     /// statistics, failsafe events. Reads finalized and cut-short files.
     Info {
@@ -108,5 +113,33 @@ pub enum Cmd {
         /// Do not record.
         #[arg(long)]
         no_record: bool,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+pub enum SecurityCmd {
+    /// Create a keystore: its CA (identities and permissions) and its signed governance.
+    CreateKeystore {
+        /// The keystore's directory (ROS_SECURITY_KEYSTORE).
+        dir: PathBuf,
+    },
+    /// Create an enclave in a keystore: its key, its certificate and its signed permissions.
+    CreateEnclave {
+        /// The keystore's directory.
+        dir: PathBuf,
+        /// The enclave, an absolute ROS name (the node's is /quad/quadsim by default).
+        enclave: String,
+        /// Topics it may publish (ROS names; `*` as in DDS permissions).
+        #[arg(long, num_args = 1..)]
+        allow_publish: Vec<String>,
+        /// Topics it may subscribe to.
+        #[arg(long, num_args = 1..)]
+        allow_subscribe: Vec<String>,
+        /// Services it may serve.
+        #[arg(long, num_args = 1..)]
+        allow_serve: Vec<String>,
+        /// Services it may call.
+        #[arg(long, num_args = 1..)]
+        allow_call: Vec<String>,
     },
 }

@@ -22,6 +22,7 @@ pub use quadsim_core::{
 
 pub mod dds;
 pub mod files;
+pub mod keystore;
 #[cfg(feature = "live")]
 pub mod live;
 pub mod logtools;

@@ -4,6 +4,7 @@ mod cli;
 mod cmd_common;
 mod cmd_logs;
 mod cmd_run;
+mod cmd_security;
 mod cmd_sim;
 
 use anyhow::Result;
@@ -57,6 +58,7 @@ fn run(cli: cli::Cli, ros_args: &[String]) -> Result<ExitCode> {
             no_record,
         } => cmd_sim::sim(&scenario, config.as_deref(), out, no_record),
         Cmd::Info { file } => cmd_logs::info(&file),
+        Cmd::Security { command } => cmd_security::run(command),
         Cmd::Replay {
             file,
             rate,

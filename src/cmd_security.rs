@@ -1,0 +1,39 @@
+//! `quadsim security create-keystore DIR` and `create-enclave DIR /enclave --allow-...`.
+
+use anyhow::{Context, Result};
+use std::process::ExitCode;
+
+use crate::cli::SecurityCmd;
+use quadsim::keystore::{create_enclave, create_keystore, Grants};
+
+pub fn run(cmd: SecurityCmd) -> Result<ExitCode> {
+    match cmd {
+        SecurityCmd::CreateKeystore { dir } => {
+            create_keystore(&dir).with_context(|| format!("keystore {}", dir.display()))?;
+            println!(
+                "keystore {}: CA and signed governance; ROS_SECURITY_KEYSTORE={}",
+                dir.display(),
+                dir.display()
+            );
+        }
+        SecurityCmd::CreateEnclave {
+            dir,
+            enclave,
+            allow_publish,
+            allow_subscribe,
+            allow_serve,
+            allow_call,
+        } => {
+            let grants = Grants {
+                publish: allow_publish,
+                subscribe: allow_subscribe,
+                serve: allow_serve,
+                call: allow_call,
+            };
+            let e = create_enclave(&dir, &enclave, &grants)
+                .with_context(|| format!("enclave {enclave} in {}", dir.display()))?;
+            println!("enclave {enclave}: {}", e.display());
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
