@@ -3,7 +3,7 @@
 //
 //   quadsim_fastdds_peer [--domain N] [--ns /quad] [--duration S] [--wait S] [--depth N]
 //                        [--cmd T0:T1:MODE:U0,U1,U2,U3]... [--cmd-rate HZ] [--cmd-frame ID]
-//                        [--cmd-best-effort] [--udp-only] [--dump DIR]
+//                        [--cmd-best-effort] [--udp-only] [--dump DIR] [--security DIR]
 //
 // * Subscribes to rt<ns>/pose (geometry_msgs::msg::dds_::PoseStamped_) with a reliable and a
 //   best-effort reader, and to rt<ns>/imu (sensor_msgs::msg::dds_::Imu_) with a reliable one:
@@ -202,6 +202,8 @@ struct Options {
     bool cmd_best_effort = false;
     bool udp_only = false;
     std::string dump;
+    std::string security;  // an SROS2 enclave directory: DDS Security with its six files
+    bool one_pose_reader = false;  // only the reliable pose reader (no best-effort one)
 };
 
 [[noreturn]] void usage(const std::string& why) {
@@ -210,7 +212,7 @@ struct Options {
                  "usage: quadsim_fastdds_peer [--domain N] [--ns /quad] [--duration S] [--wait S]\n"
                  "       [--drain S] [--depth N] [--cmd T0:T1:MODE:U0,U1,U2,U3]...\n"
                  "       [--cmd-rate HZ] [--cmd-frame ID] [--cmd-best-effort] [--udp-only]\n"
-                 "       [--dump DIR]\n",
+                 "       [--dump DIR] [--security ENCLAVE_DIR] [--one-pose-reader]\n",
                  why.c_str());
     std::exit(2);
 }
@@ -267,6 +269,8 @@ Options parse_args(int argc, char** argv) {
         else if (a == "--cmd-best-effort") o.cmd_best_effort = true;
         else if (a == "--udp-only") o.udp_only = true;
         else if (a == "--dump") o.dump = next();
+        else if (a == "--security") o.security = next();
+        else if (a == "--one-pose-reader") o.one_pose_reader = true;
         else if (a == "-h" || a == "--help") usage("help");
         else usage("unknown argument '" + a + "'");
     }
@@ -387,6 +391,21 @@ int main(int argc, char** argv) {
         pqos.transport().user_transports.push_back(
             std::make_shared<eprosima::fastdds::rtps::UDPv4TransportDescriptor>());
     }
+    if (!opt.security.empty()) {
+        // Fast DDS's builtin plugins from an SROS2 enclave, as rmw_fastrtps_cpp sets them.
+        const std::string dir = "file://" + opt.security + "/";
+        auto& props = pqos.properties().properties();
+        auto set = [&](const std::string& k, const std::string& v) { props.emplace_back(k, v); };
+        set("dds.sec.auth.plugin", "builtin.PKI-DH");
+        set("dds.sec.auth.builtin.PKI-DH.identity_ca", dir + "identity_ca.cert.pem");
+        set("dds.sec.auth.builtin.PKI-DH.identity_certificate", dir + "cert.pem");
+        set("dds.sec.auth.builtin.PKI-DH.private_key", dir + "key.pem");
+        set("dds.sec.access.plugin", "builtin.Access-Permissions");
+        set("dds.sec.access.builtin.Access-Permissions.permissions_ca", dir + "permissions_ca.cert.pem");
+        set("dds.sec.access.builtin.Access-Permissions.governance", dir + "governance.p7s");
+        set("dds.sec.access.builtin.Access-Permissions.permissions", dir + "permissions.p7s");
+        set("dds.sec.crypto.plugin", "builtin.AES-GCM-GMAC");
+    }
     DomainParticipant* dp =
         DomainParticipantFactory::get_instance()->create_participant(opt.domain, pqos);
     if (!dp) {
@@ -436,7 +455,9 @@ int main(int argc, char** argv) {
     Subscriber* sub = dp->create_subscriber(SUBSCRIBER_QOS_DEFAULT);
     Publisher* pub = dp->create_publisher(PUBLISHER_QOS_DEFAULT);
     DataReader* pose_r = sub->create_datareader(pose_topic, reader_qos(true), &pose_l);
-    DataReader* pose_be_r = sub->create_datareader(pose_topic, reader_qos(false), &pose_be_l);
+    DataReader* pose_be_r = opt.one_pose_reader
+        ? nullptr
+        : sub->create_datareader(pose_topic, reader_qos(false), &pose_be_l);
     DataReader* imu_r = sub->create_datareader(imu_topic, reader_qos(true), &imu_l);
 
     DataWriterQos wq = DATAWRITER_QOS_DEFAULT;
@@ -448,10 +469,15 @@ int main(int argc, char** argv) {
     wq.endpoint().history_memory_policy =
         eprosima::fastrtps::rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
     DataWriter* cmd_w = pub->create_datawriter(cmd_topic, wq, &cmd_l);
-    if (!pose_r || !pose_be_r || !imu_r || !cmd_w) {
+    if (!pose_r || (!pose_be_r && !opt.one_pose_reader) || !imu_r ||
+        (!cmd_w && opt.security.empty())) {
         std::fprintf(stderr, "quadsim_fastdds_peer: cannot create the readers/writer\n");
         return 1;
     }
+    // Secured, access control may refuse the command writer (an enclave allowed only to
+    // subscribe): the peer goes on reading, and says so.
+    if (!cmd_w)
+        std::fprintf(stderr, "quadsim_fastdds_peer: the command writer was refused\n");
 
     std::fprintf(stderr, "quadsim_fastdds_peer: domain %d, %s %s, %s %s, %s %s\n", opt.domain,
                  pose_name.c_str(), pose_type.get_type_name().c_str(), imu_name.c_str(),
@@ -461,7 +487,7 @@ int main(int argc, char** argv) {
     // Wait for the first sample on every reader.
     const int64_t t_created = realtime_ns();
     std::string error;
-    while (pose_c.count == 0 || pose_be_c.count == 0 || imu_c.count == 0) {
+    while (pose_c.count == 0 || (pose_be_r && pose_be_c.count == 0) || imu_c.count == 0) {
         if (realtime_ns() - t_created > int64_t(opt.wait * NS_PER_S)) {
             error = "no sample within --wait s on every reader";
             break;
@@ -490,7 +516,7 @@ int main(int argc, char** argv) {
                 cmd.mode(uint8_t(c.mode));
                 cmd.u(c.u);
                 if (matched_at_first_send < 0) matched_at_first_send = cmd_l.matched.load();
-                if (cmd_w->write(&cmd)) {
+                if (cmd_w && cmd_w->write(&cmd)) {
                     if (!sent) first_sent = now;
                     last_sent = now;
                     ++sent;
@@ -509,7 +535,7 @@ int main(int argc, char** argv) {
 
     // Stop the readers before reading what they collected.
     sub->delete_datareader(pose_r);
-    sub->delete_datareader(pose_be_r);
+    if (pose_be_r) sub->delete_datareader(pose_be_r);
     sub->delete_datareader(imu_r);
 
     std::ostringstream o;
@@ -524,7 +550,9 @@ int main(int argc, char** argv) {
     o << ",\"pose\":" << stats_json(pose_c, w0, w1);
     o << ",\"pose_best_effort\":" << stats_json(pose_be_c, w0, w1);
     o << ",\"imu\":" << stats_json(imu_c, w0, w1);
-    o << ",\"cmd\":{\"sent\":" << sent << ",\"write_errors\":" << write_errors
+    o << ",\"secured\":" << (opt.security.empty() ? "false" : "true");
+    o << ",\"cmd\":{\"writer\":" << (cmd_w ? "true" : "false") << ",\"sent\":" << sent
+      << ",\"write_errors\":" << write_errors
       << ",\"reliable\":" << (opt.cmd_best_effort ? "false" : "true")
       << ",\"frame_id\":" << json_string(opt.cmd_frame)
       << ",\"matched_readers\":" << cmd_l.matched.load()
@@ -541,7 +569,7 @@ int main(int argc, char** argv) {
         dumped = dump_csv(opt.dump, pose_c) && dump_csv(opt.dump, pose_be_c) &&
                  dump_csv(opt.dump, imu_c);
 
-    pub->delete_datawriter(cmd_w);
+    if (cmd_w) pub->delete_datawriter(cmd_w);
     dp->delete_contained_entities();
     DomainParticipantFactory::get_instance()->delete_participant(dp);
     if (!error.empty()) return 3;
