@@ -53,6 +53,8 @@ pub fn replay(
         topics,
         clock,
         domain_id: quadsim::dds::node::domain_from_env()?,
+        // Its node is /quadsim_replay: the enclave of that name (ROS_SECURITY_* as for `run`).
+        enclave: crate::cmd_run::secure("/quadsim_replay", None)?,
         live: live
             .map(|a| {
                 let a = if a.is_empty() {

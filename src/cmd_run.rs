@@ -45,7 +45,7 @@ pub fn node(
         domain_id,
         enclave: None,
     };
-    identity.enclave = secure(&identity, ros.enclave.as_deref())?;
+    identity.enclave = secure(&identity.fully_qualified(), ros.enclave.as_deref())?;
     let max_ticks = match duration {
         Some(d) => Some(
             SimTime::from_secs_f64(d)
@@ -103,15 +103,16 @@ pub fn node(
     Ok(print_node_summary(&summary))
 }
 
-/// The node's enclave under the ROS_SECURITY_* variables: `None` when security is off, or
-/// under Permissive when it cannot be had (said in a warning); an error under Enforce.
-fn secure(
-    id: &NodeIdentity,
+/// The enclave of the node `node` (fully qualified; `enclave` if given) under the
+/// ROS_SECURITY_* variables: `None` when security is off, or under Permissive when it cannot be
+/// had (said in a warning); an error under Enforce.
+pub fn secure(
+    node: &str,
     enclave: Option<&str>,
 ) -> Result<Option<quadsim::dds::security::Enclave>> {
     use quadsim::dds::security::{resolve, Security, SecurityEnv};
     let env = SecurityEnv::from_env()?;
-    let name = enclave.map_or_else(|| id.fully_qualified(), str::to_string);
+    let name = enclave.unwrap_or(node).to_string();
     Ok(match resolve(&env, &name, cfg!(feature = "security"))? {
         Security::Off => None,
         Security::Unsecured(why) => {

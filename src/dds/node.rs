@@ -126,14 +126,19 @@ pub fn domain_from_env() -> Result<u16, NodeError> {
     }
 }
 
-/// The participant's options: its domain and, with an enclave, DDS Security from its files.
-pub(crate) fn context_options(id: &NodeIdentity) -> ContextOptions {
-    let opts = ContextOptions::new().domain_id(id.domain_id);
+/// A participant's options: its domain and, with an enclave, DDS Security from its files.
+pub(crate) fn context_options(
+    domain_id: u16,
+    enclave: Option<&crate::dds::security::Enclave>,
+) -> ContextOptions {
+    let opts = ContextOptions::new().domain_id(domain_id);
     #[cfg(feature = "security")]
-    if let Some(e) = &id.enclave {
+    if let Some(e) = enclave {
         // sros2 writes the private key unencrypted.
         return opts.enable_security(&e.dir, String::new());
     }
+    #[cfg(not(feature = "security"))]
+    let _ = enclave;
     opts
 }
 
@@ -570,7 +575,8 @@ pub fn spawn(
         .name("quadsim-dds".into())
         .spawn(move || {
             let setup = (|| {
-                let ctx = Context::with_options(context_options(&id)).map_err(dds("context"))?;
+                let ctx = Context::with_options(context_options(id.domain_id, id.enclave.as_ref()))
+                    .map_err(dds("context"))?;
                 let mut node = ctx
                     .new_node(
                         NodeName::new(&id.namespace, &id.name).map_err(dds("node name"))?,

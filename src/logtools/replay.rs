@@ -5,14 +5,12 @@
 //! streams through [`Recording::messages`] in log-time order, one chunk resident at a time; each
 //! pass of `repeat` reads it again.
 
-use ros2_client::{
-    Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, Publisher,
-};
+use ros2_client::{Context, MessageTypeName, Name, NodeName, NodeOptions, Publisher};
 use std::collections::BTreeMap;
 use std::io::{Read, Seek};
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use crate::dds::node::{dds, profile, split_name, NodeError, WriterFlow};
+use crate::dds::node::{context_options, dds, profile, split_name, NodeError, WriterFlow};
 use crate::dds::raw::RawCdr;
 use crate::os;
 use crate::record::{ReadError, Recording};
@@ -33,6 +31,8 @@ pub struct ReplayOptions {
     /// Publish `/clock` with the recorded time (for `use_sim_time` subscribers).
     pub clock: bool,
     pub domain_id: u16,
+    /// The SROS2 enclave to replay in (`None`: unsecured).
+    pub enclave: Option<crate::dds::security::Enclave>,
     /// Also serve the recording to the live view on this address.
     pub live: Option<std::net::SocketAddr>,
 }
@@ -151,7 +151,7 @@ pub fn replay<R: Read + Seek>(
         None => (None, BTreeMap::new()),
     };
     let mut live_sink = live.as_mut().and_then(|l| l.sink());
-    let ctx = Context::with_options(ContextOptions::new().domain_id(opts.domain_id))
+    let ctx = Context::with_options(context_options(opts.domain_id, opts.enclave.as_ref()))
         .map_err(dds("context"))?;
     let mut node = ctx
         .new_node(
