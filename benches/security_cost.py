@@ -62,7 +62,7 @@ def run(secured: bool, seconds: int, binary: Path, peer: Path, ks: Path, domain:
             env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
         time.sleep(1.0)
         args = [str(peer), "--domain", str(domain), "--duration", str(seconds), "--wait", "20",
-                "--one-pose-reader", "--cmd-rate", "100",
+                "--cmd-rate", "100",
                 "--cmd", f"0:{seconds}:0:9.81,0.0,0.0,0.0"]
         if secured:
             args += ["--security", str(ks / "enclaves" / "peer")]

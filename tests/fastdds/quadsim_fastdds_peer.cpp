@@ -203,7 +203,6 @@ struct Options {
     bool udp_only = false;
     std::string dump;
     std::string security;  // an SROS2 enclave directory: DDS Security with its six files
-    bool one_pose_reader = false;  // only the reliable pose reader (no best-effort one)
 };
 
 [[noreturn]] void usage(const std::string& why) {
@@ -212,7 +211,7 @@ struct Options {
                  "usage: quadsim_fastdds_peer [--domain N] [--ns /quad] [--duration S] [--wait S]\n"
                  "       [--drain S] [--depth N] [--cmd T0:T1:MODE:U0,U1,U2,U3]...\n"
                  "       [--cmd-rate HZ] [--cmd-frame ID] [--cmd-best-effort] [--udp-only]\n"
-                 "       [--dump DIR] [--security ENCLAVE_DIR] [--one-pose-reader]\n",
+                 "       [--dump DIR] [--security ENCLAVE_DIR]\n",
                  why.c_str());
     std::exit(2);
 }
@@ -270,7 +269,6 @@ Options parse_args(int argc, char** argv) {
         else if (a == "--udp-only") o.udp_only = true;
         else if (a == "--dump") o.dump = next();
         else if (a == "--security") o.security = next();
-        else if (a == "--one-pose-reader") o.one_pose_reader = true;
         else if (a == "-h" || a == "--help") usage("help");
         else usage("unknown argument '" + a + "'");
     }
@@ -455,9 +453,7 @@ int main(int argc, char** argv) {
     Subscriber* sub = dp->create_subscriber(SUBSCRIBER_QOS_DEFAULT);
     Publisher* pub = dp->create_publisher(PUBLISHER_QOS_DEFAULT);
     DataReader* pose_r = sub->create_datareader(pose_topic, reader_qos(true), &pose_l);
-    DataReader* pose_be_r = opt.one_pose_reader
-        ? nullptr
-        : sub->create_datareader(pose_topic, reader_qos(false), &pose_be_l);
+    DataReader* pose_be_r = sub->create_datareader(pose_topic, reader_qos(false), &pose_be_l);
     DataReader* imu_r = sub->create_datareader(imu_topic, reader_qos(true), &imu_l);
 
     DataWriterQos wq = DATAWRITER_QOS_DEFAULT;
@@ -469,8 +465,7 @@ int main(int argc, char** argv) {
     wq.endpoint().history_memory_policy =
         eprosima::fastrtps::rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
     DataWriter* cmd_w = pub->create_datawriter(cmd_topic, wq, &cmd_l);
-    if (!pose_r || (!pose_be_r && !opt.one_pose_reader) || !imu_r ||
-        (!cmd_w && opt.security.empty())) {
+    if (!pose_r || !pose_be_r || !imu_r || (!cmd_w && opt.security.empty())) {
         std::fprintf(stderr, "quadsim_fastdds_peer: cannot create the readers/writer\n");
         return 1;
     }
@@ -487,7 +482,7 @@ int main(int argc, char** argv) {
     // Wait for the first sample on every reader.
     const int64_t t_created = realtime_ns();
     std::string error;
-    while (pose_c.count == 0 || (pose_be_r && pose_be_c.count == 0) || imu_c.count == 0) {
+    while (pose_c.count == 0 || pose_be_c.count == 0 || imu_c.count == 0) {
         if (realtime_ns() - t_created > int64_t(opt.wait * NS_PER_S)) {
             error = "no sample within --wait s on every reader";
             break;
@@ -535,7 +530,7 @@ int main(int argc, char** argv) {
 
     // Stop the readers before reading what they collected.
     sub->delete_datareader(pose_r);
-    if (pose_be_r) sub->delete_datareader(pose_be_r);
+    sub->delete_datareader(pose_be_r);
     sub->delete_datareader(imu_r);
 
     std::ostringstream o;

@@ -75,8 +75,7 @@ def start_secured(start_node, ks: Path, monkeypatch, **kw):
 
 def run_peer(peer: Path, domain: int, enclave: Path | None, *extra: str,
              wait: float = 15.0) -> dict:
-    args = [str(peer), "--domain", str(domain), "--duration", "5", "--wait", str(wait),
-            "--one-pose-reader", *extra]
+    args = [str(peer), "--domain", str(domain), "--duration", "5", "--wait", str(wait), *extra]
     if enclave is not None:
         args += ["--security", str(enclave)]
     r = subprocess.run(args, capture_output=True, text=True, timeout=90)
@@ -101,6 +100,8 @@ def test_a_permitted_peer_gets_the_poses_and_flies_the_vehicle(
     out = run_peer(fastdds_peer, node.domain_id, ks / "enclaves" / "peer", *CLIMB)
     summary = node.stop()
     assert out["returncode"] == 0 and out["secured"], out
+    # Its two pose readers (reliable, best effort) both get them (vendor/rustdds patch 6).
+    assert out["pose_best_effort"]["count"] >= 0.99 * 4900, out["pose_best_effort"]
     rec = read_recording(node.record)
     w0, w1 = out["window_start_ns"], out["window_end_ns"]
     poses = [stamp_ns(m) for _, m in rec.topic("/quad/pose")]
