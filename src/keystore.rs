@@ -112,18 +112,22 @@ fn sign(ks: &Path, text: &Path, out: &Path) -> Result<(), KeystoreError> {
     )
 }
 
-/// The governance of every keystore this tool makes (see the module docs).
-pub fn governance_xml() -> String {
-    r#"<?xml version="1.0" encoding="UTF-8"?>
-<dds xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance" xsi:noNamespaceSchemaLocation="http://www.omg.org/spec/DDS-SECURITY/20170901/omg_shared_ca_governance.xsd">
-  <domain_access_rules>
-    <domain_rule>
-      <domains>
+/// The domains a keystore's governance and permissions cover (ROS_DOMAIN_ID 0..=232).
+const DOMAINS: &str = "<domains>
         <id_range>
           <min>0</min>
           <max>232</max>
         </id_range>
-      </domains>
+      </domains>";
+
+/// The governance of every keystore this tool makes (see the module docs).
+pub fn governance_xml() -> String {
+    format!(
+        r#"<?xml version="1.0" encoding="UTF-8"?>
+<dds xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance" xsi:noNamespaceSchemaLocation="http://www.omg.org/spec/DDS-SECURITY/20170901/omg_shared_ca_governance.xsd">
+  <domain_access_rules>
+    <domain_rule>
+      {DOMAINS}
       <allow_unauthenticated_participants>false</allow_unauthenticated_participants>
       <enable_join_access_control>true</enable_join_access_control>
       <discovery_protection_kind>ENCRYPT</discovery_protection_kind>
@@ -144,7 +148,7 @@ pub fn governance_xml() -> String {
   </domain_access_rules>
 </dds>
 "#
-    .to_string()
+    )
 }
 
 /// Creates the keystore `dir` (its CA and signed governance); an existing CA is kept.
@@ -265,12 +269,7 @@ pub fn permissions_xml(
         <not_after>{not_after}</not_after>
       </validity>
       <allow_rule>
-        <domains>
-          <id_range>
-            <min>0</min>
-            <max>232</max>
-          </id_range>
-        </domains>
+        {DOMAINS}
         <publish>
           <topics>
 {}          </topics>

@@ -12,7 +12,7 @@
 mod scene;
 pub mod sink;
 
-use std::net::{IpAddr, SocketAddr, ToSocketAddrs};
+use std::net::{SocketAddr, ToSocketAddrs};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender};
 use std::sync::Arc;
@@ -58,9 +58,12 @@ pub fn parse_address(text: &str) -> Result<SocketAddr, LiveError> {
         .ok_or_else(|| bad("the host resolves to no address"))
 }
 
-/// Whether `ip` is reachable only from this machine.
-pub fn is_loopback(ip: IpAddr) -> bool {
-    ip.is_loopback()
+/// The scene's topic beside a markers topic: `/quad/scene` for `/quad/markers`.
+pub fn scene_topic(markers: &str) -> String {
+    match markers.strip_suffix("markers") {
+        Some(prefix) => format!("{prefix}scene"),
+        None => format!("{markers}_scene"),
+    }
 }
 
 /// One channel the view serves: a topic and its ROS 2 message type.
@@ -188,7 +191,7 @@ impl LiveServer {
     /// Listens on `address` and starts the live thread; fails before anything is served if
     /// the address is taken or not this machine's. Warns when `address` is not loopback.
     pub fn start(address: SocketAddr, spec: LiveSpec) -> Result<Self, LiveError> {
-        if !is_loopback(address.ip()) {
+        if !address.ip().is_loopback() {
             log::warn!(
                 "live view on {address}: anyone who can reach this address can watch the \
                  vehicle (use 127.0.0.1 to keep it on this machine)"
@@ -322,11 +325,6 @@ impl LiveServer {
             self.channels,
             self.counters.clone(),
         ))
-    }
-
-    /// Connected clients now.
-    pub fn clients(&self) -> usize {
-        self.server.as_ref().map_or(0, |s| s.client_count())
     }
 
     /// Messages dropped so far: at the handoff, and from slow clients' outboxes.

@@ -7,24 +7,24 @@ use std::sync::mpsc::{Receiver, Sender, SyncSender, TrySendError};
 use std::sync::Arc;
 
 use super::{Batch, LiveChannel, LiveCounters, LiveSpec};
-use crate::ros::schema::{self, MsgType};
+use crate::ros::schema;
 use crate::ros::topics::{Topic, Topics};
 use crate::runtime::sink::{Frame, Sink};
 
-/// The topics the view serves and their types: each vehicle's, then the node's.
-const VEHICLE: [(Topic, &MsgType); 5] = [
-    (Topic::Pose, &schema::POSE_STAMPED),
-    (Topic::Twist, &schema::TWIST_STAMPED),
-    (Topic::Odom, &schema::ODOMETRY),
-    (Topic::Imu, &schema::IMU),
-    (Topic::Cmd, &schema::COMMAND),
+/// The topics the view serves: each vehicle's, then the node's.
+const VEHICLE: [Topic; 5] = [
+    Topic::Pose,
+    Topic::Twist,
+    Topic::Odom,
+    Topic::Imu,
+    Topic::Cmd,
 ];
-const GLOBAL: [(Topic, &MsgType); 5] = [
-    (Topic::Tf, &schema::TF_MESSAGE),
-    (Topic::Markers, &schema::MARKER_ARRAY),
-    (Topic::Diagnostics, &schema::DIAGNOSTIC_ARRAY),
-    (Topic::Clock, &schema::CLOCK),
-    (Topic::RobotDescription, &schema::STRING),
+const GLOBAL: [Topic; 5] = [
+    Topic::Tf,
+    Topic::Markers,
+    Topic::Diagnostics,
+    Topic::Clock,
+    Topic::RobotDescription,
 ];
 
 /// Which channel each (topic, vehicle) of a node goes to.
@@ -36,10 +36,10 @@ pub struct ChannelMap {
 
 impl ChannelMap {
     pub fn of(&self, topic: Topic, vehicle: usize) -> Option<usize> {
-        if let Some(i) = VEHICLE.iter().position(|(t, _)| *t == topic) {
+        if let Some(i) = VEHICLE.iter().position(|t| *t == topic) {
             return self.vehicles.get(vehicle).map(|c| c[i]);
         }
-        let i = GLOBAL.iter().position(|(t, _)| *t == topic)?;
+        let i = GLOBAL.iter().position(|t| *t == topic)?;
         Some(self.global[i])
     }
 }
@@ -48,22 +48,20 @@ impl ChannelMap {
 /// scene (`<ns>/scene` beside `<ns>/markers`) and the URDF (`robot_description`, CDR), latched.
 pub fn node_spec(fleet: &[Topics], robot_description: Vec<u8>) -> (LiveSpec, ChannelMap) {
     let mut spec = LiveSpec::default();
-    let mut add = |name: &str, ty: &MsgType| {
-        spec.channels.push(LiveChannel::of(name, ty));
+    let mut add = |topics: &Topics, topic: Topic| {
+        spec.channels
+            .push(LiveChannel::of(topics.name(topic), schema::of(topic)));
         spec.channels.len() - 1
     };
     let vehicles = fleet
         .iter()
-        .map(|t| VEHICLE.map(|(topic, ty)| add(t.name(topic), ty)))
+        .map(|t| VEHICLE.map(|topic| add(t, topic)))
         .collect();
     let node = fleet.first().cloned().unwrap_or_default();
-    let global = GLOBAL.map(|(topic, ty)| add(node.name(topic), ty));
+    let global = GLOBAL.map(|topic| add(&node, topic));
     let map = ChannelMap { vehicles, global };
     spec.markers = map.of(Topic::Markers, 0);
-    spec.scene_topic = Some(match node.markers.strip_suffix("markers") {
-        Some(prefix) => format!("{prefix}scene"),
-        None => "/scene".into(),
-    });
+    spec.scene_topic = Some(super::scene_topic(&node.markers));
     spec.latched = map
         .of(Topic::RobotDescription, 0)
         .map(|c| (c, 0, robot_description));
@@ -113,7 +111,7 @@ impl LiveSink {
     pub fn add_vehicle(&mut self, topics: &Topics) {
         let list: Vec<LiveChannel> = VEHICLE
             .iter()
-            .map(|(topic, ty)| LiveChannel::of(topics.name(*topic), ty))
+            .map(|t| LiveChannel::of(topics.name(*t), schema::of(*t)))
             .collect();
         let first = self.channels;
         self.channels += list.len();

@@ -298,10 +298,7 @@ fn live_spec(channels: &BTreeMap<u16, Channel>) -> (crate::live::LiveSpec, BTree
         routes.insert(*id, spec.channels.len());
         if ty.name == crate::ros::schema::MARKER_ARRAY.name && spec.markers.is_none() {
             spec.markers = Some(spec.channels.len());
-            spec.scene_topic = Some(match c.topic.strip_suffix("markers") {
-                Some(prefix) => format!("{prefix}scene"),
-                None => format!("{}_scene", c.topic),
-            });
+            spec.scene_topic = Some(crate::live::scene_topic(&c.topic));
         }
         spec.channels.push(LiveChannel::of(&c.topic, ty));
     }

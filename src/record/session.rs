@@ -71,11 +71,11 @@ impl Channels {
 /// One vehicle's channels, in the order [`VehicleChannels`] holds them.
 fn vehicle_topics(t: &Topics, qos: &QosParams) -> [NewTopic; 5] {
     [
-        (t.pose.clone(), &schema::POSE_STAMPED, qos.pose),
-        (t.twist.clone(), &schema::TWIST_STAMPED, qos.twist),
-        (t.odom.clone(), &schema::ODOMETRY, qos.odom),
-        (t.imu.clone(), &schema::IMU, qos.imu),
-        (t.cmd.clone(), &schema::COMMAND, qos.cmd),
+        (t.pose.clone(), schema::of(Topic::Pose), qos.pose),
+        (t.twist.clone(), schema::of(Topic::Twist), qos.twist),
+        (t.odom.clone(), schema::of(Topic::Odom), qos.odom),
+        (t.imu.clone(), schema::of(Topic::Imu), qos.imu),
+        (t.cmd.clone(), schema::of(Topic::Cmd), qos.cmd),
     ]
 }
 

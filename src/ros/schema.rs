@@ -287,6 +287,24 @@ pub const RECORDED: [&MsgType; 11] = [
     &STRING,
 ];
 
+/// The message type of each of the node's topics.
+pub fn of(topic: crate::ros::topics::Topic) -> &'static MsgType {
+    use crate::ros::topics::Topic;
+    match topic {
+        Topic::Pose => &POSE_STAMPED,
+        Topic::Twist => &TWIST_STAMPED,
+        Topic::Odom => &ODOMETRY,
+        Topic::Imu => &IMU,
+        Topic::Cmd => &COMMAND,
+        Topic::Tf => &TF_MESSAGE,
+        Topic::Clock => &CLOCK,
+        Topic::Diagnostics => &DIAGNOSTIC_ARRAY,
+        Topic::ParameterEvents => &PARAMETER_EVENT,
+        Topic::Markers => &MARKER_ARRAY,
+        Topic::RobotDescription => &STRING,
+    }
+}
+
 /// The recorded type named `name` (`pkg/msg/Type`).
 pub fn by_name(name: &str) -> Option<&'static MsgType> {
     RECORDED.into_iter().find(|t| t.name == name)
