@@ -16,6 +16,10 @@ Modules:
   implementations, imported only when used: ``backend_cyclonedds`` (Cyclone DDS Python, no ROS:
   ``pip install 'quadsim-commander[cyclonedds]'``) and ``backend_rclpy`` (rclpy on ROS 2 Jazzy:
   ``[rclpy]``, plus ``quadsim_msgs`` built from the repo's ``msg/``; any RMW).
+  ``backend_cyclonedds`` also offers its parts to raw Cyclone DDS peers: the QoS the node
+  matches, service clients in the rmw_cyclonedds form, node discovery.
+* :mod:`~quadsim_commander.dds_types` — the Cyclone DDS (IDL) mirrors of the messages and
+  services the node speaks (``[cyclonedds]``).
 * :mod:`~quadsim_commander.control` — a pure cascaded position → attitude → body-rate
   controller for MODE_RATES and reference trajectories (no I/O).
 * :mod:`~quadsim_commander.mission` — :func:`fly`: the closed loop, lockstep or real time.

@@ -12,9 +12,15 @@ One :class:`~cyclonedds.domain.DomainParticipant` with
 * node discovery from ``ros_discovery_info`` (the ROS graph) and the DDS participants that are
   alive (a node whose participant left is gone even if its last announcement never arrived).
 
-The message types are the IDL mirrors of :mod:`quadsim_commander._dds_types`. Opening one opens
+The message types are the IDL mirrors of :mod:`quadsim_commander.dds_types`. Opening one opens
 a DDS participant on its domain: run it only where that traffic may go (the test suite runs
 inside ``tests/isolated``).
+
+The pieces are public for raw Cyclone DDS peers of a node (the test suite's is one):
+:func:`reliable_qos` and :func:`best_effort_qos` (the QoS the node's endpoints match),
+:func:`command_message`, :class:`ServiceClient` (any service of the node in the rmw_cyclonedds
+form, e.g. ``get_parameters`` with the rcl_interfaces types) and :class:`Discovery` (the ROS
+nodes in the graph).
 """
 
 from __future__ import annotations
@@ -35,7 +41,8 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
-from ._dds_types import (
+from .backend import Backend, StateTopic, node_of, service_base
+from .dds_types import (
     MODE_MIXER,
     MODE_MOTORS,
     MODE_RATES,
@@ -50,24 +57,33 @@ from ._dds_types import (
     Trigger_Request_,
     Trigger_Response_,
 )
-from .backend import Backend, StateTopic, node_of, service_base
 from .state import CONVERT, Imu, Mode, Odometry, Pose, Twist, diagnostics_from_msg
 
 assert (MODE_RATES, MODE_MIXER, MODE_MOTORS) == (Mode.RATES, Mode.MIXER, Mode.MOTORS)
 
 
-def _reliable_qos(depth: int, transient_local: bool = False) -> Qos:
-    """Reliable, volatile (or transient-local), keep-last ``depth``. Keep-last 1 matches the
-    node's reliable state writers and holds only the newest sample."""
+def reliable_qos(depth: int = 10, transient_local: bool = False) -> Qos:
+    """Reliable (1 s max blocking), volatile (or transient-local), keep-last ``depth``. Matches
+    the node's reliable writers and readers at any depth: keep-last 1 holds only the newest
+    sample."""
     durability = Policy.Durability.TransientLocal if transient_local else Policy.Durability.Volatile
     return Qos(
         Policy.Reliability.Reliable(duration(seconds=1)), durability, Policy.History.KeepLast(depth)
     )
 
 
-def _best_effort_qos() -> Qos:
+def best_effort_qos(depth: int = 1) -> Qos:
+    """Best-effort, volatile, keep-last ``depth``."""
     return Qos(
-        Policy.Reliability.BestEffort, Policy.Durability.Volatile, Policy.History.KeepLast(1)
+        Policy.Reliability.BestEffort, Policy.Durability.Volatile, Policy.History.KeepLast(depth)
+    )
+
+
+def command_message(mode: int, u: Sequence[float], stamp_ns: int, frame_id: str = "") -> Command_:
+    """One ``quadsim_msgs/Command`` as given (no checks), stamped ``stamp_ns``."""
+    values: Any = [float(x) for x in u]  # an IDL array[float64, 4]
+    return Command_(
+        header=Header_(stamp=Time_.from_nanos(stamp_ns), frame_id=frame_id), mode=mode, u=values
     )
 
 
@@ -98,8 +114,13 @@ class _Latest:
             return self._value
 
 
-class _ServiceClient:
-    """A request writer and a reply reader of one service of the node (rmw_cyclonedds form)."""
+class ServiceClient:
+    """A request writer and a reply reader of the service ``name`` (``/quad/quadsim/reset``) in
+    the rmw_cyclonedds form: requests on ``rq<name>Request``, replies on ``rr<name>Reply``;
+    ``req_type`` and ``rep_type`` start with ``client_guid`` and ``seq`` (the types of
+    :mod:`~quadsim_commander.dds_types`). Replies are matched by ``guid`` and a sequence
+    number of this client: two clients of one service need different guids (None: a random
+    one); clients of different services may share one."""
 
     # Seconds a server must have been matched before the first request: we see the match when
     # *we* have discovered the server, but its reply writer drops (volatile) any reply sent
@@ -107,22 +128,28 @@ class _ServiceClient:
     SETTLE = 0.1
 
     def __init__(
-        self, dp: DomainParticipant, name: str, req_type: type, rep_type: type, guid: int
+        self,
+        dp: DomainParticipant,
+        name: str,
+        req_type: type,
+        rep_type: type,
+        guid: int | None = None,
     ) -> None:
         self.name = name
         self.rep_type = rep_type
         self._writer: DataWriter[Any] = DataWriter(
-            dp, Topic(dp, f"rq{name}Request", req_type), qos=_reliable_qos(10)
+            dp, Topic(dp, f"rq{name}Request", req_type), qos=reliable_qos(10)
         )
         self._reader: DataReader[Any] = DataReader(
-            dp, Topic(dp, f"rr{name}Reply", rep_type), qos=_reliable_qos(10)
+            dp, Topic(dp, f"rr{name}Reply", rep_type), qos=reliable_qos(10)
         )
-        self._guid = guid
+        self._guid = random.getrandbits(63) | 1 if guid is None else guid
         self._seq = itertools.count(1)
         self._matched_at: float | None = None
         self._lock = threading.Lock()
 
     def matched(self) -> bool:
+        """Whether a server matched both our request writer and our reply reader."""
         return bool(
             self._writer.get_matched_subscriptions() and self._reader.get_matched_publications()
         )
@@ -150,19 +177,20 @@ class _ServiceClient:
         raise TimeoutError(f"no reply from {self.name} in {timeout} s")
 
 
-class _Discovery:
-    """The (namespace, name) of every ROS node that ``ros_discovery_info`` announces, as last
-    announced per participant, leaving out participants that have left."""
+class Discovery:
+    """The ROS nodes in the graph of participant ``dp``: :meth:`nodes`."""
 
     def __init__(self, dp: DomainParticipant) -> None:
         topic = Topic(dp, "ros_discovery_info", ParticipantEntitiesInfo_)
-        self._info = DataReader(dp, topic, qos=_reliable_qos(100, transient_local=True))
+        self._info = DataReader(dp, topic, qos=reliable_qos(100, transient_local=True))
         self._participants = BuiltinDataReader(dp, BuiltinTopicDcpsParticipant)
         self._nodes: dict[bytes, set[tuple[str, str]]] = {}
         self._alive: dict[bytes, bool] = {}
         self._lock = threading.Lock()
 
     def nodes(self) -> set[tuple[str, str]]:
+        """The (namespace, name) of every ROS node that ``ros_discovery_info`` announces now,
+        as last announced per participant, leaving out participants that have left."""
         with self._lock:
             for p in _valid(self._participants.take(N=256), DcpsParticipant):
                 alive = p.sample_info.instance_state == InstanceState.Alive
@@ -182,10 +210,10 @@ class _Entities:
         self, namespace: str, domain: int, target: str, dp: DomainParticipant | None
     ) -> None:
         dp = self.dp = dp if dp is not None else DomainParticipant(domain)
-        self.cmd = DataWriter(dp, Topic(dp, f"rt{namespace}/cmd", Command_), qos=_best_effort_qos())
+        self.cmd = DataWriter(dp, Topic(dp, f"rt{namespace}/cmd", Command_), qos=best_effort_qos())
         self.state = {
             which: _Latest(
-                DataReader(dp, Topic(dp, f"rt{namespace}/{which}", t), qos=_reliable_qos(1)),
+                DataReader(dp, Topic(dp, f"rt{namespace}/{which}", t), qos=reliable_qos(1)),
                 t,
                 CONVERT[which],
             )
@@ -193,16 +221,16 @@ class _Entities:
         }
         # /diagnostics is reliable keep-last 10 at the node; 1 Hz: keep the newest.
         self.diag = _Latest(
-            DataReader(dp, Topic(dp, "rt/diagnostics", DiagnosticArray_), qos=_reliable_qos(1)),
+            DataReader(dp, Topic(dp, "rt/diagnostics", DiagnosticArray_), qos=reliable_qos(1)),
             DiagnosticArray_,
             diagnostics_from_msg,
         )
         guid = random.getrandbits(63) | 1
         base = service_base(namespace, target)
         # Created from the start, so that the servers are discovered by the first call.
-        self.reset = _ServiceClient(dp, f"{base}/reset", Trigger_Request_, Trigger_Response_, guid)
-        self.step = _ServiceClient(dp, f"{base}/step", Step_Request_, Step_Response_, guid)
-        self.discovery = _Discovery(dp)
+        self.reset = ServiceClient(dp, f"{base}/reset", Trigger_Request_, Trigger_Response_, guid)
+        self.step = ServiceClient(dp, f"{base}/step", Step_Request_, Step_Response_, guid)
+        self.discovery = Discovery(dp)
 
 
 class CycloneBackend(Backend):
@@ -230,13 +258,7 @@ class CycloneBackend(Backend):
         return self._e
 
     def send(self, mode: int, u: Sequence[float], stamp_ns: int, frame_id: str = "") -> None:
-        values: Any = [float(x) for x in u]  # an IDL array[float64, 4]
-        cmd = Command_(
-            header=Header_(stamp=Time_.from_nanos(stamp_ns), frame_id=frame_id),
-            mode=mode,
-            u=values,
-        )
-        self._live().cmd.write(cmd)
+        self._live().cmd.write(command_message(mode, u, stamp_ns, frame_id))
 
     def latest(self, which: StateTopic) -> Pose | Twist | Odometry | Imu | None:
         value: Pose | Twist | Odometry | Imu | None = self._live().state[which].get()

@@ -19,7 +19,7 @@ Frames (DESIGN §3, REP-103/105/145): world ENU z-up, body FLU.
 
 The ``*_from_msg`` functions read messages by attribute name only (``msg.header.stamp.sec``,
 ``msg.pose.position.x``, ...), which the Cyclone DDS mirrors
-(:mod:`quadsim_commander._dds_types`) and the rclpy message classes share, so both backends use
+(:mod:`quadsim_commander.dds_types`) and the rclpy message classes share, so both backends use
 them.
 """
 

@@ -32,7 +32,7 @@ import threading
 import time
 
 from quadsim_dds.peer import Peer
-from quadsim_dds.types import (
+from quadsim_commander.dds_types import (
     MODE_RATES,
     DiagnosticArray_,
     Imu_,

@@ -20,7 +20,8 @@ from node_util import (
     stamp_ns,
     yaw,
 )
-from quadsim_dds.types import PoseStamped_, TFMessage_
+from quadsim_commander.dds_types import PoseStamped_
+from quadsim_dds.types import TFMessage_
 
 N = 10
 NAMES = [f"quad{i}" for i in range(N)]

@@ -10,7 +10,7 @@ from collections import Counter
 import numpy as np
 
 from node_util import NOISE_OFF, diag_values, read_recording, stamp_ns, yaw_rate_fit
-from quadsim_dds.types import MODE_MIXER, MODE_MOTORS, MODE_RATES, DiagnosticArray_
+from quadsim_commander.dds_types import MODE_MIXER, MODE_MOTORS, MODE_RATES, DiagnosticArray_
 
 HOVER = [9.81, 0.0, 0.0, 0.0]
 CMD_PERIOD = 0.01  # ~100 Hz

@@ -7,7 +7,7 @@ from __future__ import annotations
 import time
 
 from node_util import NOISE_OFF, diag_values, read_recording
-from quadsim_dds.types import DiagnosticArray_
+from quadsim_commander.dds_types import DiagnosticArray_
 
 HOVER = [9.81, 0.0, 0.0, 0.0]
 

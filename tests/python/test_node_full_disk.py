@@ -16,7 +16,7 @@ import pytest
 from conftest import require_isolated_dds
 from node_util import diag_values, read_recording, stamp_ns
 from quadsim_dds.launch import NodeProcess
-from quadsim_dds.types import DiagnosticArray_, PoseStamped_
+from quadsim_commander.dds_types import DiagnosticArray_, PoseStamped_
 
 DISK_BYTES = 768 * 1024
 FULL = "No space left on device"

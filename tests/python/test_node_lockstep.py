@@ -8,7 +8,8 @@ import math
 import time
 
 from node_util import NOISE_OFF, NS_PER_MS, read_recording, stamp_ns, yaw
-from quadsim_dds.types import Clock_, PoseStamped_, TwistStamped_
+from quadsim_commander.dds_types import PoseStamped_, TwistStamped_
+from quadsim_dds.types import Clock_
 
 LOCKSTEP = {**NOISE_OFF, "clock": "lockstep"}
 

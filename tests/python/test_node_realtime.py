@@ -16,7 +16,7 @@ from node_util import (
     skipped_publications,
     stamp_ns,
 )
-from quadsim_dds.types import Imu_, Odometry_, PoseStamped_, TwistStamped_
+from quadsim_commander.dds_types import Imu_, Odometry_, PoseStamped_, TwistStamped_
 
 STATE = {"pose": PoseStamped_, "twist": TwistStamped_, "odom": Odometry_, "imu": Imu_}
 RUN_S = 5.0

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from conftest import read_mcap
 from node_util import NOISE_OFF, NS_PER_MS, diag_values, read_recording, stamp_ns
-from quadsim_dds.types import MODE_MIXER, DiagnosticArray_, PoseStamped_
+from quadsim_commander.dds_types import MODE_MIXER, DiagnosticArray_, PoseStamped_
 
 ABSURD = {"airframe.inertia": [1e-300, 1e-300, 1e-300]}
 ROLL_TORQUE = [9.81, 1.0, 0.0, 0.0]  # mixer: hover thrust, 1 N m of roll torque

@@ -15,8 +15,8 @@ from cyclonedds.domain import DomainParticipant
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 
-from quadsim_dds import types as t
-from quadsim_dds.peer import reliable_qos
+from quadsim_commander import dds_types as t
+from quadsim_commander.backend_cyclonedds import reliable_qos
 
 
 class Arrivals(Listener):

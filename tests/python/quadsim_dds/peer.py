@@ -1,4 +1,5 @@
-"""A small Cyclone DDS peer of a quadsim node: subscribe, command, call its services.
+"""The test suite's Cyclone DDS peer of a quadsim node: readers that keep every sample, command
+writers of either reliability on any topic, and any service call.
 
 >>> with Peer(domain_id=7) as peer:                       # doctest: +SKIP
 ...     poses = peer.subscribe("pose", PoseStamped_)       # reliable reader on rt/quad/pose
@@ -6,12 +7,13 @@
 ...     peer.send_rates([9.81, 0, 0, 0])                   # hover, through the rate controller
 ...     peer.call_reset(timeout=2)
 
-One background thread takes every reader's samples every ``poll_interval`` seconds and stores
-them, with their arrival time, in a :class:`Collector`. Names follow ROS 2: a relative name
-(``"pose"``) is under the node's namespace, an absolute one (``"/tf"``) is global; the DDS topic
-is ``rt`` + the absolute name. Services use the rmw_cyclonedds wire form: requests on
-``rq/<ns>/<node>/<srv>Request``, replies on ``rr/<ns>/<node>/<srv>Reply``, each prefixed by
-``{client_guid, seq}``; a reply is ours when it echoes both.
+What the commander package does, the peer takes from it: the QoS, the command message, the
+rmw_cyclonedds service clients and node discovery of :mod:`quadsim_commander.backend_cyclonedds`,
+the types of :mod:`quadsim_commander.dds_types`. What is here is what tests need and a commander
+does not offer. One background thread takes every reader's samples every ``poll_interval`` seconds
+and stores them, with their arrival time, in a :class:`Collector` (a commander keeps the newest
+only). Names follow ROS 2: a relative name (``"pose"``) is under the node's namespace, an absolute
+one (``"/tf"``) is global; the DDS topic is ``rt`` + the absolute name.
 
 Opening a peer opens a DDS participant on ``domain_id``: run it only where that traffic may go
 (the test suite runs everything inside ``tests/isolated``).
@@ -19,55 +21,37 @@ Opening a peer opens a DDS participant on ``domain_id``: run it only where that 
 
 import collections
 import gc
-import itertools
 import random
 import threading
 import time
 from collections.abc import Callable, Sequence
-from typing import Any, ClassVar, Generic, Self, TypeVar
+from typing import Any, Generic, Self, TypeVar
 
-from cyclonedds.builtin import BuiltinDataReader, BuiltinTopicDcpsParticipant, DcpsParticipant
-from cyclonedds.core import InstanceState, Policy, Qos
+from cyclonedds.core import Qos
 from cyclonedds.domain import DomainParticipant
 from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
-from cyclonedds.util import duration
-
-from .types import (
-    MODE_MIXER,
+from quadsim_commander.backend import normalize_namespace, service_base
+from quadsim_commander.backend_cyclonedds import (
+    Discovery,
+    ServiceClient,
+    best_effort_qos,
+    command_message,
+    reliable_qos,
+)
+from quadsim_commander.dds_types import (
     MODE_MOTORS,
     MODE_RATES,
+    STATE_TYPES,
     Command_,
-    Header_,
-    Imu_,
-    Odometry_,
-    ParticipantEntitiesInfo_,
-    PoseStamped_,
     Step_Request_,
     Step_Response_,
-    Time_,
     Trigger_Request_,
     Trigger_Response_,
-    TwistStamped_,
 )
 
 T = TypeVar("T")
-
-
-def reliable_qos(depth: int = 10, transient_local: bool = False) -> Qos:
-    """Reliable, volatile (or transient-local), keep-last ``depth``."""
-    durability = Policy.Durability.TransientLocal if transient_local else Policy.Durability.Volatile
-    return Qos(
-        Policy.Reliability.Reliable(duration(seconds=1)), durability, Policy.History.KeepLast(depth)
-    )
-
-
-def best_effort_qos(depth: int = 1) -> Qos:
-    """Best-effort, volatile, keep-last ``depth``."""
-    return Qos(
-        Policy.Reliability.BestEffort, Policy.Durability.Volatile, Policy.History.KeepLast(depth)
-    )
 
 
 class Collector(Generic[T]):
@@ -117,10 +101,6 @@ class Collector(Generic[T]):
             self._samples.clear()
 
 
-class ServiceError(RuntimeError):
-    """A service call got no matching reply in time (or found no server)."""
-
-
 class Peer:
     """A DDS peer of the node ``namespace``/``node`` on ``domain_id``."""
 
@@ -132,7 +112,7 @@ class Peer:
         poll_interval: float = 0.002,
     ):
         self.domain_id = domain_id
-        self.namespace = "/" + namespace.strip("/") if namespace.strip("/") else ""
+        self.namespace = normalize_namespace(namespace)
         self.node = node
         self.poll_interval = poll_interval
         self.dp = DomainParticipant(domain_id)
@@ -140,27 +120,15 @@ class Peer:
         self._collectors: list[Collector] = []
         self._state: dict[str, Collector] = {}
         self._cmd_writers: dict[tuple[bool, str], DataWriter] = {}
-        self._services: dict[str, tuple[DataWriter, DataReader]] = {}
-        self._matched_at: dict[str, float] = {}
+        # One guid for every service client of the peer (replies are matched per service).
         self._guid = random.getrandbits(63) | 1
-        self._seq = itertools.count(1)
+        self._services: dict[str, ServiceClient] = {}
         self._lock = threading.Lock()
         self._stop = threading.Event()
         # When each poll of the readers began (time.monotonic(), the last ~10 minutes): a
         # gap between two is the poll thread's own delay, which every arrival time carries.
         self.poll_starts: collections.deque[float] = collections.deque(maxlen=600_000)
-        self._discovery = self.subscribe(
-            "/ros_discovery_info",
-            ParticipantEntitiesInfo_,
-            qos=reliable_qos(depth=100, transient_local=True),
-            raw=True,
-        )
-        # Participants come and go here (a leaving one is disposed): a node whose participant
-        # left is gone even if its last ros_discovery_info sample never arrived.
-        self._participants = Collector(
-            BuiltinDataReader(self.dp, BuiltinTopicDcpsParticipant), DcpsParticipant
-        )
-        self._collectors.append(self._participants)
+        self._discovery = Discovery(self.dp)
         self._thread = threading.Thread(target=self._run, name="quadsim-peer", daemon=True)
         self._thread.start()
         # The node's services, discovered from the start so that the first call is quick.
@@ -187,24 +155,16 @@ class Peer:
         reliable: bool = True,
         depth: int = 5000,
         qos: Qos | None = None,
-        raw: bool = False,
     ) -> Collector:
-        """A new reader on topic ``name`` (ROS name, or the DDS name itself with ``raw``),
-        reliable or best-effort with keep-last ``depth`` unless ``qos`` is given; its samples
-        are collected from now on."""
-        dds_name = name.lstrip("/") if raw else "rt" + self.resolve(name)
+        """A new reader on topic ``name`` (ROS name), reliable or best-effort with keep-last
+        ``depth`` unless ``qos`` is given; its samples are collected from now on."""
         if qos is None:
             qos = reliable_qos(depth) if reliable else best_effort_qos(depth)
-        reader = DataReader(self.dp, self._topic(dds_name, sample_type), qos=qos)
+        reader = DataReader(self.dp, self._topic("rt" + self.resolve(name), sample_type), qos=qos)
         c = Collector(reader, sample_type)
         with self._lock:
             self._collectors.append(c)
         return c
-
-    def reader(self, name: str, sample_type: type, qos: Qos) -> DataReader:
-        """A bare reader on topic ``name`` (ROS name) with ``qos``, not collected: the caller
-        takes its samples."""
-        return DataReader(self.dp, self._topic("rt" + self.resolve(name), sample_type), qos=qos)
 
     def _run(self) -> None:
         while not self._stop.is_set():
@@ -217,31 +177,12 @@ class Peer:
 
     # ---- state --------------------------------------------------------------------------------
 
-    _STATE: ClassVar[dict[str, type]] = {
-        "pose": PoseStamped_,
-        "twist": TwistStamped_,
-        "odom": Odometry_,
-        "imu": Imu_,
-    }
-
     def state(self, which: str) -> Collector:
         """The peer's own reliable reader of ``pose``, ``twist``, ``odom`` or ``imu`` (created on
         first use)."""
         if which not in self._state:
-            self._state[which] = self.subscribe(which, self._STATE[which])
+            self._state[which] = self.subscribe(which, STATE_TYPES[which])
         return self._state[which]
-
-    def latest_pose(self) -> PoseStamped_ | None:
-        return self.state("pose").latest()
-
-    def latest_twist(self) -> TwistStamped_ | None:
-        return self.state("twist").latest()
-
-    def latest_odom(self) -> Odometry_ | None:
-        return self.state("odom").latest()
-
-    def latest_imu(self) -> Imu_ | None:
-        return self.state("imu").latest()
 
     # ---- commands -----------------------------------------------------------------------------
 
@@ -271,14 +212,10 @@ class Peer:
         stamp_ns: int | None = None,
         topic: str = "cmd",
     ) -> Command_:
-        """Sends one command on ``topic`` (stamped ``stamp_ns``, default the wall clock;
-        ``frame_id`` as given); returns it."""
+        """Sends one command on ``topic`` as given (no checks: tests of the node's rejection
+        send bad ones), stamped ``stamp_ns`` (default the wall clock); returns it."""
         stamp = time.time_ns() if stamp_ns is None else stamp_ns
-        cmd = Command_(
-            header=Header_(stamp=Time_.from_nanos(stamp), frame_id=frame_id),
-            mode=mode,
-            u=[float(x) for x in u],
-        )
+        cmd = command_message(mode, u, stamp, frame_id)
         self.command_writer(reliable, topic).write(cmd)
         return cmd
 
@@ -288,10 +225,6 @@ class Peer:
         """[collective m/s², roll, pitch, yaw rate rad/s (body)]."""
         return self.send(MODE_RATES, u, reliable, frame_id, topic=topic)
 
-    def send_mixer(self, u: Sequence[float], reliable: bool = True, frame_id: str = "") -> Command_:
-        """The seed's mixer inputs [u_c, u_p, u_q, u_r]."""
-        return self.send(MODE_MIXER, u, reliable, frame_id)
-
     def send_motors(
         self, u: Sequence[float], reliable: bool = True, frame_id: str = ""
     ) -> Command_:
@@ -300,54 +233,23 @@ class Peer:
 
     # ---- services -----------------------------------------------------------------------------
 
-    # Seconds a server must have been matched before the first request: we see the match
-    # when *we* have discovered the server, but its reply writer drops (volatile) any reply
-    # sent before it has discovered our reply reader, which happens at about the same time.
-    SERVICE_SETTLE = 0.1
-
     def service_name(self, srv: str) -> str:
         """The node's service ``srv`` (``reset`` -> ``/quad/quadsim/reset``), or ``srv`` itself
         when absolute (a fleet vehicle's ``/quad3/reset``)."""
-        return srv if srv.startswith("/") else f"{self.namespace}/{self.node}/{srv}"
+        return srv if srv.startswith("/") else f"{service_base(self.namespace, self.node)}/{srv}"
 
-    def _service(self, srv: str, req_type: type, rep_type: type) -> tuple[DataWriter, DataReader]:
+    def _service(self, srv: str, req_type: type, rep_type: type) -> ServiceClient:
         if srv not in self._services:
-            base = self.service_name(srv)
-            w = DataWriter(self.dp, self._topic(f"rq{base}Request", req_type), qos=reliable_qos(10))
-            r = DataReader(self.dp, self._topic(f"rr{base}Reply", rep_type), qos=reliable_qos(10))
-            self._services[srv] = (w, r)
+            name = self.service_name(srv)
+            self._services[srv] = ServiceClient(self.dp, name, req_type, rep_type, self._guid)
         return self._services[srv]
 
-    def service_matched(self, srv: str) -> bool:
-        """Whether the node's ``srv`` server (``reset`` or ``step``) matched our request writer
-        and reply reader."""
-        w, r = self._services[srv]
-        return bool(w.get_matched_subscriptions() and r.get_matched_publications())
-
     def call(self, srv: str, request: Any, reply_type: type, timeout: float) -> Any:
-        """Calls service ``srv`` of the node; ``request`` is a ``*_Request_`` whose id fields are
-        filled in here. Returns the reply that echoes them; raises :class:`ServiceError`."""
-        deadline = time.monotonic() + timeout
-        w, r = self._service(srv, type(request), reply_type)
-        if srv not in self._matched_at:
-            if not self.wait_for(
-                lambda: w.get_matched_subscriptions() and r.get_matched_publications(), timeout
-            ):
-                raise ServiceError(f"no server for {self.service_name(srv)} in {timeout} s")
-            self._matched_at[srv] = time.monotonic()
-        time.sleep(max(0.0, self._matched_at[srv] + self.SERVICE_SETTLE - time.monotonic()))
-        request.client_guid = self._guid
-        request.seq = next(self._seq)
-        w.write(request)
-        while time.monotonic() < deadline:
-            for rep in r.take(N=16):
-                if isinstance(rep, reply_type) and (rep.client_guid, rep.seq) == (
-                    request.client_guid,
-                    request.seq,
-                ):
-                    return rep
-            time.sleep(0.0005)
-        raise ServiceError(f"no reply from {self.service_name(srv)} in {timeout} s")
+        """Calls service ``srv`` of the node (:meth:`service_name`); ``request`` is a
+        ``*_Request_`` whose id fields are filled in by the
+        :class:`~quadsim_commander.backend_cyclonedds.ServiceClient`. Returns the reply that
+        echoes them; raises :class:`TimeoutError` without a server or a reply in time."""
+        return self._service(srv, type(request), reply_type).call(request, timeout)
 
     def call_reset(self, timeout: float = 5.0, srv: str = "reset") -> Trigger_Response_:
         """``~/reset`` (std_srvs/Trigger): the vehicle (every vehicle) back to its initial
@@ -364,24 +266,12 @@ class Peer:
     def node_names(
         self, timeout: float = 5.0, expect: tuple[str, str] | None = None
     ) -> set[tuple[str, str]]:
-        """The (namespace, name) pairs that ros_discovery_info announces, as last announced per
-        participant, leaving out participants that have left. Waits until some node
+        """The (namespace, name) pairs that ros_discovery_info announces
+        (:meth:`~quadsim_commander.backend_cyclonedds.Discovery.nodes`). Waits until some node
         (``expect``, if given) is announced or ``timeout`` passed, then returns what is known."""
-
-        def current() -> set[tuple[str, str]]:
-            alive: dict[bytes, bool] = {}
-            for p in self._participants.values():
-                alive[p.key.bytes] = p.sample_info.instance_state == InstanceState.Alive
-            last: dict[bytes, set[tuple[str, str]]] = {}
-            for s in self._discovery.values():
-                last[bytes(s.gid.data)] = {
-                    (n.node_namespace, n.node_name) for n in s.node_entities_info_seq
-                }
-            live = [nodes for gid, nodes in last.items() if alive.get(gid, True)]
-            return set().union(*live)
-
-        self.wait_for(lambda: (expect in current()) if expect else bool(current()), timeout)
-        return current()
+        nodes = self._discovery.nodes
+        self.wait_for(lambda: (expect in nodes()) if expect else bool(nodes()), timeout)
+        return nodes()
 
     # ---- helpers ------------------------------------------------------------------------------
 
@@ -405,7 +295,6 @@ class Peer:
         self._cmd_writers.clear()
         self._services.clear()
         self._discovery = None  # type: ignore[assignment]
-        self._participants = None  # type: ignore[assignment]
         self._topics.clear()
         self.dp = None  # type: ignore[assignment]
         gc.collect()

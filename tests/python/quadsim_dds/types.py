@@ -1,87 +1,20 @@
-"""Cyclone DDS mirrors of the ROS 2 types quadsim speaks on the wire, for the test suite's peer.
-
-The types the commander needs (messages, services, ros_discovery_info) are defined once, in the
-installed package (:mod:`quadsim_commander._dds_types`, ``pip install ./python``), and
-re-exported here; the ones only tests use (/tf, /clock) are defined below. Every class is a plain
-(final) :class:`IdlStruct`, so Cyclone serializes it as XCDR1, the encoding rmw and RustDDS use;
-type names follow the rmw mangling ``pkg::msg::dds_::Type_``, field order is the ``.msg`` order.
-Services use the rmw_cyclonedds wire form (a 16-byte ``{client_guid, seq}`` header: see
-:mod:`quadsim_dds.peer`).
+"""Cyclone DDS mirrors of the node's /tf and /clock types, which only tests read (the commander
+reads neither). Every other type is the commander package's
+(:mod:`quadsim_commander.dds_types`); these are made the same way: plain (final)
+:class:`IdlStruct` (XCDR1, as rmw and RustDDS), rmw-mangled type names, ``.msg`` field order.
+No ``from __future__ import annotations`` here: the field annotations are the IDL types.
 """
 
 from dataclasses import dataclass, field
 
 from cyclonedds.idl import IdlStruct
 from cyclonedds.idl.types import sequence
+from quadsim_commander.dds_types import Header_, Quaternion_, Time_, Vector3_
 
-from quadsim_commander._dds_types import (
-    MODE_MIXER,
-    MODE_MOTORS,
-    MODE_RATES,
-    STATE_TYPES,
-    Command_,
-    DiagnosticArray_,
-    DiagnosticStatus_,
-    Gid_,
-    Header_,
-    Imu_,
-    KeyValue_,
-    NodeEntitiesInfo_,
-    Odometry_,
-    ParticipantEntitiesInfo_,
-    Point_,
-    Pose_,
-    PoseStamped_,
-    PoseWithCovariance_,
-    Quaternion_,
-    Step_Request_,
-    Step_Response_,
-    Time_,
-    Trigger_Request_,
-    Trigger_Response_,
-    Twist_,
-    TwistStamped_,
-    TwistWithCovariance_,
-    Vector3_,
-)
-
-__all__ = [
-    "MODE_MIXER",
-    "MODE_MOTORS",
-    "MODE_RATES",
-    "STATE_TYPES",
-    "Clock_",
-    "Command_",
-    "DiagnosticArray_",
-    "DiagnosticStatus_",
-    "Gid_",
-    "Header_",
-    "Imu_",
-    "KeyValue_",
-    "NodeEntitiesInfo_",
-    "Odometry_",
-    "ParticipantEntitiesInfo_",
-    "Point_",
-    "Pose_",
-    "PoseStamped_",
-    "PoseWithCovariance_",
-    "Quaternion_",
-    "Step_Request_",
-    "Step_Response_",
-    "TFMessage_",
-    "Time_",
-    "Transform_",
-    "TransformStamped_",
-    "Trigger_Request_",
-    "Trigger_Response_",
-    "Twist_",
-    "TwistStamped_",
-    "TwistWithCovariance_",
-    "Vector3_",
-]
+__all__ = ["Clock_", "TFMessage_", "Transform_", "TransformStamped_"]
 
 
-# ---- tf2_msgs / rosgraph_msgs (the node's /tf and /clock; the commander reads neither) ---------
+# ---- tf2_msgs / rosgraph_msgs -----------------------------------------------------------------
 
 
 @dataclass

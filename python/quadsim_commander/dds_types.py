@@ -1,13 +1,15 @@
-"""Cyclone DDS mirrors of the ROS 2 types the commander's Cyclone DDS backend speaks on the wire
-(private: :mod:`quadsim_commander.backend_cyclonedds` uses them; the test suite's peer,
-``tests/python/quadsim_dds``, re-exports them and adds the few it needs besides).
+"""Cyclone DDS mirrors of the ROS 2 types a quadsim node speaks on the wire: the messages and
+services of the commander's Cyclone DDS backend (:mod:`quadsim_commander.backend_cyclonedds`)
+and ``ros_discovery_info``, for anyone who talks to the node with Cyclone DDS directly (readers
+that keep every sample, other QoS; the test suite's peer does). Importing this module needs
+the ``cyclonedds`` extra.
 
 Every class is a plain (final) :class:`IdlStruct`, so Cyclone serializes it as XCDR1, the
 encoding rmw and RustDDS use; an appendable/mutable/XCDR2 type would never match the node, and
 silently so. Type names follow the rmw mangling ``pkg::msg::dds_::Type_`` (``srv`` for services),
 field order is the ``.msg`` order. Services use the rmw_cyclonedds wire form: every request and
-reply starts with the 16-byte header ``{uint64 client_guid, int64 seq}`` (see
-:mod:`quadsim_commander.backend_cyclonedds`).
+reply starts with the 16-byte header ``{uint64 client_guid, int64 seq}``
+(:class:`~quadsim_commander.backend_cyclonedds.ServiceClient` fills it in and matches it).
 
 No ``from __future__ import annotations`` here: the field annotations are the IDL types.
 """
