@@ -132,7 +132,8 @@ class RclpyBackend(Backend):
                 self._executor.spin_once(timeout_sec=0.1)
         except ExternalShutdownException:
             pass
-        except BaseException as e:  # a callback raised: calls fail with it instead of hanging
+        # Not swallowed: a callback raised, and calls fail with it instead of hanging.
+        except BaseException as e:  # noqa: BLE001
             self._spin_error = e
 
     def _store(self, which: str) -> Callable[[Any], None]:

@@ -110,7 +110,7 @@ def quat_from_yaw(yaw: float) -> Quat:
 
 
 def _clamp(x: float, lo: float, hi: float) -> float:
-    return lo if x < lo else hi if x > hi else x
+    return lo if x < lo else min(x, hi)
 
 
 # ---- the controller --------------------------------------------------------------------------

@@ -28,6 +28,7 @@ multicast while the request goes unicast, a command can lose the race and land a
 
 from __future__ import annotations
 
+import functools
 import os
 import time
 from collections.abc import Iterator
@@ -86,7 +87,8 @@ class _Graph:
             (e.participant_key, e.topic_name, e.type_name)
             for e in reader.read(N=100_000)
             if isinstance(e, DcpsEndpoint)
-            and e.sample_info.instance_state == InstanceState.Alive
+            # Cyclone sets sample_info on every sample it returns; the stubs do not declare it.
+            and e.sample_info.instance_state == InstanceState.Alive  # type: ignore[attr-defined]
         ]
 
     def vehicles(self) -> list[VehicleInfo]:
@@ -248,21 +250,25 @@ class Fleet:
                 raise RuntimeError(f"the nodes are at different ticks: {reached}")
             self._tick = next(iter(reached.values()))
             want = self._tick * next(iter(self.commanders.values())).period_ns
-
-            def arrived() -> bool:
-                for c in self.commanders.values():
-                    for which in STATE_TOPICS:
-                        m = c.backend.latest(which)
-                        if m is None or m.stamp_ns < want:
-                            return False
-                return True
-
             next(iter(self.commanders.values())).wait_for(
-                arrived, timeout, interval=0.0002, what=f"every vehicle's state of tick {self._tick}"
+                functools.partial(self._arrived, want),
+                timeout,
+                interval=0.0002,
+                what=f"every vehicle's state of tick {self._tick}",
             )
             for c in self.commanders.values():
                 c.at_tick(self._tick)
         return self._tick if self._tick is not None else 0
+
+    def _arrived(self, stamp_ns: int) -> bool:
+        """Whether every vehicle's newest state, on every state topic, is stamped ``stamp_ns``
+        or later."""
+        for c in self.commanders.values():
+            for which in STATE_TOPICS:
+                m = c.backend.latest(which)
+                if m is None or m.stamp_ns < stamp_ns:
+                    return False
+        return True
 
     def close(self) -> None:
         self._pool.shutdown()
