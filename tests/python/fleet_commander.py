@@ -18,7 +18,9 @@ def main() -> None:
     ap.add_argument("--expect", type=int, required=True)
     ap.add_argument("--ticks", type=int, default=3000)
     ap.add_argument(
-        "--realtime", type=float, default=0.0,
+        "--realtime",
+        type=float,
+        default=0.0,
         help="fly in real time for this many seconds (a command each 10 ms) instead of lockstep",
     )
     a = ap.parse_args()

@@ -44,12 +44,11 @@ class FoxgloveClient:
     statuses: list[dict[str, Any]] = field(default_factory=list)
     _next_sub: int = 1
 
-    def connect(self, timeout: float = 10.0) -> "FoxgloveClient":
+    def connect(self, timeout: float = 10.0) -> FoxgloveClient:
         deadline = time.monotonic() + timeout
         while True:
             try:
-                conn = connect(self.url, subprotocols=SUBPROTOCOLS, open_timeout=2,
-                                  max_size=None)
+                conn = connect(self.url, subprotocols=SUBPROTOCOLS, open_timeout=2, max_size=None)
                 self.ws = conn.__enter__()
                 break
             except OSError:
@@ -72,8 +71,13 @@ class FoxgloveClient:
             elif op == "advertise":
                 for c in msg["channels"]:
                     self.channels[c["topic"]] = Channel(
-                        c["id"], c["topic"], c["encoding"], c["schemaName"],
-                        c.get("schema", ""), c.get("schemaEncoding", ""))
+                        c["id"],
+                        c["topic"],
+                        c["encoding"],
+                        c["schemaName"],
+                        c.get("schema", ""),
+                        c.get("schemaEncoding", ""),
+                    )
             elif op == "status":
                 self.statuses.append(msg)
             return

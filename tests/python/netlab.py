@@ -53,7 +53,7 @@ import time
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Self
 
 NODE_IP = "10.77.0.1"
 PEER_IP = "10.77.0.2"
@@ -337,13 +337,13 @@ class Link:
         for ns in reversed(self._namespaces):
             try:
                 ns.delete()
-            except Exception as e:  # go on deleting the others
+            except Exception as e:  # noqa: BLE001 (go on deleting the others; raised below)
                 errors.append(str(e))
         self._namespaces.clear()
         if errors:
             raise NetlabError("; ".join(errors))
 
-    def __enter__(self) -> "Link":
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -483,7 +483,8 @@ class BridgeLink(Link):
                 _run(
                     *ns.exec_prefix(private_shm=False), sys.executable, str(HERE), "no-offload", DEV
                 )
-            err = open(log_dir / f"wire-{tag}.stderr", "wb") if log_dir else subprocess.DEVNULL
+            # Closed once the forwarder has it (below).
+            err = open(log_dir / f"wire-{tag}.stderr", "wb") if log_dir else subprocess.DEVNULL  # noqa: SIM115
             self.wire = subprocess.Popen(
                 [
                     *self.mid.exec_prefix(private_shm=False),
@@ -548,7 +549,7 @@ class BridgeLink(Link):
             try:
                 self._call(op="quit")
                 self.wire.wait(3)
-            except Exception:
+            except Exception:  # noqa: BLE001 (it did not quit: kill it)
                 self.wire.kill()
                 self.wire.wait(3)
         self.wire = None
@@ -631,7 +632,7 @@ class Lan:
             ns.delete()
         self._namespaces.clear()
 
-    def __enter__(self) -> "Lan":
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -754,8 +755,7 @@ class _Direction:
                 c["dropped"] += 1
             elif self.delay > 0.0 or self.line:
                 self.line.append((now + self.delay, frame))
-                if len(self.line) > c["max_queue"]:
-                    c["max_queue"] = len(self.line)
+                c["max_queue"] = max(c["max_queue"], len(self.line))
             else:
                 self._send(frame)
 
@@ -765,8 +765,7 @@ class _Direction:
         while line and line[0][0] <= now:
             due, frame = line.popleft()
             late = int((now - due) * 1e6)
-            if late > self.c["max_late_us"]:
-                self.c["max_late_us"] = late
+            self.c["max_late_us"] = max(self.c["max_late_us"], late)
             self._send(frame)
         return line[0][0] if line else None
 

@@ -31,7 +31,6 @@ import sys
 import threading
 import time
 
-from quadsim_dds.peer import Peer
 from quadsim_commander.dds_types import (
     MODE_RATES,
     DiagnosticArray_,
@@ -40,6 +39,8 @@ from quadsim_commander.dds_types import (
     PoseStamped_,
     TwistStamped_,
 )
+
+from quadsim_dds.peer import Peer
 
 HOVER = [9.81, 0.0, 0.0, 0.0]
 

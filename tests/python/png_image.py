@@ -23,8 +23,8 @@ def png_pixels(data: bytes) -> tuple[int, int, list[bytes]]:
     width, height = png_size(data)
     pos, idat, ctype = 8, b"", None
     while pos < len(data):
-        length, kind = struct.unpack(">I4s", data[pos:pos + 8])
-        body = data[pos + 8:pos + 8 + length]
+        length, kind = struct.unpack(">I4s", data[pos : pos + 8])
+        body = data[pos + 8 : pos + 8 + length]
         pos += 12 + length
         if kind == b"IHDR":
             depth, ctype = body[8], body[9]
@@ -35,7 +35,10 @@ def png_pixels(data: bytes) -> tuple[int, int, list[bytes]]:
     raw, stride = zlib.decompress(idat), width * bpp
     rows, prev = [], bytearray(stride)
     for y in range(height):
-        f, line = raw[y * (stride + 1)], bytearray(raw[y * (stride + 1) + 1:(y + 1) * (stride + 1)])
+        f, line = (
+            raw[y * (stride + 1)],
+            bytearray(raw[y * (stride + 1) + 1 : (y + 1) * (stride + 1)]),
+        )
         for x in range(stride):
             a = line[x - bpp] if x >= bpp else 0
             b, c = prev[x], prev[x - bpp] if x >= bpp else 0
@@ -46,6 +49,6 @@ def png_pixels(data: bytes) -> tuple[int, int, list[bytes]]:
             else:
                 pred = (0, a, b, (a + b) // 2)[f]
             line[x] = (line[x] + pred) & 255
-        rows.append(b"".join(bytes(line[x:x + 3]) for x in range(0, stride, bpp)))
+        rows.append(b"".join(bytes(line[x : x + 3]) for x in range(0, stride, bpp)))
         prev = line
     return width, height, rows

@@ -24,7 +24,9 @@ class ParameterValue_(IdlStruct, typename="rcl_interfaces::msg::dds_::ParameterV
 
 
 @dataclass
-class GetParameters_Request_(IdlStruct, typename="rcl_interfaces::srv::dds_::GetParameters_Request_"):
+class GetParameters_Request_(
+    IdlStruct, typename="rcl_interfaces::srv::dds_::GetParameters_Request_"
+):
     client_guid: uint64 = 0
     seq: int64 = 0
     names: sequence[str] = field(default_factory=list)

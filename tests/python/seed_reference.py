@@ -14,7 +14,7 @@ Everything else is the seed's: parameters, mixer, dynamics, explicit Euler, reno
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -24,7 +24,7 @@ g = 9.81  # [m/s^2] gravity
 m = 0.8  # [kg] mass
 L = 0.5  # [m] arm length
 k = 100.0  # [] thrust / drag ratio
-I = np.diag([0.001, 0.001, 0.002])  # noqa: E741  # inertia matrix
+I = np.diag([0.001, 0.001, 0.002])  # inertia matrix
 I_inv = np.linalg.inv(I)
 
 DT_NS = 1_000_000  # 1 ms, exactly

@@ -10,7 +10,6 @@ import math
 
 import numpy as np
 import pytest
-
 from quadsim_commander.control import (
     Gains,
     PositionController,

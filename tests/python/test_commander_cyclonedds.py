@@ -91,4 +91,3 @@ def test_service_clients_and_discovery_against_a_node(start_node, dds_domain) ->
 
     node.stop()
     assert _wait(lambda: ("/quad", "quadsim") not in graph.nodes(), 3), graph.nodes()
-    del step, reset, params, nobody, graph, dp

@@ -29,7 +29,7 @@ from commander_testing import (
     require_backend,
     with_backends,
 )
-from conftest import read_mcap, REPO
+from conftest import REPO, read_mcap
 
 TIMEOUT_TICKS = 500  # command.timeout 0.5 s at 1 kHz
 NS = 1_000_000

@@ -129,9 +129,7 @@ def parse_dockerfile(path: Path) -> Dockerfile:
     for ins in instructions:
         if ins.cmd == "FROM":
             words = ins.words()
-            image = re.sub(
-                r"\$\{?(\w+)\}?", lambda m: global_args.get(m[1]) or m[0], words[0]
-            )
+            image = re.sub(r"\$\{?(\w+)\}?", lambda m: global_args.get(m[1]) or m[0], words[0])
             name = words[2] if len(words) == 3 and words[1].upper() == "AS" else None
             assert len(words) in (1, 3), f"{path}:{ins.line}: FROM IMAGE [AS NAME]"
             stages.append(Stage(image, name))

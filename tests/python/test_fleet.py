@@ -11,6 +11,8 @@ import subprocess
 import threading
 import time
 
+from quadsim_commander.dds_types import PoseStamped_
+
 from node_util import (
     NOISE_OFF,
     NS_PER_MS,
@@ -20,7 +22,6 @@ from node_util import (
     stamp_ns,
     yaw,
 )
-from quadsim_commander.dds_types import PoseStamped_
 from quadsim_dds.types import TFMessage_
 
 N = 10
@@ -74,7 +75,9 @@ def test_fleet_of_ten_at_1khz_each_vehicle_its_own_commands_and_failsafe(
         ratio = got / max(1, span - skipped)
         report[n] = f"{got}/{span}"
         assert span >= (RUN_S - 0.5) * 1000, f"{n}: stamps span {span} ticks"
-        assert ratio >= 0.99, f"{n}: received {got} of {span} ticks, {skipped} skipped ({ratio:.2%})"
+        assert ratio >= 0.99, (
+            f"{n}: received {got} of {span} ticks, {skipped} skipped ({ratio:.2%})"
+        )
     print(f"delivery per vehicle ({skipped} publications skipped by the node):", report)
 
     last = {n: c.latest().pose for n, c in poses.items()}
@@ -152,7 +155,9 @@ def test_fleet_vehicle_reset_resets_only_that_vehicle(start_node, make_peer):
             peer.send_rates([15.0, 0.0, 0.0, 0.0], topic=f"/{n}/cmd")
         time.sleep(0.01)
         assert peer.step(100).success
-    assert peer.wait_for(lambda: all(stamp_ns(c.latest()) == 300 * NS_PER_MS for c in poses.values()), 5)
+    assert peer.wait_for(
+        lambda: all(stamp_ns(c.latest()) == 300 * NS_PER_MS for c in poses.values()), 5
+    )
     flown = {n: c.latest().pose.position.z for n, c in poses.items()}
     assert min(flown.values()) > 0.1, flown
     for n in poses:
@@ -160,7 +165,9 @@ def test_fleet_vehicle_reset_resets_only_that_vehicle(start_node, make_peer):
     time.sleep(0.01)
     assert peer.call_reset(srv="/quad3/reset").success
     assert peer.step(1).tick == 301
-    assert peer.wait_for(lambda: all(stamp_ns(c.latest()) == 301 * NS_PER_MS for c in poses.values()), 5)
+    assert peer.wait_for(
+        lambda: all(stamp_ns(c.latest()) == 301 * NS_PER_MS for c in poses.values()), 5
+    )
     z3 = poses["quad3"].latest().pose.position.z
     z1 = poses["quad1"].latest().pose.position.z
     assert abs(z3) < 1e-9, z3

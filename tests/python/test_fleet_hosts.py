@@ -38,9 +38,7 @@ def _node_params(prefix: str, x: float, clock: str = "lockstep") -> dict[str, ob
     }
 
 
-def _fly(
-    lan: netlab.Lan, quadsim_bin: Path, domain: int, tmp: Path, realtime: float = 0.0
-) -> dict:
+def _fly(lan: netlab.Lan, quadsim_bin: Path, domain: int, tmp: Path, realtime: float = 0.0) -> dict:
     clock = "realtime" if realtime else "lockstep"
     nodes = [
         NodeProcess(
@@ -60,9 +58,21 @@ def _fly(
             n.start(timeout=20)
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain), CYCLONEDDS_URI=_uri())
         res = subprocess.run(
-            [*lan.exec(2), sys.executable, str(HERE / "fleet_commander.py"), "--expect", "10",
-             "--ticks", str(TICKS), "--realtime", str(realtime)],
-            capture_output=True, text=True, timeout=240, env=env,
+            [
+                *lan.exec(2),
+                sys.executable,
+                str(HERE / "fleet_commander.py"),
+                "--expect",
+                "10",
+                "--ticks",
+                str(TICKS),
+                "--realtime",
+                str(realtime),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=240,
+            env=env,
         )
         assert res.returncode == 0, res.stdout + res.stderr + "".join(n.describe() for n in nodes)
         for n in nodes:
@@ -84,9 +94,9 @@ def test_fleet_over_two_hosts_flies_in_distributed_lockstep_bit_for_bit(
         again = _fly(lan, quadsim_bin, dds_domain, tmp_path / "2")
     names = [f"/{p}{i}" for p in "ab" for i in range(5)]
     assert first["vehicles"] == names, first["vehicles"]
-    assert {v: first["nodes"][v] for v in names} == {
-        v: f"/quadsim_{v[1]}" for v in names
-    }, first["nodes"]
+    assert {v: first["nodes"][v] for v in names} == {v: f"/quadsim_{v[1]}" for v in names}, first[
+        "nodes"
+    ]
     assert first["tick"] == TICKS + 1
     targets = first["targets"]
     assert len({tuple(t) for t in targets.values()}) == 10, targets
@@ -94,8 +104,10 @@ def test_fleet_over_two_hosts_flies_in_distributed_lockstep_bit_for_bit(
         p = [float(x) for x in first["final"][v][:3]]
         assert math.dist(p, targets[v]) < 0.05, (v, p, targets[v])
     assert first["final"] == again["final"], "the same run twice differs"
-    print(f"3000 distributed lockstep ticks of 2 nodes x 5 vehicles: {first['seconds']:.1f} s, "
-          f"then {again['seconds']:.1f} s")
+    print(
+        f"3000 distributed lockstep ticks of 2 nodes x 5 vehicles: {first['seconds']:.1f} s, "
+        f"then {again['seconds']:.1f} s"
+    )
 
 
 def test_fleet_over_two_hosts_flies_in_real_time(quadsim_bin, dds_domain, tmp_path):

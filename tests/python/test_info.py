@@ -12,7 +12,7 @@ from mcap.reader import NonSeekingReader
 
 from conftest import SCENARIO_DIR, find_quadsim_bin, run_sim
 
-ROW = re.compile(r"^  (\S+)\s+(\S+)\s+(\d+) msgs", re.M)
+ROW = re.compile(r"^  (\S+)\s+(\S+)\s+(\d+) msgs", re.MULTILINE)
 
 
 def info(path: Path) -> tuple[str, dict[str, tuple[str, int]]]:
@@ -33,7 +33,7 @@ def independent_counts(path: Path) -> tuple[Counter, dict[str, str]]:
 
 
 def test_info_counts_match_an_independent_reader(tmp_path):
-    mcap_path, final = run_sim(tmp_path, SCENARIO_DIR / "seed_yaw.yaml")
+    mcap_path, _final = run_sim(tmp_path, SCENARIO_DIR / "seed_yaw.yaml")
     out, rows = info(mcap_path)
     counts, types = independent_counts(mcap_path)
     assert "state:     finalized" in out

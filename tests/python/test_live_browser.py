@@ -68,8 +68,11 @@ class DevTools:
                 return msg["result"]
 
     def state(self) -> dict:
-        r = self.call("Runtime.evaluate", expression="JSON.stringify(window.quadsim || null)",
-                      returnByValue=True)
+        r = self.call(
+            "Runtime.evaluate",
+            expression="JSON.stringify(window.quadsim || null)",
+            returnByValue=True,
+        )
         return json.loads(r["result"].get("value") or "null") or {}
 
     def screenshot(self) -> bytes:
@@ -81,7 +84,7 @@ class DevTools:
 
 def orange_centroid(png: bytes) -> tuple[float, float, int]:
     """The centroid and count of the front rotor's pixels (unlit orange #f2731a)."""
-    w, h, rows = png_pixels(png)
+    w, _h, rows = png_pixels(png)
     xs = ys = n = 0
     for y, row in enumerate(rows):
         for x in range(w):
@@ -96,24 +99,40 @@ def test_a_browser_draws_the_vehicle_moving(start_node, tmp_path):
     assert (WEB / "vendor" / "three.module.js").is_file(), "run web/build first (tests/run does)"
     browser = chromium()
     # Hovering while gliding along +x and up: it crosses the picture of the fixed camera.
-    node = start_node(record=False, extra_args=("--live", "127.0.0.1:0"), params={
-        "command.initial": "hover",
-        "initial_state.position": [0.0, 0.0, 2.0],
-        "initial_state.velocity": [1.5, 0.0, 0.4],
-    })
+    node = start_node(
+        record=False,
+        extra_args=("--live", "127.0.0.1:0"),
+        params={
+            "command.initial": "hover",
+            "initial_state.position": [0.0, 0.0, 2.0],
+            "initial_state.velocity": [1.5, 0.0, 0.4],
+        },
+    )
     url = live_url(node)
     handler = functools.partial(http.server.SimpleHTTPRequestHandler, directory=str(WEB))
     httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
     threading.Thread(target=httpd.serve_forever, daemon=True).start()
     page = f"http://127.0.0.1:{httpd.server_address[1]}/live.html?ws={url}&ns=/quad"
     devtools_port = 9222
-    proc = subprocess.Popen(
-        [browser, "--headless=new", "--no-sandbox", "--disable-gpu-sandbox",
-         "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--no-first-run",
-         f"--user-data-dir={tmp_path / 'chromium'}", f"--window-size={SIZE[0]},{SIZE[1]}",
-         f"--remote-debugging-port={devtools_port}", page],
-        stdout=subprocess.DEVNULL, stderr=open(tmp_path / "chromium.log", "wb"),
-    )
+    # The browser has its own copy of the log file: ours is closed once it started.
+    with open(tmp_path / "chromium.log", "wb") as log:
+        proc = subprocess.Popen(
+            [
+                browser,
+                "--headless=new",
+                "--no-sandbox",
+                "--disable-gpu-sandbox",
+                "--use-angle=swiftshader",
+                "--enable-unsafe-swiftshader",
+                "--no-first-run",
+                f"--user-data-dir={tmp_path / 'chromium'}",
+                f"--window-size={SIZE[0]},{SIZE[1]}",
+                f"--remote-debugging-port={devtools_port}",
+                page,
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=log,
+        )
     try:
         dt = DevTools(devtools_port)
         deadline = time.monotonic() + 20
@@ -135,7 +154,7 @@ def test_a_browser_draws_the_vehicle_moving(start_node, tmp_path):
     assert "/quad/pose" in first_state["channels"]
     assert second_state["poses"] > first_state["poses"] + 500  # ~1 kHz into the page
     assert second_state["last"]["p"][0] > first_state["last"]["p"][0] + 1.0
-    (x0, y0, n0), (x1, y1, n1) = orange_centroid(first), orange_centroid(second)
+    (x0, y0, _n0), (x1, y1, _n1) = orange_centroid(first), orange_centroid(second)
     moved = ((x1 - x0) ** 2 + (y1 - y0) ** 2) ** 0.5
     print(f"front rotor at ({x0:.0f}, {y0:.0f}) then ({x1:.0f}, {y1:.0f}): moved {moved:.0f} px")
     assert moved > 20, (x0, y0, x1, y1)

@@ -12,7 +12,6 @@ import re
 import socket
 import subprocess
 import time
-from pathlib import Path
 
 import pytest
 
@@ -111,7 +110,7 @@ def test_garbage_and_unknown_ops_neither_crash_the_server_nor_stop_other_clients
             bad.send_raw(frame)
             bad.pump(0.3)
             answered += bool(bad.statuses)
-        except Exception:  # dropped by the server: allowed
+        except Exception:  # noqa: BLE001, S110 (dropped by the server: allowed)
             pass
         finally:
             bad.close()
@@ -159,7 +158,9 @@ def test_bad_live_addresses_fail_before_dds(quadsim_bin, dds_domain):
     def run(*args: str) -> subprocess.CompletedProcess:
         return subprocess.run(
             [str(quadsim_bin), "run", "--no-record", "--duration", "0.5", *args],
-            capture_output=True, text=True, timeout=30,
+            capture_output=True,
+            text=True,
+            timeout=30,
             env={"ROS_DOMAIN_ID": str(dds_domain), "PATH": "/usr/bin:/bin"},
         )
 
@@ -194,9 +195,20 @@ def test_replay_serves_a_recording_at_its_own_time(tmp_path, dds_domain):
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     p = subprocess.Popen(
-        [str(quadsim), "replay", str(mcap_path), "--rate", "4", "--topics", "/quad/pose",
-         "--live", f"127.0.0.1:{port}"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        [
+            str(quadsim),
+            "replay",
+            str(mcap_path),
+            "--rate",
+            "4",
+            "--topics",
+            "/quad/pose",
+            "--live",
+            f"127.0.0.1:{port}",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
         env={"ROS_DOMAIN_ID": str(dds_domain), "PATH": "/usr/bin:/bin"},
     )
     try:

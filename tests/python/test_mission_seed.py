@@ -16,7 +16,7 @@ from quadsim_commander import Commander
 
 import seed_reference as ref
 from commander_testing import require_backend, with_backends
-from conftest import read_mcap, SCENARIO_DIR, SEED_CONFIG, run_sim
+from conftest import SCENARIO_DIR, SEED_CONFIG, read_mcap, run_sim
 
 NS_PER_TICK = 1_000_000
 N_TICKS = 10_000
@@ -90,8 +90,8 @@ def test_mission_seed_run_through_dds_matches_offline(
         f"yaw {off_yaw:.6f}° roll {off_roll:.6f}° pitch {off_pitch:.6f}° | max |DDS - offline| "
         f"{diffs} | {sent} commands, {N_TICKS // CHUNK} steps in {t_fly:.2f} s wall"
     )
-    for k in dds:
-        np.testing.assert_array_equal(dds[k], offline[k], err_msg=f"final {k}: DDS vs offline")
+    for k, got in dds.items():
+        np.testing.assert_array_equal(got, offline[k], err_msg=f"final {k}: DDS vs offline")
     if run == "yaw":
         assert yaw == pytest.approx(57.3, abs=0.5)
         assert abs(roll) < 1e-9 and abs(pitch) < 1e-9

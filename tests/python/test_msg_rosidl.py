@@ -44,7 +44,7 @@ SEPARATOR = "\n" + "=" * 80 + "\n"
 # Runs under Debian's python3 with rosidl_adapter / rosidl_parser. Reads a JSON request on stdin:
 # {"pkg_dir", "pkg", "out_dir", "result", "schemas": {name: text}}; writes one JSON report to
 # "result" (stdout is left to the converter, which prints, and to empy, which proxies it).
-_PROBE = r'''
+_PROBE = r"""
 import json, pathlib, sys
 req = json.load(sys.stdin)
 try:
@@ -143,7 +143,7 @@ for name, text in req.get("schemas", {}).items():
         unknown = str(e)
     out["schemas"][name] = {"sections": [spec(s) for s in specs], "unknown_type": unknown}
 pathlib.Path(req["result"]).write_text(json.dumps(out))
-'''
+"""
 
 
 def rosidl(tmp_path: Path, schemas: dict[str, str] | None = None) -> dict[str, Any]:
@@ -155,18 +155,30 @@ def rosidl(tmp_path: Path, schemas: dict[str, str] | None = None) -> dict[str, A
             f"{python} (Debian's python3, for python3-rosidl) not found: {how}", pytrace=False
         )
     result = tmp_path / "rosidl.json"
-    req = {"pkg_dir": str(PKG_DIR), "pkg": PKG, "out_dir": str(tmp_path / "idl"),
-           "result": str(result), "schemas": schemas or {}}
+    req = {
+        "pkg_dir": str(PKG_DIR),
+        "pkg": PKG,
+        "out_dir": str(tmp_path / "idl"),
+        "result": str(result),
+        "schemas": schemas or {},
+    }
     # -I: ignore PYTHONPATH and the user site, so only Debian's dist-packages are seen.
-    res = subprocess.run([python, "-I", "-c", _PROBE], input=json.dumps(req),
-                         capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    res = subprocess.run(
+        [python, "-I", "-c", _PROBE],
+        input=json.dumps(req),
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
     assert res.returncode == 0 and result.is_file(), (
         f"rosidl probe failed (exit {res.returncode}):\n{res.stdout}\n{res.stderr}"
     )
     out = json.loads(result.read_text())
     if "import_error" in out:
-        pytest.fail(f"{python} cannot import rosidl_adapter ({out['import_error']}): {how}",
-                    pytrace=False)
+        pytest.fail(
+            f"{python} cannot import rosidl_adapter ({out['import_error']}): {how}", pytrace=False
+        )
     return out
 
 
@@ -321,7 +333,7 @@ def test_cmakelists_generates_every_interface_file(report: dict[str, Any]) -> No
     assert re.search(rf"project\(\s*{PKG}\s*\)", text), f"project({PKG})"
     for pkg in ("ament_cmake", "rosidl_default_generators"):
         assert re.search(rf"find_package\(\s*{pkg}\s+REQUIRED\s*\)", text), f"find_package({pkg})"
-    calls = re.findall(r"rosidl_generate_interfaces\(\s*\$\{PROJECT_NAME\}(.*?)\)", text, re.S)
+    calls = re.findall(r"rosidl_generate_interfaces\(\s*\$\{PROJECT_NAME\}(.*?)\)", text, re.DOTALL)
     assert len(calls) == 1, "one rosidl_generate_interfaces(${PROJECT_NAME} ...) call"
     args = calls[0].split()
     files = [a.strip('"') for a in args if a.strip('"').endswith((".msg", ".srv", ".action"))]

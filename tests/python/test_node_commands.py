@@ -8,9 +8,9 @@ import time
 from collections import Counter
 
 import numpy as np
+from quadsim_commander.dds_types import MODE_MIXER, MODE_MOTORS, MODE_RATES, DiagnosticArray_
 
 from node_util import NOISE_OFF, diag_values, read_recording, stamp_ns, yaw_rate_fit
-from quadsim_commander.dds_types import MODE_MIXER, MODE_MOTORS, MODE_RATES, DiagnosticArray_
 
 HOVER = [9.81, 0.0, 0.0, 0.0]
 CMD_PERIOD = 0.01  # ~100 Hz

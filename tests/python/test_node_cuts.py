@@ -273,7 +273,7 @@ def test_node_recovers_at_once_after_each_cut(veth, quadsim_bin, dds_domain, tmp
     keys = list(rows[0])
     print(" ".join(f"{k:>12s}" for k in keys))
     for r in rows:
-        print(" ".join(f"{str(r[k]):>12s}" for k in keys))
+        print(" ".join(f"{r[k]!s:>12s}" for k in keys))
     print(
         f"failsafe changes {stats['failsafe_changes'] or '-'} (expected {want or '-'}); "
         f"RSS {rss0:.1f} MB before, max {rss_max:.1f}, end {rss_end:.1f}; "

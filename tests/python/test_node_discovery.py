@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import time
 
-from node_util import NS_PER_MS, read_recording, stamp_ns
 from quadsim_commander.dds_types import PoseStamped_
+
+from node_util import NS_PER_MS, read_recording, stamp_ns
 
 
 def test_node_discovery_default_name_and_leaving(start_node, make_peer):

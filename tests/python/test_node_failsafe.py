@@ -6,8 +6,9 @@ from __future__ import annotations
 
 import time
 
-from node_util import NOISE_OFF, diag_values, read_recording
 from quadsim_commander.dds_types import DiagnosticArray_
+
+from node_util import NOISE_OFF, diag_values, read_recording
 
 HOVER = [9.81, 0.0, 0.0, 0.0]
 

@@ -12,11 +12,11 @@ import time
 from pathlib import Path
 
 import pytest
+from quadsim_commander.dds_types import DiagnosticArray_, PoseStamped_
 
 from conftest import require_isolated_dds
 from node_util import diag_values, read_recording, stamp_ns
 from quadsim_dds.launch import NodeProcess
-from quadsim_commander.dds_types import DiagnosticArray_, PoseStamped_
 
 DISK_BYTES = 768 * 1024
 FULL = "No space left on device"
@@ -92,9 +92,7 @@ def test_node_full_disk_keeps_the_loop_running_reports_and_exits_non_zero(
     assert ticks > 3000, node.stdout()
 
     # What was written is readable: info reads it, salvage turns it into a file rosbags opens.
-    info = subprocess.run(
-        [quadsim_bin, "info", record], capture_output=True, text=True, timeout=30
-    )
+    info = subprocess.run([quadsim_bin, "info", record], capture_output=True, text=True, timeout=30)
     assert info.returncode == 0, info.stderr
     print(info.stdout.splitlines()[:8])
     fixed = tmp_path / "salvaged.mcap"
@@ -113,4 +111,3 @@ def test_node_full_disk_keeps_the_loop_running_reports_and_exits_non_zero(
         n = sum(1 for c, _, _ in r.messages() if c.topic == "/quad/pose")
     assert n == len(pose_ticks)
     print(f"salvaged {len(pose_ticks)} poses ({len(pose_ticks) / 1000:.2f} s) of {ticks} ticks")
-

@@ -7,8 +7,9 @@ from __future__ import annotations
 import math
 import time
 
-from node_util import NOISE_OFF, NS_PER_MS, read_recording, stamp_ns, yaw
 from quadsim_commander.dds_types import PoseStamped_, TwistStamped_
+
+from node_util import NOISE_OFF, NS_PER_MS, read_recording, stamp_ns, yaw
 from quadsim_dds.types import Clock_
 
 LOCKSTEP = {**NOISE_OFF, "clock": "lockstep"}

@@ -50,6 +50,7 @@ speed, and on a loaded machine).
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import subprocess
@@ -283,7 +284,7 @@ def test_node_over_a_faulty_link_keeps_ticking_recovers_and_failsafes(
         # A phase lasts until the next one's faults take effect: the counters read at its
         # end take time (several `ip` processes; ~1 s on a loaded machine), and the link
         # stays as it was meanwhile, cut included.
-        for ph, nxt in zip(phases, phases[1:]):
+        for ph, nxt in itertools.pairwise(phases):
             ph.t1 = nxt.t0
         # The node first (the peer's commands go on until it is gone: no failsafe at the end).
         t_sigint = time.time_ns()
@@ -362,11 +363,15 @@ def test_node_over_a_faulty_link_keeps_ticking_recovers_and_failsafes(
     # ---- the table ---------------------------------------------------------------------------
     head = "rx/pub   loss    p50    p99     max"
     lines = [
-        f"\n== node over a {link.kind} link: {wall:.1f} s wall, peer ready "
-        f"{t_ready - t_start:.1f} s after the start; latency = publication (stamp + lag) to "
-        f"the peer taking the sample, ms",
-        f"{'phase':11s} {'faults':22s} | {'reliable /quad/pose':^38s} | "
-        f"{'best-effort /quad/imu':^38s} | cmds    | frames n->p fwd/drop | p->n fwd/drop",
+        (
+            f"\n== node over a {link.kind} link: {wall:.1f} s wall, peer ready "
+            f"{t_ready - t_start:.1f} s after the start; latency = publication (stamp + lag) to "
+            f"the peer taking the sample, ms"
+        ),
+        (
+            f"{'phase':11s} {'faults':22s} | {'reliable /quad/pose':^38s} | "
+            f"{'best-effort /quad/imu':^38s} | cmds    | frames n->p fwd/drop | p->n fwd/drop"
+        ),
         f"{'':11s} {'':22s} | {head:^38s} | {head:^38s} |",
     ]
     for ph in phases:
@@ -379,34 +384,46 @@ def test_node_over_a_faulty_link_keeps_ticking_recovers_and_failsafes(
             f"{p2n['forwarded']:>6d}/{p2n['dropped']}"
         )
     lines += [
-        f"node stamp lag: header.stamp runs {lag / 1e6:.1f} ms behind the wall clock at "
-        f"publication (ticks vs wall at SIGINT agree: {deficit_ms:+.1f} ms left after it)",
-        f"reliable: {rel['missing']} of {rel['span']} published samples never arrived; "
-        f"the cut's {rel['per_phase']['cut']['published']} delivered after it: "
-        f"{rel['per_phase']['cut']['received']}; first arrival "
-        f"{rel['first_after_cut_s'] * 1e3:.0f} ms after the cut, first new sample "
-        f"{rel['resume_s'] * 1e3:.0f} ms; during the cut "
-        f"{rel['arrived_during_cut']} arrivals; duplicates {rel['duplicates']}",
-        f"resume bound {resume_bound:.0f} ms = {RESUME_MS:.0f} + forwarder lateness "
-        f"{wire_late_ms:.1f} + peer stall {peer_stall_ms:.1f}; commands reached the node "
-        f"{cleared_s * 1e3:.0f} ms after the return",
+        (
+            f"node stamp lag: header.stamp runs {lag / 1e6:.1f} ms behind the wall clock at "
+            f"publication (ticks vs wall at SIGINT agree: {deficit_ms:+.1f} ms left after it)"
+        ),
+        (
+            f"reliable: {rel['missing']} of {rel['span']} published samples never arrived; "
+            f"the cut's {rel['per_phase']['cut']['published']} delivered after it: "
+            f"{rel['per_phase']['cut']['received']}; first arrival "
+            f"{rel['first_after_cut_s'] * 1e3:.0f} ms after the cut, first new sample "
+            f"{rel['resume_s'] * 1e3:.0f} ms; during the cut "
+            f"{rel['arrived_during_cut']} arrivals; duplicates {rel['duplicates']}"
+        ),
+        (
+            f"resume bound {resume_bound:.0f} ms = {RESUME_MS:.0f} + forwarder lateness "
+            f"{wire_late_ms:.1f} + peer stall {peer_stall_ms:.1f}; commands reached the node "
+            f"{cleared_s * 1e3:.0f} ms after the return"
+        ),
         f"reliable latency p50 per 0.5 s of the lossy phase: {rel['lossy_series']} ms",
         "best effort, lost in runs of >= 5 (stalls, not the link) / longest run: "
         + "; ".join(f"{n} {v['burst_lost']}/{v['max_run']}" for n, v in be["per_phase"].items())
         + f"; peer's longest gap between commands {max_send_gap * 1e3:.0f} ms",
-        f"best effort: {be['missing']} of {be['span']} missing; new samples "
-        f"{be['resume_s'] * 1e3:.0f} ms after the cut; during the cut {be['arrived_during_cut']} "
-        f"arrivals",
-        f"failsafe: changes {stats['failsafe_changes']}; engaged {engaged_s:.3f} s into the "
-        f"cut (last command before at tick {last_before}), cleared {cleared_s * 1e3:.0f} ms "
-        f"after it (first command at tick {first_after}); /diagnostics engaged at ticks "
-        f"{diag_engaged} (recorded), {peer_engaged} (peer, after repair); log line {log_line}",
-        f"node: {summary.ticks} ticks, {len(pose_t)} poses recorded, steps "
-        f"{steps.min() / 1e6:g}..{steps.max() / 1e6:g} ms; late ticks {stats.get('late_ticks')}, "
-        f"skipped {stats.get('skipped')}; lateness p50/p99/p99.9/max {lateness} us; "
-        f"commands {summary.accepted} accepted, {summary.rejected} rejected; failsafe "
-        f"engaged {summary.failsafe_engaged}; recorder dropped {stats.get('recorder_dropped')}; "
-        f"exit 0 in {node.exit_seconds:.2f} s",
+        (
+            f"best effort: {be['missing']} of {be['span']} missing; new samples "
+            f"{be['resume_s'] * 1e3:.0f} ms after the cut; during the cut {be['arrived_during_cut']} "
+            f"arrivals"
+        ),
+        (
+            f"failsafe: changes {stats['failsafe_changes']}; engaged {engaged_s:.3f} s into the "
+            f"cut (last command before at tick {last_before}), cleared {cleared_s * 1e3:.0f} ms "
+            f"after it (first command at tick {first_after}); /diagnostics engaged at ticks "
+            f"{diag_engaged} (recorded), {peer_engaged} (peer, after repair); log line {log_line}"
+        ),
+        (
+            f"node: {summary.ticks} ticks, {len(pose_t)} poses recorded, steps "
+            f"{steps.min() / 1e6:g}..{steps.max() / 1e6:g} ms; late ticks {stats.get('late_ticks')}, "
+            f"skipped {stats.get('skipped')}; lateness p50/p99/p99.9/max {lateness} us; "
+            f"commands {summary.accepted} accepted, {summary.rejected} rejected; failsafe "
+            f"engaged {summary.failsafe_engaged}; recorder dropped {stats.get('recorder_dropped')}; "
+            f"exit 0 in {node.exit_seconds:.2f} s"
+        ),
         "kernel drops per phase (not the link's faults): "
         + "; ".join(f"{ph.name} {ph.kernel or 0}" for ph in phases),
         "link totals: " + json.dumps(link_total),
@@ -457,6 +474,7 @@ def test_node_over_a_faulty_link_keeps_ticking_recovers_and_failsafes(
         v = be["per_phase"][name]
         assert v["isolated_loss"] <= 0.01, (name, v)
     assert be["per_phase"]["cut"]["received"] <= 5, be["per_phase"]["cut"]
+
     # Reliable, whole within its depth: most of the lossy phase's losses repaired from the
     # writer's 100 ms of history (measured 2.6 % left of the link's 10 %: behind one repair's
     # head-of-line wait, a second loss may fall out of the history, and is given up with a

@@ -6,6 +6,8 @@ from __future__ import annotations
 import itertools
 import time
 
+from quadsim_commander.dds_types import Imu_, Odometry_, PoseStamped_, TwistStamped_
+
 from node_util import (
     NOISE_OFF,
     NS_PER_MS,
@@ -16,7 +18,6 @@ from node_util import (
     skipped_publications,
     stamp_ns,
 )
-from quadsim_commander.dds_types import Imu_, Odometry_, PoseStamped_, TwistStamped_
 
 STATE = {"pose": PoseStamped_, "twist": TwistStamped_, "odom": Odometry_, "imu": Imu_}
 RUN_S = 5.0

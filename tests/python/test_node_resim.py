@@ -10,12 +10,12 @@ import math
 import struct
 import subprocess
 import time
+from collections.abc import Callable
 from pathlib import Path
-
-from typing import Callable
 
 from mcap.reader import make_reader
 from mcap.writer import Writer
+
 from node_util import read_recording
 
 
@@ -72,8 +72,12 @@ def command_u0_plus_half(data: bytes) -> bytes:
     return data[:u_at] + struct.pack("<d", u0 + 0.5) + data[u_at + 8 :]
 
 
-def test_node_resim_of_a_realtime_session_is_bit_identical(start_node, make_peer, quadsim_bin, tmp_path):
-    node = start_node(params={"initial_state.position": [0.0, 0.0, 2.0], "command.initial": "hover"})
+def test_node_resim_of_a_realtime_session_is_bit_identical(
+    start_node, make_peer, quadsim_bin, tmp_path
+):
+    node = start_node(
+        params={"initial_state.position": [0.0, 0.0, 2.0], "command.initial": "hover"}
+    )
     peer = make_peer()
     assert peer.wait_command_matched()
     sent = 0
@@ -104,7 +108,10 @@ def test_node_resim_of_a_realtime_session_is_bit_identical(start_node, make_peer
     )
     r = resim(quadsim_bin, altered)
     assert r.returncode != 0, r.stdout
-    assert f"DIVERGED at tick {nth} on /quad/pose field pose.position[2]" in r.stdout, (r.stdout, log_time)
+    assert f"DIVERGED at tick {nth} on /quad/pose field pose.position[2]" in r.stdout, (
+        r.stdout,
+        log_time,
+    )
 
 
 def test_node_resim_of_a_lockstep_session_flies_the_recorded_commands(

@@ -10,9 +10,10 @@ import subprocess
 import time
 from pathlib import Path
 
+from quadsim_commander.dds_types import MODE_MIXER, DiagnosticArray_, PoseStamped_
+
 from conftest import read_mcap
 from node_util import NOISE_OFF, NS_PER_MS, diag_values, read_recording, stamp_ns
-from quadsim_commander.dds_types import MODE_MIXER, DiagnosticArray_, PoseStamped_
 
 ABSURD = {"airframe.inertia": [1e-300, 1e-300, 1e-300]}
 ROLL_TORQUE = [9.81, 1.0, 0.0, 0.0]  # mixer: hover thrust, 1 N m of roll torque
@@ -47,9 +48,19 @@ def _sim(quadsim_bin, tmp_path: Path, policy: str) -> tuple[subprocess.Completed
     scen = tmp_path / "s.yaml"
     scen.write_text(SCENARIO)
     r = subprocess.run(
-        [quadsim_bin, "sim", "--scenario", scen, "--config", _config(tmp_path, policy),
-         "--out", out],
-        capture_output=True, text=True, timeout=60,
+        [
+            quadsim_bin,
+            "sim",
+            "--scenario",
+            scen,
+            "--config",
+            _config(tmp_path, policy),
+            "--out",
+            out,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
     )
     return r, out
 

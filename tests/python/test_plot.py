@@ -14,15 +14,42 @@ def test_plot_of_the_seed_yaw_run(tmp_path):
     mcap_path, final = run_sim(tmp_path, SCENARIO_DIR / "seed_yaw.yaml", SEED_CONFIG)
     png, table = tmp_path / "yaw.png", tmp_path / "yaw.csv"
     r = subprocess.run(
-        [str(find_quadsim_bin()), "plot", str(mcap_path), "-o", str(png), "--size", "640x720",
-         "--csv", str(table)],
-        capture_output=True, text=True,
+        [
+            str(find_quadsim_bin()),
+            "plot",
+            str(mcap_path),
+            "-o",
+            str(png),
+            "--size",
+            "640x720",
+            "--csv",
+            str(table),
+        ],
+        capture_output=True,
+        text=True,
     )
     assert r.returncode == 0, r.stdout + r.stderr
     assert png_size(png.read_bytes()) == (640, 720)
     rows = list(csv.DictReader(table.open()))
-    assert list(rows[0]) == ["t", "x", "y", "z", "qw", "qx", "qy", "qz", "roll_deg",
-                             "pitch_deg", "yaw_deg", "vx", "vy", "vz", "p", "q", "r"]
+    assert list(rows[0]) == [
+        "t",
+        "x",
+        "y",
+        "z",
+        "qw",
+        "qx",
+        "qy",
+        "qz",
+        "roll_deg",
+        "pitch_deg",
+        "yaw_deg",
+        "vx",
+        "vy",
+        "vz",
+        "p",
+        "q",
+        "r",
+    ]
     assert len(rows) == 10001
     assert float(rows[0]["t"]) == 0.0 and abs(float(rows[-1]["t"]) - 10.0) < 1e-12
     assert abs(float(rows[-1]["yaw_deg"]) - 57.3) < 0.1
@@ -32,9 +59,17 @@ def test_plot_of_the_seed_yaw_run(tmp_path):
 def test_plot_refuses_a_tiny_figure(tmp_path):
     mcap_path, _ = run_sim(tmp_path, SCENARIO_DIR / "seed_yaw.yaml", SEED_CONFIG)
     r = subprocess.run(
-        [str(find_quadsim_bin()), "plot", str(mcap_path), "-o", str(tmp_path / "x.png"),
-         "--size", "100x100"],
-        capture_output=True, text=True,
+        [
+            str(find_quadsim_bin()),
+            "plot",
+            str(mcap_path),
+            "-o",
+            str(tmp_path / "x.png"),
+            "--size",
+            "100x100",
+        ],
+        capture_output=True,
+        text=True,
     )
     assert r.returncode != 0 and "at least 300x300" in r.stderr, r.stderr
 
@@ -47,7 +82,8 @@ def test_plot_writes_an_svg_and_an_anti_aliased_png(tmp_path):
     for out in (svg, png):
         r = subprocess.run(
             [str(find_quadsim_bin()), "plot", str(mcap_path), "-o", str(out), "--size", "640x720"],
-            capture_output=True, text=True,
+            capture_output=True,
+            text=True,
         )
         assert r.returncode == 0, r.stdout + r.stderr
     root = ET.parse(svg).getroot()
@@ -58,6 +94,6 @@ def test_plot_writes_an_svg_and_an_anti_aliased_png(tmp_path):
         assert title in texts, sorted(texts)
     width, height, rows = png_pixels(png.read_bytes())
     assert (width, height) == (640, 720)
-    colours = {row[x:x + 3] for row in rows for x in range(0, len(row), 3)}
+    colours = {row[x : x + 3] for row in rows for x in range(0, len(row), 3)}
     # Anti-aliased lines and text blend into the white: hundreds of colours, not a palette.
     assert len(colours) > 100, len(colours)

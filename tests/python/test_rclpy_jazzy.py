@@ -98,9 +98,7 @@ def test_rclpy_on_fast_dds_sees_the_node_and_gets_the_state_at_1khz(start_node, 
 
     types_by = {"pose": PoseStamped, "twist": TwistStamped, "odom": Odometry, "imu": Imu}
     # Default QoS: reliable, volatile, keep last 10.
-    subs = [
-        n.create_subscription(types_by[k], f"/quad/{k}", keep(k), 10, raw=True) for k in STATE
-    ]
+    subs = [n.create_subscription(types_by[k], f"/quad/{k}", keep(k), 10, raw=True) for k in STATE]
     jazzy.spin()
     assert jazzy.wait(lambda: ("quadsim", "/quad") in n.get_node_names_and_namespaces(), 15), (
         n.get_node_names_and_namespaces()
@@ -120,7 +118,7 @@ def test_rclpy_on_fast_dds_sees_the_node_and_gets_the_state_at_1khz(start_node, 
     idle = _cpu_idle(idle0)
     got = {}
     for k, v in stamps.items():
-        window = v[first[k]:]
+        window = v[first[k] :]
         # Samples whose stamps fall in the window, out of the ticks the node ran in it (one
         # sample per 1 ms tick): what arrived, not how fast Python counted it.
         span_ticks = round((window[-1] - window[0]) / 1e6) + 1
@@ -207,16 +205,29 @@ def test_every_endpoint_carries_its_jazzy_type_hash(start_node, jazzy):
     assert got == want
     # Services: the request reader and reply writer announce the service type's hash.
     sim = [
-        "GetSimulatorFeatures", "ResetSimulation", "StepSimulation", "GetSimulationState",
-        "SetSimulationState", "GetEntities", "GetEntitiesStates", "GetEntityState",
-        "SetEntityState", "SpawnEntity", "DeleteEntity",
+        "GetSimulatorFeatures",
+        "ResetSimulation",
+        "StepSimulation",
+        "GetSimulationState",
+        "SetSimulationState",
+        "GetEntities",
+        "GetEntitiesStates",
+        "GetEntityState",
+        "SetEntityState",
+        "SpawnEntity",
+        "DeleteEntity",
     ]
-    services = [("reset", "std_srvs/srv/Trigger"), ("step", "quadsim_msgs/srv/Step"),
-                ("get_parameters", "rcl_interfaces/srv/GetParameters")]
+    services = [
+        ("reset", "std_srvs/srv/Trigger"),
+        ("step", "quadsim_msgs/srv/Step"),
+        ("get_parameters", "rcl_interfaces/srv/GetParameters"),
+    ]
     # The Simulation Interfaces, against the standard's own build (tests/jazzy/build-msgs).
     services += [
-        ("".join("_" + c.lower() if c.isupper() else c for c in t).lstrip("_"),
-         f"simulation_interfaces/srv/{t}")
+        (
+            "".join("_" + c.lower() if c.isupper() else c for c in t).lstrip("_"),
+            f"simulation_interfaces/srv/{t}",
+        )
         for t in sim
     ]
     for srv, ty in services:
@@ -298,7 +309,13 @@ def test_parameters_from_rclpy_list_get_set_take_effect_at_a_tick_and_resimulate
     assert client.wait_for_services(timeout_sec=15), "no parameter services"
 
     names = _done(jazzy, client.list_parameters()).result.names
-    for k in ("use_sim_time", "rate_hz", "airframe.mass", "command.timeout", "imu.gyro_noise_density"):
+    for k in (
+        "use_sim_time",
+        "rate_hz",
+        "airframe.mass",
+        "command.timeout",
+        "imu.gyro_noise_density",
+    ):
         assert k in names, (k, names)
     values = _done(jazzy, client.get_parameters(["rate_hz", "command.timeout", "command.failsafe"]))
     got = [(v.type, v.double_value, v.string_value) for v in values.values]
@@ -363,14 +380,15 @@ def test_parameters_from_rclpy_list_get_set_take_effect_at_a_tick_and_resimulate
 
     # resim applies the recorded change at its tick: bit for bit (with the 0.5 s of the
     # recorded config it would diverge at tick 201).
-    r = subprocess.run([str(quadsim_bin), "resim", str(node.record)], capture_output=True, text=True)
+    r = subprocess.run(
+        [str(quadsim_bin), "resim", str(node.record)], capture_output=True, text=True
+    )
     assert r.returncode == 0, r.stdout + r.stderr
 
 
 def test_lockstep_from_rclpy_with_use_sim_time(start_node, dds_domain):
     """1000 ticks stepped from rclpy (10 at a time): 1000 poses, and the node's clock
     (use_sim_time, /clock from quadsim) reads 1.000 s."""
-    import rclpy
     from geometry_msgs.msg import PoseStamped
     from quadsim_msgs.srv import Step
     from rclpy.context import Context
@@ -442,18 +460,26 @@ def test_rviz_topics_robot_description_and_markers_from_rclpy(start_node, jazzy)
     from visualization_msgs.msg import Marker, MarkerArray
 
     arm, mass = 0.3, 1.2
-    start_node(record=False, params={"airframe.arm_length": arm, "airframe.mass": mass,
-                                     "initial_state.position": [1.0, 2.0, 3.0],
-                                     "command.initial": "hover"})
+    start_node(
+        record=False,
+        params={
+            "airframe.arm_length": arm,
+            "airframe.mass": mass,
+            "initial_state.position": [1.0, 2.0, 3.0],
+            "command.initial": "hover",
+        },
+    )
     time.sleep(1.0)  # the URDF went out at start: this subscriber joins late
     n = jazzy.node
     urdf: list[str] = []
     markers: list[MarkerArray] = []
-    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    latched = QoSProfile(
+        depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+    )
     subs = [
-        n.create_subscription(String, "/quad/robot_description", lambda m: urdf.append(m.data),
-                              latched),
+        n.create_subscription(
+            String, "/quad/robot_description", lambda m: urdf.append(m.data), latched
+        ),
         n.create_subscription(MarkerArray, "/quad/markers", markers.append, 10),
     ]
     jazzy.spin()
@@ -467,8 +493,9 @@ def test_rviz_topics_robot_description_and_markers_from_rclpy(start_node, jazzy)
     visuals = {v.name: v for v in link.visuals}
     assert visuals["arm_x"].geometry.size[0] == pytest.approx(2 * arm)
     assert visuals["arm_y"].geometry.size[1] == pytest.approx(2 * arm)
-    rotors = sorted(tuple(round(x, 9) for x in visuals[f"rotor_{i}"].origin.xyz[:2])
-                    for i in range(1, 5))
+    rotors = sorted(
+        tuple(round(x, 9) for x in visuals[f"rotor_{i}"].origin.xyz[:2]) for i in range(1, 5)
+    )
     assert rotors == sorted([(arm, 0.0), (0.0, arm), (-arm, 0.0), (0.0, -arm)])
 
     last = markers[-1]

@@ -14,7 +14,6 @@ from cyclonedds.core import Listener
 from cyclonedds.domain import DomainParticipant
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
-
 from quadsim_commander import dds_types as t
 from quadsim_commander.backend_cyclonedds import reliable_qos
 
@@ -46,13 +45,17 @@ def test_replay_keeps_the_recorded_spacing(start_node, quadsim_bin, dds_domain, 
 
     dp = DomainParticipant(dds_domain)
     arrivals = Arrivals()
-    poses = DataReader(dp, Topic(dp, "rt/quad/pose", t.PoseStamped_), qos=reliable_qos(5000),
-                       listener=arrivals)
+    poses = DataReader(
+        dp, Topic(dp, "rt/quad/pose", t.PoseStamped_), qos=reliable_qos(5000), listener=arrivals
+    )
     imus = DataReader(dp, Topic(dp, "rt/quad/imu", t.Imu_), qos=reliable_qos(5000))
     env = dict(os.environ, ROS_DOMAIN_ID=str(dds_domain))
     r = subprocess.run(
         [str(quadsim_bin), "replay", str(node.record), "--topics", "/quad/pose"],
-        env=env, capture_output=True, text=True, timeout=60,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
     )
     assert r.returncode == 0, r.stdout + r.stderr
     assert f"replay: {recorded} messages published (0 errors)" in r.stdout, r.stdout

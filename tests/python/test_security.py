@@ -18,11 +18,9 @@ The node must be built with the `security` feature (tests/run builds it so)."""
 from __future__ import annotations
 
 import json
-import os
 import socket
 import subprocess
 import threading
-import time
 from pathlib import Path
 
 import pytest
@@ -31,8 +29,17 @@ from node_util import read_recording, recorded_bytes, stamp_ns
 from test_fastdds_peer import fastdds_peer  # noqa: F401  (the fixture)
 
 NODE = "/quad/quadsim"
-NODE_GRANTS = ["--allow-publish", "/quad/*", "/tf", "/diagnostics", "/clock",
-               "--allow-subscribe", "/quad/cmd", "--allow-serve", "/quad/quadsim/*"]
+NODE_GRANTS = [
+    "--allow-publish",
+    "/quad/*",
+    "/tf",
+    "/diagnostics",
+    "/clock",
+    "--allow-subscribe",
+    "/quad/cmd",
+    "--allow-serve",
+    "/quad/quadsim/*",
+]
 PEER_GRANTS = ["--allow-publish", "/quad/cmd", "--allow-subscribe", "/quad/*"]
 CLIMB = ["--cmd", "1.0:5.0:0:12.0,0.0,0.0,0.0", "--cmd-rate", "100"]
 
@@ -50,31 +57,37 @@ def keystores(quadsim_bin, tmp_path_factory) -> dict[str, Path]:
     security_cli(quadsim_bin, "create-keystore", str(ks))
     security_cli(quadsim_bin, "create-enclave", str(ks), NODE, *NODE_GRANTS)
     security_cli(quadsim_bin, "create-enclave", str(ks), "/peer", *PEER_GRANTS)
-    security_cli(quadsim_bin, "create-enclave", str(ks), "/listener",
-                 "--allow-subscribe", "/quad/*")
+    security_cli(
+        quadsim_bin, "create-enclave", str(ks), "/listener", "--allow-subscribe", "/quad/*"
+    )
     security_cli(quadsim_bin, "create-keystore", str(other))
     security_cli(quadsim_bin, "create-enclave", str(other), "/peer", *PEER_GRANTS)
     return {"keystore": ks, "foreign": other}
 
 
 def secured_env(ks: Path, strategy: str = "Enforce") -> dict[str, str]:
-    return {"ROS_SECURITY_ENABLE": "true", "ROS_SECURITY_STRATEGY": strategy,
-            "ROS_SECURITY_KEYSTORE": str(ks)}
+    return {
+        "ROS_SECURITY_ENABLE": "true",
+        "ROS_SECURITY_STRATEGY": strategy,
+        "ROS_SECURITY_KEYSTORE": str(ks),
+    }
 
 
 def start_secured(start_node, ks: Path, monkeypatch, **kw):
     for k, v in secured_env(ks).items():
         monkeypatch.setenv(k, v)
-    node = start_node(params={"initial_state.position": [0.0, 0.0, 2.0],
-                              "command.initial": "hover"}, **kw)
+    node = start_node(
+        params={"initial_state.position": [0.0, 0.0, 2.0], "command.initial": "hover"}, **kw
+    )
     for k in secured_env(ks):
         monkeypatch.delenv(k)
     assert "security: enclave /quad/quadsim (Enforce)" in node.stderr(), node.describe()
     return node
 
 
-def run_peer(peer: Path, domain: int, enclave: Path | None, *extra: str,
-             wait: float = 15.0) -> dict:
+def run_peer(
+    peer: Path, domain: int, enclave: Path | None, *extra: str, wait: float = 15.0
+) -> dict:
     args = [str(peer), "--domain", str(domain), "--duration", "5", "--wait", str(wait), *extra]
     if enclave is not None:
         args += ["--security", str(enclave)]
@@ -165,7 +178,7 @@ class Capture:
             if len(frame) < 42 or frame[12:14] != b"\x08\x00" or frame[23] != 17:
                 continue
             ihl = (frame[14] & 0x0F) * 4
-            self.payloads.append(frame[14 + ihl + 8:])
+            self.payloads.append(frame[14 + ihl + 8 :])
 
     def close(self) -> bytes:
         self.stop.set()
@@ -190,15 +203,18 @@ def test_no_pose_in_clear_on_the_wire(secured, keystores, start_node, fastdds_pe
         node = start_secured(start_node, ks, monkeypatch)
         out = run_peer(fastdds_peer, node.domain_id, ks / "enclaves" / "peer", "--udp-only")
     else:
-        node = start_node(params={"initial_state.position": [0.0, 0.0, 2.0],
-                                  "command.initial": "hover"})
+        node = start_node(
+            params={"initial_state.position": [0.0, 0.0, 2.0], "command.initial": "hover"}
+        )
         out = run_peer(fastdds_peer, node.domain_id, None, "--udp-only")
     node.stop()
     wire = cap.close()
     assert out["pose"]["count"] > 4000, out["pose"]
     found = sum(needle in wire for needle in pose_needles(node.record))
-    print(f"{'secured' if secured else 'unsecured'}: {len(wire)} bytes of UDP payload, "
-          f"{found} of 50 recorded poses in clear")
+    print(
+        f"{'secured' if secured else 'unsecured'}: {len(wire)} bytes of UDP payload, "
+        f"{found} of 50 recorded poses in clear"
+    )
     if secured:
         assert found == 0
     else:
@@ -214,8 +230,13 @@ def test_enforce_names_a_missing_file_before_dds_and_permissive_runs_unsecured(
     base = {"PATH": "/usr/bin:/bin", "ROS_DOMAIN_ID": str(dds_domain)}
 
     def run(env: dict[str, str]) -> subprocess.CompletedProcess:
-        return subprocess.run([str(quadsim_bin), "run", "--no-record", "--duration", "0.5"],
-                              capture_output=True, text=True, timeout=60, env={**base, **env})
+        return subprocess.run(
+            [str(quadsim_bin), "run", "--no-record", "--duration", "0.5"],
+            capture_output=True,
+            text=True,
+            timeout=60,
+            env={**base, **env},
+        )
 
     r = run(secured_env(ks))
     assert r.returncode != 0, r.stderr

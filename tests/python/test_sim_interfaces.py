@@ -10,6 +10,7 @@ Without the Jazzy wheels these tests skip, loudly, with the reason."""
 
 from __future__ import annotations
 
+import itertools
 import math
 import struct
 import subprocess
@@ -250,12 +251,17 @@ def test_a_standard_client_pauses_steps_teleports_and_resets_a_realtime_node(
     stamps = [t for t, _ in played]
     assert paused_for > 1_000_000_000
     assert 0 < stamps[0] - held[-1][0] < paused_for / 4, (stamps[0], held[-1][0], paused_for)
-    assert all(b > a and (b - a) % 1_000_000 == 0 for a, b in zip(stamps, stamps[1:]))
-    print(f"played {len(played)} poses in 1 s after a pause of {paused_for / 1e9:.2f} s", file=sys.stderr)
+    assert all(b > a and (b - a) % 1_000_000 == 0 for a, b in itertools.pairwise(stamps))
+    print(
+        f"played {len(played)} poses in 1 s after a pause of {paused_for / 1e9:.2f} s",
+        file=sys.stderr,
+    )
 
     summary = node.stop()
     assert summary.resets == 1, summary.text
-    r = subprocess.run([str(quadsim_bin), "resim", str(node.record)], capture_output=True, text=True)
+    r = subprocess.run(
+        [str(quadsim_bin), "resim", str(node.record)], capture_output=True, text=True
+    )
     assert r.returncode == 0 and "bit-identical" in r.stdout, r.stdout + r.stderr
 
 
@@ -327,8 +333,9 @@ def test_a_standard_client_spawns_and_deletes_vehicles_of_a_fleet(
 
     from foxglove_ws import FoxgloveClient, live_url
 
-    node = start_node(params={"fleet.count": 2, "clock": "lockstep"},
-                      extra_args=("--live", "127.0.0.1:0"))
+    node = start_node(
+        params={"fleet.count": 2, "clock": "lockstep"}, extra_args=("--live", "127.0.0.1:0")
+    )
     live = FoxgloveClient(live_url(node)).connect()
     s = Standard(dds_domain, ns="/quadsim", pose_topic="/quad0/pose")
     try:
@@ -421,9 +428,13 @@ def test_a_standard_client_spawns_and_deletes_vehicles_of_a_fleet(
         ["spawn", "3", "scout_1"],
         ["delete", "2"],
     ], changes
-    r = subprocess.run([str(quadsim_bin), "resim", str(node.record)], capture_output=True, text=True)
+    r = subprocess.run(
+        [str(quadsim_bin), "resim", str(node.record)], capture_output=True, text=True
+    )
     assert r.returncode == 0 and "bit-identical" in r.stdout, r.stdout + r.stderr
-    info = subprocess.run([str(quadsim_bin), "info", str(node.record)], capture_output=True, text=True)
+    info = subprocess.run(
+        [str(quadsim_bin), "info", str(node.record)], capture_output=True, text=True
+    )
     assert "fleet:     2 vehicles: quad0, quad1" in info.stdout, info.stdout
     assert "tick 0: spawned scout (vehicle 2) at [5, 5, 2]" in info.stdout, info.stdout
     assert "tick 500: deleted vehicle 2" in info.stdout, info.stdout

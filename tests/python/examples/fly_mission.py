@@ -68,7 +68,8 @@ def spawn_node(args: argparse.Namespace, domain: int) -> subprocess.Popen:
     cmd += ["--ros-args", "-r", f"__ns:={args.namespace}"]
     if args.lockstep:
         cmd += ["-p", "clock:=lockstep"]
-    err = tempfile.NamedTemporaryFile("w+", prefix="quadsim-", suffix=".stderr", delete=False)
+    # The node's stderr for its lifetime, read back by name (not a with block).
+    err = tempfile.NamedTemporaryFile("w+", prefix="quadsim-", suffix=".stderr", delete=False)  # noqa: SIM115
     proc = subprocess.Popen(
         cmd,
         stdout=subprocess.PIPE,

@@ -11,7 +11,7 @@ from cyclonedds.idl import IdlStruct
 from cyclonedds.idl.types import sequence
 from quadsim_commander.dds_types import Header_, Quaternion_, Time_, Vector3_
 
-__all__ = ["Clock_", "TFMessage_", "Transform_", "TransformStamped_"]
+__all__ = ["Clock_", "TFMessage_", "TransformStamped_", "Transform_"]
 
 
 # ---- tf2_msgs / rosgraph_msgs -----------------------------------------------------------------
