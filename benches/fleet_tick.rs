@@ -11,7 +11,7 @@
 use std::time::Instant;
 
 use quadsim::config::{Config, StateRates};
-use quadsim::engine::{Engine, EngineSpec, Inputs, Tick, VehicleCommand, VehicleSpec};
+use quadsim::engine::{Engine, EngineSpec, Input, Inputs, Tick, VehicleCommand, VehicleSpec};
 use quadsim::ros::encoded::Encoded;
 use quadsim::ros::msgs::Command;
 
@@ -40,14 +40,14 @@ fn run(n: usize, ticks: usize, decimated: bool) -> Vec<u64> {
         // Every vehicle gets a command every 10 ticks (a 100 Hz controller each).
         if k % 10 == 0 {
             for v in 0..n {
-                inputs.commands.push(VehicleCommand {
+                inputs.push(Input::Command(VehicleCommand {
                     vehicle: v,
                     msg: Command {
                         mode: 0,
                         u: [9.81 + 0.01 * v as f64, 0.1, -0.1, 0.2],
                         ..Command::default()
                     },
-                });
+                }));
             }
         }
         let t0 = Instant::now();

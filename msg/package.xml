@@ -3,7 +3,7 @@
 <package format="3">
   <name>quadsim_msgs</name>
   <version>0.1.0</version>
-  <description>Command interface of the quadsim quadcopter simulator.</description>
+  <description>Interfaces of the quadsim quadcopter simulator: its command, and the input events its recordings hold.</description>
   <maintainer email="quadsim@example.com">quadsim developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -11,6 +11,9 @@
   <buildtool_depend>rosidl_default_generators</buildtool_depend>
 
   <depend>std_msgs</depend>
+  <depend>builtin_interfaces</depend>
+  <depend>geometry_msgs</depend>
+  <depend>rcl_interfaces</depend>
 
   <exec_depend>rosidl_default_runtime</exec_depend>
 

@@ -8,7 +8,8 @@
 //!
 //! | crate | layer | modules |
 //! |---|---|---|
-//! | quadsim | drivers | [`runtime`] (the node's session and clock modes, offline runs, the sinks), [`logtools`] |
+//! | quadsim | drivers | [`runtime`] (the node's session and clock modes, offline runs), [`logtools`] |
+//! | quadsim | the frame of a tick and its receivers | [`sink`] (the [`sink::Sink`] trait that `record`, `dds`, `live` and the in-memory collector implement) |
 //! | quadsim | edges | [`dds`] (the DDS thread and its link with the loop), [`record`] (MCAP), [`ros`] (CDR, schemas, topics, QoS on the wire), [`files`] (reading config and scenario files), [`os`] (clocks and scheduling) |
 //! | quadsim-core | the tick engine | [`engine`], [`convert`] (outputs → messages) |
 //! | quadsim-core | text in, checked values out | [`config`], [`scenario`], [`keypath`], `qos` (re-exported as [`ros::qos`]) |
@@ -30,3 +31,4 @@ pub mod os;
 pub mod record;
 pub mod ros;
 pub mod runtime;
+pub mod sink;

@@ -56,6 +56,7 @@ fn steady_state(clock: ClockMode, record: bool) {
             parameter_events: true,
             markers: true,
             robot_description: true,
+            input_events: true,
         };
         let w = BufWriter::new(File::create(&path).unwrap());
         let meta = BTreeMap::from([("mode".to_string(), "run".to_string())]);

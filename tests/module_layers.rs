@@ -9,7 +9,9 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 /// The library's top modules (src/<m>.rs or src/<m>/), not the binary's files.
-const MODULES: [&str; 7] = ["dds", "files", "logtools", "os", "record", "ros", "runtime"];
+const MODULES: [&str; 10] = [
+    "dds", "files", "keystore", "live", "logtools", "os", "record", "ros", "runtime", "sink",
+];
 
 fn sources(m: &str) -> Vec<PathBuf> {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
@@ -86,10 +88,20 @@ fn the_modules_have_no_cycle() {
 fn edges_point_down_the_layers() {
     let g = graph();
     let forbidden = [
-        ("ros", ["dds", "record", "runtime", "logtools"].as_slice()),
-        ("dds", &["record", "runtime", "logtools"]),
-        ("record", &["dds", "runtime", "logtools"]),
+        (
+            "ros",
+            ["dds", "record", "runtime", "logtools", "live", "sink"].as_slice(),
+        ),
+        ("dds", &["record", "runtime", "logtools", "live"]),
+        ("record", &["dds", "runtime", "logtools", "live"]),
+        ("live", &["dds", "record", "runtime", "logtools"]),
+        // The frame and the Sink trait sit below the drivers and the edges that implement it.
+        ("sink", &["dds", "record", "live", "runtime", "logtools"]),
         ("runtime", &["logtools"]),
+        (
+            "keystore",
+            &["record", "live", "runtime", "logtools", "sink"],
+        ),
         (
             "os",
             &["dds", "files", "logtools", "record", "ros", "runtime"],

@@ -32,6 +32,7 @@ const EXTRAS: Extras = Extras {
     parameter_events: false,
     markers: false,
     robot_description: false,
+    input_events: false,
 };
 
 fn session() -> SessionLog<Cursor<Vec<u8>>> {

@@ -9,7 +9,7 @@ use std::sync::Arc;
 use super::{Batch, LiveChannel, LiveCounters, LiveSpec};
 use crate::ros::schema;
 use crate::ros::topics::{Topic, Topics};
-use crate::runtime::sink::{Frame, Sink};
+use crate::sink::{Frame, Sink};
 
 /// The topics the view serves: each vehicle's, then the node's.
 const VEHICLE: [Topic; 5] = [

@@ -1,5 +1,6 @@
 //! `quadsim info FILE`: topics, types, counts, rates, duration, the recorded config, timing
-//! statistics and failsafe events. One linear pass over the records, so it reads finalized files
+//! statistics, failsafe events and the input events (resets, teleports, spawns, deletions,
+//! parameter changes) from the recording's input stream. One linear pass over the records, so it reads finalized files
 //! and files cut short (before or after `quadsim salvage`) alike; the pass streams from the file
 //! ([`LogInfo::read_from`]), one chunk resident at a time.
 
@@ -7,6 +8,9 @@ use mcap::records::Record;
 use std::collections::BTreeMap;
 use std::fmt;
 use std::io::Read;
+
+/// The type of the recording's input stream.
+const INPUT_EVENT: &str = "quadsim_msgs/msg/InputEvent";
 
 #[derive(Debug, thiserror::Error)]
 pub enum LogError {
@@ -49,6 +53,11 @@ pub struct LogInfo {
     /// Metadata records by name (the last one wins).
     pub metadata: BTreeMap<String, BTreeMap<String, String>>,
     pub attachments: Vec<String>,
+    /// The input events but the commands, in order: (tick, what), from the input stream (or,
+    /// for a recording made before it, from `quadsim.stats`).
+    pub inputs: Vec<(u64, crate::engine::Input)>,
+    /// Whether the recording has an input stream.
+    pub input_stream: bool,
 }
 
 impl LogInfo {
@@ -62,6 +71,7 @@ impl LogInfo {
         let mut info = LogInfo::default();
         let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
         let mut slot: BTreeMap<u16, usize> = BTreeMap::new();
+        let mut stream: Option<u16> = None;
         let mut in_data = true;
         for (i, rec) in crate::record::records_from(file, len).enumerate() {
             let rec = match rec {
@@ -82,6 +92,9 @@ impl LogInfo {
                     schemas.insert(header.id, header.name);
                 }
                 Record::Channel(c) if in_data && !slot.contains_key(&c.id) => {
+                    if schemas.get(&c.schema_id).map(String::as_str) == Some(INPUT_EVENT) {
+                        stream = Some(c.id);
+                    }
                     slot.insert(c.id, info.topics.len());
                     info.topics.push(TopicInfo {
                         topic: c.topic,
@@ -91,7 +104,10 @@ impl LogInfo {
                         last_ns: 0,
                     });
                 }
-                Record::Message { header, .. } => {
+                Record::Message { header, data } => {
+                    if stream == Some(header.channel_id) {
+                        info.input(&data);
+                    }
                     if let Some(&s) = slot.get(&header.channel_id) {
                         let t = &mut info.topics[s];
                         t.count += 1;
@@ -117,7 +133,87 @@ impl LogInfo {
                 _ => {}
             }
         }
+        info.input_stream = stream.is_some();
+        if !info.input_stream {
+            let stats = info
+                .metadata
+                .get("quadsim.stats")
+                .cloned()
+                .unwrap_or_default();
+            info.inputs = super::legacy::inputs(&stats).unwrap_or_default();
+        }
         Ok(info)
+    }
+
+    /// A recorded input event (one that does not read is left out).
+    fn input(&mut self, data: &[u8]) {
+        let e = crate::ros::msgs::from_cdr::<crate::ros::msgs::InputEvent>(data);
+        if let Ok(Ok(ev)) = e.map(|e| crate::ros::inputs::decode(&e)) {
+            self.inputs.push(ev);
+        }
+    }
+
+    /// The input events by kind (`kind:count`, sorted), as the `input_events` summary of
+    /// `quadsim.stats` counts them.
+    pub fn input_counts(&self) -> String {
+        let mut counts: BTreeMap<&str, u64> = BTreeMap::new();
+        for (_, i) in &self.inputs {
+            *counts.entry(crate::ros::inputs::kind_name(i)).or_default() += 1;
+        }
+        let each: Vec<String> = counts.iter().map(|(k, n)| format!("{k}:{n}")).collect();
+        each.join(",")
+    }
+
+    /// The vehicles' names, by index: the fleet's (or `vehicle 0`), then each spawned one's.
+    fn vehicle_names(&self) -> Vec<String> {
+        let config = self
+            .metadata
+            .get("quadsim")
+            .and_then(|m| m.get("config"))
+            .and_then(|c| crate::config::Config::from_yaml(c).ok());
+        let mut names = match config.filter(|c| c.fleet.named()) {
+            Some(c) => c.fleet.names(),
+            None => vec!["vehicle 0".to_string()],
+        };
+        for (_, i) in &self.inputs {
+            if let crate::engine::Input::Spawn { name, .. } = i {
+                names.push(name.clone());
+            }
+        }
+        names
+    }
+
+    fn write_inputs(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let mode = self.metadata.get("quadsim").and_then(|m| m.get("mode"));
+        if mode.is_none_or(|m| m == "sim") {
+            return Ok(()); // an offline run's only inputs are its scenario's commands
+        }
+        let from = match self.input_stream {
+            true => "input stream",
+            false => "closing statistics: a recording from before the input stream",
+        };
+        if self.inputs.is_empty() {
+            return writeln!(
+                f,
+                "inputs:    no resets, teleports, spawns, deletions or parameter changes ({from})"
+            );
+        }
+        writeln!(f, "inputs:    {} events ({from}):", self.inputs.len())?;
+        let names = self.vehicle_names();
+        let name = |v: usize| {
+            names
+                .get(v)
+                .cloned()
+                .unwrap_or_else(|| format!("vehicle {v}"))
+        };
+        for (tick, i) in &self.inputs {
+            writeln!(
+                f,
+                "  tick {tick}: {}",
+                crate::ros::inputs::describe(i, &name)
+            )?;
+        }
+        Ok(())
     }
 
     fn stat(&self, key: &str) -> Option<&str> {
@@ -132,8 +228,8 @@ fn secs(ns: u64) -> f64 {
     ns as f64 * 1e-9
 }
 
-impl fmt::Display for LogInfo {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+impl LogInfo {
+    fn write_file(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let state = match (&self.damaged, self.finalized) {
             (Some(why), _) => format!("cut short, damaged tail ({why}); run `quadsim salvage`"),
             (None, true) => "finalized".into(),
@@ -167,89 +263,92 @@ impl fmt::Display for LogInfo {
                 t.topic, t.type_name, t.count
             )?;
         }
-        if let Some(m) = self.metadata.get("quadsim") {
-            let get = |k: &str| m.get(k).map_or("?", String::as_str);
+        Ok(())
+    }
+
+    fn write_session(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let Some(m) = self.metadata.get("quadsim") else {
+            return Ok(());
+        };
+        let get = |k: &str| m.get(k).map_or("?", String::as_str);
+        writeln!(
+            f,
+            "session:   {} mode, node {}, clock {}, period {} ns, seed {}",
+            get("mode"),
+            get("node"),
+            get("clock"),
+            get("period_ns"),
+            get("seed")
+        )?;
+        let config = m
+            .get("config")
+            .and_then(|c| crate::config::Config::from_yaml(c).ok());
+        if let Some(c) = config.filter(|c| c.fleet.named()) {
+            let names = c.fleet.names();
             writeln!(
                 f,
-                "session:   {} mode, node {}, clock {}, period {} ns, seed {}",
-                get("mode"),
-                get("node"),
-                get("clock"),
-                get("period_ns"),
-                get("seed")
+                "fleet:     {} vehicles: {}",
+                names.len(),
+                names.join(", ")
             )?;
-            let config = m
-                .get("config")
-                .and_then(|c| crate::config::Config::from_yaml(c).ok());
-            if let Some(c) = config.filter(|c| c.fleet.named()) {
-                let names = c.fleet.names();
-                writeln!(
-                    f,
-                    "fleet:     {} vehicles: {}",
-                    names.len(),
-                    names.join(", ")
-                )?;
-            }
-            let changes = self.stat("fleet_changes").unwrap_or("");
-            for c in crate::engine::parse_fleet_changes(changes).unwrap_or_default() {
-                match c {
-                    crate::engine::FleetChange::Spawned {
-                        tick,
-                        vehicle,
-                        name,
-                        initial,
-                    } => writeln!(
-                        f,
-                        "  tick {tick}: spawned {name} (vehicle {vehicle}) at [{}, {}, {}]",
-                        initial.p.x, initial.p.y, initial.p.z
-                    )?,
-                    crate::engine::FleetChange::Deleted { tick, vehicle } => {
-                        writeln!(f, "  tick {tick}: deleted vehicle {vehicle}")?
-                    }
-                }
-            }
         }
-        if self.metadata.contains_key("quadsim.stats") {
-            let s = |k: &str| self.stat(k).unwrap_or("-");
-            let us = |k: &str| {
-                self.stat(k)
-                    .and_then(|v| v.parse::<f64>().ok())
-                    .map_or("-".into(), |v| format!("{:.1} us", v / 1000.0))
-            };
-            writeln!(f, "timing:    {} ticks; lateness p50 {}, p99 {}, p99.9 {}, max {}; {} late ticks, {} skipped",
-                s("ticks"), us("lateness_p50_ns"), us("lateness_p99_ns"), us("lateness_p999_ns"),
-                us("lateness_max_ns"), s("late_ticks"), s("skipped"))?;
-            writeln!(
-                f,
-                "commands:  {} accepted, {} rejected; recorder dropped {}",
-                s("commands_accepted"),
-                s("commands_rejected"),
-                s("recorder_dropped")
-            )?;
-            let changes = self.stat("failsafe_changes").unwrap_or("");
-            let period: f64 = self
-                .metadata
-                .get("quadsim")
-                .and_then(|m| m.get("period_ns"))
-                .and_then(|p| p.parse().ok())
-                .unwrap_or(1e6);
-            if changes.is_empty() {
-                writeln!(f, "failsafe:  no events")?;
-            } else {
-                writeln!(f, "failsafe:")?;
-                for c in changes.split(',') {
-                    if let Some((tick, what)) = c.split_once(':') {
-                        let t = tick.parse::<f64>().unwrap_or(0.0) * period * 1e-9;
-                        writeln!(f, "  tick {tick} (sim {t:.3} s): {what}")?;
-                    }
-                }
-            }
-        } else {
-            writeln!(
+        Ok(())
+    }
+
+    fn write_stats(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if !self.metadata.contains_key("quadsim.stats") {
+            return writeln!(
                 f,
                 "timing:    no closing statistics (the session did not finish)"
-            )?;
+            );
         }
+        let s = |k: &str| self.stat(k).unwrap_or("-");
+        let us = |k: &str| {
+            self.stat(k)
+                .and_then(|v| v.parse::<f64>().ok())
+                .map_or("-".into(), |v| format!("{:.1} us", v / 1000.0))
+        };
+        writeln!(f, "timing:    {} ticks; lateness p50 {}, p99 {}, p99.9 {}, max {}; {} late ticks, {} skipped",
+            s("ticks"), us("lateness_p50_ns"), us("lateness_p99_ns"), us("lateness_p999_ns"),
+            us("lateness_max_ns"), s("late_ticks"), s("skipped"))?;
+        writeln!(
+            f,
+            "commands:  {} accepted, {} rejected; recorder dropped {}",
+            s("commands_accepted"),
+            s("commands_rejected"),
+            s("recorder_dropped")
+        )?;
+        if let Some(summary) = self.stat("input_events") {
+            let summary = if summary.is_empty() { "none" } else { summary };
+            writeln!(f, "summary:   input events {summary}")?;
+        }
+        let changes = self.stat("failsafe_changes").unwrap_or("");
+        let period: f64 = self
+            .metadata
+            .get("quadsim")
+            .and_then(|m| m.get("period_ns"))
+            .and_then(|p| p.parse().ok())
+            .unwrap_or(1e6);
+        if changes.is_empty() {
+            return writeln!(f, "failsafe:  no events");
+        }
+        writeln!(f, "failsafe:")?;
+        for c in changes.split(',') {
+            if let Some((tick, what)) = c.split_once(':') {
+                let t = tick.parse::<f64>().unwrap_or(0.0) * period * 1e-9;
+                writeln!(f, "  tick {tick} (sim {t:.3} s): {what}")?;
+            }
+        }
+        Ok(())
+    }
+}
+
+impl fmt::Display for LogInfo {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        self.write_file(f)?;
+        self.write_session(f)?;
+        self.write_inputs(f)?;
+        self.write_stats(f)?;
         if let Some(cfg) = self.metadata.get("quadsim").and_then(|m| m.get("config")) {
             writeln!(f, "config:")?;
             for line in cfg.lines() {

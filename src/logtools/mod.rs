@@ -1,6 +1,7 @@
 //! Log tools over quadsim's MCAP recordings: `info` (what a file holds).
 
 pub mod info;
+mod legacy;
 pub mod plot;
 #[cfg(feature = "dds")]
 pub mod replay;

@@ -1,10 +1,13 @@
 //! `quadsim resim FILE`: re-runs the simulation a recording came from (its recorded config,
-//! initial state, seed, and the recorded commands at the ticks they took effect; resets and
-//! teleports (Simulation Interfaces `SetEntityState`) at theirs) and compares the state streams
-//! message by message. Same code, same inputs: the CDR bytes must be identical; the first
-//! difference is reported by tick, field and both values.
-//!
-//! Parameter changes (`/parameter_events`) are inputs too, logged at the tick they took effect.
+//! initial state and seed, then its input stream: the commands of each vehicle's `cmd` topic
+//! and the events of `input_events` — resets, teleports, spawns, deletions, parameter changes —
+//! each at the tick it took effect, in recording order) and compares the state streams message
+//! by message. Same code, same inputs: the CDR bytes must be identical; the first difference is
+//! reported by tick, field and both values. A recording cut short (salvaged after a SIGKILL)
+//! holds its inputs up to where it ends, so it re-simulates as far as it goes. Recordings made
+//! before the input stream kept their resets, teleports, spawns and deletions in the closing
+//! `quadsim.stats` record and their parameter changes on `/parameter_events`: those are read
+//! from there ([`super::legacy`]).
 //!
 //! A command's tick is its log time: both recorders log each command at the tick it was applied
 //! (`stamp_offset_ns` + tick · period; the offset is 0 for `sim`), whatever its header stamp
@@ -12,23 +15,23 @@
 //! recording also holds its scenario: its commands are checked against the scenario's, as
 //! `quadsim sim` records them, and the first that differs is reported by tick and field.
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeMap;
 use std::io::{Cursor, Read, Seek};
 
 use mcap::records::{Metadata, Record};
 
+use super::legacy;
 use super::rerun::Rerun;
 use crate::command::Mode;
 use crate::config::Config;
-use crate::engine::{
-    parse_entity_states, parse_fleet_changes, parse_resets, EngineSpec, FleetChange, VehicleSpec,
-};
+use crate::engine::{EngineSpec, VehicleSpec};
 use crate::record::{RecordError, Recording};
+use crate::ros::inputs;
 use crate::ros::msgs::{self, from_cdr, to_cdr, Imu, Odometry, PoseStamped, TwistStamped};
 use crate::ros::topics::{default_namespace, find, fleet_topics, Topic, Topics};
 use crate::runtime::offline;
-use crate::runtime::sink::Collected;
 use crate::scenario::Scenario;
+use crate::sink::Collected;
 use crate::time::SimTime;
 
 #[derive(Debug, thiserror::Error)]
@@ -321,166 +324,243 @@ pub fn resim(bytes: &[u8]) -> Result<ResimReport, ResimError> {
     resim_from(Cursor::new(bytes))
 }
 
-/// Re-simulates the recording read from `file` and compares, streaming: the recorded messages
-/// are read once, in file order, each compared with the re-run's as the engine makes it; only
-/// a `sim` recording's commands (its scenario's, a handful) are kept.
-pub fn resim_from<R: Read + Seek>(file: R) -> Result<ResimReport, ResimError> {
-    let mut rec = Recording::open(file)
-        .map_err(|e| ResimError::NotQuadsim(format!("not a readable MCAP: {e}")))?;
-    let metadata = rec
-        .metadata()
-        .map_err(|e| ResimError::NotQuadsim(format!("its metadata does not read: {e}")))?;
-    let Some(quadsim) = last(&metadata, "quadsim") else {
-        // Say where reading stopped, if it did.
-        let damage = rec.records().ok().and_then(|mut r| r.find_map(Result::err));
-        return Err(ResimError::NotQuadsim(match damage {
-            None => "no `quadsim` metadata record".into(),
-            Some(e) => format!("no `quadsim` metadata record before the damage ({e})"),
-        }));
-    };
-    let empty = BTreeMap::new();
-    let stats = last(&metadata, "quadsim.stats").unwrap_or(&empty);
-    let config = Config::from_yaml(meta(quadsim, "config")?)
-        .map_err(|e| ResimError::Config(e.to_string()))?;
-    // Topic names: from the node name in the metadata (`/<ns>/<name>`), else the default.
-    let ns = quadsim
-        .get("node")
-        .and_then(|n| n.rsplit_once('/').map(|(ns, _)| ns.to_string()))
-        .unwrap_or_else(|| default_namespace(&config).to_string());
-    let mut topics = fleet_topics(&ns, &config);
-    let period = config.period_ns();
-    let mode = meta(quadsim, "mode")?.to_string();
-    let offset: u64 = match quadsim.get("stamp_offset_ns") {
-        None => 0,
-        Some(s) => s.parse().map_err(|_| {
-            ResimError::NotQuadsim(format!(
-                "metadata `quadsim` has stamp_offset_ns = {s:?}, not a number of nanoseconds"
-            ))
-        })?,
-    };
-    let tick_of = |t: u64| t.saturating_sub(offset) / period;
-    let sim = mode == "sim";
-    let (mut rerun, scenario) = if sim {
-        let text = meta(quadsim, "scenario")?;
-        let scenario = Scenario::from_yaml(text).map_err(|e| ResimError::Config(e.to_string()))?;
-        // The inputs are the recorded commands, not the scenario's; the initial state is the
-        // scenario's (offline runs start there).
-        let (spec, vehicles) = offline::engine_spec(&config, &scenario);
-        let ticks = scenario.duration.ceil_tick(period);
-        let r = Rerun::new(spec, vehicles, BTreeSet::new(), ticks, true, true);
-        (r, Some(scenario))
-    } else {
-        let resets: BTreeSet<(u64, usize)> = match stats.get("reset_ticks") {
-            None => BTreeSet::new(),
-            Some(s) => parse_resets(s)
-                .map_err(|_| {
-                    ResimError::NotQuadsim(format!(
-                        "metadata `quadsim.stats` has reset_ticks = {s:?}, not ticks (or \
-                         tick:vehicle) separated by commas"
-                    ))
-                })?
-                .into_iter()
-                .collect(),
-        };
-        let teleports = match stats.get("entity_states") {
-            None => Vec::new(),
-            Some(s) => parse_entity_states(s).map_err(|e| {
-                ResimError::NotQuadsim(format!(
-                    "metadata `quadsim.stats` has entity_states entry {e:?}, not \
-                     tick:vehicle:<13 numbers>"
-                ))
-            })?,
-        };
-        let changes = match stats.get("fleet_changes") {
-            None => Vec::new(),
-            Some(s) => parse_fleet_changes(s).map_err(|e| {
-                ResimError::NotQuadsim(format!(
-                    "metadata `quadsim.stats` has fleet_changes entry {e:?}, not \
-                     tick:spawn:vehicle:name:<13 numbers> or tick:delete:vehicle"
-                ))
-            })?,
-        };
-        // A spawned vehicle's topics are under the node's namespace, by its name.
-        for c in &changes {
-            if let FleetChange::Spawned { name, .. } = c {
-                topics.push(Topics::vehicle(&ns, name));
-            }
-        }
-        let spec = EngineSpec::node(&config, offset, "");
-        let vehicles = VehicleSpec::fleet(&config);
-        let mut rerun = Rerun::new(spec, vehicles, resets, u64::MAX, false, false);
-        rerun.teleports(teleports);
-        rerun.fleet_changes(changes);
-        (rerun, None)
-    };
+/// What a recording's start says about its run: the config, the mode, the topics, the clock.
+struct Setup {
+    config: Config,
+    mode: String,
+    /// The node's namespace (its vehicles' topics are under it).
+    ns: String,
+    period: u64,
+    /// `stamp_offset_ns`: tick 0's stamp.
+    offset: u64,
+    /// A `sim` recording's scenario.
+    scenario: Option<Scenario>,
+    /// `quadsim.stats`, for a recording made before the input stream.
+    stats: BTreeMap<String, String>,
+}
 
-    let mut channels: BTreeMap<u16, (usize, Topic)> = BTreeMap::new();
-    let mut cmp = Comparison {
-        topics: &topics,
-        compared: 0,
-        divergence: None,
-    };
-    // (log_time, data) of a `sim` recording's commands; (count, largest tick) of state messages.
-    let mut sim_commands = vec![Vec::new(); topics.len()];
-    let (mut states, mut last_tick) = (0u64, 0u64);
-    let records = rec
-        .records()
-        .map_err(|e| ResimError::NotQuadsim(format!("not a readable MCAP: {e}")))?;
-    for r in records {
-        match r {
-            Ok(Record::Channel(c)) => {
-                let t = find(&topics, &c.topic);
-                let input = |t: &Topic| matches!(t, Topic::Cmd | Topic::ParameterEvents);
-                if let Some(t) = t.filter(|(_, t)| input(t) || Topic::STATE.contains(t)) {
-                    channels.insert(c.id, t);
-                }
+impl Setup {
+    fn read<R: Read + Seek>(rec: &mut Recording<R>) -> Result<Self, ResimError> {
+        let metadata = rec
+            .metadata()
+            .map_err(|e| ResimError::NotQuadsim(format!("its metadata does not read: {e}")))?;
+        let Some(quadsim) = last(&metadata, "quadsim") else {
+            // Say where reading stopped, if it did.
+            let damage = rec.records().ok().and_then(|mut r| r.find_map(Result::err));
+            return Err(ResimError::NotQuadsim(match damage {
+                None => "no `quadsim` metadata record".into(),
+                Some(e) => format!("no `quadsim` metadata record before the damage ({e})"),
+            }));
+        };
+        let config = Config::from_yaml(meta(quadsim, "config")?)
+            .map_err(|e| ResimError::Config(e.to_string()))?;
+        // Topic names: from the node name in the metadata (`/<ns>/<name>`), else the default.
+        let ns = quadsim
+            .get("node")
+            .and_then(|n| n.rsplit_once('/').map(|(ns, _)| ns.to_string()))
+            .unwrap_or_else(|| default_namespace(&config).to_string());
+        let offset: u64 = match quadsim.get("stamp_offset_ns") {
+            None => 0,
+            Some(s) => s.parse().map_err(|_| {
+                ResimError::NotQuadsim(format!(
+                    "metadata `quadsim` has stamp_offset_ns = {s:?}, not a number of nanoseconds"
+                ))
+            })?,
+        };
+        let mode = meta(quadsim, "mode")?.to_string();
+        let scenario = match mode.as_str() {
+            "sim" => Some(
+                Scenario::from_yaml(meta(quadsim, "scenario")?)
+                    .map_err(|e| ResimError::Config(e.to_string()))?,
+            ),
+            _ => None,
+        };
+        Ok(Setup {
+            period: config.period_ns(),
+            stats: last(&metadata, "quadsim.stats")
+                .cloned()
+                .unwrap_or_default(),
+            config,
+            mode,
+            ns,
+            offset,
+            scenario,
+        })
+    }
+
+    fn tick_of(&self, t: u64) -> u64 {
+        t.saturating_sub(self.offset) / self.period
+    }
+
+    /// The engine the run started with, fed nothing yet.
+    fn rerun(&self) -> Rerun {
+        match &self.scenario {
+            // The inputs are the recorded commands, not the scenario's; the initial state is
+            // the scenario's (offline runs start there).
+            Some(scenario) => {
+                let (spec, vehicles) = offline::engine_spec(&self.config, scenario);
+                let ticks = scenario.duration.ceil_tick(self.period);
+                Rerun::new(spec, vehicles, ticks, true, true)
             }
-            Ok(Record::Message { header, data }) => match channels.get(&header.channel_id) {
-                Some(&(v, Topic::Cmd)) => {
-                    rerun.command(tick_of(header.log_time), v, &data);
-                    if sim {
-                        sim_commands[v].push((header.log_time, data.into_owned()));
-                    }
-                }
-                Some((_, Topic::ParameterEvents)) => {
-                    rerun.parameter_event(tick_of(header.log_time), &data);
-                }
-                Some(&(v, t)) => {
-                    states += 1;
-                    last_tick = last_tick.max(tick_of(header.log_time));
-                    if cmp.divergence.is_none() {
-                        let a = (t, v, header.log_time, data.into_owned());
-                        let b = rerun.next_message();
-                        cmp.check(&a, b.as_ref(), tick_of);
-                    }
-                }
-                None => {}
-            },
-            Ok(Record::DataEnd(_)) => break,
-            // A damaged tail ends the recording there, as for a file cut short.
-            Err(_) => break,
-            Ok(_) => {}
+            None => {
+                let spec = EngineSpec::node(&self.config, self.offset, "");
+                let vehicles = VehicleSpec::fleet(&self.config);
+                Rerun::new(spec, vehicles, u64::MAX, false, false)
+            }
         }
     }
-    let mut command_divergence: Option<CommandDivergence> = None;
-    let mut applied = rerun.applied;
-    if let Some(scenario) = scenario {
+}
+
+/// What a recorded channel carries, for the re-simulation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Carries {
+    /// A vehicle's state topic or commands, or `/parameter_events`.
+    Topic(usize, Topic),
+    /// The input stream.
+    Inputs,
+}
+
+/// One pass over the recording: its inputs into the re-run, its state compared with the
+/// re-run's.
+struct Pass<'a> {
+    setup: &'a Setup,
+    rerun: Rerun,
+    /// Each vehicle's topics (spawned ones added as their channels appear).
+    topics: Vec<Topics>,
+    channels: BTreeMap<u16, Carries>,
+    /// Whether the recording has an input stream (else: its `quadsim.stats` inputs).
+    stream: bool,
+    started: bool,
+    /// (log_time, data) of a `sim` recording's commands, per vehicle.
+    sim_commands: Vec<Vec<(u64, Vec<u8>)>>,
+    states: u64,
+    last_tick: u64,
+    compared: u64,
+    divergence: Option<Divergence>,
+}
+
+impl Pass<'_> {
+    /// The vehicle and topic a channel named `name` carries: one of the known vehicles', or a
+    /// vehicle spawned during the run (`<ns>/<name>/<topic>`), which takes the next index.
+    fn carries(&mut self, name: &str) -> Option<(usize, Topic)> {
+        if let Some(t) = find(&self.topics, name) {
+            return Some(t);
+        }
+        let (head, _) = name.rsplit_once('/')?;
+        let vehicle = head.rsplit('/').next().filter(|v| !v.is_empty())?;
+        let spawned = Topics::vehicle(&self.setup.ns, vehicle);
+        let topic = spawned.topic(name)?;
+        matches!(
+            topic,
+            Topic::Pose | Topic::Twist | Topic::Odom | Topic::Imu | Topic::Cmd
+        )
+        .then(|| {
+            self.topics.push(spawned);
+            self.sim_commands.push(Vec::new());
+            (self.topics.len() - 1, topic)
+        })
+    }
+
+    fn channel(&mut self, id: u16, name: &str) -> Result<(), ResimError> {
+        let stream = self.topics.first().map(|t| t.input_events.as_str());
+        if stream == Some(name) {
+            self.stream = true;
+            self.channels.insert(id, Carries::Inputs);
+            return Ok(());
+        }
+        let input = |t: &Topic| matches!(t, Topic::Cmd | Topic::ParameterEvents);
+        if let Some(t) = self.carries(name) {
+            if input(&t.1) || Topic::STATE.contains(&t.1) {
+                self.channels.insert(id, Carries::Topic(t.0, t.1));
+            }
+        }
+        Ok(())
+    }
+
+    /// Before the first message: a recording without an input stream has its inputs in
+    /// `quadsim.stats`.
+    fn start(&mut self) -> Result<(), ResimError> {
+        if !self.started && !self.stream && self.setup.scenario.is_none() {
+            let old = legacy::inputs(&self.setup.stats)
+                .map_err(|e| ResimError::NotQuadsim(e.to_string()))?;
+            self.rerun.before_stream(old);
+        }
+        self.started = true;
+        Ok(())
+    }
+
+    fn message(&mut self, channel: u16, log_time: u64, data: Vec<u8>) -> Result<(), ResimError> {
+        self.start()?;
+        let tick = self.setup.tick_of(log_time);
+        match self.channels.get(&channel).copied() {
+            Some(Carries::Inputs) => match from_cdr::<msgs::InputEvent>(&data)
+                .map_err(|e| e.to_string())
+                .and_then(|e| inputs::decode(&e).map_err(|e| e.to_string()))
+            {
+                Ok((tick, input)) => self.rerun.input(tick, input),
+                Err(e) => {
+                    return Err(ResimError::NotQuadsim(format!(
+                        "an input event at tick {tick} does not read: {e}"
+                    )))
+                }
+            },
+            Some(Carries::Topic(v, Topic::Cmd)) => {
+                self.rerun.command(tick, v, &data);
+                if self.setup.scenario.is_some() {
+                    self.sim_commands[v].push((log_time, data));
+                }
+            }
+            Some(Carries::Topic(_, Topic::ParameterEvents)) if !self.stream => {
+                self.rerun.parameter_event(tick, &data);
+            }
+            Some(Carries::Topic(v, t)) if Topic::STATE.contains(&t) => {
+                self.states += 1;
+                self.last_tick = self.last_tick.max(tick);
+                if self.divergence.is_none() {
+                    let b = self.rerun.next_message();
+                    let mut cmp = Comparison {
+                        topics: &self.topics,
+                        compared: self.compared,
+                        divergence: None,
+                    };
+                    cmp.check(&(t, v, log_time, data), b.as_ref(), |t| {
+                        self.setup.tick_of(t)
+                    });
+                    (self.compared, self.divergence) = (cmp.compared, cmp.divergence);
+                }
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+
+    /// A `sim` recording's commands against its scenario's: the first that differs, and the
+    /// count applied.
+    fn scenario_check(&mut self, scenario: &Scenario) -> (u64, Option<CommandDivergence>) {
+        let (config, period) = (&self.setup.config, self.setup.period);
         // The offline runner applies (and logs) commands in ticks 0 .. max(ticks, 1): later
         // ones, in a recording cut short, could change nothing.
         // The ticks the state messages cover (each topic at its `publish.rate_hz` cadence).
-        let every = EngineSpec::offline(&config).state_every;
+        let every = EngineSpec::offline(config).state_every;
         let per_tick: f64 = every.iter().map(|&n| 1.0 / n as f64).sum::<f64>();
-        let per_vehicle = (states / topics.len() as u64).saturating_sub(4) as f64;
-        let end_tick = last_tick.min((per_vehicle / per_tick).ceil() as u64);
+        let per_vehicle = (self.states / self.topics.len() as u64).saturating_sub(4) as f64;
+        let end_tick = self.last_tick.min((per_vehicle / per_tick).ceil() as u64);
         let ticks = (scenario.duration.min(SimTime::from_tick(end_tick, period))).ceil_tick(period);
-        let names = offline::vehicle_names(&config);
-        let expected = scenario_commands(&scenario, &names, period, ticks);
-        applied = 0;
-        for ((recorded, expected), t) in sim_commands.iter_mut().zip(&expected).zip(&topics) {
+        let names = offline::vehicle_names(config);
+        let expected = scenario_commands(scenario, &names, period, ticks);
+        let mut applied = 0;
+        let mut divergence: Option<CommandDivergence> = None;
+        let tick_of = |t| self.setup.tick_of(t);
+        for ((recorded, expected), t) in self
+            .sim_commands
+            .iter_mut()
+            .zip(&expected)
+            .zip(&self.topics)
+        {
             recorded.retain(|c| tick_of(c.0) < ticks.max(1));
             let d = compare_commands(recorded, expected, &t.cmd, tick_of);
             // The earliest divergence of any vehicle.
-            command_divergence = match (command_divergence, d) {
+            divergence = match (divergence, d) {
                 (Some(a), Some(b)) if b.tick < a.tick => Some(b),
                 (a, b) => a.or(b),
             };
@@ -491,14 +571,59 @@ pub fn resim_from<R: Read + Seek>(file: R) -> Result<ResimReport, ResimError> {
                 })
                 .count() as u64;
         }
+        (applied, divergence)
     }
+}
+
+/// Re-simulates the recording read from `file` and compares, streaming: the recorded messages
+/// are read once, in file order, each input handed to the re-run as it comes and each state
+/// message compared with the re-run's as the engine makes it; only a `sim` recording's commands
+/// (its scenario's, a handful) are kept.
+pub fn resim_from<R: Read + Seek>(file: R) -> Result<ResimReport, ResimError> {
+    let mut rec = Recording::open(file)
+        .map_err(|e| ResimError::NotQuadsim(format!("not a readable MCAP: {e}")))?;
+    let setup = Setup::read(&mut rec)?;
+    let topics = fleet_topics(&setup.ns, &setup.config);
+    let mut pass = Pass {
+        rerun: setup.rerun(),
+        sim_commands: vec![Vec::new(); topics.len()],
+        topics,
+        setup: &setup,
+        channels: BTreeMap::new(),
+        stream: false,
+        started: false,
+        states: 0,
+        last_tick: 0,
+        compared: 0,
+        divergence: None,
+    };
+    let records = rec
+        .records()
+        .map_err(|e| ResimError::NotQuadsim(format!("not a readable MCAP: {e}")))?;
+    for r in records {
+        match r {
+            Ok(Record::Channel(c)) => pass.channel(c.id, &c.topic)?,
+            Ok(Record::Message { header, data }) => {
+                pass.message(header.channel_id, header.log_time, data.into_owned())?
+            }
+            Ok(Record::DataEnd(_)) => break,
+            // A damaged tail ends the recording there, as for a file cut short.
+            Err(_) => break,
+            Ok(_) => {}
+        }
+    }
+    pass.start()?;
+    let (commands, command_divergence) = match &setup.scenario {
+        Some(scenario) => pass.scenario_check(scenario),
+        None => (pass.rerun.applied, None),
+    };
     Ok(ResimReport {
-        mode,
-        ticks: last_tick,
-        messages: cmp.compared,
-        commands: applied,
+        mode: setup.mode.clone(),
+        ticks: pass.last_tick,
+        messages: pass.compared,
+        commands,
         command_divergence,
-        divergence: cmp.divergence,
+        divergence: pass.divergence,
     })
 }
 

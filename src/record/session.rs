@@ -1,4 +1,4 @@
-//! [`SessionLog`]: what a run records (DESIGN §5), shared by offline runs and the node. Messages
+//! [`SessionLog`]: what a run records (the README's Recordings section), shared by offline runs and the node. Messages
 //! are serialized into a batch on the caller's thread (or copied in, already serialized, with
 //! [`SessionLog::push_cdr`]) and handed to the recorder thread, which compresses and writes them
 //! and hands the emptied batch back for reuse: no allocation on the caller's thread in steady
@@ -31,6 +31,9 @@ pub struct Extras {
     pub markers: bool,
     /// `robot_description` (the URDF, once).
     pub robot_description: bool,
+    /// `input_events`: the input stream (every input event but the commands, in-stream at its
+    /// tick): a node session's. An offline run's only inputs are its commands.
+    pub input_events: bool,
 }
 
 /// One vehicle's channels: pose, twist, odom, imu, cmd.
@@ -45,6 +48,8 @@ struct Channels {
     parameter_events: Option<ChannelId>,
     markers: Option<ChannelId>,
     robot_description: Option<ChannelId>,
+    /// The input events but the commands (see `msg/msg/InputEvent.msg`).
+    input_events: Option<ChannelId>,
 }
 
 impl Channels {
@@ -64,6 +69,7 @@ impl Channels {
             Topic::ParameterEvents => self.parameter_events,
             Topic::Markers => self.markers,
             Topic::RobotDescription => self.robot_description,
+            Topic::InputEvents => self.input_events,
         }
     }
 }
@@ -157,6 +163,12 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
             &schema::STRING,
             &Qos::LATCHED,
         )?;
+        let input_events = opt(
+            extras.input_events,
+            &topics.input_events,
+            &schema::INPUT_EVENT,
+            &Qos::INPUT_EVENTS,
+        )?;
         let vehicles = fleet
             .iter()
             .map(|t| {
@@ -173,6 +185,7 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
             parameter_events,
             markers,
             robot_description,
+            input_events,
         };
         rec.metadata("quadsim", metadata)?;
         rec.attach(

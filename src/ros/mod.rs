@@ -5,6 +5,7 @@
 pub mod args;
 pub use quadsim_core::convert;
 pub mod encoded;
+pub mod inputs;
 pub mod msgs;
 pub mod params;
 pub mod qos;

@@ -194,6 +194,17 @@ pub const COMMAND: MsgType = MsgType {
     hash: "RIHS01_cbd615bf61118ec517c59c9d6c7ffd960315240e63073227d31f1839bb8c81fc",
 };
 
+/// `quadsim_msgs/msg/InputEvent`: the text of `msg/msg/InputEvent.msg` itself, the type of
+/// every recording's input stream.
+pub const INPUT_EVENT: MsgType = MsgType {
+    name: "quadsim_msgs/msg/InputEvent",
+    text: include_str!("../../msg/msg/InputEvent.msg"),
+    deps: &[&TIME, &POINT, &QUATERNION, &VECTOR3, &PARAMETER],
+    // As the tests of `type_hash` compute it from `text` (and tests/python/test_msg_rosidl.py
+    // checks it against rosidl's).
+    hash: "RIHS01_2de271192eb3854cae4aaa489c2bcd919810a43600d7b1fcf9abd8c3818b92b0",
+};
+
 /// One service type: `pkg/srv/Type` and its RIHS01 hash on Jazzy (as the wheels' and msg/'s
 /// `share/<pkg>/srv/<Type>.json` give it; tests/python/test_rclpy_jazzy.py checks them against
 /// those files), which its request and reply endpoints announce.
@@ -273,7 +284,7 @@ pub const MARKER_ARRAY: MsgType = MsgType {
 };
 
 /// Every type quadsim records as a channel's own.
-pub const RECORDED: [&MsgType; 11] = [
+pub const RECORDED: [&MsgType; 12] = [
     &POSE_STAMPED,
     &TWIST_STAMPED,
     &ODOMETRY,
@@ -285,6 +296,7 @@ pub const RECORDED: [&MsgType; 11] = [
     &PARAMETER_EVENT,
     &MARKER_ARRAY,
     &STRING,
+    &INPUT_EVENT,
 ];
 
 /// The message type of each of the node's topics.
@@ -302,6 +314,7 @@ pub fn of(topic: crate::ros::topics::Topic) -> &'static MsgType {
         Topic::ParameterEvents => &PARAMETER_EVENT,
         Topic::Markers => &MARKER_ARRAY,
         Topic::RobotDescription => &STRING,
+        Topic::InputEvents => &INPUT_EVENT,
     }
 }
 

@@ -53,11 +53,30 @@ pub enum Topic {
     Markers,
     /// `<ns>/robot_description`: the URDF of the airframe(s), transient local.
     RobotDescription,
+    /// `<ns>/input_events`: every input event but the commands (resets, teleports, spawns,
+    /// deletions, parameter changes), in-stream at its tick; recorded only.
+    InputEvents,
 }
 
 impl Topic {
     /// The four state topics, in the order each tick publishes and records them.
     pub const STATE: [Topic; 4] = [Topic::Pose, Topic::Twist, Topic::Odom, Topic::Imu];
+
+    /// Every topic.
+    pub const ALL: [Topic; 12] = [
+        Topic::Pose,
+        Topic::Twist,
+        Topic::Odom,
+        Topic::Imu,
+        Topic::Cmd,
+        Topic::Tf,
+        Topic::Clock,
+        Topic::Diagnostics,
+        Topic::ParameterEvents,
+        Topic::Markers,
+        Topic::RobotDescription,
+        Topic::InputEvents,
+    ];
 }
 
 /// The topics' names under one namespace.
@@ -78,6 +97,7 @@ pub struct Topics {
     /// The node's (under its namespace, one for the whole fleet).
     pub markers: String,
     pub robot_description: String,
+    pub input_events: String,
 }
 
 impl Topics {
@@ -104,6 +124,7 @@ impl Topics {
             parameter_events: "/parameter_events".into(),
             markers: name("markers"),
             robot_description: name("robot_description"),
+            input_events: name("input_events"),
         }
     }
 }
@@ -115,6 +136,7 @@ impl Topics {
         Topics {
             markers: node.markers,
             robot_description: node.robot_description,
+            input_events: node.input_events,
             ..Topics::new(&format!("{}/{name}", ns.trim_matches('/')))
         }
     }
@@ -132,26 +154,13 @@ impl Topics {
             Topic::ParameterEvents => &self.parameter_events,
             Topic::Markers => &self.markers,
             Topic::RobotDescription => &self.robot_description,
+            Topic::InputEvents => &self.input_events,
         }
     }
 
     /// The topic named `name`, if it is one of these.
     pub fn topic(&self, name: &str) -> Option<Topic> {
-        [
-            Topic::Pose,
-            Topic::Twist,
-            Topic::Odom,
-            Topic::Imu,
-            Topic::Cmd,
-            Topic::Tf,
-            Topic::Clock,
-            Topic::Diagnostics,
-            Topic::ParameterEvents,
-            Topic::Markers,
-            Topic::RobotDescription,
-        ]
-        .into_iter()
-        .find(|t| self.name(*t) == name)
+        Topic::ALL.into_iter().find(|t| self.name(*t) == name)
     }
 }
 
@@ -196,6 +205,8 @@ mod tests {
             "/sim/robot_description"
         );
         assert_eq!(Topics::new("quad").markers, "/quad/markers");
+        assert_eq!(f[2].input_events, "/input_events");
+        assert_eq!(Topics::new("quad").input_events, "/quad/input_events");
         assert_eq!(fleet_topics("/sim", &c)[1].imu, "/sim/quad1/imu");
         assert_eq!(find(&f, "/quad1/cmd"), Some((1, Topic::Cmd)));
         assert_eq!(find(&f, "/tf"), Some((0, Topic::Tf)));

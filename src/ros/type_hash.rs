@@ -166,7 +166,8 @@ mod tests {
 
     /// Every type quadsim records (and the dependencies that carry a hash), with the hash
     /// hard-coded in `schema.rs`.
-    const HASHED: [&MsgType; 17] = [
+    const HASHED: [&MsgType; 18] = [
+        &INPUT_EVENT,
         &STRING,
         &MARKER,
         &MARKER_ARRAY,

@@ -110,6 +110,7 @@ fn start_log(
         parameter_events: true,
         markers: config.publish.markers_rate_hz > 0.0,
         robot_description: true,
+        input_events: true,
     };
     SessionLog::start(w, topics, &config.qos, extras, metadata, &yaml)
 }

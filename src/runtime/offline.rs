@@ -9,16 +9,16 @@
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
 
-use super::sink::{Flush, McapSink, Sink};
 use crate::command::Command;
 use crate::config::Config;
-use crate::engine::{Engine, EngineSpec, Inputs, Tick, VehicleCommand, VehicleSpec};
-use crate::record::{Extras, RecordError, RecordStats, SessionLog};
+use crate::engine::{Engine, EngineSpec, Input, Inputs, Tick, VehicleCommand, VehicleSpec};
+use crate::record::{Extras, Flush, McapSink, RecordError, RecordStats, SessionLog};
 use crate::ros::encoded::Encoded;
 use crate::ros::msgs::{self, Header};
 use crate::ros::topics::{default_namespace, fleet_topics, Topics};
 use crate::scenario::Scenario;
 use crate::sim::Outputs;
+use crate::sink::record_tick;
 use crate::time::{SimTime, Stamp};
 
 /// What an offline run did.
@@ -150,6 +150,7 @@ pub fn run<W: Write + Seek + Send + 'static>(
                 Flush::Pending {
                     messages: 4 * BATCH_TICKS,
                 },
+                config.qos.clone(),
             )
         });
 
@@ -159,7 +160,8 @@ pub fn run<W: Write + Seek + Send + 'static>(
     let mut due = |tick: u64, inputs: &mut Inputs| {
         inputs.clear();
         while let Some(tc) = next.next_if(|tc| tc.t.ceil_tick(period) <= tick) {
-            inputs.commands.extend(vehicle_commands(tc, &names));
+            let commands = vehicle_commands(tc, &names).map(Input::Command);
+            inputs.events.extend(commands);
         }
     };
     due(0, &mut inputs);
@@ -168,7 +170,7 @@ pub fn run<W: Write + Seek + Send + 'static>(
     let mut cdr = Encoded::default();
     let mut emit = |engine: &Engine, inputs: &Inputs, sink: &mut Option<McapSink<W>>, at| {
         if let Some(s) = sink.as_mut() {
-            s.record_tick(engine, &mut cdr, &inputs.commands, engine.stamp(at));
+            record_tick(s, engine, &mut cdr, inputs, at);
         }
     };
     // Tick 0's commands are logged at tick 0, before its state.
@@ -196,12 +198,13 @@ pub fn run<W: Write + Seek + Send + 'static>(
     let c = engine.counters();
     let (record, out) = match sink {
         Some(s) => {
-            let (w, stats) = s.log.finish(BTreeMap::from([
+            let finished = s.finish(BTreeMap::from([
                 ("ticks".into(), ticks.to_string()),
                 ("sim_time_ns".into(), (ticks * period).to_string()),
                 ("saturated_ticks".into(), c.saturated_ticks.to_string()),
                 ("non_finite".into(), c.non_finite.to_string()),
-            ]))?;
+            ]));
+            let (w, stats) = finished?;
             (Some(stats), Some(w))
         }
         None => (None, None),

@@ -1,6 +1,8 @@
-//! One node session: the [`Engine`] with its inputs taken from the DDS link, its output encoded
-//! once and handed to the sinks (the recorder, then the DDS thread), and what only the driver
-//! knows (lateness, skipped publications) counted for /diagnostics and the exit summary.
+//! One node session: the [`Engine`] with its input events taken from the DDS link (commands,
+//! and what service requests ask for: resets, teleports, spawns, deletions, parameter changes)
+//! in the order they came, its output encoded once and handed with those events to the sinks
+//! (the recorder, the DDS thread, the live view, in that order), and what only the driver knows
+//! (lateness, skipped publications) counted for /diagnostics and the exit summary.
 //! Clock-agnostic: the drivers in [`super::driver`] decide when a tick runs.
 
 use std::fs::File;
@@ -9,15 +11,18 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use super::sim_service::{self, Answer, Control, Entity};
-use super::sink::{DdsSink, Flush, Frame, McapSink, Sink};
+use super::summary::Summary;
 use crate::config::{ClockMode, Config};
 use crate::dds::link::{LoopEnd, Reply, Request, VehicleEndpoints};
-use crate::engine::{Engine, EngineSpec, Event, Health, Inputs, RecorderHealth, Tick, VehicleSpec};
+use crate::dds::sink::DdsSink;
+use crate::dynamics::RigidBody;
+use crate::engine::{Engine, EngineSpec, Event, Health, Input, Inputs, Tick, VehicleSpec};
 use crate::failsafe::FailsafeEvent;
-use crate::record::{RecordError, RecordStats, RecorderWatch, SessionLog};
+use crate::record::{Closed, Flush, McapSink, RecordError, RecordStats, RecorderWatch, SessionLog};
 use crate::ros::encoded::Encoded;
 use crate::ros::sim_interfaces::{SimResponse, SimResult};
 use crate::ros::topics::{Topic, Topics};
+use crate::sink::{Frame, Sink};
 use crate::stats::{Histogram, Percentiles};
 
 pub use crate::engine::FailsafeChange;
@@ -104,9 +109,24 @@ impl Warnings {
             Event::Failsafe { vehicle, .. } => {
                 log::info!("{}failsafe cleared at tick {tick}", who(vehicle))
             }
-            Event::Reset { vehicle } => {
-                log::info!("{}reset to the initial state at tick {tick}", who(vehicle))
+            Event::Reset { vehicle: None } => {
+                log::info!("reset to the initial state at tick {tick}")
             }
+            Event::Reset { vehicle: Some(v) } => {
+                log::info!("{}reset to its initial state at tick {tick}", who(v))
+            }
+            Event::Teleported { vehicle, body } => {
+                let p = body.p;
+                log::info!(
+                    "{}state set at tick {tick}: at [{}, {}, {}]",
+                    who(vehicle),
+                    p.x,
+                    p.y,
+                    p.z
+                )
+            }
+            Event::Spawned { vehicle } => log::info!("{}spawned at tick {tick}", who(vehicle)),
+            Event::Deleted { vehicle } => log::info!("{}deleted at tick {tick}", who(vehicle)),
             Event::NonFinite {
                 reset: true,
                 vehicle,
@@ -133,14 +153,31 @@ impl Warnings {
     }
 }
 
+/// `health` with what each of `sinks` reports.
+fn with_sinks<'s>(sinks: &'s [Box<dyn Sink + Send>], mut health: Health<'s>) -> Health<'s> {
+    for s in sinks {
+        s.health(&mut health);
+    }
+    health
+}
+
+/// The recorder of a session: its progress for other threads, and where its closing result goes.
+struct Recorder {
+    watch: RecorderWatch,
+    closed: Closed,
+}
+
 pub struct Session {
     engine: Engine,
+    /// The input events due at the next tick, in the order they came.
     inputs: Inputs,
     cdr: Encoded,
-    dds: DdsSink,
-    log: Option<McapSink<BufWriter<File>>>,
-    #[cfg(feature = "live")]
-    live: Option<crate::live::LiveSink>,
+    /// Requests, replies and commands from the DDS thread.
+    link: LoopEnd,
+    /// The recorder (if any), the DDS thread, the live view (if any), in that order.
+    sinks: Vec<Box<dyn Sink + Send>>,
+    recorder: Option<Recorder>,
+    summary: Summary,
     pub lateness: Histogram,
     window: Histogram,
     window_late: u64,
@@ -149,7 +186,8 @@ pub struct Session {
     /// `link.undecodable` as last handed to the engine.
     undecodable_seen: u64,
     warnings: Warnings,
-    /// The vehicles as Simulation Interfaces entities (index = vehicle).
+    /// The vehicles as Simulation Interfaces entities (index = vehicle, spawns queued for the
+    /// next tick included).
     entities: Vec<Entity>,
 }
 
@@ -177,20 +215,27 @@ impl Session {
             &vehicles,
             &Inputs::default(),
         );
-        let flush_ticks = ((config.record.flush_interval / config.dt()).floor() as u64).max(1);
-        // In sim-time modes time waits for the recorder instead of losing messages.
-        let flush = match config.clock {
-            ClockMode::Realtime => Flush::EveryNow { ticks: flush_ticks },
-            ClockMode::Lockstep | ClockMode::Fast => Flush::Every { ticks: flush_ticks },
-        };
+        let mut sinks: Vec<Box<dyn Sink + Send>> = Vec::new();
+        let mut recorder = None;
+        if let Some(mut log) = log {
+            let urdf = crate::ros::urdf::description_cdr(config);
+            log.push_cdr(Topic::RobotDescription, 0, engine.stamp(0), &urdf);
+            let sink = McapSink::new(log, Self::flush(config), config.qos.clone());
+            recorder = Some(Recorder {
+                watch: sink.watch(),
+                closed: sink.closed(),
+            });
+            sinks.push(Box::new(sink));
+        }
+        sinks.push(Box::new(DdsSink::of(&link)));
         let mut s = Session {
             engine,
             inputs: Inputs::default(),
             cdr: Encoded::default(),
-            dds: DdsSink { link },
-            log: log.map(|l| McapSink::new(l, flush)),
-            #[cfg(feature = "live")]
-            live: None,
+            link,
+            sinks,
+            recorder,
+            summary: Summary::default(),
             lateness: Histogram::default(),
             window: Histogram::default(),
             window_late: 0,
@@ -200,13 +245,18 @@ impl Session {
             warnings: Warnings::default(),
             entities,
         };
-        if let Some(log) = &mut s.log {
-            let urdf = crate::ros::urdf::description_cdr(config);
-            let t = s.engine.stamp(0);
-            log.log.push_cdr(Topic::RobotDescription, 0, t, &urdf);
-        }
-        s.emit(true, true, s.engine.stamp(0));
+        s.emit(true, true, 0);
         s
+    }
+
+    /// When the recorder hands its batch over: in sim-time modes time waits for the recorder
+    /// instead of losing messages.
+    fn flush(config: &Config) -> Flush {
+        let ticks = ((config.record.flush_interval / config.dt()).floor() as u64).max(1);
+        match config.clock {
+            ClockMode::Realtime => Flush::EveryNow { ticks },
+            ClockMode::Lockstep | ClockMode::Fast => Flush::Every { ticks },
+        }
     }
 
     pub fn tick(&self) -> u64 {
@@ -226,15 +276,14 @@ impl Session {
     }
 
     pub fn failsafe_changes(&self) -> &[FailsafeChange] {
-        self.engine.failsafe_changes()
+        self.summary.failsafe_changes()
     }
 
-    /// Serves what arrived from the service clients (resets and teleports take effect at once,
-    /// before the next tick; parameter changes at the next tick); returns what is the
-    /// driver's to serve.
+    /// Serves what arrived from the service clients: what changes the world is queued as an
+    /// input event of the next tick; returns what is the driver's to serve.
     pub fn handle_requests(&mut self) -> Vec<Control> {
         let mut controls = Vec::new();
-        while let Ok(r) = self.dds.link.requests.try_recv() {
+        while let Ok(r) = self.link.requests.try_recv() {
             controls.extend(self.serve(r));
         }
         controls
@@ -243,17 +292,7 @@ impl Session {
     fn serve(&mut self, r: Request) -> Option<Control> {
         match r {
             Request::Reset { token, vehicle } => {
-                match vehicle {
-                    None => self.reset(),
-                    Some(v) => {
-                        self.engine.reset_now(v);
-                        log::info!(
-                            "{} reset to its initial state at tick {}",
-                            self.entities.get(v).map_or("?", |e| e.name.as_str()),
-                            self.tick()
-                        );
-                    }
-                }
+                self.inputs.push(Input::Reset(vehicle));
                 self.reply(Reply::Reset { token });
                 None
             }
@@ -263,26 +302,28 @@ impl Session {
                 standard: false,
             }),
             Request::Parameters(changes) => {
-                self.inputs.parameters.extend(changes);
+                self.inputs.push(Input::Parameters(changes));
                 None
             }
             Request::Sim { token, req } => {
-                match sim_service::answer(&mut self.engine, &self.entities, token, req) {
-                    Answer::Now { resp, reset } => {
-                        if reset {
-                            self.reset();
-                        }
-                        self.reply_sim(token, resp);
+                let (engine, pending) = (&self.engine, &self.inputs);
+                match sim_service::answer(engine, pending, &self.entities, token, req) {
+                    Answer::Now { resp, input } => {
+                        self.inputs.events.extend(input);
+                        self.reply(Reply::Sim {
+                            token,
+                            resp,
+                            change: None,
+                        });
                         None
                     }
                     Answer::Driver(c) => Some(c),
-                    Answer::Spawn(spec) => {
-                        self.spawn(token, &spec);
+                    Answer::Spawn { name, initial } => {
+                        self.spawn(token, name, initial);
                         None
                     }
                     Answer::Delete(v) => {
-                        self.engine.delete(v);
-                        log::info!("{} deleted at tick {}", self.entities[v].name, self.tick());
+                        self.inputs.push(Input::Delete(v));
                         self.reply(Reply::Sim {
                             token,
                             resp: Box::new(SimResponse::Result(SimResult::ok())),
@@ -295,42 +336,42 @@ impl Session {
         }
     }
 
-    /// Starts a vehicle now (`SpawnEntity`): in the engine, as an entity, in the recording
-    /// (its channels), then at the DDS thread (its endpoints, before it publishes the vehicle's
-    /// first state), which answers the request.
-    fn spawn(&mut self, token: u64, spec: &VehicleSpec) {
-        let v = self.engine.spawn(spec);
-        self.entities.push(Entity {
-            name: spec.name.clone(),
-            radius: spec.airframe.arm_length,
-        });
+    /// Queues a vehicle's start (`SpawnEntity`) for the next tick: as an entity, in every sink
+    /// (its channels, before the frame that holds it), then at the DDS thread (its endpoints,
+    /// before it publishes the vehicle's first state), which answers the request.
+    fn spawn(&mut self, token: u64, name: String, initial: RigidBody) {
+        let v = self.entities.len();
         let fq = &self.engine.spec().node_name;
         let ns = fq.rsplit_once('/').map_or("", |(ns, _)| ns);
-        let topics = Topics::vehicle(ns, &spec.name);
-        let qos = &self.engine.spec().config.qos;
-        let recorded = match self.log.as_mut().map(|l| l.log.add_vehicle(&topics, qos)) {
-            Some(Err(e)) => format!("; not recorded ({e})"),
-            _ => String::new(),
-        };
-        #[cfg(feature = "live")]
-        if let Some(live) = &mut self.live {
-            live.add_vehicle(&topics);
+        let topics = Topics::vehicle(ns, &name);
+        let mut recorded = String::new();
+        for sink in &mut self.sinks {
+            if let Err(e) = sink.add_vehicle(&topics) {
+                recorded = format!("; {e}");
+            }
         }
-        let p = spec.initial.p;
+        let p = initial.p;
         log::info!(
-            "{} spawned at tick {} at [{}, {}, {}], topics {}/...{recorded}",
-            spec.name,
+            "{name} spawned for tick {} at [{}, {}, {}], topics {}/...{recorded}",
             self.tick(),
             p.x,
             p.y,
             p.z,
             topics.pose.trim_end_matches("/pose"),
         );
+        self.entities.push(Entity {
+            name: name.clone(),
+            radius: self.engine.spec().config.airframe.arm_length,
+        });
+        self.inputs.push(Input::Spawn {
+            name: name.clone(),
+            initial,
+        });
         self.reply(Reply::Sim {
             token,
             resp: Box::new(SimResponse::Spawned {
                 result: SimResult::ok(),
-                entity_name: spec.name.clone(),
+                entity_name: name,
             }),
             change: Some(VehicleEndpoints::Spawned {
                 vehicle: v,
@@ -339,20 +380,15 @@ impl Session {
         });
     }
 
-    /// Every vehicle back at its initial state, now.
+    /// Every vehicle back at its initial state at the next tick.
     pub fn reset(&mut self) {
-        for v in 0..self.entities.len() {
-            if self.engine.is_active(v) {
-                self.engine.reset_now(v);
-            }
-        }
-        log::info!("reset to the initial state at tick {}", self.tick());
+        self.inputs.push(Input::Reset(None));
     }
 
     /// Sends a reply to the DDS thread and wakes it.
     pub fn reply(&self, reply: Reply) {
-        let _ = self.dds.link.replies.send(reply);
-        self.dds.link.wake_dds();
+        let _ = self.link.replies.send(reply);
+        self.link.wake_dds();
     }
 
     /// Answers a Simulation Interfaces request.
@@ -366,7 +402,7 @@ impl Session {
 
     /// Waits up to `timeout` for a service request, then serves what arrived.
     pub fn wait_requests(&mut self, timeout: Duration) -> Vec<Control> {
-        match self.dds.link.requests.recv_timeout(timeout) {
+        match self.link.requests.recv_timeout(timeout) {
             Ok(r) => {
                 let mut controls: Vec<_> = self.serve(r).into_iter().collect();
                 controls.extend(self.handle_requests());
@@ -379,7 +415,7 @@ impl Session {
     /// In sim-time modes the loop waits for the DDS thread instead of dropping messages: time
     /// does not run away while it waits.
     pub fn wait_for_dds(&self, stop: &AtomicBool) {
-        let link = &self.dds.link;
+        let link = &self.link;
         while !link.outgoing.has_room(8) && !stop.load(Ordering::Relaxed) {
             link.wake_dds();
             std::thread::sleep(Duration::from_micros(50));
@@ -394,26 +430,33 @@ impl Session {
         });
     }
 
-    /// Runs one tick: requests and commands due, the engine's step, outputs. `lateness_ns` is
-    /// how late the tick started (realtime only); `publish` false steps and records without
+    /// The commands that arrived (and the count of those that did not decode) since the last
+    /// tick, after the events the requests queued.
+    fn take_commands(&mut self) {
+        let undecodable = self.link.undecodable.load(Ordering::Relaxed);
+        let new = undecodable.saturating_sub(self.undecodable_seen);
+        self.undecodable_seen = undecodable;
+        if new > 0 {
+            self.inputs.push(Input::Undecodable(new));
+        }
+        while let Some(c) = self.link.commands.pop() {
+            self.inputs.push(Input::Command(c));
+        }
+    }
+
+    /// Runs one tick: the input events due, the engine's step, outputs. `lateness_ns` is how
+    /// late the tick started (realtime only); `publish` false steps and records without
     /// publishing.
     pub fn step(&mut self, lateness_ns: Option<u64>, publish: bool) {
-        let link = &self.dds.link;
-        let undecodable = link.undecodable.load(Ordering::Relaxed);
-        self.inputs.undecodable = undecodable.saturating_sub(self.undecodable_seen);
-        self.undecodable_seen = undecodable;
-        while let Some(c) = link.commands.pop() {
-            self.inputs.commands.push(c);
-        }
+        self.take_commands();
         let before = self.engine.tick_index();
         let period = self.engine.period_ns();
         let stepped = matches!(self.engine.tick(&self.inputs), Tick::Stepped(_));
         let rejected = self.engine.counters().rejected;
+        let named = self.engine.spec().config.fleet.named();
         for ev in self.engine.output().events {
-            let named = self.engine.spec().config.fleet.named();
-            let entities = &self.entities;
             self.warnings
-                .event(ev, before, period, rejected, entities, named);
+                .event(ev, before, period, rejected, &self.entities, named);
         }
         if stepped {
             if let Some(l) = lateness_ns {
@@ -428,36 +471,30 @@ impl Session {
                 self.skipped += 1;
             }
         }
-        self.emit(stepped, publish, self.engine.stamp(before));
+        self.emit(stepped, publish, before);
         self.inputs.clear();
     }
 
-    /// /diagnostics when due (or at a halt), then the tick's frame to the sinks.
-    /// `commands_at`: the log time of the commands the tick took (the stamp of the tick before).
-    fn emit(&mut self, stepped: bool, publish: bool, commands_at: crate::time::Stamp) {
+    /// The loop's own figures for /diagnostics (the sinks add theirs: [`with_sinks`]).
+    fn loop_health(&self) -> Health<'static> {
+        let w = self.window.percentiles();
+        Health {
+            lateness_p50_ns: w.p50_ns,
+            lateness_p99_ns: w.p99_ns,
+            lateness_max_ns: w.max_ns,
+            late_window: self.window_late,
+            late_session: self.late_ticks,
+            lateness_p99_session_ns: self.lateness.percentiles().p99_ns,
+            skipped: self.skipped,
+            ..Health::default()
+        }
+    }
+
+    /// /diagnostics when due (or at a halt), then the tick's frame, with the input events it
+    /// took at boundary `inputs_tick`, to the summary and the sinks.
+    fn emit(&mut self, stepped: bool, publish: bool, inputs_tick: u64) {
         if !stepped || self.engine.output().diagnostics_due {
-            let watch = self.log.as_ref().map(McapSink::watch);
-            let (written, bytes) = self.log.as_ref().map_or((0, 0), |l| l.log.written());
-            let w = self.window.percentiles();
-            let link = &self.dds.link;
-            let health = Health {
-                lateness_p50_ns: w.p50_ns,
-                lateness_p99_ns: w.p99_ns,
-                lateness_max_ns: w.max_ns,
-                late_window: self.window_late,
-                late_session: self.late_ticks,
-                lateness_p99_session_ns: self.lateness.percentiles().p99_ns,
-                skipped: self.skipped,
-                publish_dropped: link.outgoing.dropped(),
-                command_dropped: link.commands.dropped(),
-                recorder: RecorderHealth {
-                    written,
-                    dropped: self.log.as_ref().map_or(0, |l| l.log.dropped().messages),
-                    bytes,
-                    failed: self.log.as_ref().is_some_and(McapSink::failed),
-                    error: watch.as_ref().and_then(|w| w.error()).unwrap_or_default(),
-                },
-            };
+            let health = with_sinks(&self.sinks, self.loop_health());
             self.engine.report(&health);
             self.window.clear();
             self.window_late = 0;
@@ -468,29 +505,27 @@ impl Session {
             out: &out,
             stepped,
             publish,
-            commands: &self.inputs.commands,
-            commands_at,
+            inputs: &self.inputs,
+            inputs_tick,
+            inputs_at: self.engine.stamp(inputs_tick),
             cdr: &self.cdr,
         };
-        if let Some(log) = &mut self.log {
-            log.frame(&frame);
-        }
-        self.dds.frame(&frame);
-        #[cfg(feature = "live")]
-        if let Some(live) = &mut self.live {
-            live.frame(&frame);
+        self.summary.frame(&frame);
+        for s in &mut self.sinks {
+            s.frame(&frame);
         }
     }
 
     /// Feeds the live view from now on.
     #[cfg(feature = "live")]
     pub fn set_live(&mut self, live: Option<crate::live::LiveSink>) {
-        self.live = live;
+        self.sinks
+            .extend(live.map(|l| Box::new(l) as Box<dyn Sink + Send>));
     }
 
     /// For other threads: whether and why the recorder failed.
     pub fn recorder_watch(&self) -> Option<RecorderWatch> {
-        self.log.as_ref().map(McapSink::watch)
+        self.recorder.as_ref().map(|r| r.watch.clone())
     }
 
     pub fn session_lateness(&self) -> Percentiles {
@@ -498,7 +533,7 @@ impl Session {
     }
 
     pub fn publish_dropped(&self) -> u64 {
-        self.dds.link.outgoing.dropped()
+        self.link.outgoing.dropped()
     }
 
     /// What the session counted so far.
@@ -513,17 +548,16 @@ impl Session {
             failsafe_engaged: c.failsafe_engaged,
             resets: c.resets,
             non_finite: c.non_finite,
-            recorder_dropped: self.log.as_ref().map_or(0, |l| l.log.dropped().messages),
+            recorder_dropped: with_sinks(&self.sinks, Health::default()).recorder.dropped,
         }
     }
 
-    /// Ends the session: finishes the recording with the closing statistics.
-    pub fn finish(mut self) -> (Counters, Option<Result<RecordStats, RecordError>>) {
+    /// The closing statistics (`quadsim.stats`): a summary for `quadsim info`.
+    fn stats(&self) -> std::collections::BTreeMap<String, String> {
         let p = self.lateness.percentiles();
         let c = self.counters();
         let e = &self.engine;
-        let join = |xs: &mut dyn Iterator<Item = String>| xs.collect::<Vec<_>>().join(",");
-        let stats = std::collections::BTreeMap::from([
+        let mut stats = std::collections::BTreeMap::from([
             ("ticks".into(), c.ticks.to_string()),
             ("sim_time_ns".into(), (c.ticks * e.period_ns()).to_string()),
             ("commands_accepted".into(), c.accepted.to_string()),
@@ -535,33 +569,29 @@ impl Session {
             ("lateness_p999_ns".into(), p.p999_ns.to_string()),
             ("lateness_max_ns".into(), p.max_ns.to_string()),
             ("failsafe_engaged".into(), c.failsafe_engaged.to_string()),
-            (
-                "failsafe_changes".into(),
-                join(&mut e.failsafe_changes().iter().map(|f| match f.vehicle {
-                    0 => format!("{}:{:?}", f.tick, f.event),
-                    v => format!("{}:{:?}:{v}", f.tick, f.event),
-                })),
-            ),
             ("recorder_dropped".into(), c.recorder_dropped.to_string()),
             ("non_finite".into(), c.non_finite.to_string()),
+            ("resets".into(), c.resets.to_string()),
             (
                 "halted_at".into(),
                 e.halted_at().map_or(String::new(), |t| t.to_string()),
             ),
-            (
-                "reset_ticks".into(),
-                crate::engine::format_resets(e.reset_ticks()),
-            ),
-            (
-                "entity_states".into(),
-                crate::engine::format_entity_states(e.entity_states_set()),
-            ),
-            (
-                "fleet_changes".into(),
-                crate::engine::format_fleet_changes(e.fleet_changes()),
-            ),
         ]);
-        let rec = self.log.take().map(|l| l.log.finish(stats).map(|(_, s)| s));
+        stats.extend(self.summary.stats());
+        stats
+    }
+
+    /// Ends the session: closes every sink with the closing statistics (the recording is
+    /// finished with them).
+    pub fn finish(mut self) -> (Counters, Option<Result<RecordStats, RecordError>>) {
+        let c = self.counters();
+        let stats = self.stats();
+        for s in &mut self.sinks {
+            s.close(&stats);
+        }
+        let rec = self
+            .recorder
+            .and_then(|r| r.closed.lock().ok().and_then(|mut x| x.take()));
         (c, rec)
     }
 }

@@ -1,13 +1,13 @@
-//! The ROS 2 Simulation Interfaces on the loop thread, between two ticks: entity queries and
-//! teleports answered from the engine, spawns and deletions checked here (the session carries
-//! them out), resets, and the simulation state (playing, paused, stopped) that the drivers
-//! keep. Pure: no clock, no I/O.
+//! The ROS 2 Simulation Interfaces on the loop thread, between two ticks: entity queries
+//! answered from the engine as the input events already due will leave it, teleports, resets,
+//! spawns and deletions checked here and answered with the input event the next tick applies
+//! (the session queues it), and the simulation state (playing, paused, stopped) that the
+//! drivers keep. Pure: no clock, no I/O.
 
 use crate::config::{is_ros_token, Config, COINCIDE, MAX_FLEET};
 use crate::convert::{pose_of, WORLD_FRAME};
 use crate::dynamics::RigidBody;
-use crate::engine::VehicleSpec;
-use crate::engine::{Engine, EntityPatch, EntityView, PatchError};
+use crate::engine::{Engine, EntityPatch, EntityView, Input, Inputs, PatchError};
 use crate::ros::msgs::{Twist, Vector3};
 use crate::ros::sim_interfaces::{
     passes, result, scope, state, EntityFilters, EntityState, SetEntityStateRequest, SimRequest,
@@ -132,23 +132,56 @@ fn state_msg(v: &EntityView) -> EntityState {
     s
 }
 
-/// What a request asks of the session now (`reset`: put the vehicles back), or the driver.
+/// What a request asks of the session now (the reply, and the input event to queue for the
+/// next tick), or of the driver.
 pub enum Answer {
     Now {
-        resp: SimResponse,
-        reset: bool,
+        resp: Box<SimResponse>,
+        input: Option<Input>,
     },
     Driver(Control),
     /// Spawn this vehicle (checked: its name is new and valid, its pose sound).
-    Spawn(Box<VehicleSpec>),
+    Spawn {
+        name: String,
+        initial: RigidBody,
+    },
     /// Delete vehicle `v`.
     Delete(usize),
 }
 
-/// Answers `req` (token `token`) against the engine's vehicles `entities` (index = vehicle).
-/// Teleports take effect at once; a reset, a spawn and a deletion are left to the caller.
-pub fn answer(engine: &mut Engine, entities: &[Entity], token: u64, req: SimRequest) -> Answer {
-    let now = |resp| Answer::Now { resp, reset: false };
+/// The vehicles as they will be once the events of `pending` apply: what a request between two
+/// ticks sees.
+struct World<'a> {
+    engine: &'a Engine,
+    pending: &'a Inputs,
+    /// Index = vehicle (spawns queued in `pending` included).
+    entities: &'a [Entity],
+}
+
+impl World<'_> {
+    fn entity(&self, v: usize) -> Option<EntityView> {
+        self.engine.entity_after(v, self.pending)
+    }
+}
+
+/// Answers `req` (token `token`) against the engine's vehicles `entities` (index = vehicle),
+/// with the events of `pending` already due at the next tick.
+pub fn answer(
+    engine: &Engine,
+    pending: &Inputs,
+    entities: &[Entity],
+    token: u64,
+    req: SimRequest,
+) -> Answer {
+    let world = World {
+        engine,
+        pending,
+        entities,
+    };
+    let now = |resp| Answer::Now {
+        resp: Box::new(resp),
+        input: None,
+    };
     match req {
         SimRequest::Features => now(SimResponse::features()),
         SimRequest::Reset { scope: s } => {
@@ -160,8 +193,8 @@ pub fn answer(engine: &mut Engine, entities: &[Entity], token: u64, req: SimRequ
                         .into();
                 }
                 Answer::Now {
-                    resp: SimResponse::Result(r),
-                    reset: true,
+                    resp: Box::new(SimResponse::Result(r)),
+                    input: Some(Input::Reset(None)),
                 }
             } else {
                 now(SimResponse::Result(SimResult::err(
@@ -181,27 +214,33 @@ pub fn answer(engine: &mut Engine, entities: &[Entity], token: u64, req: SimRequ
         SimRequest::GetState => Answer::Driver(Control::GetState { token }),
         SimRequest::SetState { state } => Answer::Driver(Control::SetState { token, state }),
         SimRequest::Entities { filters, states } => {
-            now(entities_matching(engine, entities, &filters, states))
+            now(entities_matching(&world, &filters, states))
         }
-        SimRequest::GetEntity { entity } => now(match find(engine, entities, &entity) {
+        SimRequest::GetEntity { entity } => now(match find(&world, &entity) {
             Ok(i) => SimResponse::Entity {
                 result: SimResult::ok(),
-                state: engine.entity(i).map(|v| state_msg(&v)).unwrap_or_default(),
+                state: world.entity(i).map(|v| state_msg(&v)).unwrap_or_default(),
             },
             Err(result) => SimResponse::Entity {
                 result,
                 state: EntityState::default(),
             },
         }),
-        SimRequest::SetEntity(req) => now(SimResponse::Result(set_entity(engine, entities, &req))),
-        SimRequest::Spawn(req) => match spawn_spec(engine, entities, &req) {
-            Ok(spec) => Answer::Spawn(Box::new(spec)),
+        SimRequest::SetEntity(req) => {
+            let (result, input) = set_entity(&world, &req);
+            Answer::Now {
+                resp: Box::new(SimResponse::Result(result)),
+                input,
+            }
+        }
+        SimRequest::Spawn(req) => match spawn_spec(&world, &req) {
+            Ok((name, initial)) => Answer::Spawn { name, initial },
             Err(result) => now(SimResponse::Spawned {
                 result,
                 entity_name: String::new(),
             }),
         },
-        SimRequest::Delete { entity } => match find(engine, entities, &entity) {
+        SimRequest::Delete { entity } => match find(&world, &entity) {
             Ok(v) => Answer::Delete(v),
             Err(r) => now(SimResponse::Result(r)),
         },
@@ -209,8 +248,9 @@ pub fn answer(engine: &mut Engine, entities: &[Entity], token: u64, req: SimRequ
 }
 
 /// The index of the (not deleted) vehicle named `name`.
-fn find(engine: &Engine, entities: &[Entity], name: &str) -> Result<usize, SimResult> {
-    let live = |i: &usize| engine.is_active(*i);
+fn find(world: &World<'_>, name: &str) -> Result<usize, SimResult> {
+    let entities = world.entities;
+    let live = |i: &usize| world.entity(*i).is_some();
     (0..entities.len())
         .filter(live)
         .find(|&i| entities[i].name == name)
@@ -232,11 +272,11 @@ fn find(engine: &Engine, entities: &[Entity], name: &str) -> Result<usize, SimRe
 /// orientation, not below the ground and not where another vehicle is. The resource is not
 /// read: every vehicle is the configured airframe.
 fn spawn_spec(
-    engine: &Engine,
-    entities: &[Entity],
+    world: &World<'_>,
     req: &SpawnEntityRequest,
-) -> Result<VehicleSpec, SimResult> {
-    let config: &Config = &engine.spec().config;
+) -> Result<(String, RigidBody), SimResult> {
+    let entities = world.entities;
+    let config: &Config = &world.engine.spec().config;
     let fail = |code, why: String| Err(SimResult::err(code, why));
     if entities.len() >= MAX_FLEET {
         return fail(
@@ -313,7 +353,7 @@ fn spawn_spec(
         );
     }
     let near = (0..entities.len())
-        .filter_map(|i| Some((i, engine.entity(i)?)))
+        .filter_map(|i| Some((i, world.entity(i)?)))
         .find(|(_, v)| (v.body.p - p).norm() < COINCIDE);
     if let Some((i, _)) = near {
         return fail(
@@ -325,19 +365,14 @@ fn spawn_spec(
         q: q.normalize(),
         ..RigidBody::at_rest(p)
     };
-    Ok(VehicleSpec::spawned(config, entities.len(), &name, initial))
+    Ok((name, initial))
 }
 
-fn entities_matching(
-    engine: &Engine,
-    entities: &[Entity],
-    filters: &EntityFilters,
-    with_states: bool,
-) -> SimResponse {
+fn entities_matching(world: &World<'_>, filters: &EntityFilters, with_states: bool) -> SimResponse {
     let mut names = Vec::new();
     let mut states = Vec::new();
-    for (i, e) in entities.iter().enumerate() {
-        let Some(view) = engine.entity(i) else {
+    for (i, e) in world.entities.iter().enumerate() {
+        let Some(view) = world.entity(i) else {
             continue; // deleted
         };
         match passes(filters, &e.name, &view.body.p, e.radius) {
@@ -362,17 +397,16 @@ fn entities_matching(
     }
 }
 
-fn set_entity(engine: &mut Engine, entities: &[Entity], req: &SetEntityStateRequest) -> SimResult {
-    let i = match find(engine, entities, &req.entity) {
+/// The teleport `req` asks for, checked: its result, and the input event to queue.
+fn set_entity(world: &World<'_>, req: &SetEntityStateRequest) -> (SimResult, Option<Input>) {
+    let i = match find(world, &req.entity) {
         Ok(i) => i,
-        Err(r) => return r,
+        Err(r) => return (r, None),
     };
     let frame = &req.state.header.frame_id;
     if !frame.is_empty() && frame != WORLD_FRAME {
-        return SimResult::err(
-            result::OPERATION_FAILED,
-            format!("frame {frame:?}: states are set in {WORLD_FRAME:?} (or an empty frame)"),
-        );
+        let why = format!("frame {frame:?}: states are set in {WORLD_FRAME:?} (or an empty frame)");
+        return (SimResult::err(result::OPERATION_FAILED, why), None);
     }
     let s = &req.state;
     let v = nalgebra::Vector3::from;
@@ -386,16 +420,24 @@ fn set_entity(engine: &mut Engine, entities: &[Entity], req: &SetEntityStateRequ
         patch.velocity = Some(v(&s.twist.linear));
         patch.angular_velocity = Some(v(&s.twist.angular));
     }
-    match engine.set_entity_state(i, &patch) {
-        Ok(_) if req.set_acceleration => SimResult {
-            result: result::OK,
-            error_message: "the acceleration is ignored (it follows from the motors)".into(),
-        },
-        Ok(_) => SimResult::ok(),
-        Err(e @ PatchError::NonFinite("velocity" | "angular velocity")) => {
-            SimResult::err(result::OPERATION_FAILED, e.to_string())
+    let ground = world.engine.spec().config.ground.enabled;
+    match patch.checked(ground) {
+        Ok(patch) => {
+            let r = match req.set_acceleration {
+                true => SimResult {
+                    result: result::OK,
+                    error_message: "the acceleration is ignored (it follows from the motors)"
+                        .into(),
+                },
+                false => SimResult::ok(),
+            };
+            (r, Some(Input::SetEntity { vehicle: i, patch }))
         }
-        Err(e) => SimResult::err(result::INVALID_POSE, e.to_string()),
+        Err(e @ PatchError::NonFinite("velocity" | "angular velocity")) => (
+            SimResult::err(result::OPERATION_FAILED, e.to_string()),
+            None,
+        ),
+        Err(e) => (SimResult::err(result::INVALID_POSE, e.to_string()), None),
     }
 }
 

@@ -96,6 +96,9 @@ pub enum Rejection {
         value: f64,
         limit: f64,
     },
+    /// For a vehicle that does not exist (deleted, or never spawned).
+    #[error("no such vehicle (deleted, or never spawned)")]
+    NoVehicle,
 }
 
 impl Command {

@@ -459,3 +459,33 @@ impl Marker {
 pub struct MarkerArray {
     pub markers: Vec<Marker>,
 }
+
+/// `quadsim_msgs/InputEvent` (see `msg/InputEvent.msg`): one input event of a tick boundary, as
+/// a recording holds it.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct InputEvent {
+    pub stamp: Time,
+    pub tick: u64,
+    pub kind: u8,
+    pub vehicle: i32,
+    pub name: String,
+    pub set_position: bool,
+    pub set_orientation: bool,
+    pub set_velocity: bool,
+    pub set_angular_velocity: bool,
+    pub position: Point,
+    pub orientation: Quaternion,
+    pub velocity: Vector3,
+    pub angular_velocity: Vector3,
+    pub parameters: Vec<Parameter>,
+    pub count: u64,
+}
+
+impl InputEvent {
+    pub const RESET: u8 = 0;
+    pub const SET_ENTITY_STATE: u8 = 1;
+    pub const SPAWN: u8 = 2;
+    pub const DELETE: u8 = 3;
+    pub const PARAMETERS: u8 = 4;
+    pub const UNDECODABLE: u8 = 5;
+}

@@ -50,6 +50,10 @@ impl Qos {
         depth: 10,
     };
 
+    /// `input_events` (recorded only; as a topic would be offered for `ros2 bag play`):
+    /// reliable, volatile, keep last 1000, as `/parameter_events`.
+    pub const INPUT_EVENTS: Qos = Qos::PARAMETER_EVENTS;
+
     /// `robot_description`: robot_state_publisher's profile (reliable, transient local, keep
     /// last 1), so that a viewer started later still gets the model.
     pub const LATCHED: Qos = Qos {

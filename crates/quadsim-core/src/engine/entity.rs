@@ -1,11 +1,12 @@
-//! Reading and setting a vehicle's state between two ticks (ROS 2 Simulation Interfaces'
-//! `GetEntityState` / `SetEntityState`): a teleport takes effect at the tick boundary where it
-//! is asked for, and is kept, as the exact state it produced, for the recording (so that resim
-//! puts the same bits back at the same boundary).
+//! Reading and setting a vehicle's state (ROS 2 Simulation Interfaces' `GetEntityState` /
+//! `SetEntityState`): a teleport is an input event ([`super::Input::SetEntity`]) that the
+//! tick applies at its boundary; a patch is checked when it is asked for, so that the event
+//! always applies. Reading a vehicle between two ticks sees the events already due
+//! ([`Engine::entity_after`]), as the next tick will apply them.
 
 use nalgebra::{Quaternion, Vector3};
 
-use super::Engine;
+use super::{vehicle::Vehicle, Engine, Inputs};
 use crate::dynamics::{rotate, rotate_inverse, RigidBody};
 use crate::time::Stamp;
 
@@ -32,15 +33,6 @@ pub enum PatchError {
     BelowGround(f64),
 }
 
-/// A teleport as it took effect: at the boundary before tick `tick` + 1, vehicle `vehicle` was
-/// put at `body`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct EntityStateSet {
-    pub tick: u64,
-    pub vehicle: usize,
-    pub body: RigidBody,
-}
-
 /// A vehicle's ground-truth state now, in the world frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EntityView {
@@ -57,219 +49,86 @@ pub struct EntityView {
 /// How far from 1 a quaternion's norm may be: further, it is not meant as a rotation.
 const NORM_TOLERANCE: f64 = 1e-3;
 
-impl Engine {
-    /// Vehicle `v`'s state now (after any teleport at this boundary).
-    pub fn entity(&self, v: usize) -> Option<EntityView> {
-        if !self.is_active(v) {
-            return None;
-        }
-        let vehicle = self.vehicles.get(v)?;
-        let body = *vehicle.body();
-        let (lin, ang) = vehicle.acceleration();
-        Some(EntityView {
-            stamp: self.stamp(self.tick),
-            angular_velocity: rotate(&body.q, &body.w),
-            body,
-            linear_acceleration: lin,
-            angular_acceleration: ang,
-        })
-    }
-
-    /// Applies `patch` to vehicle `v` now, before the next tick; returns the state it made.
-    /// Unset parts keep their world-frame values (a new orientation keeps the angular velocity
-    /// in the world frame). With ground contact on, a position below z = 0 is refused.
-    pub fn set_entity_state(
-        &mut self,
-        v: usize,
-        patch: &EntityPatch,
-    ) -> Result<RigidBody, PatchError> {
-        let ground = self.spec.config.ground.enabled;
-        if !self.is_active(v) {
-            return Err(PatchError::NoVehicle(v));
-        }
-        let vehicle = self.vehicles.get(v).ok_or(PatchError::NoVehicle(v))?;
-        let old = *vehicle.body();
-        let finite = |x: &Vector3<f64>, what| {
-            x.iter()
-                .all(|c| c.is_finite())
-                .then_some(*x)
-                .ok_or(PatchError::NonFinite(what))
+impl EntityPatch {
+    /// The patch as a teleport applies it (its orientation of unit norm), or why not: with
+    /// ground contact on (`ground`), a position below z = 0 is refused.
+    pub fn checked(self, ground: bool) -> Result<EntityPatch, PatchError> {
+        let finite = |x: Option<Vector3<f64>>, what| match x {
+            Some(x) if !x.iter().all(|c| c.is_finite()) => Err(PatchError::NonFinite(what)),
+            x => Ok(x),
         };
-        let p = patch
-            .position
-            .map_or(Ok(old.p), |p| finite(&p, "position"))?;
-        if ground && p.z < 0.0 {
+        let position = finite(self.position, "position")?;
+        if let Some(p) = position.filter(|p| ground && p.z < 0.0) {
             return Err(PatchError::BelowGround(p.z));
         }
-        let q = match patch.orientation {
-            None => old.q,
+        let orientation = match self.orientation {
+            None => None,
             Some(q) => {
                 let n = q.norm();
                 if !n.is_finite() || (n - 1.0).abs() > NORM_TOLERANCE {
                     return Err(PatchError::Orientation(n));
                 }
-                q / n
+                Some(q / n)
             }
         };
-        let v_world = patch
-            .velocity
-            .map_or(Ok(old.v), |x| finite(&x, "velocity"))?;
-        let w_world = patch
-            .angular_velocity
-            .map_or(Ok(rotate(&old.q, &old.w)), |x| {
-                finite(&x, "angular velocity")
-            })?;
-        let body = RigidBody {
-            p,
+        Ok(EntityPatch {
+            position,
+            orientation,
+            velocity: finite(self.velocity, "velocity")?,
+            angular_velocity: finite(self.angular_velocity, "angular velocity")?,
+        })
+    }
+
+    /// `old` with this patch applied. Unset parts keep their world-frame values (a new
+    /// orientation keeps the angular velocity in the world frame).
+    pub fn apply(&self, old: &RigidBody) -> RigidBody {
+        let q = self.orientation.unwrap_or(old.q);
+        let w = match (self.angular_velocity, self.orientation) {
+            (None, None) => old.w,
+            (w, _) => rotate_inverse(&q, &w.unwrap_or_else(|| rotate(&old.q, &old.w))),
+        };
+        RigidBody {
+            p: self.position.unwrap_or(old.p),
             q,
-            v: v_world,
-            w: if patch.angular_velocity.is_none() && patch.orientation.is_none() {
-                old.w
-            } else {
-                rotate_inverse(&q, &w_world)
-            },
-        };
-        self.set_body(v, body);
-        Ok(body)
+            v: self.velocity.unwrap_or(old.v),
+            w,
+        }
+    }
+}
+
+impl Engine {
+    /// Vehicle `v`'s state now, as the last tick left it.
+    pub fn entity(&self, v: usize) -> Option<EntityView> {
+        if !self.is_active(v) {
+            return None;
+        }
+        Some(self.view(self.vehicles.get(v)?))
     }
 
-    /// Puts vehicle `v` at exactly `body` now (what resim does with a recorded teleport);
-    /// false if there is no such vehicle.
-    pub fn set_body(&mut self, v: usize, body: RigidBody) -> bool {
-        let Some(vehicle) = self.vehicles.get_mut(v) else {
-            return false;
-        };
-        vehicle.set_body(body);
-        self.entity_states_set.push(EntityStateSet {
-            tick: self.tick,
-            vehicle: v,
+    /// Vehicle `v`'s state once the events of `pending` (due at the next tick) are applied, as
+    /// that tick will apply them: what a client that set or reset a vehicle between two ticks
+    /// reads back. `None`: no such vehicle then (deleted, or never spawned).
+    pub fn entity_after(&self, v: usize, pending: &Inputs) -> Option<EntityView> {
+        if !pending.touch(v, self.vehicles.len()) {
+            return self.entity(v);
+        }
+        let mut vehicle = self.vehicles.get(v).filter(|_| self.is_active(v)).cloned();
+        let mut slots = self.vehicles.len();
+        for e in &pending.events {
+            self.preview(e, v, &mut slots, &mut vehicle);
+        }
+        vehicle.as_ref().map(|x| self.view(x))
+    }
+
+    fn view(&self, vehicle: &Vehicle) -> EntityView {
+        let body = *vehicle.body();
+        let (lin, ang) = vehicle.acceleration();
+        EntityView {
+            stamp: self.stamp(self.tick),
+            angular_velocity: rotate(&body.q, &body.w),
             body,
-        });
-        true
-    }
-
-    /// Every teleport so far, in order.
-    pub fn entity_states_set(&self) -> &[EntityStateSet] {
-        &self.entity_states_set
-    }
-}
-
-/// Teleports as the recording's `quadsim.stats` metadata holds them (`entity_states`): one
-/// `tick:vehicle:px py pz qw qx qy qz vx vy vz wx wy wz` per teleport (the body exactly: each
-/// number in the shortest form that reads back to the same bits), separated by `;`.
-pub fn format_entity_states(sets: &[EntityStateSet]) -> String {
-    let one = |s: &EntityStateSet| format!("{}:{}:{}", s.tick, s.vehicle, format_body(&s.body));
-    sets.iter().map(one).collect::<Vec<_>>().join(";")
-}
-
-/// The resets of [`super::Engine::reset_ticks`] for `quadsim.stats`: `tick` for vehicle 0 (as
-/// recordings of one vehicle always had it), `tick:vehicle` for the others, comma-separated.
-pub fn format_resets(resets: &[(u64, usize)]) -> String {
-    let one = |&(tick, v): &(u64, usize)| match v {
-        0 => tick.to_string(),
-        v => format!("{tick}:{v}"),
-    };
-    resets.iter().map(one).collect::<Vec<_>>().join(",")
-}
-
-/// Reads what [`format_resets`] wrote; the entry that does not read, on error.
-pub fn parse_resets(text: &str) -> Result<Vec<(u64, usize)>, String> {
-    text.split(',')
-        .filter(|e| !e.is_empty())
-        .map(|e| {
-            let (tick, v) = e.split_once(':').unwrap_or((e, "0"));
-            tick.parse()
-                .ok()
-                .zip(v.parse().ok())
-                .ok_or_else(|| e.to_string())
-        })
-        .collect()
-}
-
-/// A body as `px py pz qw qx qy qz vx vy vz wx wy wz`, each number in the shortest form that
-/// reads back to the same bits.
-pub(super) fn format_body(body: &RigidBody) -> String {
-    let xs: Vec<String> = body.to_array().iter().map(|x| format!("{x:?}")).collect();
-    xs.join(" ")
-}
-
-/// Reads what [`format_body`] wrote.
-pub(super) fn parse_body(text: &str) -> Option<RigidBody> {
-    let xs: Vec<f64> = text
-        .split(' ')
-        .map(|x| x.parse().ok())
-        .collect::<Option<_>>()?;
-    let [px, py, pz, qw, qx, qy, qz, vx, vy, vz, wx, wy, wz] = xs[..] else {
-        return None;
-    };
-    Some(RigidBody {
-        p: Vector3::new(px, py, pz),
-        q: Quaternion::new(qw, qx, qy, qz),
-        v: Vector3::new(vx, vy, vz),
-        w: Vector3::new(wx, wy, wz),
-    })
-}
-
-/// Reads what [`format_entity_states`] wrote; the entry that does not read, on error.
-pub fn parse_entity_states(text: &str) -> Result<Vec<EntityStateSet>, String> {
-    text.split(';')
-        .filter(|e| !e.is_empty())
-        .map(|e| {
-            let bad = || e.to_string();
-            let mut parts = e.splitn(3, ':');
-            let tick = parts.next().and_then(|t| t.parse().ok()).ok_or_else(bad)?;
-            let vehicle = parts.next().and_then(|v| v.parse().ok()).ok_or_else(bad)?;
-            let body = parts.next().and_then(parse_body).ok_or_else(bad)?;
-            Ok(EntityStateSet {
-                tick,
-                vehicle,
-                body,
-            })
-        })
-        .collect()
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn resets_read_back_and_one_vehicle_keeps_plain_ticks() {
-        let r = [(3, 0), (3, 1), (7, 12)];
-        assert_eq!(format_resets(&r), "3,3:1,7:12");
-        assert_eq!(parse_resets("3,3:1,7:12").unwrap(), r);
-        assert_eq!(parse_resets("").unwrap(), []);
-        assert_eq!(parse_resets("5,x").unwrap_err(), "x");
-        assert_eq!(parse_resets("5:").unwrap_err(), "5:");
-    }
-
-    #[test]
-    fn teleports_read_back_to_the_same_bits() {
-        let body = RigidBody {
-            p: Vector3::new(0.1 + 0.2, -1e-300, 5.0),
-            q: Quaternion::new(0.6, 0.0, -0.0, 0.8000000000000002),
-            v: Vector3::new(1.0 / 3.0, f64::MIN_POSITIVE, -2.5e17),
-            w: Vector3::new(0.0, 1e-7, std::f64::consts::PI),
-        };
-        let sets = [
-            EntityStateSet {
-                tick: 7,
-                vehicle: 0,
-                body,
-            },
-            EntityStateSet {
-                tick: 12,
-                vehicle: 2,
-                body,
-            },
-        ];
-        let text = format_entity_states(&sets);
-        let back = parse_entity_states(&text).unwrap();
-        assert_eq!(back, sets);
-        let bits = |b: &RigidBody| b.to_array().map(f64::to_bits);
-        assert_eq!(bits(&back[0].body), bits(&body));
-        assert_eq!(parse_entity_states(""), Ok(vec![]));
-        assert_eq!(parse_entity_states("3:0:1 2"), Err("3:0:1 2".into()));
-        assert_eq!(parse_entity_states("x:0:1"), Err("x:0:1".into()));
+            linear_acceleration: lin,
+            angular_acceleration: ang,
+        }
     }
 }

@@ -1,50 +1,37 @@
 //! Vehicles that come and go at run time (ROS 2 Simulation Interfaces' `SpawnEntity` and
-//! `DeleteEntity`): a spawned vehicle takes the next slot and starts at the tick boundary where
-//! it is asked for (its first messages are the next tick's); a deleted one keeps its slot,
-//! inactive (never stepped, published or recorded again), so that every index — commands,
-//! resets, teleports, recordings — keeps meaning the same vehicle. Each change is kept for the
-//! recording, so that resim spawns and deletes at the same boundaries.
+//! `DeleteEntity`, the input events [`super::Input::Spawn`] and [`super::Input::Delete`]): a
+//! spawned vehicle takes the next slot and starts at the tick boundary where it is due (its
+//! first messages are that tick's); a deleted one keeps its slot, inactive (never stepped,
+//! published or recorded again), so that every index — commands, resets, teleports,
+//! recordings — keeps meaning the same vehicle.
 
-use super::entity::{format_body, parse_body};
 use super::{vehicle, Engine, VehicleSpec};
 use crate::dynamics::RigidBody;
 use crate::time::SimTime;
 
-/// A change of the fleet at the boundary before tick `tick` + 1.
-#[derive(Clone, Debug, PartialEq)]
-pub enum FleetChange {
-    /// Vehicle `vehicle` (the next slot) named `name` started at `initial`.
-    Spawned {
-        tick: u64,
-        vehicle: usize,
-        name: String,
-        initial: RigidBody,
-    },
-    Deleted {
-        tick: u64,
-        vehicle: usize,
-    },
-}
-
-impl FleetChange {
-    pub fn tick(&self) -> u64 {
-        match self {
-            FleetChange::Spawned { tick, .. } | FleetChange::Deleted { tick, .. } => *tick,
-        }
-    }
-}
-
 impl Engine {
-    /// Starts `spec` as a new vehicle now, between two ticks; returns its index. Its seed,
-    /// airframe and frames are the spec's; its watchdog and motors start as every vehicle's
-    /// do (`command.initial`).
-    pub fn spawn(&mut self, spec: &VehicleSpec) -> usize {
-        let v = self.vehicles.len();
-        let config = &self.spec.config;
-        let mut veh = vehicle::Vehicle::of(spec, config, self.spec.watchdog.clone());
+    /// A new vehicle for slot `v`, named `name`, at `initial`: the config's airframe, the
+    /// slot's seed, body frame `<name>/base_link`; its watchdog and motors start as every
+    /// vehicle's do (`command.initial`), at the current tick.
+    pub(super) fn new_vehicle(
+        &self,
+        v: usize,
+        name: &str,
+        initial: RigidBody,
+    ) -> (VehicleSpec, vehicle::Vehicle, crate::sim::Outputs) {
+        let spec = VehicleSpec::spawned(&self.spec.config, v, name, initial);
+        let mut veh = vehicle::Vehicle::of(&spec, &self.spec.config, self.spec.watchdog.clone());
         let t = SimTime::from_tick(self.tick, self.period_ns);
         let out = veh.start(t, true, self.dt);
-        let mut m = vehicle::messages(spec, config, self.dt);
+        (spec, veh, out)
+    }
+
+    /// Starts vehicle `name` at `initial` in the next slot now; returns its index.
+    pub(super) fn spawn(&mut self, name: &str, initial: RigidBody) -> usize {
+        let v = self.vehicles.len();
+        let (spec, veh, out) = self.new_vehicle(v, name, initial);
+        let spec = &spec;
+        let mut m = vehicle::messages(spec, &self.spec.config, self.dt);
         m.update(self.stamp(self.tick), &out);
         self.vehicles.push(veh);
         self.states.push(m);
@@ -57,28 +44,18 @@ impl Engine {
             self.report.add_vehicle(&self.spec.node_name, &spec.name, v);
         }
         self.rebuild_tf();
-        self.fleet_changes.push(FleetChange::Spawned {
-            tick: self.tick,
-            vehicle: v,
-            name: spec.name.clone(),
-            initial: spec.initial,
-        });
         v
     }
 
     /// Removes vehicle `v` now: it is no longer stepped, published or recorded; false if there
     /// is no such vehicle, or it was deleted before.
-    pub fn delete(&mut self, v: usize) -> bool {
+    pub(super) fn delete(&mut self, v: usize) -> bool {
         if !self.is_active(v) {
             return false;
         }
         self.active[v] = false;
         self.report.remove_vehicle(v);
         self.rebuild_tf();
-        self.fleet_changes.push(FleetChange::Deleted {
-            tick: self.tick,
-            vehicle: v,
-        });
         true
     }
 
@@ -90,11 +67,6 @@ impl Engine {
     /// Every vehicle's slot: active or deleted.
     pub fn active(&self) -> &[bool] {
         &self.active
-    }
-
-    /// The spawns and deletions so far, in order.
-    pub fn fleet_changes(&self) -> &[FleetChange] {
-        &self.fleet_changes
     }
 
     /// /tf's transforms: one per active vehicle, in index order (allocates: a spawn or a
@@ -111,64 +83,21 @@ impl Engine {
     }
 }
 
-/// The changes of [`Engine::fleet_changes`] for `quadsim.stats`: `tick:spawn:vehicle:name:<13
-/// numbers>` and `tick:delete:vehicle`, separated by `;`.
-pub fn format_fleet_changes(changes: &[FleetChange]) -> String {
-    changes
-        .iter()
-        .map(|c| match c {
-            FleetChange::Spawned {
-                tick,
-                vehicle,
-                name,
-                initial,
-            } => format!("{tick}:spawn:{vehicle}:{name}:{}", format_body(initial)),
-            FleetChange::Deleted { tick, vehicle } => format!("{tick}:delete:{vehicle}"),
-        })
-        .collect::<Vec<_>>()
-        .join(";")
-}
-
-/// Reads what [`format_fleet_changes`] wrote; the entry that does not read, on error.
-pub fn parse_fleet_changes(text: &str) -> Result<Vec<FleetChange>, String> {
-    text.split(';')
-        .filter(|e| !e.is_empty())
-        .map(|e| {
-            let bad = || e.to_string();
-            let mut parts = e.splitn(5, ':');
-            let tick = parts.next().and_then(|t| t.parse().ok()).ok_or_else(bad)?;
-            let kind = parts.next().ok_or_else(bad)?;
-            let vehicle = parts.next().and_then(|v| v.parse().ok()).ok_or_else(bad)?;
-            match kind {
-                "delete" => Ok(FleetChange::Deleted { tick, vehicle }),
-                "spawn" => Ok(FleetChange::Spawned {
-                    tick,
-                    vehicle,
-                    name: parts.next().ok_or_else(bad)?.to_string(),
-                    initial: parts.next().and_then(parse_body).ok_or_else(bad)?,
-                }),
-                _ => Err(bad()),
-            }
-        })
-        .collect()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::config::Config;
-    use crate::engine::{EngineSpec, Inputs, Tick, VehicleCommand};
+    use crate::engine::{EngineSpec, Input, Inputs, Tick, VehicleCommand};
 
-    fn fleet(n: usize) -> (Config, Engine) {
+    fn fleet(n: usize) -> Engine {
         let mut c = Config::default();
         c.fleet.count = Some(n);
         c.initial_state.position = [0.0, 0.0, 3.0];
-        let e = Engine::new(
+        Engine::new(
             EngineSpec::node(&c, 0, "/quadsim"),
             &VehicleSpec::fleet(&c),
             &Inputs::default(),
-        );
-        (c, e)
+        )
     }
 
     fn step(e: &mut Engine, n: usize) {
@@ -177,30 +106,30 @@ mod tests {
         }
     }
 
+    fn climb(vehicle: usize) -> Input {
+        Input::Command(VehicleCommand {
+            vehicle,
+            msg: crate::msg::Command {
+                mode: 0,
+                u: [15.0, 0.0, 0.0, 0.0],
+                ..Default::default()
+            },
+        })
+    }
+
     #[test]
-    fn a_spawned_vehicle_flies_from_the_next_tick_and_a_deleted_one_stops() {
-        let (c, mut e) = fleet(2);
+    fn a_spawned_vehicle_flies_from_the_tick_it_is_due_and_a_deleted_one_stops() {
+        let mut e = fleet(2);
         step(&mut e, 10);
-        let spec = VehicleSpec {
+        let initial = RigidBody::at_rest(nalgebra::Vector3::new(5.0, 5.0, 0.0));
+        // A spawn and a command to the new vehicle at one boundary: the command reaches it.
+        let mut inputs = Inputs::default();
+        inputs.push(Input::Spawn {
             name: "late".into(),
-            initial: RigidBody::at_rest(nalgebra::Vector3::new(5.0, 5.0, 0.0)),
-            body_frame: "late/base_link".into(),
-            ..VehicleSpec::fleet(&c)[0].clone()
-        };
-        assert_eq!(e.spawn(&spec), 2);
-        assert_eq!(e.output().tf.map(|t| t.transforms.len()), Some(3));
-        let climb = Inputs {
-            commands: vec![VehicleCommand {
-                vehicle: 2,
-                msg: crate::msg::Command {
-                    mode: 0,
-                    u: [15.0, 0.0, 0.0, 0.0],
-                    ..Default::default()
-                },
-            }],
-            ..Inputs::default()
-        };
-        let Tick::Stepped(o) = e.tick(&climb) else {
+            initial,
+        });
+        inputs.push(climb(2));
+        let Tick::Stepped(o) = e.tick(&inputs) else {
             panic!()
         };
         assert_eq!(
@@ -208,14 +137,35 @@ mod tests {
             (11, 3, &[true, true, true][..])
         );
         assert_eq!(o.states[2].pose.header.stamp.nanos(), 11_000_000);
+        assert_eq!(e.counters().accepted, 1);
         step(&mut e, 289);
         let z = e.output().states[2].pose.pose.position.z;
         assert!(z > 0.1, "{z}");
-        assert_eq!(e.output().tf.unwrap().transforms.len(), 3);
-        assert!(e.delete(0));
-        assert!(!e.delete(0) && !e.delete(7));
+        // A deletion then a command to the deleted vehicle: rejected, counted.
+        let mut inputs = Inputs::default();
+        inputs.push(Input::Delete(0));
+        inputs.push(climb(0));
         let frozen = e.output().states[0].clone();
-        step(&mut e, 100);
+        let Tick::Stepped(o) = e.tick(&inputs) else {
+            panic!()
+        };
+        assert!(o
+            .events
+            .contains(&crate::engine::Event::Deleted { vehicle: 0 }));
+        assert!(o.events.iter().any(|ev| matches!(
+            ev,
+            crate::engine::Event::Rejected {
+                vehicle: 0,
+                why: crate::command::Rejection::NoVehicle
+            }
+        )));
+        assert_eq!((e.counters().accepted, e.counters().rejected), (1, 1));
+        // Deleting it again, or a vehicle that never was, does nothing.
+        let mut again = Inputs::default();
+        again.push(Input::Delete(0));
+        again.push(Input::Delete(7));
+        e.tick(&again);
+        step(&mut e, 98);
         let o = e.output();
         assert_eq!(o.active, &[false, true, true]);
         assert_eq!(o.states[0], frozen, "a deleted vehicle is not stepped");
@@ -229,13 +179,5 @@ mod tests {
         let d = e.report(&crate::engine::Health::default()).clone();
         let names: Vec<&str> = d.status.iter().map(|s| s.hardware_id.as_str()).collect();
         assert_eq!(names, ["quadsim", "quad1", "late"]);
-        let text = format_fleet_changes(e.fleet_changes());
-        assert_eq!(parse_fleet_changes(&text).unwrap(), e.fleet_changes());
-        assert!(
-            text.starts_with("10:spawn:2:late:5.0 5.0 0.0 1.0 "),
-            "{text}"
-        );
-        assert!(text.ends_with(";300:delete:0"), "{text}");
-        assert_eq!(parse_fleet_changes("3:warp:1").unwrap_err(), "3:warp:1");
     }
 }

@@ -4,28 +4,29 @@
 //! clock, sleeps, or touches I/O. Drivers (`quadsim::runtime`) decide when a tick runs and hand
 //! its output to sinks (DDS, MCAP, an in-memory collector).
 //!
-//! Tick `k` → `k + 1`: resets due, then parameter changes (the runtime keys of
-//! [`crate::config::RUNTIME_KEYS`], validated like the config file), then the commands received (each validated; a valid one feeds
-//! its vehicle's watchdog), then the command in force (the watchdog's) steps each vehicle once,
-//! and the state at `k + 1` is converted to messages stamped `epoch + (k + 1) · period`. A
-//! command received before tick `k` runs therefore drives the state of tick `k + 1`.
+//! Tick `k` → `k + 1`: the input events due ([`Inputs`]: commands, resets, teleports, spawns,
+//! deletions, parameter changes), each applied in its order (a command is validated and a
+//! valid one feeds its vehicle's watchdog; parameter changes are the runtime keys of
+//! [`crate::config::RUNTIME_KEYS`], validated like the config file), then the command in force
+//! (the watchdog's) steps each vehicle once, and the state at `k + 1` is converted to messages
+//! stamped `epoch + (k + 1) · period`. A command received before tick `k` runs therefore drives
+//! the state of tick `k + 1`. Nothing else changes the engine between two ticks, and it keeps
+//! no history: what a run did is in its outputs' events, for a sink to count.
 //!
 //! Steady state allocates nothing: the messages, the event list and the diagnostics are updated
 //! in place.
 
 mod entity;
 mod fleet;
+mod input;
 pub mod markers;
 mod report;
 #[cfg(test)]
 mod tests;
 mod vehicle;
 
-pub use entity::{
-    format_entity_states, format_resets, parse_entity_states, parse_resets, EntityPatch,
-    EntityStateSet, EntityView, PatchError,
-};
-pub use fleet::{format_fleet_changes, parse_fleet_changes, FleetChange};
+pub use entity::{EntityPatch, EntityView, PatchError};
+pub use input::{Input, Inputs, VehicleCommand};
 pub use report::{Health, RecorderHealth};
 
 use crate::command::{Command, CommandLimits, Rejection};
@@ -220,35 +221,6 @@ impl VehicleSpec {
     }
 }
 
-/// A command as received for vehicle `vehicle` (an index into the engine's vehicles).
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct VehicleCommand {
-    pub vehicle: usize,
-    pub msg: msg::Command,
-}
-
-/// What is due at a tick, before it runs. Reused from tick to tick by its driver.
-#[derive(Clone, Debug, Default)]
-pub struct Inputs {
-    /// Vehicles to put back at their initial state first.
-    pub resets: Vec<usize>,
-    /// Commands received since the last tick, in arrival order.
-    pub commands: Vec<VehicleCommand>,
-    /// Commands that arrived but could not be decoded since the last tick: rejected.
-    pub undecodable: u64,
-    /// Parameter changes to apply, all or none, before this tick's commands.
-    pub parameters: Vec<(String, ParamValue)>,
-}
-
-impl Inputs {
-    pub fn clear(&mut self) {
-        self.resets.clear();
-        self.commands.clear();
-        self.undecodable = 0;
-        self.parameters.clear();
-    }
-}
-
 /// Something a tick did that a driver may report (log); the counters count them all.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Event {
@@ -264,7 +236,20 @@ pub enum Event {
         vehicle: usize,
         event: FailsafeEvent,
     },
+    /// A reset: one vehicle, or every vehicle (`None`).
     Reset {
+        vehicle: Option<usize>,
+    },
+    /// A teleport put `vehicle` at `body`.
+    Teleported {
+        vehicle: usize,
+        body: crate::dynamics::RigidBody,
+    },
+    /// A vehicle started in slot `vehicle`.
+    Spawned {
+        vehicle: usize,
+    },
+    Deleted {
         vehicle: usize,
     },
     /// A non-finite state, not published: the vehicle was reset (or, `stop`, the run halts).
@@ -294,7 +279,8 @@ pub struct EngineCounters {
     pub saturated_ticks: u64,
 }
 
-/// A failsafe transition, for the exit summary and the log.
+/// A failsafe transition, for the exit summary and the log (a sink keeps them: the engine
+/// reports each as an [`Event::Failsafe`] of its tick).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct FailsafeChange {
     pub tick: u64,
@@ -357,12 +343,8 @@ pub struct Engine {
     tf: TfMessage,
     tf_all: Vec<crate::msg::TransformStamped>,
     markers: markers::Markers,
-    fleet_changes: Vec<FleetChange>,
     events: Vec<Event>,
     counters: EngineCounters,
-    failsafe_changes: Vec<FailsafeChange>,
-    /// (tick, vehicle) of every reset.
-    reset_ticks: Vec<(u64, usize)>,
     halted_at: Option<u64>,
     report: report::Report,
     /// The tick of the last [`Engine::report`].
@@ -370,12 +352,11 @@ pub struct Engine {
     /// The last parameter changes, and the tick whose output carries them.
     parameter_event: ParameterEvent,
     parameters_at: Option<u64>,
-    /// Teleports so far ([`Engine::set_entity_state`]).
-    entity_states_set: Vec<EntityStateSet>,
 }
 
 impl Engine {
-    /// The engine at tick 0, after `inputs` (commands at tick 0: resets are ignored): call
+    /// The engine at tick 0, after the commands of `inputs` (its other events are not for
+    /// tick 0, and ignored): call
     /// [`Engine::output`] for tick 0's messages.
     pub fn new(spec: EngineSpec, vehicles: &[VehicleSpec], inputs: &Inputs) -> Self {
         let config = &spec.config;
@@ -417,22 +398,20 @@ impl Engine {
             tf_all,
             markers,
             active: vec![true; n],
-            fleet_changes: Vec::new(),
             events: Vec::with_capacity(16),
             counters: EngineCounters::default(),
-            failsafe_changes: Vec::new(),
-            reset_ticks: Vec::new(),
             halted_at: None,
             report,
             reported_at: None,
             parameter_event: ParameterEvent::default(),
             parameters_at: None,
-            entity_states_set: Vec::new(),
             vehicles,
             spec,
         };
-        e.take_commands(inputs);
-        let commanded = !inputs.commands.is_empty();
+        for c in inputs.each_command() {
+            e.command(c);
+        }
+        let commanded = inputs.each_command().next().is_some();
         for (v, m) in e.vehicles.iter_mut().zip(&mut e.states) {
             let spin = match e.spec.spin_up {
                 SpinUp::Always => true,
@@ -466,16 +445,6 @@ impl Engine {
 
     pub fn counters(&self) -> &EngineCounters {
         &self.counters
-    }
-
-    pub fn failsafe_changes(&self) -> &[FailsafeChange] {
-        &self.failsafe_changes
-    }
-
-    /// (tick, vehicle) of each reset (by request or after a non-finite state): resim needs
-    /// them.
-    pub fn reset_ticks(&self) -> &[(u64, usize)] {
-        &self.reset_ticks
     }
 
     pub fn halted_at(&self) -> Option<u64> {
@@ -517,37 +486,116 @@ impl Engine {
         }
     }
 
-    fn take_commands(&mut self, inputs: &Inputs) {
+    /// A command for its vehicle: validated; a valid one feeds the vehicle's watchdog.
+    fn command(&mut self, c: &VehicleCommand) {
         let t = SimTime::from_tick(self.tick, self.period_ns);
-        if inputs.undecodable > 0 {
-            self.counters.rejected += inputs.undecodable;
-            self.events.push(Event::Undecodable {
-                n: inputs.undecodable,
-            });
-        }
-        for c in &inputs.commands {
-            let Some(v) = self.vehicles.get_mut(c.vehicle) else {
-                continue;
-            };
-            if !self.active[c.vehicle] {
-                continue;
+        let checked = match self.active.get(c.vehicle) {
+            Some(true) => Command::from_wire(c.msg.mode, c.msg.u, &self.limits),
+            _ => Err(Rejection::NoVehicle),
+        };
+        match (checked, self.vehicles.get_mut(c.vehicle)) {
+            (Ok(cmd), Some(v)) => {
+                self.counters.accepted += 1;
+                v.counts.accepted += 1;
+                let ev = v.watchdog.command(t, cmd);
+                self.failsafe(c.vehicle, ev);
             }
-            match Command::from_wire(c.msg.mode, c.msg.u, &self.limits) {
-                Ok(cmd) => {
-                    self.counters.accepted += 1;
-                    v.counts.accepted += 1;
-                    let ev = v.watchdog.command(t, cmd);
-                    self.failsafe(c.vehicle, ev);
-                }
-                Err(why) => {
-                    self.counters.rejected += 1;
+            (checked, v) => {
+                self.counters.rejected += 1;
+                if let Some(v) = v {
                     v.counts.rejected += 1;
-                    self.events.push(Event::Rejected {
-                        vehicle: c.vehicle,
-                        why,
-                    });
+                }
+                self.events.push(Event::Rejected {
+                    vehicle: c.vehicle,
+                    why: checked.err().unwrap_or(Rejection::NoVehicle),
+                });
+            }
+        }
+    }
+
+    /// Applies one input event at the current boundary (see [`Input`]).
+    fn apply(&mut self, input: &Input) {
+        match input {
+            Input::Command(c) => self.command(c),
+            Input::Undecodable(n) => {
+                self.counters.rejected += n;
+                self.events.push(Event::Undecodable { n: *n });
+            }
+            Input::Reset(vehicle) => {
+                let all = 0..self.vehicles.len();
+                let reset = match vehicle {
+                    None => all.filter(|&v| self.reset(v)).count(),
+                    Some(v) => self.reset(*v) as usize,
+                };
+                if reset > 0 {
+                    self.events.push(Event::Reset { vehicle: *vehicle });
                 }
             }
+            Input::SetEntity { vehicle, patch } => {
+                if let Some(body) = self.entity(*vehicle).map(|e| patch.apply(&e.body)) {
+                    self.teleport(*vehicle, body);
+                }
+            }
+            Input::SetBody { vehicle, body } => self.teleport(*vehicle, *body),
+            Input::Spawn { name, initial } => {
+                let vehicle = self.spawn(name, *initial);
+                self.events.push(Event::Spawned { vehicle });
+            }
+            Input::Delete(v) => {
+                if self.delete(*v) {
+                    self.events.push(Event::Deleted { vehicle: *v });
+                }
+            }
+            Input::Parameters(changes) => match self.set_parameters(changes) {
+                Ok(()) => self.events.push(Event::Parameters { n: changes.len() }),
+                Err(_) => self.events.push(Event::ParametersRefused),
+            },
+        }
+    }
+
+    /// What `input` does to vehicle `v` (`vehicle`: as the events before it left it; `slots`:
+    /// the vehicles then), without changing the engine: [`Engine::entity_after`]'s step, by
+    /// the same vehicle operations as [`Engine::apply`].
+    fn preview(
+        &self,
+        input: &Input,
+        v: usize,
+        slots: &mut usize,
+        vehicle: &mut Option<vehicle::Vehicle>,
+    ) {
+        match input {
+            Input::Reset(x) if x.is_none_or(|x| x == v) => {
+                if let Some(veh) = vehicle {
+                    veh.reset();
+                }
+            }
+            Input::SetEntity { vehicle: x, patch } if *x == v => {
+                if let Some(veh) = vehicle {
+                    let body = patch.apply(veh.body());
+                    veh.set_body(body);
+                }
+            }
+            Input::SetBody { vehicle: x, body } if *x == v => {
+                if let Some(veh) = vehicle {
+                    veh.set_body(*body);
+                }
+            }
+            Input::Spawn { name, initial } => {
+                if *slots == v {
+                    *vehicle = Some(self.new_vehicle(v, name, *initial).1);
+                }
+                *slots += 1;
+            }
+            Input::Delete(x) if *x == v => *vehicle = None,
+            _ => {}
+        }
+    }
+
+    /// Puts vehicle `v` at exactly `body` now, if it exists.
+    fn teleport(&mut self, v: usize, body: crate::dynamics::RigidBody) {
+        if let Some(veh) = self.vehicles.get_mut(v).filter(|_| self.active[v]) {
+            veh.set_body(body);
+            self.events.push(Event::Teleported { vehicle: v, body });
         }
     }
 
@@ -559,11 +607,6 @@ impl Engine {
                     v.counts.failsafe_engaged += 1;
                 }
             }
-            self.failsafe_changes.push(FailsafeChange {
-                tick: self.tick,
-                vehicle,
-                event,
-            });
             self.events.push(Event::Failsafe { vehicle, event });
         }
     }
@@ -578,20 +621,9 @@ impl Engine {
                 events: &self.events,
             };
         }
-        for &v in &inputs.resets {
-            if self.reset_now(v) {
-                self.events.push(Event::Reset { vehicle: v });
-            }
+        for input in &inputs.events {
+            self.apply(input);
         }
-        if !inputs.parameters.is_empty() {
-            match self.set_parameters(&inputs.parameters) {
-                Ok(()) => self.events.push(Event::Parameters {
-                    n: inputs.parameters.len(),
-                }),
-                Err(_) => self.events.push(Event::ParametersRefused),
-            }
-        }
-        self.take_commands(inputs);
         let t = SimTime::from_tick(self.tick, self.period_ns);
         let at = self.tick + 1;
         let mut saturated = false;
@@ -605,7 +637,6 @@ impl Engine {
                 vehicle::Stepped::Finite => {}
                 vehicle::Stepped::Reset => {
                     self.counters.non_finite += 1;
-                    self.reset_ticks.push((at, i));
                     self.events.push(Event::NonFinite {
                         vehicle: i,
                         reset: true,
@@ -654,11 +685,8 @@ impl Engine {
         Tick::Stepped(self.output())
     }
 
-    /// Puts vehicle `v` back at its initial state now, before the next tick (as a reset in the
-    /// next tick's inputs would, first thing); false if there is no such vehicle. A teleport
-    /// asked for earlier at this boundary is undone, and forgotten: resim replays a boundary's
-    /// resets before its teleports.
-    pub fn reset_now(&mut self, v: usize) -> bool {
+    /// Puts vehicle `v` back at its initial state now; false if there is no such vehicle.
+    fn reset(&mut self, v: usize) -> bool {
         if !self.is_active(v) {
             return false;
         }
@@ -667,10 +695,6 @@ impl Engine {
         };
         vehicle.reset();
         self.counters.resets += 1;
-        self.reset_ticks.push((self.tick, v));
-        let tick = self.tick;
-        self.entity_states_set
-            .retain(|s| !(s.tick == tick && s.vehicle == v));
         true
     }
 

@@ -51,10 +51,7 @@ fn a_command_received_before_tick_k_drives_the_state_of_tick_k_plus_1() {
         run(&mut b, &none);
     }
     assert_eq!(a.tick_index(), 5);
-    let climb = Inputs {
-        commands: vec![to(0, wire(Mode::Rates, [30.0, 0.0, 0.0, 0.0]))],
-        ..Inputs::default()
-    };
+    let climb = Inputs::commands(vec![to(0, wire(Mode::Rates, [30.0, 0.0, 0.0, 0.0]))]);
     // The state at tick 5 is out before the command: same in both.
     assert_eq!(a.output().states, b.output().states);
     assert_eq!(run(&mut a, &climb), 6);
@@ -69,10 +66,7 @@ fn the_watchdog_engages_at_the_timeout_and_clears_on_the_next_command() {
     let mut config = airborne();
     config.command.timeout = 0.5;
     let mut e = node(&config);
-    let hover = Inputs {
-        commands: vec![to(0, wire(Mode::Rates, [9.81, 0.0, 0.0, 0.0]))],
-        ..Inputs::default()
-    };
+    let hover = Inputs::commands(vec![to(0, wire(Mode::Rates, [9.81, 0.0, 0.0, 0.0]))]);
     run(&mut e, &hover); // received at tick 0 (t = 0)
     let none = Inputs::default();
     for k in 1..500 {
@@ -91,17 +85,17 @@ fn the_watchdog_engages_at_the_timeout_and_clears_on_the_next_command() {
         })
     ));
     assert!(e.failsafe_engaged());
-    run(&mut e, &hover);
-    assert!(!e.failsafe_engaged());
-    let changes: Vec<_> = e
-        .failsafe_changes()
-        .iter()
-        .map(|c| (c.tick, c.event))
-        .collect();
+    let Tick::Stepped(o) = e.tick(&hover) else {
+        panic!("halted")
+    };
     assert_eq!(
-        changes,
-        [(500, FailsafeEvent::Engaged), (501, FailsafeEvent::Cleared)]
+        o.events,
+        [Event::Failsafe {
+            vehicle: 0,
+            event: FailsafeEvent::Cleared
+        }]
     );
+    assert!(!e.failsafe_engaged());
     assert_eq!(e.counters().failsafe_engaged, 1);
 }
 
@@ -163,10 +157,7 @@ fn tf_clock_and_diagnostics_come_at_their_rates() {
 #[test]
 fn a_reset_puts_the_vehicle_back_where_it_started() {
     let config = airborne();
-    let fly = Inputs {
-        commands: vec![to(0, wire(Mode::Rates, [12.0, 0.5, -0.2, 1.0]))],
-        ..Inputs::default()
-    };
+    let fly = Inputs::commands(vec![to(0, wire(Mode::Rates, [12.0, 0.5, -0.2, 1.0]))]);
     let mut fresh = node(&config);
     run(&mut fresh, &fly);
     let mut e = node(&config);
@@ -175,10 +166,9 @@ fn a_reset_puts_the_vehicle_back_where_it_started() {
         run(&mut e, &Inputs::default());
     }
     assert!((z(&e) - 5.0).abs() > 0.05, "it flew: z = {}", z(&e));
-    let reset_and_fly = Inputs {
-        resets: vec![0],
-        ..fly.clone()
-    };
+    let mut reset_and_fly = Inputs::default();
+    reset_and_fly.push(Input::Reset(Some(0)));
+    reset_and_fly.events.extend(fly.events.iter().cloned());
     assert_eq!(run(&mut e, &reset_and_fly), 302);
     // The same first step from the initial state as a fresh engine's (RNG reseeded too).
     assert_eq!(
@@ -189,7 +179,11 @@ fn a_reset_puts_the_vehicle_back_where_it_started() {
         e.output().states[0].pose.pose,
         fresh.output().states[0].pose.pose
     );
-    assert_eq!((e.counters().resets, e.reset_ticks()), (1, &[(301, 0)][..]));
+    assert_eq!(e.counters().resets, 1);
+    assert!(e
+        .output()
+        .events
+        .contains(&Event::Reset { vehicle: Some(0) }));
 }
 
 #[test]
@@ -197,8 +191,10 @@ fn bad_commands_are_rejected_counted_and_never_applied() {
     let config = airborne();
     let mut e = node(&config);
     let mut reference = node(&config);
-    let bad = Inputs {
-        commands: vec![
+    let mut bad = Inputs::default();
+    bad.push(Input::Undecodable(3));
+    bad.events.extend(
+        [
             to(0, wire(Mode::Rates, [f64::NAN, 0.0, 0.0, 0.0])),
             to(
                 0,
@@ -207,10 +203,9 @@ fn bad_commands_are_rejected_counted_and_never_applied() {
                     ..wire(Mode::Rates, [9.81, 0.0, 0.0, 0.0])
                 },
             ),
-        ],
-        undecodable: 3,
-        ..Inputs::default()
-    };
+        ]
+        .map(Input::Command),
+    );
     let Tick::Stepped(o) = e.tick(&bad) else {
         panic!("halted")
     };
@@ -247,8 +242,8 @@ fn three_vehicles_with_different_commands_fly_as_three_engines_would() {
         for (i, e) in alone.iter_mut().enumerate() {
             let mut own = Inputs::default();
             if k % (i as u64 + 1) == 0 {
-                own.commands.push(to(0, commands[i].clone()));
-                all.commands.push(to(i, commands[i].clone()));
+                own.push(Input::Command(to(0, commands[i].clone())));
+                all.push(Input::Command(to(i, commands[i].clone())));
             }
             run(e, &own);
         }
@@ -301,16 +296,19 @@ fn a_non_finite_state_under_stop_halts_at_the_last_finite_tick() {
         e.tick(&Inputs::default()),
         Tick::Stepped(TickOutput { tick: 1, .. })
     ));
+    assert_eq!((e.counters().non_finite, e.counters().resets), (1, 0));
     assert_eq!(
-        (e.counters().non_finite, e.reset_ticks()),
-        (1, &[(1, 0)][..])
+        e.output().events,
+        [Event::NonFinite {
+            vehicle: 0,
+            reset: true
+        }]
     );
 }
 
 fn set(key: &str, v: ParamValue) -> Inputs {
     Inputs {
-        parameters: vec![(key.to_string(), v)],
-        ..Inputs::default()
+        events: vec![Input::Parameters(vec![(key.to_string(), v)])],
     }
 }
 
@@ -318,10 +316,7 @@ fn set(key: &str, v: ParamValue) -> Inputs {
 fn a_shorter_command_timeout_set_at_a_tick_makes_the_failsafe_fire_sooner() {
     let config = airborne(); // timeout 0.5 s
     let mut e = node(&config);
-    let hover = Inputs {
-        commands: vec![to(0, wire(Mode::Rates, [9.81, 0.0, 0.0, 0.0]))],
-        ..Inputs::default()
-    };
+    let hover = Inputs::commands(vec![to(0, wire(Mode::Rates, [9.81, 0.0, 0.0, 0.0]))]);
     run(&mut e, &hover); // received at tick 0
     let none = Inputs::default();
     for _ in 1..200 {
@@ -337,6 +332,11 @@ fn a_shorter_command_timeout_set_at_a_tick_makes_the_failsafe_fire_sooner() {
         "{:?}",
         out.events
     );
+    // Engaged at once (tick 200), with the change.
+    assert!(out.events.contains(&Event::Failsafe {
+        vehicle: 0,
+        event: FailsafeEvent::Engaged
+    }));
     let ev = out
         .parameter_event
         .expect("the change is in the output")
@@ -348,7 +348,6 @@ fn a_shorter_command_timeout_set_at_a_tick_makes_the_failsafe_fire_sooner() {
         [("command.timeout".to_string(), ParamValue::Double(0.15))]
     );
     assert!(e.failsafe_engaged(), "not engaged right after the change");
-    assert_eq!(e.failsafe_changes()[0].tick, 200);
     assert_eq!(e.spec().config.command.timeout, 0.15);
     // The event is only on that tick's output.
     run(&mut e, &none);
@@ -364,12 +363,11 @@ fn runtime_parameters_retune_the_imu_the_limits_and_the_cadence() {
     run(&mut e, &none);
     assert_eq!(e.output().states[0].imu.angular_velocity_covariance[0], 0.0);
     let noisy = Inputs {
-        parameters: vec![
+        events: vec![Input::Parameters(vec![
             ("imu.gyro_noise_density".into(), ParamValue::Double(0.01)),
             ("command.limits.collective".into(), ParamValue::Double(5.0)),
             ("publish.tf_rate_hz".into(), ParamValue::Double(10.0)),
-        ],
-        ..Inputs::default()
+        ])],
     };
     run(&mut e, &noisy);
     let s = &e.output().states[0];
@@ -381,10 +379,7 @@ fn runtime_parameters_retune_the_imu_the_limits_and_the_cadence() {
     // The new collective limit rejects a command the old one allowed.
     run(
         &mut e,
-        &Inputs {
-            commands: vec![to(0, wire(Mode::Rates, [9.81, 0.0, 0.0, 0.0]))],
-            ..Inputs::default()
-        },
+        &Inputs::commands(vec![to(0, wire(Mode::Rates, [9.81, 0.0, 0.0, 0.0]))]),
     );
     assert_eq!(e.counters().rejected, 1);
     // /tf every 100 ticks now.
@@ -403,11 +398,10 @@ fn refused_parameter_changes_change_nothing() {
     let (mut a, mut b) = (node(&config), node(&config));
     let none = Inputs::default();
     let bad = Inputs {
-        parameters: vec![
+        events: vec![Input::Parameters(vec![
             ("command.timeout".into(), ParamValue::Double(0.1)),
             ("airframe.mass".into(), ParamValue::Double(9.0)),
-        ],
-        ..Inputs::default()
+        ])],
     };
     let Tick::Stepped(out) = a.tick(&bad) else {
         panic!("halted")
@@ -425,6 +419,19 @@ fn drag_free() -> Config {
     c
 }
 
+fn teleport(vehicle: usize, patch: EntityPatch) -> Input {
+    Input::SetEntity {
+        vehicle,
+        patch: patch.checked(true).unwrap(),
+    }
+}
+
+fn one(input: Input) -> Inputs {
+    Inputs {
+        events: vec![input],
+    }
+}
+
 #[test]
 fn a_teleported_vehicle_flies_ballistically_from_its_new_state() {
     // Motors off (`command.initial: idle`), no drag: after the teleport only gravity acts, so
@@ -436,25 +443,38 @@ fn a_teleported_vehicle_flies_ballistically_from_its_new_state() {
         nalgebra::Vector3::new(3.0, -2.0, 50.0),
         nalgebra::Vector3::new(1.5, 0.5, 4.0),
     );
-    let body = e
-        .set_entity_state(
-            0,
-            &EntityPatch {
-                position: Some(p0),
-                velocity: Some(v0),
-                ..EntityPatch::default()
-            },
-        )
-        .unwrap();
-    assert_eq!((body.p, body.v), (p0, v0));
-    let view = e.entity(0).unwrap();
-    assert_eq!(view.body, body);
+    let set = one(teleport(
+        0,
+        EntityPatch {
+            position: Some(p0),
+            velocity: Some(v0),
+            ..EntityPatch::default()
+        },
+    ));
+    // Read back between the ticks, as the next tick will apply it.
+    let view = e.entity_after(0, &set).unwrap();
+    assert_eq!((view.body.p, view.body.v), (p0, v0));
+    assert_ne!(
+        e.entity(0).unwrap().body.p,
+        p0,
+        "not applied before the tick"
+    );
     // In free fall with the motors stopped the acceleration is gravity alone.
     assert_eq!(
         view.linear_acceleration,
         nalgebra::Vector3::new(0.0, 0.0, -9.81)
     );
-    for _ in 0..500 {
+    let Tick::Stepped(o) = e.tick(&set) else {
+        panic!("halted")
+    };
+    assert_eq!(
+        o.events,
+        [Event::Teleported {
+            vehicle: 0,
+            body: view.body
+        }]
+    );
+    for _ in 1..500 {
         run(&mut e, &Inputs::default());
     }
     let t = 0.5;
@@ -463,53 +483,52 @@ fn a_teleported_vehicle_flies_ballistically_from_its_new_state() {
     for (got, want) in [(p.x, want.x), (p.y, want.y), (p.z, want.z)] {
         assert!((got - want).abs() < 1e-9, "{got} vs {want}");
     }
-    assert_eq!(
-        e.entity_states_set(),
-        &[EntityStateSet {
-            tick: 1,
-            vehicle: 0,
-            body
-        }]
-    );
 }
 
 #[test]
-fn replaying_a_recorded_teleport_with_set_body_is_bit_exact() {
+fn a_teleport_replayed_as_the_exact_body_it_made_is_bit_exact() {
     let config = airborne();
     let (mut a, mut b) = (node(&config), node(&config));
-    let hover = Inputs {
-        commands: vec![to(0, wire(Mode::Rates, [9.81, 0.2, 0.0, 0.1]))],
-        ..Inputs::default()
-    };
+    let hover = Inputs::commands(vec![to(0, wire(Mode::Rates, [9.81, 0.2, 0.0, 0.1]))]);
     for _ in 0..20 {
         run(&mut a, &hover);
         run(&mut b, &hover);
     }
     let q = nalgebra::Quaternion::new(0.9, 0.1, -0.2, 0.3);
-    a.set_entity_state(
-        0,
-        &EntityPatch {
-            orientation: Some(q),
-            angular_velocity: Some(nalgebra::Vector3::new(0.0, 0.0, 1.0)),
-            ..EntityPatch::default()
-        },
-    )
-    .unwrap_err();
-    let patch = EntityPatch {
-        orientation: Some(q / q.norm() * 1.0005),
-        angular_velocity: Some(nalgebra::Vector3::new(0.0, 0.0, 1.0)),
+    let spin = Some(nalgebra::Vector3::new(0.0, 0.0, 1.0));
+    let not_a_rotation = EntityPatch {
+        orientation: Some(q),
+        angular_velocity: spin,
         ..EntityPatch::default()
     };
-    let set = a.set_entity_state(0, &patch).unwrap();
+    assert!(matches!(
+        not_a_rotation.checked(true),
+        Err(PatchError::Orientation(_))
+    ));
+    let set = one(teleport(
+        0,
+        EntityPatch {
+            orientation: Some(q / q.norm() * 1.0005),
+            angular_velocity: spin,
+            ..EntityPatch::default()
+        },
+    ));
     // The new attitude is of unit norm and spins at 1 rad/s about the world's z.
-    assert!((set.q.norm() - 1.0).abs() < 1e-15);
-    let w = a.entity(0).unwrap().angular_velocity;
+    let view = a.entity_after(0, &set).unwrap();
+    assert!((view.body.q.norm() - 1.0).abs() < 1e-15);
+    let w = view.angular_velocity;
     assert!(
         (w - nalgebra::Vector3::new(0.0, 0.0, 1.0)).norm() < 1e-12,
         "{w}"
     );
-    let recorded = a.entity_states_set()[0];
-    assert!(b.set_body(recorded.vehicle, recorded.body));
+    let Tick::Stepped(o) = a.tick(&set) else {
+        panic!("halted")
+    };
+    let [Event::Teleported { vehicle, body }] = o.events[..] else {
+        panic!("{:?}", o.events)
+    };
+    run(&mut b, &one(Input::SetBody { vehicle, body }));
+    assert_eq!(a.output().states, b.output().states);
     for _ in 0..200 {
         run(&mut a, &hover);
         run(&mut b, &hover);
@@ -518,63 +537,88 @@ fn replaying_a_recorded_teleport_with_set_body_is_bit_exact() {
 }
 
 #[test]
-fn a_refused_teleport_changes_nothing_and_says_why() {
-    let mut e = node(&Config::default());
-    let before = e.entity(0).unwrap();
-    let bad = |p: EntityPatch| p;
+fn a_refused_teleport_says_why() {
+    let e = node(&Config::default());
     let cases = [
         (
-            bad(EntityPatch {
+            EntityPatch {
                 position: Some(nalgebra::Vector3::new(0.0, 0.0, -1.0)),
                 ..EntityPatch::default()
-            }),
+            },
             PatchError::BelowGround(-1.0),
         ),
         (
-            bad(EntityPatch {
+            EntityPatch {
                 orientation: Some(nalgebra::Quaternion::new(0.0, 0.0, 0.0, 0.0)),
                 ..EntityPatch::default()
-            }),
+            },
             PatchError::Orientation(0.0),
         ),
         (
-            bad(EntityPatch {
+            EntityPatch {
                 velocity: Some(nalgebra::Vector3::new(f64::NAN, 0.0, 0.0)),
                 ..EntityPatch::default()
-            }),
+            },
             PatchError::NonFinite("velocity"),
         ),
     ];
     for (patch, why) in cases {
-        assert_eq!(e.set_entity_state(0, &patch), Err(why));
+        assert_eq!(patch.checked(true), Err(why));
     }
-    assert_eq!(
-        e.set_entity_state(1, &EntityPatch::default()),
-        Err(PatchError::NoVehicle(1))
-    );
-    assert_eq!(e.entity(0).unwrap(), before);
-    assert!(e.entity_states_set().is_empty());
+    // Without ground contact, below z = 0 is allowed.
+    assert!(cases[0].0.checked(false).is_ok());
+    assert_eq!(e.entity_after(1, &Inputs::default()), None, "no vehicle 1");
     // On the ground the acceleration is zero: the ground carries the weight.
+    let before = e.entity(0).unwrap();
     assert_eq!(before.linear_acceleration, nalgebra::Vector3::zeros());
 }
 
 #[test]
-fn a_reset_after_a_teleport_at_one_boundary_undoes_it_and_forgets_it() {
-    let mut e = node(&airborne());
-    let initial = e.entity(0).unwrap().body;
-    let up = EntityPatch {
-        position: Some(nalgebra::Vector3::new(0.0, 0.0, 20.0)),
-        ..EntityPatch::default()
+fn events_at_one_boundary_apply_in_their_order() {
+    let config = airborne();
+    let up = || {
+        teleport(
+            0,
+            EntityPatch {
+                position: Some(nalgebra::Vector3::new(0.0, 0.0, 20.0)),
+                ..EntityPatch::default()
+            },
+        )
     };
-    e.set_entity_state(0, &up).unwrap();
-    assert!(e.reset_now(0));
-    assert_eq!(e.entity(0).unwrap().body, initial);
-    assert!(e.entity_states_set().is_empty());
-    // A teleport after the reset stands.
-    let set = e.set_entity_state(0, &up).unwrap();
-    assert_eq!(e.entity_states_set().len(), 1);
-    assert_eq!(e.entity(0).unwrap().body, set);
-    assert_eq!((e.reset_ticks(), e.counters().resets), (&[(0, 0)][..], 1));
+    let (mut a, mut b, mut reset_only, mut up_only) =
+        (node(&config), node(&config), node(&config), node(&config));
+    let fly = Inputs::commands(vec![to(0, wire(Mode::Rates, [12.0, 0.5, -0.2, 1.0]))]);
+    for e in [&mut a, &mut b, &mut reset_only, &mut up_only] {
+        for _ in 0..100 {
+            run(e, &fly);
+        }
+    }
+    let initial = node(&config).entity(0).unwrap().body;
+    // A teleport then a reset: the reset wins.
+    let teleport_then_reset = Inputs {
+        events: vec![up(), Input::Reset(Some(0))],
+    };
+    assert_eq!(
+        a.entity_after(0, &teleport_then_reset).unwrap().body,
+        initial
+    );
+    run(&mut a, &teleport_then_reset);
+    run(&mut reset_only, &one(Input::Reset(Some(0))));
+    assert_eq!(a.output().states, reset_only.output().states);
+    // A reset then a teleport: the teleport stands, from the reset state.
+    let reset_then_teleport = Inputs {
+        events: vec![Input::Reset(Some(0)), up()],
+    };
+    let view = b.entity_after(0, &reset_then_teleport).unwrap();
+    assert_eq!(
+        (view.body.p.z, view.body.q, view.body.v),
+        (20.0, initial.q, initial.v)
+    );
+    run(&mut b, &reset_then_teleport);
+    assert!((z(&b) - 20.0).abs() < 1e-3, "{}", z(&b));
+    run(&mut up_only, &one(up()));
+    assert_ne!(b.output().states, up_only.output().states, "b was reset");
+    assert_eq!((a.counters().resets, b.counters().resets), (1, 1));
 }
 
 #[test]
@@ -589,10 +633,7 @@ fn a_named_fleet_reports_each_vehicle_and_one_reset_leaves_the_others() {
         &vehicles,
         &Inputs::default(),
     );
-    let climb = Inputs {
-        commands: vec![to(1, wire(Mode::Rates, [30.0, 0.0, 0.0, 0.0]))],
-        ..Inputs::default()
-    };
+    let climb = Inputs::commands(vec![to(1, wire(Mode::Rates, [30.0, 0.0, 0.0, 0.0]))]);
     run(&mut e, &climb);
     for _ in 0..299 {
         run(&mut e, &Inputs::default());
@@ -606,12 +647,11 @@ fn a_named_fleet_reports_each_vehicle_and_one_reset_leaves_the_others() {
     };
     let before = zs(&e);
     assert!(before[1] > before[0] + 0.1, "{before:?}");
-    assert!(e.reset_now(1));
-    run(&mut e, &Inputs::default());
+    run(&mut e, &one(Input::Reset(Some(1))));
+    assert_eq!(e.output().events, [Event::Reset { vehicle: Some(1) }]);
     let after = zs(&e);
     assert!((after[1] - 5.0).abs() < 1e-3, "{after:?}");
     assert!(after[0] < before[0], "vehicle 0 kept falling: {after:?}");
-    assert_eq!(e.reset_ticks(), &[(300, 1)]);
     let d = e.report(&Health::default()).clone();
     let names: Vec<&str> = d.status.iter().map(|s| s.hardware_id.as_str()).collect();
     assert_eq!(names, ["quadsim", "quad0", "quad1", "quad2"]);

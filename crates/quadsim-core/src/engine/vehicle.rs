@@ -26,6 +26,7 @@ pub(super) struct VehicleCounts {
     pub(super) failsafe_engaged: u64,
 }
 
+#[derive(Clone)]
 pub(super) struct Vehicle {
     sim: Simulator,
     pub(super) watchdog: Watchdog,
