@@ -1,4 +1,4 @@
-//! Command-line interface (DESIGN §6).
+//! Command-line interface (README: "The node: `quadsim run`", "Scenarios", "Log tools").
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;

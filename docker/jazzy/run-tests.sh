@@ -11,8 +11,9 @@
 #
 # Why Cyclone for pytest: topics interoperate with either RMW, but the node serves ~/reset and
 # ~/step in the rmw_cyclonedds request/reply form (rq/...Request, rr/...Reply with a 16-byte
-# request header: DESIGN.md section 8). Every commander mission uses them (lockstep), and
-# tests/python/commander_testing.py skips the rclpy case under any other RMW, so a second pytest
+# request header: README, "The node: `quadsim run`", and src/dds/service.rs). Every commander
+# mission uses them (lockstep), and tests/python/commander_testing.py skips the rclpy case under
+# any other RMW, so a second pytest
 # pass under Fast DDS would skip everything; steps 2 and 3 cover Fast DDS on topics instead.
 #
 # DDS stays inside the container: run it with `--network none --cap-add NET_ADMIN`. With only

@@ -14,8 +14,9 @@ asked for (or ``auto`` finds rclpy).
   rclpy's MultiThreadedExecutor hands every callback to a thread pool, and at the node's 4 kHz of
   state messages that overhead kept it far behind (measured: ~200-600 callbacks a second per
   topic instead of 1000, and service replies waiting up to 1.5 s behind them).
-* State subscriptions reliable, volatile, keep-last 1 (DESIGN §3: the node's reliable state
-  writers match them); each callback only stores the message, converted when asked for.
+* State subscriptions reliable, volatile, keep-last 1 (the node's reliable state writers match
+  them: README, "The node: `quadsim run`"); each callback only stores the message, converted
+  when asked for.
 * Command publisher best effort, volatile, keep-last 1 (the node's subscription is best effort).
 * ``<ns>/<node>/reset`` (std_srvs/Trigger) and ``<ns>/<node>/step`` (quadsim_msgs/Step): the
   caller's thread sends with ``call_async`` and waits on an event that the future's done

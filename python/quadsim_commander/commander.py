@@ -6,9 +6,9 @@
 ...     c.rates(9.81, 0.0, 0.0, 0.0)                     # hover thrust, zero body rates
 ...     c.wait_for(lambda: c.pose().position[2] > 1.0, timeout=5.0)
 
-**Commands** (``quadsim_msgs/msg/Command``, DESIGN §2) hold until the next one and take effect
-at the next tick boundary. :meth:`Commander.send` checks them before sending (a known mode, four
-finite numbers, within :class:`CommandLimits`) and raises :class:`ValueError` otherwise; the
+**Commands** (``quadsim_msgs/msg/Command``, ``msg/Command.msg``) hold until the next one and take
+effect at the next tick boundary. :meth:`Commander.send` checks them before sending (a known mode,
+four finite numbers, within :class:`CommandLimits`) and raises :class:`ValueError` otherwise; the
 backend's ``send`` is raw, for tests of the node's own rejection. Each command is stamped with
 the node's clock as the commander knows it: ``tick × period`` after a lockstep :meth:`step`
 (so the recording shows whether it was applied on the tick it was meant for: its log time then

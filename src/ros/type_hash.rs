@@ -234,8 +234,8 @@ mod tests {
 
     #[test]
     fn command_hash_is_the_one_rosidl_computes_from_msg() {
-        // DESIGN §8: rosidl (Jazzy) gives RIHS01_cbd615bf61118ec5… for msg/msg/Command.msg; the
-        // whole value from the Jazzy wheels' rosidl_adapter + rosidl_generator_type_description.
+        // rosidl (Jazzy) gives RIHS01_cbd615bf61118ec5… for msg/msg/Command.msg; the whole value
+        // from the Jazzy wheels' rosidl_adapter + rosidl_generator_type_description.
         assert!(rihs01(&COMMAND).starts_with("RIHS01_cbd615bf61118ec5"));
         assert_eq!(
             rihs01(&COMMAND),

@@ -1,6 +1,7 @@
-"""quadsim's RK4 integrator against a high-accuracy independent solution of the full model
-(DESIGN §1 plus body-frame linear drag and first-order motor lag): scipy's DOP853 at rtol = atol =
-3e-14 (near its floor of 100 eps), integrated piecewise between command switches so that no step straddles a discontinuity.
+"""quadsim's RK4 integrator against a high-accuracy independent solution of the full model (README,
+"The model": the seed's equations plus body-frame linear drag and first-order motor lag): scipy's
+DOP853 at rtol = atol = 3e-14 (near its floor of 100 eps), integrated piecewise between command
+switches so that no step straddles a discontinuity.
 
 The maneuver tumbles at several rad/s on all axes with commands on all four mixer channels that
 change at multiples of 1 ms (tick boundaries at both 1 kHz and 2 kHz), so the RK4 truncation error

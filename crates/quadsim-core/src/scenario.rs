@@ -1,7 +1,7 @@
-//! Scenario files for offline runs (DESIGN §6): a duration, an optional initial state, and a list
-//! of timed commands, each held from its `t` until the next. A command is for every vehicle, or
-//! (`vehicle: quad3`) for one of a fleet. Parsed strictly, validated with errors that name the
-//! key.
+//! Scenario files for offline runs (README, "Scenarios"): a duration, an optional initial state,
+//! and a list of timed commands, each held from its `t` until the next. A command is for every
+//! vehicle, or (`vehicle: quad3`) for one of a fleet. Parsed strictly, validated with errors that
+//! name the key.
 
 use nalgebra::{Quaternion, Vector3};
 use serde::{Deserialize, Serialize};
