@@ -293,3 +293,100 @@ fn state_topics_can_be_decimated_per_topic_while_physics_keeps_the_tick() {
         assert!(text(&o).contains(want), "{p}: {}", text(&o));
     }
 }
+
+/// Every file under `dir`, recursively (empty when `dir` is gone).
+fn files_under(dir: &std::path::Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).into_iter().flatten() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            out.extend(files_under(&p));
+        } else {
+            out.push(p);
+        }
+    }
+    out
+}
+
+#[test]
+fn a_node_that_fails_to_start_leaves_no_recording_behind() {
+    // The live view's address is taken: start-up fails after the recording was created (it is
+    // created first, in the default `recordings/` of the working directory, which this start
+    // made too).
+    let cwd = tmp("failed-start");
+    std::fs::create_dir_all(&cwd).unwrap();
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = taken.local_addr().unwrap().to_string();
+    let o = quadsim()
+        .current_dir(&cwd)
+        .args(["run", "--duration", "1", "--live", &addr])
+        .args(["--ros-args", "-p", "clock:=fast"])
+        .output()
+        .unwrap();
+    let t = text(&o);
+    assert!(!o.status.success(), "{t}");
+    assert!(
+        t.contains(&format!("live view: cannot listen on {addr}")),
+        "{t}"
+    );
+    assert!(!t.contains("up on domain"), "{t}");
+    assert_eq!(files_under(&cwd), Vec::<PathBuf>::new(), "{t}");
+    assert!(!cwd.join("recordings").exists(), "{t}");
+    // `--record` into an existing directory: the directory stays, empty.
+    let dir = tmp("failed-start-dir");
+    std::fs::create_dir_all(&dir).unwrap();
+    let o = quadsim()
+        .args(["run", "--duration", "1", "--live", &addr, "--record"])
+        .arg(dir.join("x.mcap"))
+        .output()
+        .unwrap();
+    assert!(!o.status.success(), "{}", text(&o));
+    assert_eq!(files_under(&dir), Vec::<PathBuf>::new(), "{}", text(&o));
+    assert!(dir.is_dir());
+}
+
+/// A DDS permission error: the node's enclave may publish nothing it needs, so creating its first
+/// writer fails under Enforce, after the recording was created.
+#[cfg(feature = "security")]
+#[test]
+fn a_node_denied_by_its_permissions_leaves_no_recording_behind() {
+    let ks = tmp("denied-keystore");
+    let _ = std::fs::remove_dir_all(&ks);
+    for args in [
+        &["create-keystore"][..],
+        &[
+            "create-enclave",
+            "/quad/quadsim",
+            "--allow-publish",
+            "/elsewhere",
+        ][..],
+    ] {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_quadsim"));
+        c.arg("security").arg(args[0]).arg(&ks).args(&args[1..]);
+        let o = c.output().unwrap();
+        assert!(o.status.success(), "{args:?}: {}", text(&o));
+    }
+    let dir = tmp("denied-recordings");
+    let o = quadsim()
+        .env("ROS_SECURITY_ENABLE", "true")
+        .env("ROS_SECURITY_STRATEGY", "Enforce")
+        .env("ROS_SECURITY_KEYSTORE", &ks)
+        .args(["run", "--duration", "1", "--record"])
+        .arg(dir.join("sub/x.mcap"))
+        .args(["--ros-args", "-p", "clock:=fast"])
+        .output()
+        .unwrap();
+    let t = text(&o);
+    assert!(!o.status.success(), "{t}");
+    assert!(
+        t.contains("security: enclave /quad/quadsim (Enforce)"),
+        "{t}"
+    );
+    assert!(
+        t.contains("DDS: /quad/pose: Not allowed by security"),
+        "{t}"
+    );
+    assert!(!t.contains("up on domain"), "{t}");
+    assert_eq!(files_under(&dir), Vec::<PathBuf>::new(), "{t}");
+    assert!(!dir.exists(), "the directories made for it stay: {t}");
+}

@@ -5,7 +5,7 @@
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
@@ -67,18 +67,63 @@ pub struct NodeSummary {
     pub live: Option<crate::live::LiveSummary>,
 }
 
-fn open_recording(path: &PathBuf) -> Result<BufWriter<File>, LaunchError> {
+/// The recording file a start created, and the directories it made for it: removed again when
+/// dropped before [`Created::keep`], so a node that fails to start (DDS, security, the live
+/// view's address, the loop thread, the recording's start) leaves no empty `.mcap` behind.
+#[derive(Debug)]
+struct Created {
+    path: PathBuf,
+    /// The path was free or a regular file before (never remove a device, a FIFO, a symlink).
+    remove: bool,
+    /// Directories made for it, innermost first.
+    dirs: Vec<PathBuf>,
+}
+
+impl Created {
+    /// The session started: the file is its recording.
+    fn keep(mut self) {
+        self.remove = false;
+        self.dirs.clear();
+    }
+}
+
+impl Drop for Created {
+    fn drop(&mut self) {
+        if self.remove {
+            let _ = std::fs::remove_file(&self.path);
+        }
+        for d in &self.dirs {
+            // Only an empty one: anything else in it is not ours.
+            let _ = std::fs::remove_dir(d);
+        }
+    }
+}
+
+/// Creates the recording file (and its directory): first of all, so that an unusable path fails
+/// before any DDS traffic, and so that a SIGKILL leaves a file from the first tick on.
+fn open_recording(path: &PathBuf) -> Result<(BufWriter<File>, Created), LaunchError> {
     let err = |err| LaunchError::RecordPath {
         path: path.display().to_string(),
         err,
     };
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+    let parent = path.parent().filter(|d| !d.as_os_str().is_empty());
+    let mut created = Created {
+        path: path.clone(),
+        remove: false,
+        dirs: parent
+            .into_iter()
+            .flat_map(Path::ancestors)
+            .take_while(|d| !d.as_os_str().is_empty() && std::fs::symlink_metadata(d).is_err())
+            .map(PathBuf::from)
+            .collect(),
+    };
+    if let Some(dir) = parent {
         std::fs::create_dir_all(dir).map_err(err)?;
     }
-    Ok(BufWriter::with_capacity(
-        1 << 20,
-        File::create(path).map_err(err)?,
-    ))
+    let free_or_file = std::fs::symlink_metadata(path).map_or(true, |m| m.file_type().is_file());
+    let file = File::create(path).map_err(err)?;
+    created.remove = free_or_file;
+    Ok((BufWriter::with_capacity(1 << 20, file), created))
 }
 
 /// Starts the session's recording: the `quadsim` metadata (effective config, node, clock, the
@@ -157,8 +202,9 @@ pub fn run(
             .map_err(LaunchError::Signals)?;
     }
 
-    // The recording is opened first: an unusable path fails before any DDS traffic.
-    let file = record.as_ref().map(open_recording).transpose()?;
+    // The recording is opened first: an unusable path fails before any DDS traffic. Until the
+    // session has started, `created` removes it again on any error.
+    let (file, created) = record.as_ref().map(open_recording).transpose()?.unzip();
     let topics = fleet_topics(&identity.namespace, &config);
     let robot_description = crate::ros::urdf::description_cdr(&config);
     // The live view listens before any DDS traffic: a taken address fails here.
@@ -257,7 +303,12 @@ pub fn run(
         })
         .map_err(LaunchError::Thread)?;
     let watch = match started_rx.recv() {
-        Ok(Ok(watch)) => watch,
+        Ok(Ok(watch)) => {
+            if let Some(c) = created {
+                c.keep();
+            }
+            watch
+        }
         failed => {
             dds_stop.store(true, Ordering::Relaxed);
             dds.finish(node::TEARDOWN_GRACE);
