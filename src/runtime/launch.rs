@@ -7,14 +7,17 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::SyncSender;
 use std::sync::Arc;
+use std::thread::JoinHandle;
 
-use super::driver::{self, RealtimeSetup};
+use super::driver::{self, RealtimeSetup, ThreadPlan};
 use super::session::{Counters, FailsafeChange, Session};
 use crate::config::{ClockMode, Config};
-use crate::dds::link::link;
-use crate::dds::node::{self, DdsReport, NodeError, NodeIdentity};
-use crate::record::{Extras, RecordError, RecordStats, SessionLog};
+use crate::dds::link::{link, LoopEnd};
+use crate::dds::node::{self, DdsReport, DdsThread, NodeError, NodeIdentity};
+use crate::live::{LiveServer, LiveSink};
+use crate::record::{Extras, RecordError, RecordStats, RecorderWatch, SessionLog};
 use crate::ros::topics::{fleet_topics, Topics};
 use crate::stats::Percentiles;
 
@@ -187,121 +190,39 @@ pub fn run(
         use_sim_time,
         live,
     } = setup;
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        use signal_hook::consts::{SIGINT, SIGTERM};
-        use signal_hook::flag;
-        // The first SIGINT/SIGTERM asks for a clean stop; a second one while stopping exits
-        // at once (exit code 1), as users expect from a second Ctrl-C.
-        [SIGINT, SIGTERM]
-            .into_iter()
-            .try_for_each(|sig| {
-                flag::register_conditional_shutdown(sig, 1, stop.clone())?;
-                flag::register(sig, stop.clone()).map(|_| ())
-            })
-            .map_err(LaunchError::Signals)?;
-    }
-
+    let stop = stop_on_signals()?;
     // The recording is opened first: an unusable path fails before any DDS traffic. Until the
     // session has started, `created` removes it again on any error.
     let (file, created) = record.as_ref().map(open_recording).transpose()?.unzip();
     let topics = fleet_topics(&identity.namespace, &config);
     let robot_description = crate::ros::urdf::description_cdr(&config);
     // The live view listens before any DDS traffic: a taken address fails here.
-    let (mut live, live_sink) = match live {
-        Some(addr) => {
-            let (spec, map) = crate::live::sink::node_spec(&topics, robot_description.clone());
-            let mut server = crate::live::LiveServer::start(addr, spec)?;
-            log::info!(
-                target: "quadsim",
-                "live view on ws://{} (Foxglove/Lichtblick: Open connection)",
-                server.address
-            );
-            let sink = server.sink().map(|s| s.with_map(map));
-            (Some(server), sink)
-        }
+    let (live, live_sink) = match live {
+        Some(addr) => start_live(addr, &topics, robot_description.clone())?,
         None => (None, None),
     };
-    let depth = config.publish.queue_depth;
-    let (mut loop_end, dds_end) = link(depth * 3, 64 * topics.len());
-    let dds_stop = Arc::new(AtomicBool::new(false));
     let plan = driver::thread_plan(config.clock, &config.realtime);
-    let mut dds = node::spawn(
-        identity.clone(),
-        node::Endpoints {
-            topics: topics.clone(),
-            vehicle_resets: config.fleet.named(),
-            qos: config.qos.clone(),
-            flow: match config.clock {
-                ClockMode::Realtime => node::WriterFlow::KeepLast,
-                ClockMode::Lockstep | ClockMode::Fast => node::WriterFlow::Lossless,
-            },
-            config: config.clone(),
-            use_sim_time,
-            robot_description,
-        },
-        dds_end,
-        dds_stop.clone(),
-        plan.and_then(|p| {
-            Some(node::DdsRealtime {
-                priority: p.dds_priority?,
-                cpu: p.cpu,
-                event_loop_priority: p.event_loop_priority,
-            })
-        }),
-    )?;
-    loop_end.dds = Some(dds.waker.clone());
+    let dds_stop = Arc::new(AtomicBool::new(false));
+    let endpoints = endpoints(&config, &topics, use_sim_time, robot_description);
+    let (loop_end, mut dds) = start_dds(&identity, &config, endpoints, &dds_stop, plan.as_ref())?;
     on_ready(&identity);
 
-    // The loop thread reads the wall clock and the monotonic clock together and puts tick 0
-    // `EPOCH_LEAD_NS` after that on both, so that header stamps are the wall-clock due time of
-    // their tick: the recording's start, the session's setup (about 0.5 ms here) and the
-    // real-time setup happen before tick 1 is due, instead of between the stamps' epoch and the
-    // schedule's (every stamp was that much early). The recorder thread inherits the loop
-    // thread's scheduling when the recording starts: the loop thread takes the recorder's
-    // priority first and its own after (see `driver::ThreadPlan`).
-    let (mode, rt, loop_stop) = (config.clock, config.realtime.clone(), stop.clone());
     let period_ns = config.period_ns();
     let (started_tx, started_rx) = std::sync::mpsc::sync_channel(1);
-    let name = identity.fully_qualified();
-    // What the recording says about security: the enclave's name and strategy, never a key.
-    let security = identity.enclave.as_ref().map_or("off".to_string(), |e| {
-        format!("enclave {} ({:?})", e.name, e.strategy)
-    });
-    let looper = std::thread::Builder::new()
-        .name("quadsim-loop".into())
-        .spawn(move || -> Option<(Session, RealtimeSetup)> {
-            let (stamp_offset_ns, start_ns) = match mode {
-                ClockMode::Realtime => {
-                    let (wall, mono) = wall_and_monotonic_ns();
-                    (wall + EPOCH_LEAD_NS, Some(mono + EPOCH_LEAD_NS))
-                }
-                ClockMode::Lockstep | ClockMode::Fast => (0, None),
-            };
-            let recorder_note = file
-                .is_some()
-                .then(|| driver::prepare_recorder(plan.as_ref()))
-                .flatten();
-            let log = match file
-                .map(|w| start_log(w, &topics, &config, &name, stamp_offset_ns, &security))
-                .transpose()
-            {
-                Ok(log) => log,
-                Err(e) => {
-                    let _ = started_tx.send(Err(e));
-                    return None;
-                }
-            };
-            let mut session = Session::new(&config, loop_end, log, stamp_offset_ns, name);
-            session.set_live(live_sink);
-            let mut setup = driver::prepare(mode, &rt, plan.as_ref());
-            setup.start_ns = start_ns;
-            setup.notes.extend(recorder_note);
-            let _ = started_tx.send(Ok(session.recorder_watch()));
-            let setup = driver::run(mode, &mut session, &loop_stop, max_ticks, &rt, setup);
-            Some((session, setup))
-        })
-        .map_err(LaunchError::Thread)?;
+    let looper = LoopStart {
+        name: identity.fully_qualified(),
+        security: recorded_security(&identity),
+        config,
+        plan,
+        file,
+        topics,
+        loop_end,
+        live_sink,
+        started: started_tx,
+        stop,
+        max_ticks,
+    }
+    .spawn()?;
     let watch = match started_rx.recv() {
         Ok(Ok(watch)) => {
             if let Some(c) = created {
@@ -319,16 +240,7 @@ pub fn run(
             });
         }
     };
-    // This thread has nothing else to do while the loop runs: it reports a failed recorder.
-    let mut on_record_error = Some(on_record_error);
-    while !looper.is_finished() {
-        if let Some(e) = watch.as_ref().and_then(|w| w.error()) {
-            if let Some(report) = on_record_error.take() {
-                report(e);
-            }
-        }
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
+    report_recorder_failure(&looper, watch.as_ref(), on_record_error);
     let (session, mut realtime) = looper
         .join()
         .unwrap_or_else(|p| std::panic::resume_unwind(p))
@@ -337,22 +249,232 @@ pub fn run(
 
     dds_stop.store(true, Ordering::Relaxed);
     let dds_report = dds.finish(node::TEARDOWN_GRACE);
+    Ok(summarize(
+        session, realtime, dds_report, period_ns, record, live,
+    ))
+}
+
+/// The flag the first SIGINT/SIGTERM sets: a clean stop. A second one while stopping exits at
+/// once (exit code 1), as users expect from a second Ctrl-C.
+fn stop_on_signals() -> Result<Arc<AtomicBool>, LaunchError> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    use signal_hook::flag;
+    let stop = Arc::new(AtomicBool::new(false));
+    [SIGINT, SIGTERM]
+        .into_iter()
+        .try_for_each(|sig| {
+            flag::register_conditional_shutdown(sig, 1, stop.clone())?;
+            flag::register(sig, stop.clone()).map(|_| ())
+        })
+        .map_err(LaunchError::Signals)?;
+    Ok(stop)
+}
+
+/// Starts the live view on `addr` with the node's channels: the server and the loop's sink.
+fn start_live(
+    addr: std::net::SocketAddr,
+    topics: &[Topics],
+    robot_description: Vec<u8>,
+) -> Result<(Option<LiveServer>, Option<LiveSink>), LaunchError> {
+    let (spec, map) = crate::live::sink::node_spec(topics, robot_description);
+    let mut server = LiveServer::start(addr, spec)?;
+    log::info!(
+        target: "quadsim",
+        "live view on ws://{} (Foxglove/Lichtblick: Open connection)",
+        server.address
+    );
+    let sink = server.sink().map(|s| s.with_map(map));
+    Ok((Some(server), sink))
+}
+
+/// The DDS thread, with the node's endpoints, and the loop's end of the link to it.
+fn start_dds(
+    identity: &NodeIdentity,
+    config: &Config,
+    endpoints: node::Endpoints,
+    dds_stop: &Arc<AtomicBool>,
+    plan: Option<&ThreadPlan>,
+) -> Result<(LoopEnd, DdsThread), LaunchError> {
+    let depth = config.publish.queue_depth;
+    let (mut loop_end, dds_end) = link(depth * 3, 64 * endpoints.topics.len());
+    let dds = node::spawn(
+        identity.clone(),
+        endpoints,
+        dds_end,
+        dds_stop.clone(),
+        dds_realtime(plan),
+    )?;
+    loop_end.dds = Some(dds.waker.clone());
+    Ok((loop_end, dds))
+}
+
+/// What the DDS thread creates: every topic, service and parameter of the node.
+fn endpoints(
+    config: &Config,
+    topics: &[Topics],
+    use_sim_time: bool,
+    robot_description: Vec<u8>,
+) -> node::Endpoints {
+    node::Endpoints {
+        topics: topics.to_vec(),
+        vehicle_resets: config.fleet.named(),
+        qos: config.qos.clone(),
+        flow: match config.clock {
+            ClockMode::Realtime => node::WriterFlow::KeepLast,
+            ClockMode::Lockstep | ClockMode::Fast => node::WriterFlow::Lossless,
+        },
+        config: config.clone(),
+        use_sim_time,
+        robot_description,
+    }
+}
+
+/// The DDS thread's real-time scheduling under `plan`, if it has a priority.
+fn dds_realtime(plan: Option<&ThreadPlan>) -> Option<node::DdsRealtime> {
+    plan.and_then(|p| {
+        Some(node::DdsRealtime {
+            priority: p.dds_priority?,
+            cpu: p.cpu,
+            event_loop_priority: p.event_loop_priority,
+        })
+    })
+}
+
+/// What the recording says about security: the enclave's name and strategy, never a key.
+fn recorded_security(identity: &NodeIdentity) -> String {
+    identity.enclave.as_ref().map_or("off".to_string(), |e| {
+        format!("enclave {} ({:?})", e.name, e.strategy)
+    })
+}
+
+/// What the loop thread's session is made of.
+struct LoopStart {
+    config: Config,
+    plan: Option<ThreadPlan>,
+    /// The recording's file, `None` without one.
+    file: Option<BufWriter<File>>,
+    topics: Vec<Topics>,
+    /// The node's fully qualified name.
+    name: String,
+    security: String,
+    loop_end: LoopEnd,
+    live_sink: Option<LiveSink>,
+    /// Told once the session has started (the recorder's watch), or why it could not.
+    started: SyncSender<Result<Option<RecorderWatch>, RecordError>>,
+    stop: Arc<AtomicBool>,
+    max_ticks: Option<u64>,
+}
+
+/// The loop thread's result: the session and how its real-time loop ran, or `None` when it did
+/// not start (said on `started`).
+type LoopOutcome = Option<(Session, RealtimeSetup)>;
+
+impl LoopStart {
+    fn spawn(self) -> Result<JoinHandle<LoopOutcome>, LaunchError> {
+        std::thread::Builder::new()
+            .name("quadsim-loop".into())
+            .spawn(move || self.run())
+            .map_err(LaunchError::Thread)
+    }
+
+    /// On the loop thread: starts the recording and the session, then runs it.
+    ///
+    /// The wall clock and the monotonic clock are read together and tick 0 put `EPOCH_LEAD_NS`
+    /// after that on both, so that header stamps are the wall-clock due time of their tick: the
+    /// recording's start, the session's setup (about 0.5 ms here) and the real-time setup happen
+    /// before tick 1 is due, instead of between the stamps' epoch and the schedule's (every stamp
+    /// was that much early). The recorder thread inherits the loop thread's scheduling when the
+    /// recording starts: the loop thread takes the recorder's priority first and its own after
+    /// (see `driver::ThreadPlan`).
+    fn run(self) -> LoopOutcome {
+        let LoopStart {
+            config,
+            plan,
+            file,
+            topics,
+            name,
+            security,
+            loop_end,
+            live_sink,
+            started,
+            stop,
+            max_ticks,
+        } = self;
+        let (mode, rt) = (config.clock, &config.realtime);
+        let (stamp_offset_ns, start_ns) = match mode {
+            ClockMode::Realtime => {
+                let (wall, mono) = wall_and_monotonic_ns();
+                (wall + EPOCH_LEAD_NS, Some(mono + EPOCH_LEAD_NS))
+            }
+            ClockMode::Lockstep | ClockMode::Fast => (0, None),
+        };
+        let recorder_note = file
+            .is_some()
+            .then(|| driver::prepare_recorder(plan.as_ref()))
+            .flatten();
+        let log = match file
+            .map(|w| start_log(w, &topics, &config, &name, stamp_offset_ns, &security))
+            .transpose()
+        {
+            Ok(log) => log,
+            Err(e) => {
+                let _ = started.send(Err(e));
+                return None;
+            }
+        };
+        let mut session = Session::new(&config, loop_end, log, stamp_offset_ns, name);
+        session.set_live(live_sink);
+        let mut setup = driver::prepare(mode, rt, plan.as_ref());
+        setup.start_ns = start_ns;
+        setup.notes.extend(recorder_note);
+        let _ = started.send(Ok(session.recorder_watch()));
+        let setup = driver::run(mode, &mut session, &stop, max_ticks, rt, setup);
+        Some((session, setup))
+    }
+}
+
+/// While the loop runs (this thread has nothing else to do): reports a failed recorder once.
+fn report_recorder_failure(
+    looper: &JoinHandle<LoopOutcome>,
+    watch: Option<&RecorderWatch>,
+    on_record_error: impl FnOnce(&str),
+) {
+    let mut on_record_error = Some(on_record_error);
+    while !looper.is_finished() {
+        if let Some(e) = watch.and_then(|w| w.error()) {
+            if let Some(report) = on_record_error.take() {
+                report(e);
+            }
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
+/// The exit summary of a session that ran.
+fn summarize(
+    session: Session,
+    realtime: RealtimeSetup,
+    dds: DdsReport,
+    period_ns: u64,
+    record_path: Option<PathBuf>,
+    live: Option<LiveServer>,
+) -> NodeSummary {
     let lateness = session.session_lateness();
     let publish_dropped = session.publish_dropped();
     let failsafe_changes = session.failsafe_changes().to_vec();
     let halted_at = session.halted_at();
     let (counters, record_result) = session.finish();
-    Ok(NodeSummary {
+    NodeSummary {
         counters,
         lateness,
         period_ns,
         realtime,
         failsafe_changes,
         halted_at,
-        dds: dds_report,
+        dds,
         publish_dropped,
-        record_path: record,
+        record_path,
         record: record_result,
-        live: live.take().map(crate::live::LiveServer::finish),
-    })
+        live: live.map(LiveServer::finish),
+    }
 }
