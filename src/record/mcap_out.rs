@@ -175,41 +175,99 @@ fn compressor_gone() -> RecordError {
     RecordError::Io(std::io::Error::other("the chunk compressor thread stopped"))
 }
 
-/// An MCAP writer over `W`: [`McapOut::finish`] writes the summary.
-pub(super) struct McapOut<W: Write + Seek> {
+/// The file: everything written to it goes through [`File::emit`].
+struct File<W: Write + Seek> {
     w: W,
     /// Bytes written to `w` so far (the offset of the next record).
     pos: u64,
     /// CRC of everything written before the data end record.
     crc: crc32fast::Hasher,
-    chunk_size: usize,
+}
+
+impl<W: Write + Seek> File<W> {
+    /// Writes `b` to the file, counted in the data section's CRC.
+    fn emit(&mut self, b: &[u8]) -> Result<(), RecordError> {
+        self.w.write_all(b)?;
+        self.crc.update(b);
+        self.pos += b.len() as u64;
+        Ok(())
+    }
+}
+
+/// How closed chunks are compressed: on this thread (`zstd`), beside it (`aside`), or neither
+/// (uncompressed).
+struct Compression {
     /// The compressor, when chunks are compressed on this thread.
     zstd: Option<zstd::bulk::Compressor<'static>>,
     /// The compressor thread, when they are compressed beside it.
     aside: Option<Aside>,
-    spare_chunk: Vec<u8>,
-    spare_out: Vec<u8>,
-    spare_index: Vec<Vec<(u64, u64)>>,
-    /// The open chunk's records (uncompressed); empty when no chunk is open.
-    chunk: Vec<u8>,
-    chunk_time: Option<(u64, u64)>,
-    /// Per channel id: (log_time, offset in `chunk`) of each of its messages in the open chunk.
+}
+
+/// The chunk being filled.
+#[derive(Default)]
+struct OpenChunk {
+    /// Its records (uncompressed); empty when no chunk is open.
+    records: Vec<u8>,
+    /// The first and last log time of its messages; `None` when no chunk is open.
+    time: Option<(u64, u64)>,
+    /// Per channel id: (log_time, offset in `records`) of each of its messages.
     index: Vec<Vec<(u64, u64)>>,
-    /// Schema and channel records no message has followed yet.
-    held: Vec<u8>,
-    held_schemas: Vec<Vec<u8>>,
-    held_channels: Vec<(u16, Vec<u8>)>,
-    /// Schema and channel records written, for the summary.
+}
+
+/// The buffers of the last chunk written, for the next one, and one for building records.
+#[derive(Default)]
+struct Spare {
+    chunk: Vec<u8>,
+    out: Vec<u8>,
+    index: Vec<Vec<(u64, u64)>>,
+    scratch: Vec<u8>,
+}
+
+/// Schema and channel records no message has followed yet.
+#[derive(Default)]
+struct Held {
+    /// All of them, in order, as they go into the next chunk.
+    records: Vec<u8>,
+    schemas: Vec<Vec<u8>>,
+    channels: Vec<(u16, Vec<u8>)>,
+}
+
+/// An attachment, as its summary index names it.
+struct AttachmentEntry {
+    offset: u64,
+    length: u64,
+    log_time: u64,
+    create_time: u64,
+    data_size: u64,
+    name: String,
+    media_type: String,
+}
+
+/// What the summary is made of, gathered as the file is written.
+#[derive(Default)]
+struct Gathered {
+    /// Schema and channel records written.
     schemas: Vec<Vec<u8>>,
     channels: Vec<Vec<u8>>,
     chunks: Vec<ChunkIndex>,
-    /// (offset, length, log_time, create_time, data size, name, media type)
-    attachments: Vec<(u64, u64, u64, u64, u64, String, String)>,
+    attachments: Vec<AttachmentEntry>,
+    /// (offset, length, name) of each metadata record.
     metadata: Vec<(u64, u64, String)>,
     messages: u64,
+    /// The first and last log time of all messages written in chunks.
     time: Option<(u64, u64)>,
     per_channel: BTreeMap<u16, u64>,
-    scratch: Vec<u8>,
+}
+
+/// An MCAP writer over `W`: [`McapOut::finish`] writes the summary.
+pub(super) struct McapOut<W: Write + Seek> {
+    file: File<W>,
+    chunk_size: usize,
+    compression: Compression,
+    open: OpenChunk,
+    spare: Spare,
+    held: Held,
+    summary: Gathered,
 }
 
 impl<W: Write + Seek> McapOut<W> {
@@ -228,46 +286,25 @@ impl<W: Write + Seek> McapOut<W> {
             None => (None, None),
         };
         let mut out = McapOut {
-            w,
-            pos: 0,
-            crc: crc32fast::Hasher::new(),
+            file: File {
+                w,
+                pos: 0,
+                crc: crc32fast::Hasher::new(),
+            },
             chunk_size: chunk_size as usize,
-            zstd,
-            aside,
-            spare_chunk: Vec::new(),
-            spare_out: Vec::new(),
-            spare_index: Vec::new(),
-            chunk: Vec::new(),
-            chunk_time: None,
-            index: Vec::new(),
-            held: Vec::new(),
-            held_schemas: Vec::new(),
-            held_channels: Vec::new(),
-            schemas: Vec::new(),
-            channels: Vec::new(),
-            chunks: Vec::new(),
-            attachments: Vec::new(),
-            metadata: Vec::new(),
-            messages: 0,
-            time: None,
-            per_channel: BTreeMap::new(),
-            scratch: Vec::new(),
+            compression: Compression { zstd, aside },
+            open: OpenChunk::default(),
+            spare: Spare::default(),
+            held: Held::default(),
+            summary: Gathered::default(),
         };
         let mut b = MAGIC.to_vec();
         let r = b.record(op::HEADER);
         b.str(profile);
         b.str(library);
         b.end_record(r);
-        out.emit(&b)?;
+        out.file.emit(&b)?;
         Ok(out)
-    }
-
-    /// Writes `b` to the file, counted in the data section's CRC.
-    fn emit(&mut self, b: &[u8]) -> Result<(), RecordError> {
-        self.w.write_all(b)?;
-        self.crc.update(b);
-        self.pos += b.len() as u64;
-        Ok(())
     }
 
     pub(super) fn schema(
@@ -285,8 +322,8 @@ impl<W: Write + Seek> McapOut<W> {
         b.u32(data.len() as u32);
         b.extend_from_slice(data);
         b.end_record(r);
-        self.held.extend_from_slice(&b);
-        self.held_schemas.push(b);
+        self.held.records.extend_from_slice(&b);
+        self.held.schemas.push(b);
         Ok(())
     }
 
@@ -299,31 +336,32 @@ impl<W: Write + Seek> McapOut<W> {
         b.str(&c.message_encoding);
         b.string_map(&c.metadata);
         b.end_record(r);
-        self.held.extend_from_slice(&b);
-        self.held_channels.push((c.id, b));
+        self.held.records.extend_from_slice(&b);
+        self.held.channels.push((c.id, b));
         Ok(())
     }
 
     /// Writes the held records, then the message, into the open chunk (or a new one).
     pub(super) fn message(&mut self, h: &MessageHeader, data: &[u8]) -> Result<(), RecordError> {
-        if !self.held.is_empty() {
-            self.chunk.extend_from_slice(&self.held);
-            self.held.clear();
-            self.schemas.append(&mut self.held_schemas);
-            for (id, c) in self.held_channels.drain(..) {
+        if !self.held.records.is_empty() {
+            self.open.records.extend_from_slice(&self.held.records);
+            self.held.records.clear();
+            self.summary.schemas.append(&mut self.held.schemas);
+            for (id, c) in self.held.channels.drain(..) {
                 let id = usize::from(id);
-                if self.index.len() <= id {
-                    self.index.resize_with(id + 1, Vec::new);
+                if self.open.index.len() <= id {
+                    self.open.index.resize_with(id + 1, Vec::new);
                 }
-                self.channels.push(c);
+                self.summary.channels.push(c);
             }
         }
         let slot = self
+            .open
             .index
             .get_mut(usize::from(h.channel_id))
             .ok_or(RecordError::UnknownChannel(h.channel_id))?;
-        slot.push((h.log_time, self.chunk.len() as u64));
-        let c = &mut self.chunk;
+        slot.push((h.log_time, self.open.records.len() as u64));
+        let c = &mut self.open.records;
         c.reserve(31 + data.len());
         c.push(op::MESSAGE);
         c.u64(22 + data.len() as u64);
@@ -333,13 +371,10 @@ impl<W: Write + Seek> McapOut<W> {
         c.u64(h.publish_time);
         c.extend_from_slice(data);
         let t = h.log_time;
-        self.chunk_time = Some(
-            self.chunk_time
-                .map_or((t, t), |(a, b)| (a.min(t), b.max(t))),
-        );
-        self.messages += 1;
-        *self.per_channel.entry(h.channel_id).or_insert(0) += 1;
-        if self.chunk.len() >= self.chunk_size {
+        self.open.time = Some(self.open.time.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
+        self.summary.messages += 1;
+        *self.summary.per_channel.entry(h.channel_id).or_insert(0) += 1;
+        if self.open.records.len() >= self.chunk_size {
             self.close_chunk()?;
         }
         Ok(())
@@ -348,27 +383,30 @@ impl<W: Write + Seek> McapOut<W> {
     /// Closes the open chunk (if any): compresses and writes it, or, with a compressor thread,
     /// hands it over and writes the one handed over before (if any), which is then done.
     fn close_chunk(&mut self) -> Result<(), RecordError> {
-        let Some(time) = self.chunk_time.take() else {
+        let Some(time) = self.open.time.take() else {
             return Ok(());
         };
         self.write_pending()?;
-        let n = self.index.len();
-        let index = std::mem::replace(&mut self.index, std::mem::take(&mut self.spare_index));
-        self.index.resize_with(n, Vec::new);
+        let n = self.open.index.len();
+        let index = std::mem::replace(&mut self.open.index, std::mem::take(&mut self.spare.index));
+        self.open.index.resize_with(n, Vec::new);
         let job = Job {
             time,
             index,
-            chunk: std::mem::replace(&mut self.chunk, std::mem::take(&mut self.spare_chunk)),
-            out: std::mem::take(&mut self.spare_out),
+            chunk: std::mem::replace(
+                &mut self.open.records,
+                std::mem::take(&mut self.spare.chunk),
+            ),
+            out: std::mem::take(&mut self.spare.out),
         };
-        match &mut self.aside {
+        match &mut self.compression.aside {
             Some(a) => {
                 a.tx.send(job).map_err(|_| compressor_gone())?;
                 a.pending = true;
                 Ok(())
             }
             None => {
-                let done = compress(self.zstd.as_mut(), job)?;
+                let done = compress(self.compression.zstd.as_mut(), job)?;
                 self.write_chunk(done)
             }
         }
@@ -376,7 +414,7 @@ impl<W: Write + Seek> McapOut<W> {
 
     /// Waits for the chunk the compressor thread holds (if any) and writes it.
     fn write_pending(&mut self) -> Result<(), RecordError> {
-        let Some(a) = self.aside.as_mut().filter(|a| a.pending) else {
+        let Some(a) = self.compression.aside.as_mut().filter(|a| a.pending) else {
             return Ok(());
         };
         a.pending = false;
@@ -394,8 +432,8 @@ impl<W: Write + Seek> McapOut<W> {
         };
         let compressed = body.len() as u64;
         let time = d.job.time;
-        let start = self.pos;
-        let mut b = std::mem::take(&mut self.scratch);
+        let start = self.file.pos;
+        let mut b = std::mem::take(&mut self.spare.scratch);
         b.clear();
         let r = b.record(op::CHUNK);
         b.u64(time.0);
@@ -407,8 +445,8 @@ impl<W: Write + Seek> McapOut<W> {
         // The record's length counts the body, written after the header without a copy.
         let len = (b.len() - r) as u64 + compressed;
         b[r - 8..r].copy_from_slice(&len.to_le_bytes());
-        let mut written = self.emit(&b).and_then(|()| self.emit(body));
-        let length = self.pos - start;
+        let mut written = self.file.emit(&b).and_then(|()| self.file.emit(body));
+        let length = self.file.pos - start;
         // Message indexes, by channel id.
         b.clear();
         let mut index_offsets = Vec::new();
@@ -416,7 +454,7 @@ impl<W: Write + Seek> McapOut<W> {
             if entries.is_empty() {
                 continue;
             }
-            index_offsets.push((id as u16, self.pos + b.len() as u64));
+            index_offsets.push((id as u16, self.file.pos + b.len() as u64));
             let r = b.record(op::MESSAGE_INDEX);
             b.u16(id as u16);
             b.u32((entries.len() * 16) as u32);
@@ -429,15 +467,15 @@ impl<W: Write + Seek> McapOut<W> {
         }
         let index_length = b.len() as u64;
         if written.is_ok() {
-            written = self.emit(&b);
+            written = self.file.emit(&b);
         }
-        self.scratch = b;
+        self.spare.scratch = b;
         d.job.chunk.clear();
-        self.spare_chunk = d.job.chunk;
-        self.spare_out = d.job.out;
-        self.spare_index = d.job.index;
+        self.spare.chunk = d.job.chunk;
+        self.spare.out = d.job.out;
+        self.spare.index = d.job.index;
         written?;
-        self.chunks.push(ChunkIndex {
+        self.summary.chunks.push(ChunkIndex {
             start,
             length,
             time,
@@ -446,7 +484,7 @@ impl<W: Write + Seek> McapOut<W> {
             compressed,
             uncompressed,
         });
-        self.time = Some(match self.time {
+        self.summary.time = Some(match self.summary.time {
             None => time,
             Some((a, b)) => (a.min(time.0), b.max(time.1)),
         });
@@ -461,9 +499,10 @@ impl<W: Write + Seek> McapOut<W> {
         b.str(&m.name);
         b.string_map(&m.metadata);
         b.end_record(r);
-        self.metadata
-            .push((self.pos, b.len() as u64, m.name.clone()));
-        self.emit(&b)
+        self.summary
+            .metadata
+            .push((self.file.pos, b.len() as u64, m.name.clone()));
+        self.file.emit(&b)
     }
 
     pub(super) fn attach(&mut self, a: &Attachment) -> Result<(), RecordError> {
@@ -480,23 +519,23 @@ impl<W: Write + Seek> McapOut<W> {
         let crc = crc32fast::hash(&b[r..]);
         b.u32(crc);
         b.end_record(r);
-        self.attachments.push((
-            self.pos,
-            b.len() as u64,
-            a.log_time,
-            a.create_time,
-            a.data.len() as u64,
-            a.name.clone(),
-            a.media_type.clone(),
-        ));
-        self.emit(&b)
+        self.summary.attachments.push(AttachmentEntry {
+            offset: self.file.pos,
+            length: b.len() as u64,
+            log_time: a.log_time,
+            create_time: a.create_time,
+            data_size: a.data.len() as u64,
+            name: a.name.clone(),
+            media_type: a.media_type.clone(),
+        });
+        self.file.emit(&b)
     }
 
     /// Closes the open chunk (if any) and flushes the file.
     pub(super) fn flush(&mut self) -> Result<(), RecordError> {
         self.close_chunk()?;
         self.write_pending()?;
-        self.w.flush()?;
+        self.file.w.flush()?;
         Ok(())
     }
 
@@ -507,29 +546,65 @@ impl<W: Write + Seek> McapOut<W> {
         self.write_pending()?;
         let mut b = Vec::new();
         let r = b.record(op::DATA_END);
-        b.u32(self.crc.clone().finalize());
+        b.u32(self.file.crc.clone().finalize());
         b.end_record(r);
-        self.emit(&b)?;
-        let summary_start = self.pos;
-        let compressed = self.zstd.is_some() || self.aside.is_some();
+        self.file.emit(&b)?;
+        let compressed = self.compression.zstd.is_some() || self.compression.aside.is_some();
+        let s = self.summary.bytes(self.file.pos, compressed);
+        self.file.w.write_all(&s)?;
+        self.file.w.flush()?;
+        Ok(self.file.w)
+    }
+}
+
+impl Gathered {
+    /// The summary section, its summary offsets and the footer, for a summary that starts at
+    /// `summary_start` in the file.
+    fn bytes(&self, summary_start: u64, compressed: bool) -> Vec<u8> {
         let mut s = Vec::new();
+        // (opcode, start in `s`, length) of each group of records, for the summary offsets.
         let mut groups = Vec::new();
-        let mut group = |s: &mut Vec<u8>, opcode: u8, start: usize| {
+        let mut group = |s: &mut Vec<u8>, opcode: u8, write: &dyn Fn(&mut Vec<u8>)| {
+            let start = s.len();
+            write(s);
             if s.len() > start {
                 groups.push((opcode, start, s.len() - start));
             }
         };
-        let g = s.len();
-        for rec in &self.schemas {
-            s.extend_from_slice(rec);
+        group(&mut s, op::SCHEMA, &|s| {
+            s.extend(self.schemas.iter().flatten())
+        });
+        group(&mut s, op::CHANNEL, &|s| {
+            s.extend(self.channels.iter().flatten())
+        });
+        group(&mut s, op::STATISTICS, &|s| self.statistics(s));
+        group(&mut s, op::CHUNK_INDEX, &|s| {
+            self.chunk_indexes(s, compressed)
+        });
+        group(&mut s, op::ATTACHMENT_INDEX, &|s| {
+            self.attachment_indexes(s)
+        });
+        group(&mut s, op::METADATA_INDEX, &|s| self.metadata_indexes(s));
+        let summary_offset_start = summary_start + s.len() as u64;
+        for (opcode, start, len) in groups {
+            let r = s.record(op::SUMMARY_OFFSET);
+            s.u8(opcode);
+            s.u64(summary_start + start as u64);
+            s.u64(len as u64);
+            s.end_record(r);
         }
-        group(&mut s, op::SCHEMA, g);
-        let g = s.len();
-        for rec in &self.channels {
-            s.extend_from_slice(rec);
-        }
-        group(&mut s, op::CHANNEL, g);
-        let g = s.len();
+        // The footer's CRC covers the summary up to its own field.
+        s.u8(op::FOOTER);
+        s.u64(8 + 8 + 4);
+        s.u64(summary_start);
+        s.u64(summary_offset_start);
+        let crc = crc32fast::hash(&s);
+        s.u32(crc);
+        s.extend_from_slice(MAGIC);
+        s
+    }
+
+    fn statistics(&self, s: &mut Vec<u8>) {
         let r = s.record(op::STATISTICS);
         s.u64(self.messages);
         s.u16(self.schemas.len() as u16);
@@ -547,8 +622,9 @@ impl<W: Write + Seek> McapOut<W> {
         }
         s.end_u32(m);
         s.end_record(r);
-        group(&mut s, op::STATISTICS, g);
-        let g = s.len();
+    }
+
+    fn chunk_indexes(&self, s: &mut Vec<u8>, compressed: bool) {
         for c in &self.chunks {
             let r = s.record(op::CHUNK_INDEX);
             s.u64(c.time.0);
@@ -567,21 +643,23 @@ impl<W: Write + Seek> McapOut<W> {
             s.u64(c.uncompressed);
             s.end_record(r);
         }
-        group(&mut s, op::CHUNK_INDEX, g);
-        let g = s.len();
-        for (offset, length, log_time, create_time, size, name, media) in &self.attachments {
+    }
+
+    fn attachment_indexes(&self, s: &mut Vec<u8>) {
+        for a in &self.attachments {
             let r = s.record(op::ATTACHMENT_INDEX);
-            s.u64(*offset);
-            s.u64(*length);
-            s.u64(*log_time);
-            s.u64(*create_time);
-            s.u64(*size);
-            s.str(name);
-            s.str(media);
+            s.u64(a.offset);
+            s.u64(a.length);
+            s.u64(a.log_time);
+            s.u64(a.create_time);
+            s.u64(a.data_size);
+            s.str(&a.name);
+            s.str(&a.media_type);
             s.end_record(r);
         }
-        group(&mut s, op::ATTACHMENT_INDEX, g);
-        let g = s.len();
+    }
+
+    fn metadata_indexes(&self, s: &mut Vec<u8>) {
         for (offset, length, name) in &self.metadata {
             let r = s.record(op::METADATA_INDEX);
             s.u64(*offset);
@@ -589,26 +667,6 @@ impl<W: Write + Seek> McapOut<W> {
             s.str(name);
             s.end_record(r);
         }
-        group(&mut s, op::METADATA_INDEX, g);
-        let summary_offset_start = summary_start + s.len() as u64;
-        for (opcode, start, len) in groups {
-            let r = s.record(op::SUMMARY_OFFSET);
-            s.u8(opcode);
-            s.u64(summary_start + start as u64);
-            s.u64(len as u64);
-            s.end_record(r);
-        }
-        // The footer's CRC covers the summary up to its own field.
-        s.u8(op::FOOTER);
-        s.u64(8 + 8 + 4);
-        s.u64(summary_start);
-        s.u64(summary_offset_start);
-        let crc = crc32fast::hash(&s);
-        s.u32(crc);
-        s.extend_from_slice(MAGIC);
-        self.w.write_all(&s)?;
-        self.w.flush()?;
-        Ok(self.w)
     }
 }
 
