@@ -187,6 +187,89 @@ pub struct LiveServer {
     channels: usize,
 }
 
+/// The live thread: serves each batch on its channels (and the scene made from the markers),
+/// sends the latched message again when a client subscribes, and hands the batch back.
+struct LiveThread {
+    ctx: Arc<Context>,
+    channels: Vec<Arc<RawChannel>>,
+    /// Channels added after start (a vehicle spawned).
+    added: Receiver<Vec<LiveChannel>>,
+    /// A client subscribed to the latched topic: send it again.
+    resend: Arc<AtomicBool>,
+    /// (channel, log time, data) of the latched message (the robot description).
+    latched: Option<(usize, u64, Vec<u8>)>,
+    batches: Receiver<Batch>,
+    /// Where a served batch goes back to the producer.
+    spare: SyncSender<Batch>,
+    stop: Arc<AtomicBool>,
+    /// The markers' channel, from which the scene is made.
+    markers: Option<usize>,
+    scene: Option<foxglove::Channel<foxglove::messages::SceneUpdate>>,
+    counters: Arc<LiveCounters>,
+}
+
+impl LiveThread {
+    fn run(mut self) {
+        let mut resent = false;
+        loop {
+            self.add_channels();
+            if self.resend.swap(false, Ordering::Relaxed) || !resent {
+                if let Some((c, t, data)) = &self.latched {
+                    send(&self.channels, *c, *t, data);
+                }
+                resent = true;
+            }
+            let mut b = match self.batches.recv_timeout(Duration::from_millis(50)) {
+                Ok(b) => b,
+                Err(RecvTimeoutError::Timeout) if !self.stop.load(Ordering::Relaxed) => continue,
+                Err(_) => break,
+            };
+            self.add_channels();
+            for (c, t, data) in b.each() {
+                send(&self.channels, c, t, data);
+                if Some(c) == self.markers {
+                    let s = from_cdr::<MarkerArray>(data)
+                        .ok()
+                        .and_then(|m| scene::scene(&m));
+                    if let (Some(ch), Some(s)) = (&self.scene, s) {
+                        ch.log_with_meta(&s, PartialMetadata { log_time: Some(t) });
+                    }
+                }
+            }
+            self.counters
+                .served
+                .fetch_add(b.len() as u64, Ordering::Relaxed);
+            b.clear();
+            let _ = self.spare.try_send(b);
+        }
+    }
+
+    /// Makes the channels added (a vehicle spawned), before any batch sent after them.
+    fn add_channels(&mut self) {
+        for added in self.added.try_iter() {
+            for c in &added {
+                match raw_channel(&self.ctx, c) {
+                    Ok(ch) => self.channels.push(ch),
+                    Err(e) => {
+                        log::warn!("live view: {e}");
+                        // Keeps the indices the producer predicted.
+                        if let Some(first) = self.channels.first() {
+                            self.channels.push(first.clone());
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Serves `data` on channel `c` (if it is one), logged at `t`.
+fn send(channels: &[Arc<RawChannel>], c: usize, t: u64, data: &[u8]) {
+    if let Some(ch) = channels.get(c) {
+        ch.log_with_meta(data, PartialMetadata { log_time: Some(t) });
+    }
+}
+
 impl LiveServer {
     /// Listens on `address` and starts the live thread; fails before anything is served if
     /// the address is taken or not this machine's. Warns when `address` is not loopback.
@@ -208,7 +291,7 @@ impl LiveServer {
             .as_ref()
             .and_then(|(c, _, _)| spec.channels.get(*c))
             .map(|c| c.topic.clone());
-        let mut channels: Vec<Arc<RawChannel>> = spec
+        let channels: Vec<Arc<RawChannel>> = spec
             .channels
             .iter()
             .map(|c| raw_channel(&ctx, c).map_err(|e| LiveError::Bind(address, e)))
@@ -238,70 +321,23 @@ impl LiveServer {
         let stop = Arc::new(AtomicBool::new(false));
         let counters = Arc::new(LiveCounters::default());
         let n_channels = channels.len();
-        let thread = {
-            let (stop, counters) = (stop.clone(), counters.clone());
-            let (markers, latched, ctx) = (spec.markers, spec.latched, ctx.clone());
-            std::thread::Builder::new()
-                .name("quadsim-live".into())
-                .spawn(move || {
-                    let log = |channels: &[Arc<RawChannel>], c: usize, t: u64, data: &[u8]| {
-                        if let Some(ch) = channels.get(c) {
-                            ch.log_with_meta(data, PartialMetadata { log_time: Some(t) });
-                        }
-                    };
-                    // Channels added (a vehicle spawned), made before any batch sent after them.
-                    let add = |channels: &mut Vec<Arc<RawChannel>>| {
-                        for added in added_rx.try_iter() {
-                            for c in &added {
-                                match raw_channel(&ctx, c) {
-                                    Ok(ch) => channels.push(ch),
-                                    Err(e) => {
-                                        log::warn!("live view: {e}");
-                                        // Keeps the indices the producer predicted.
-                                        if let Some(first) = channels.first() {
-                                            channels.push(first.clone());
-                                        }
-                                    }
-                                }
-                            }
-                        }
-                    };
-                    let mut resent = false;
-                    loop {
-                        add(&mut channels);
-                        if resend.swap(false, Ordering::Relaxed) || !resent {
-                            if let Some((c, t, data)) = &latched {
-                                log(&channels, *c, *t, data);
-                            }
-                            resent = true;
-                        }
-                        let b = match rx.recv_timeout(Duration::from_millis(50)) {
-                            Ok(b) => b,
-                            Err(RecvTimeoutError::Timeout) if !stop.load(Ordering::Relaxed) => {
-                                continue
-                            }
-                            Err(_) => break,
-                        };
-                        add(&mut channels);
-                        for (c, t, data) in b.each() {
-                            log(&channels, c, t, data);
-                            if Some(c) == markers {
-                                let s = from_cdr::<MarkerArray>(data)
-                                    .ok()
-                                    .and_then(|m| scene::scene(&m));
-                                if let (Some(ch), Some(s)) = (&scene, s) {
-                                    ch.log_with_meta(&s, PartialMetadata { log_time: Some(t) });
-                                }
-                            }
-                        }
-                        counters.served.fetch_add(b.len() as u64, Ordering::Relaxed);
-                        let mut b = b;
-                        b.clear();
-                        let _ = spare_tx.try_send(b);
-                    }
-                })
-                .map_err(LiveError::Thread)?
+        let thread = LiveThread {
+            ctx: ctx.clone(),
+            channels,
+            added: added_rx,
+            resend,
+            latched: spec.latched,
+            batches: rx,
+            spare: spare_tx,
+            stop: stop.clone(),
+            markers: spec.markers,
+            scene,
+            counters: counters.clone(),
         };
+        let thread = std::thread::Builder::new()
+            .name("quadsim-live".into())
+            .spawn(move || thread.run())
+            .map_err(LiveError::Thread)?;
         Ok(LiveServer {
             address,
             _context: ctx,
