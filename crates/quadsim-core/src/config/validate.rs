@@ -11,22 +11,41 @@ impl Config {
     /// Checks every rule and reports all that are broken.
     pub fn validate(&self) -> Result<(), Violations> {
         let mut c = Checker::default();
-        let key = |k: &str| format!("{P}.{k}");
+        let rate = self.check_rate(&mut c);
+        self.check_model(&mut c, rate);
+        self.initial_state.check(&mut c, &key("initial_state"));
+        self.check_fleet(&mut c, P);
+        self.check_command(&mut c);
+        self.check_qos(&mut c);
+        c.check(
+            self.realtime.priority <= 99,
+            key("realtime.priority"),
+            format_args!("must be 0 (off) or 1..=99 (got {})", self.realtime.priority),
+        );
+        self.check_publish(&mut c, rate);
+        self.check_record(&mut c);
+        c.finish()
+    }
 
+    /// `rate_hz`; returns the rate the other rules use (1000 when `rate_hz` is unusable).
+    fn check_rate(&self, c: &mut Checker) -> f64 {
         c.positive(&key("rate_hz"), self.rate_hz);
         c.check(
             self.rate_hz.is_nan() || self.rate_hz <= 100_000.0,
             key("rate_hz"),
             format_args!("must be <= 100000 (got {})", self.rate_hz),
         );
-        let rate = if self.rate_hz.is_finite() && self.rate_hz > 0.0 {
+        if self.rate_hz.is_finite() && self.rate_hz > 0.0 {
             self.rate_hz
         } else {
             1000.0
-        };
-        c.non_negative(&key("gravity"), self.gravity);
+        }
+    }
 
-        check_airframe(&mut c, &key("airframe"), &self.airframe);
+    /// Gravity, the airframe, the motors, the rate controller's gains and the IMU.
+    fn check_model(&self, c: &mut Checker, rate: f64) {
+        c.non_negative(&key("gravity"), self.gravity);
+        check_airframe(c, &key("airframe"), &self.airframe);
 
         let m = &self.motors;
         let lo = c.finite(&key("motors.thrust_min"), m.thrust_min);
@@ -70,10 +89,10 @@ impl Config {
             &key("imu.accel_bias_random_walk"),
             imu.accel_bias_random_walk,
         );
+    }
 
-        self.initial_state.check(&mut c, &key("initial_state"));
-        self.check_fleet(&mut c, P);
-
+    /// `command.*`: the watchdog's timeout and the limits.
+    fn check_command(&self, c: &mut Checker) {
         let cmd = &self.command;
         c.positive(&key("command.timeout"), cmd.timeout);
         let l = &cmd.limits;
@@ -81,7 +100,10 @@ impl Config {
         c.positive(&key("command.limits.rate"), l.rate);
         c.positive(&key("command.limits.mixer"), l.mixer);
         c.positive(&key("command.limits.motor"), l.motor);
+    }
 
+    /// `qos.*`: depths, and no transient-local 1 kHz state writer.
+    fn check_qos(&self, c: &mut Checker) {
         let q = &self.qos;
         for (name, qos) in [
             ("pose", &q.pose),
@@ -111,12 +133,10 @@ impl Config {
                 "must be volatile: a transient-local 1 kHz writer keeps thousands of samples",
             );
         }
+    }
 
-        c.check(
-            self.realtime.priority <= 99,
-            key("realtime.priority"),
-            format_args!("must be 0 (off) or 1..=99 (got {})", self.realtime.priority),
-        );
+    /// `publish.*`: the rates (at most `rate`), the markers and the queue.
+    fn check_publish(&self, c: &mut Checker, rate: f64) {
         let p = &self.publish;
         for (name, hz) in [
             ("tf_rate_hz", p.tf_rate_hz),
@@ -153,6 +173,10 @@ impl Config {
             key("publish.queue_depth"),
             format_args!("must be >= 1 (got {})", p.queue_depth),
         );
+    }
+
+    /// `record.*`.
+    fn check_record(&self, c: &mut Checker) {
         let r = &self.record;
         c.check(!r.dir.is_empty(), key("record.dir"), "must not be empty");
         c.positive(&key("record.flush_interval"), r.flush_interval);
@@ -164,8 +188,12 @@ impl Config {
                 r.flush_interval
             ),
         );
-        c.finish()
     }
+}
+
+/// `k` under the node's parameters.
+fn key(k: &str) -> String {
+    format!("{P}.{k}")
 }
 
 /// The rules of an airframe, keys under `prefix` (the fleet's own and each override).
