@@ -16,13 +16,8 @@ const MAX_STRUCT_FIELDS: usize = 20;
 /// removed by the redesign of issue 21 (one input stream, the DDS edge in parts): this list may
 /// only shrink. An entry that no longer exceeds its limit fails the test, so remove it then.
 const KNOWN: &[(&str, &str)] = &[
-    ("crates/quadsim-core/src/engine/mod.rs", "Engine"),
     ("src/dds/node.rs", "serve"),
-    ("src/logtools/resim.rs", "resim_from"),
     ("src/logtools/replay.rs", "replay"),
-    // `info`'s report (`impl Display`): not in the issue's list, but `info` is reworked by it
-    // (the events from the stream).
-    ("src/logtools/info.rs", "fmt"),
 ];
 
 /// What a source holds that is over a limit.

@@ -205,7 +205,9 @@ def test_rosidl_adapter_is_debians(report: dict[str, Any]) -> None:
 
 
 def test_command_msg_parses_with_its_fields_and_constants(report: dict[str, Any]) -> None:
-    assert set(report["msgs"]) == {"Command"}, "msg/msg/ holds Command.msg only (update the test)"
+    assert set(report["msgs"]) == {"Command", "InputEvent"}, (
+        "msg/msg/ holds Command.msg and InputEvent.msg only (update the test)"
+    )
     cmd = report["msgs"]["Command"]
     assert cmd["name"] == "quadsim_msgs/Command"
     assert _fields(cmd) == [("std_msgs/Header", "header"), ("uint8", "mode"), ("float64[4]", "u")]
@@ -223,6 +225,38 @@ def test_command_msg_parses_with_its_fields_and_constants(report: dict[str, Any]
         ("uint8", "MODE_RATES", 0),
         ("uint8", "MODE_MIXER", 1),
         ("uint8", "MODE_MOTORS", 2),
+    ]
+
+
+def test_input_event_msg_parses_with_its_fields_and_constants(report: dict[str, Any]) -> None:
+    """The recordings' input stream: one event of a tick boundary (its kind, vehicle, teleport
+    parts, spawn name, parameter changes, undecodable count)."""
+    ev = report["msgs"]["InputEvent"]
+    assert ev["name"] == "quadsim_msgs/InputEvent"
+    assert _fields(ev) == [
+        ("builtin_interfaces/Time", "stamp"),
+        ("uint64", "tick"),
+        ("uint8", "kind"),
+        ("int32", "vehicle"),
+        ("string", "name"),
+        ("bool", "set_position"),
+        ("bool", "set_orientation"),
+        ("bool", "set_velocity"),
+        ("bool", "set_angular_velocity"),
+        ("geometry_msgs/Point", "position"),
+        ("geometry_msgs/Quaternion", "orientation"),
+        ("geometry_msgs/Vector3", "velocity"),
+        ("geometry_msgs/Vector3", "angular_velocity"),
+        ("rcl_interfaces/Parameter[]", "parameters"),
+        ("uint64", "count"),
+    ]
+    assert [(c["type"], c["name"], c["value"]) for c in ev["constants"]] == [
+        ("uint8", "RESET", 0),
+        ("uint8", "SET_ENTITY_STATE", 1),
+        ("uint8", "SPAWN", 2),
+        ("uint8", "DELETE", 3),
+        ("uint8", "PARAMETERS", 4),
+        ("uint8", "UNDECODABLE", 5),
     ]
 
 
