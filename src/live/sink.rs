@@ -7,59 +7,57 @@ use std::sync::mpsc::{Receiver, Sender, SyncSender, TrySendError};
 use std::sync::Arc;
 
 use super::{Batch, LiveChannel, LiveCounters, LiveSpec};
+use crate::ros::outputs::{self, Scope};
 use crate::ros::schema;
 use crate::ros::topics::{Topic, Topics};
 use crate::sink::{Frame, Sink};
 
-/// The topics the view serves: each vehicle's, then the node's.
-const VEHICLE: [Topic; 5] = [
-    Topic::Pose,
-    Topic::Twist,
-    Topic::Odom,
-    Topic::Imu,
-    Topic::Cmd,
-];
-const GLOBAL: [Topic; 5] = [
-    Topic::Tf,
-    Topic::Markers,
-    Topic::Diagnostics,
-    Topic::Clock,
-    Topic::RobotDescription,
-];
+/// A channel per topic (indexed by `Topic as usize`), `None` where the view has none.
+type ByTopic = [Option<usize>; Topic::ALL.len()];
 
 /// Which channel each (topic, vehicle) of a node goes to.
 #[derive(Clone, Debug, Default)]
 pub struct ChannelMap {
-    vehicles: Vec<[usize; 5]>,
-    global: [usize; 5],
+    vehicles: Vec<ByTopic>,
+    node: ByTopic,
 }
 
 impl ChannelMap {
     pub fn of(&self, topic: Topic, vehicle: usize) -> Option<usize> {
-        if let Some(i) = VEHICLE.iter().position(|t| *t == topic) {
-            return self.vehicles.get(vehicle).map(|c| c[i]);
-        }
-        let i = GLOBAL.iter().position(|t| *t == topic)?;
-        Some(self.global[i])
+        let t = topic as usize;
+        self.node[t].or_else(|| self.vehicles.get(vehicle).and_then(|c| c[t]))
     }
+}
+
+/// The topics of `scope` the view serves (as the table of [`outputs`] declares them).
+fn served(scope: Scope) -> impl Iterator<Item = Topic> {
+    outputs::each(scope, |o| o.live).map(|o| o.topic)
+}
+
+/// Appends `topics`' channels of `scope` to `channels`: which channel each topic is.
+fn add(channels: &mut Vec<LiveChannel>, topics: &Topics, scope: Scope) -> ByTopic {
+    let mut by = ByTopic::default();
+    for topic in served(scope) {
+        by[topic as usize] = Some(channels.len());
+        channels.push(LiveChannel::of(topics.name(topic), schema::of(topic)));
+    }
+    by
 }
 
 /// The live view of a node with `fleet`'s topics: every vehicle's topics, the node's, the
 /// scene (`<ns>/scene` beside `<ns>/markers`) and the URDF (`robot_description`, CDR), latched.
 pub fn node_spec(fleet: &[Topics], robot_description: Vec<u8>) -> (LiveSpec, ChannelMap) {
     let mut spec = LiveSpec::default();
-    let mut add = |topics: &Topics, topic: Topic| {
-        spec.channels
-            .push(LiveChannel::of(topics.name(topic), schema::of(topic)));
-        spec.channels.len() - 1
-    };
     let vehicles = fleet
         .iter()
-        .map(|t| VEHICLE.map(|topic| add(t, topic)))
+        .map(|t| add(&mut spec.channels, t, Scope::Vehicle))
         .collect();
     let node = fleet.first().cloned().unwrap_or_default();
-    let global = GLOBAL.map(|topic| add(&node, topic));
-    let map = ChannelMap { vehicles, global };
+    let global = add(&mut spec.channels, &node, Scope::Node);
+    let map = ChannelMap {
+        vehicles,
+        node: global,
+    };
     spec.markers = map.of(Topic::Markers, 0);
     spec.scene_topic = Some(super::scene_topic(&node.markers));
     spec.latched = map
@@ -106,20 +104,6 @@ impl LiveSink {
         self
     }
 
-    /// A vehicle spawned mid-session: its topics become channels from its first tick on
-    /// (allocates: a spawn is rare).
-    pub fn add_vehicle(&mut self, topics: &Topics) {
-        let list: Vec<LiveChannel> = VEHICLE
-            .iter()
-            .map(|t| LiveChannel::of(topics.name(*t), schema::of(*t)))
-            .collect();
-        let first = self.channels;
-        self.channels += list.len();
-        if self.added.send(list).is_ok() {
-            self.map.vehicles.push(std::array::from_fn(|i| first + i));
-        }
-    }
-
     /// Hands `b` over, or counts its messages as dropped (a full queue, the view gone).
     pub fn send(&mut self, b: Batch) {
         let n = b.len() as u64;
@@ -147,6 +131,22 @@ impl LiveSink {
 }
 
 impl Sink for LiveSink {
+    /// A vehicle spawned mid-session: its topics become channels from its first tick on
+    /// (allocates: a spawn is rare).
+    fn add_vehicle(&mut self, topics: &Topics) -> Result<(), String> {
+        let mut list = Vec::new();
+        let mut by = add(&mut list, topics, Scope::Vehicle);
+        for c in by.iter_mut().flatten() {
+            *c += self.channels;
+        }
+        self.channels += list.len();
+        self.added
+            .send(list)
+            .map_err(|_| "the live view has stopped".to_string())?;
+        self.map.vehicles.push(by);
+        Ok(())
+    }
+
     fn frame(&mut self, f: &Frame<'_>) {
         if !f.publish && f.stepped {
             return;

@@ -14,8 +14,7 @@ use super::{
 };
 use crate::config::QosParams;
 use crate::ros::msgs::Command;
-use crate::ros::qos::Qos;
-use crate::ros::schema;
+use crate::ros::outputs::{self, Scope};
 use crate::ros::topics::{Topic, Topics};
 use crate::time::Stamp;
 
@@ -36,33 +35,10 @@ pub struct Extras {
     pub input_events: bool,
 }
 
-/// One vehicle's channels: pose, twist, odom, imu, cmd.
-type VehicleChannels = [ChannelId; 5];
-
-struct Channels {
-    /// One per vehicle.
-    vehicles: Vec<VehicleChannels>,
-    tf: Option<ChannelId>,
-    clock: Option<ChannelId>,
-    diagnostics: Option<ChannelId>,
-    parameter_events: Option<ChannelId>,
-    markers: Option<ChannelId>,
-    robot_description: Option<ChannelId>,
-    /// The input events but the commands (see `msg/msg/InputEvent.msg`).
-    input_events: Option<ChannelId>,
-}
-
-impl Channels {
-    /// The channel of `topic` (of `vehicle`, for a vehicle's topics); `None` for an optional
-    /// topic this session does not record, or a vehicle it does not have.
-    fn of(&self, topic: Topic, vehicle: usize) -> Option<ChannelId> {
-        let v = |i: usize| self.vehicles.get(vehicle).map(|c| c[i]);
-        match topic {
-            Topic::Pose => v(0),
-            Topic::Twist => v(1),
-            Topic::Odom => v(2),
-            Topic::Imu => v(3),
-            Topic::Cmd => v(4),
+impl Extras {
+    /// Whether the run records the node's topic `t` (a vehicle's are always recorded).
+    fn records(&self, t: Topic) -> bool {
+        match t {
             Topic::Tf => self.tf,
             Topic::Clock => self.clock,
             Topic::Diagnostics => self.diagnostics,
@@ -70,19 +46,49 @@ impl Channels {
             Topic::Markers => self.markers,
             Topic::RobotDescription => self.robot_description,
             Topic::InputEvents => self.input_events,
+            Topic::Pose | Topic::Twist | Topic::Odom | Topic::Imu | Topic::Cmd => true,
         }
     }
 }
 
-/// One vehicle's channels, in the order [`VehicleChannels`] holds them.
-fn vehicle_topics(t: &Topics, qos: &QosParams) -> [NewTopic; 5] {
-    [
-        (t.pose.clone(), schema::of(Topic::Pose), qos.pose),
-        (t.twist.clone(), schema::of(Topic::Twist), qos.twist),
-        (t.odom.clone(), schema::of(Topic::Odom), qos.odom),
-        (t.imu.clone(), schema::of(Topic::Imu), qos.imu),
-        (t.cmd.clone(), schema::of(Topic::Cmd), qos.cmd),
-    ]
+/// A channel per topic (indexed by `Topic as usize`), `None` where the run has none.
+type ByTopic = [Option<ChannelId>; Topic::ALL.len()];
+
+struct Channels {
+    /// The node's.
+    node: ByTopic,
+    /// One set per vehicle.
+    vehicles: Vec<ByTopic>,
+}
+
+impl Channels {
+    /// The channel of `topic` (of `vehicle`, for a vehicle's topics); `None` for an optional
+    /// topic this session does not record, or a vehicle it does not have.
+    fn of(&self, topic: Topic, vehicle: usize) -> Option<ChannelId> {
+        let t = topic as usize;
+        self.node[t].or_else(|| self.vehicles.get(vehicle).and_then(|c| c[t]))
+    }
+}
+
+/// The recorded topics of `scope` (as the table of [`outputs`] declares them) that `extras`
+/// keeps, named as in `t`: (topic, name, type, QoS).
+fn recorded(scope: Scope, t: &Topics, qos: &QosParams, extras: &Extras) -> Vec<(Topic, NewTopic)> {
+    outputs::each(scope, |o| o.recorded)
+        .filter(|o| extras.records(o.topic))
+        .map(|o| (o.topic, (t.name(o.topic).to_string(), o.ty, (o.qos)(qos))))
+        .collect()
+}
+
+/// Adds `list`'s channels to `rec`, as a [`ByTopic`].
+fn add_all<W: Write + Seek>(
+    rec: &mut Recorder<W>,
+    list: Vec<(Topic, NewTopic)>,
+) -> Result<ByTopic, RecordError> {
+    let mut by = ByTopic::default();
+    for (topic, (name, ty, q)) in list {
+        by[topic as usize] = Some(rec.add_topic(&name, ty, &q)?);
+    }
+    Ok(by)
 }
 
 /// Queued jobs (batches, flushes, metadata) the recorder thread accepts before a producer waits
@@ -134,59 +140,12 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
     ) -> Result<Self, RecordError> {
         let mut rec = Recorder::with_options(w, options)?;
         let topics = fleet.first().ok_or(RecordError::NoVehicle)?;
-        let mut opt = |on: bool, name: &str, ty, q| -> Result<Option<ChannelId>, RecordError> {
-            on.then(|| rec.add_topic(name, ty, q)).transpose()
-        };
-        let tf = opt(extras.tf, &topics.tf, &schema::TF_MESSAGE, &qos.tf)?;
-        let clock = opt(extras.clock, &topics.clock, &schema::CLOCK, &qos.clock)?;
-        let diagnostics = opt(
-            extras.diagnostics,
-            &topics.diagnostics,
-            &schema::DIAGNOSTIC_ARRAY,
-            &qos.diagnostics,
-        )?;
-        let parameter_events = opt(
-            extras.parameter_events,
-            &topics.parameter_events,
-            &schema::PARAMETER_EVENT,
-            &Qos::PARAMETER_EVENTS,
-        )?;
-        let markers = opt(
-            extras.markers,
-            &topics.markers,
-            &schema::MARKER_ARRAY,
-            &Qos::MARKERS,
-        )?;
-        let robot_description = opt(
-            extras.robot_description,
-            &topics.robot_description,
-            &schema::STRING,
-            &Qos::LATCHED,
-        )?;
-        let input_events = opt(
-            extras.input_events,
-            &topics.input_events,
-            &schema::INPUT_EVENT,
-            &Qos::INPUT_EVENTS,
-        )?;
+        let node = add_all(&mut rec, recorded(Scope::Node, topics, qos, &extras))?;
         let vehicles = fleet
             .iter()
-            .map(|t| {
-                let [a, b, c, d, e] =
-                    vehicle_topics(t, qos).map(|(name, ty, q)| rec.add_topic(&name, ty, &q));
-                Ok([a?, b?, c?, d?, e?])
-            })
+            .map(|t| add_all(&mut rec, recorded(Scope::Vehicle, t, qos, &extras)))
             .collect::<Result<_, RecordError>>()?;
-        let ch = Channels {
-            vehicles,
-            tf,
-            clock,
-            diagnostics,
-            parameter_events,
-            markers,
-            robot_description,
-            input_events,
-        };
+        let ch = Channels { node, vehicles };
         rec.metadata("quadsim", metadata)?;
         rec.attach(
             "config.yaml",
@@ -224,23 +183,22 @@ impl<W: Write + Seek + Send + 'static> SessionLog<W> {
         }
     }
 
-    /// A vehicle spawned mid-session: its five channels (`topics`' pose, twist, odom, imu,
-    /// cmd), recorded from now on as vehicle `ch.vehicles.len()`. Hands over the batch first and
+    /// A vehicle spawned mid-session: its channels (`topics`' pose, twist, odom, imu, cmd),
+    /// recorded from now on as vehicle `ch.vehicles.len()`. Hands over the batch first and
     /// waits for room (a spawn is rare; the loop may wait for the writer once).
     pub fn add_vehicle(&mut self, topics: &Topics, qos: &QosParams) -> Result<(), RecordError> {
-        let list = vehicle_topics(topics, qos).to_vec();
-        let n = self.channels;
-        let ids = [
-            ChannelId::nth(n)?,
-            ChannelId::nth(n + 1)?,
-            ChannelId::nth(n + 2)?,
-            ChannelId::nth(n + 3)?,
-            ChannelId::nth(n + 4)?,
-        ];
+        let list = recorded(Scope::Vehicle, topics, qos, &Extras::default());
+        let mut ids = ByTopic::default();
+        for (i, (topic, _)) in list.iter().enumerate() {
+            ids[*topic as usize] = Some(ChannelId::nth(self.channels + i)?);
+        }
         let gone = |_| RecordError::Io(std::io::Error::other("the recorder stopped"));
         self.hand_over().map_err(gone)?;
-        self.th.add_topics(list).map_err(gone)?;
-        self.channels += ids.len();
+        let n = list.len();
+        self.th
+            .add_topics(list.into_iter().map(|(_, t)| t).collect())
+            .map_err(gone)?;
+        self.channels += n;
         self.ch.vehicles.push(ids);
         Ok(())
     }

@@ -7,6 +7,7 @@ pub use quadsim_core::convert;
 pub mod encoded;
 pub mod inputs;
 pub mod msgs;
+pub mod outputs;
 pub mod params;
 pub mod qos;
 pub mod schema;

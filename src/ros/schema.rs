@@ -299,23 +299,9 @@ pub const RECORDED: [&MsgType; 12] = [
     &INPUT_EVENT,
 ];
 
-/// The message type of each of the node's topics.
+/// The message type of each of the node's topics (its row of [`super::outputs::OUTPUTS`]).
 pub fn of(topic: crate::ros::topics::Topic) -> &'static MsgType {
-    use crate::ros::topics::Topic;
-    match topic {
-        Topic::Pose => &POSE_STAMPED,
-        Topic::Twist => &TWIST_STAMPED,
-        Topic::Odom => &ODOMETRY,
-        Topic::Imu => &IMU,
-        Topic::Cmd => &COMMAND,
-        Topic::Tf => &TF_MESSAGE,
-        Topic::Clock => &CLOCK,
-        Topic::Diagnostics => &DIAGNOSTIC_ARRAY,
-        Topic::ParameterEvents => &PARAMETER_EVENT,
-        Topic::Markers => &MARKER_ARRAY,
-        Topic::RobotDescription => &STRING,
-        Topic::InputEvents => &INPUT_EVENT,
-    }
+    super::outputs::of(topic).ty
 }
 
 /// The recorded type named `name` (`pkg/msg/Type`).
