@@ -1,6 +1,7 @@
 //! What a node session did, counted from its frames (the engine keeps no history): the
-//! failsafe transitions for the exit summary, and the input events by kind, for the closing
-//! `quadsim.stats` record that `quadsim info` shows. A summary only: the recording's input
+//! failsafe transitions for the exit summary, the resets (asked for, or after a non-finite
+//! state) and the input events by kind, for the closing `quadsim.stats` record that
+//! `quadsim info` shows. A summary only: the recording's input
 //! stream, not this, is what `resim` replays.
 
 use std::collections::BTreeMap;
@@ -12,6 +13,9 @@ use crate::sink::{Frame, Sink};
 #[derive(Debug, Default)]
 pub struct Summary {
     failsafe_changes: Vec<FailsafeChange>,
+    /// (tick, vehicle) of every reset: at the boundary it was applied at, or at the tick of a
+    /// non-finite state.
+    resets: Vec<(u64, usize)>,
     /// Input events but the commands, by kind.
     inputs: BTreeMap<&'static str, u64>,
 }
@@ -21,17 +25,23 @@ impl Summary {
         &self.failsafe_changes
     }
 
-    /// `failsafe_changes` (`tick:Engaged`, `tick:Cleared:vehicle` for vehicles past 0) and
-    /// `input_events` (`kind:count` for each kind seen), for `quadsim.stats`.
-    pub fn stats(&self) -> [(String, String); 2] {
+    /// `failsafe_changes` (`tick:Engaged`, `tick:Cleared:vehicle` for vehicles past 0),
+    /// `reset_ticks` (`tick` for vehicle 0, `tick:vehicle` for the others) and `input_events`
+    /// (`kind:count` for each kind seen), for `quadsim.stats`.
+    pub fn stats(&self) -> [(String, String); 3] {
         let join = |xs: Vec<String>| xs.join(",");
         let failsafe = self.failsafe_changes.iter().map(|f| match f.vehicle {
             0 => format!("{}:{:?}", f.tick, f.event),
             v => format!("{}:{:?}:{v}", f.tick, f.event),
         });
+        let resets = self.resets.iter().map(|&(tick, v)| match v {
+            0 => tick.to_string(),
+            v => format!("{tick}:{v}"),
+        });
         let inputs = self.inputs.iter().map(|(k, n)| format!("{k}:{n}"));
         [
             ("failsafe_changes".into(), join(failsafe.collect())),
+            ("reset_ticks".into(), join(resets.collect())),
             ("input_events".into(), join(inputs.collect())),
         ]
     }
@@ -44,13 +54,24 @@ impl Sink for Summary {
                 *self.inputs.entry(kind_name(input)).or_default() += 1;
             }
         }
+        let k = f.inputs_tick;
         for ev in f.out.events {
-            if let Event::Failsafe { vehicle, event } = *ev {
-                self.failsafe_changes.push(FailsafeChange {
-                    tick: f.inputs_tick,
+            match *ev {
+                Event::Failsafe { vehicle, event } => self.failsafe_changes.push(FailsafeChange {
+                    tick: k,
                     vehicle,
                     event,
-                });
+                }),
+                Event::Reset { vehicle: Some(v) } => self.resets.push((k, v)),
+                Event::Reset { vehicle: None } => {
+                    let active = f.out.active.iter().enumerate().filter(|(_, a)| **a);
+                    self.resets.extend(active.map(|(v, _)| (k, v)));
+                }
+                Event::NonFinite {
+                    vehicle,
+                    reset: true,
+                } => self.resets.push((f.out.tick, vehicle)),
+                _ => {}
             }
         }
     }

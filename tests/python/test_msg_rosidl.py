@@ -356,7 +356,7 @@ def test_package_xml_is_an_interface_package(report: dict[str, Any]) -> None:
     build = set(texts("depend")) | set(texts("build_depend"))
     run = set(texts("depend")) | set(texts("exec_depend"))
     used = _used_packages(report)
-    assert used == {"std_msgs"}, used
+    assert used == {"std_msgs", "builtin_interfaces", "geometry_msgs", "rcl_interfaces"}, used
     assert used <= build, f"package.xml: {sorted(used - build)} missing as <depend>/<build_depend>"
     assert used <= run, f"package.xml: {sorted(used - run)} missing as <depend>/<exec_depend>"
 
