@@ -10,7 +10,9 @@ use std::collections::BTreeMap;
 use std::io::{Read, Seek};
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use crate::dds::node::{context_options, dds, profile, split_name, NodeError, WriterFlow};
+use crate::dds::error::{dds, NodeError};
+use crate::dds::names::split_name;
+use crate::dds::options::{context_options, profile, WriterFlow};
 use crate::dds::raw::RawCdr;
 use crate::os;
 use crate::record::{ReadError, Recording};

@@ -1,0 +1,305 @@
+//! The node's entities: the writers of the state, /tf, /clock, /diagnostics, markers,
+//! /parameter_events and robot_description, the `~/reset`, `~/step`, parameter and Simulation
+//! Interfaces servers, and per vehicle its four state writers, its `cmd` subscription and, in
+//! a named fleet, its `/<name>/reset`; how they are made ([`create`]), registered with the DDS
+//! thread's poll, and made (or dropped) for a vehicle spawned (or deleted) ([`Grow`]).
+
+use ros2_client::dds::rustdds::{self, DomainParticipant, QosPolicies, TopicKind};
+use ros2_client::{Context, MessageTypeName, Publisher, QosProfile, Subscription};
+
+use crate::config::{Config, QosParams};
+use crate::dds::error::{dds, DdsCause, NodeError};
+use crate::dds::link::VehicleEndpoints;
+use crate::dds::names::NodeIdentity;
+use crate::dds::options::{profile, WriterFlow};
+use crate::dds::raw::RawCdr;
+use crate::dds::service::DualServer;
+use crate::ros::msgs::Command;
+use crate::ros::params::ParamService;
+use crate::ros::qos::Qos;
+use crate::ros::schema::{self, type_hash_user_data, MsgType, SrvType};
+use crate::ros::sim_interfaces::SimService;
+use crate::ros::topics::Topics;
+
+use super::ready::{self, param_token, sim_token, RESET, STEP};
+
+macro_rules! messages {
+    ($($t:ty),*) => { $(impl ros2_client::Message for $t {})* };
+}
+messages!(WireCommand);
+
+/// A `quadsim_msgs/Command` as the subscription takes it (the core's type, decoded as is).
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(transparent)]
+pub struct WireCommand(pub Command);
+
+/// What the node's topics and services are, and how its writers behave.
+pub struct Endpoints {
+    /// Each vehicle's (the global topics are the first's).
+    pub topics: Vec<Topics>,
+    /// Each vehicle has its own `/<name>/reset` (a named fleet).
+    pub vehicle_resets: bool,
+    pub qos: QosParams,
+    pub flow: WriterFlow,
+    /// The config in effect: what the parameter services start from.
+    pub config: Config,
+    /// `use_sim_time` as given at start.
+    pub use_sim_time: bool,
+    /// The CDR of `robot_description` (`std_msgs/String` of the URDF).
+    pub robot_description: Vec<u8>,
+}
+
+/// One vehicle's writers, its `cmd` subscription and, in a named fleet, its `/<name>/reset`.
+pub(super) struct VehicleEntities {
+    pub pose: Publisher<RawCdr>,
+    pub twist: Publisher<RawCdr>,
+    pub odom: Publisher<RawCdr>,
+    pub imu: Publisher<RawCdr>,
+    pub cmd: Subscription<WireCommand>,
+    pub reset: Option<DualServer>,
+}
+
+/// The state, /tf, /clock and /diagnostics writers publish the CDR the loop encoded (the bytes
+/// the recorder wrote).
+pub(super) struct Entities {
+    /// One per vehicle, in the engine's order (`None`: deleted).
+    pub vehicles: Vec<Option<VehicleEntities>>,
+    pub tf: Publisher<RawCdr>,
+    pub clock: Publisher<RawCdr>,
+    pub diagnostics: Publisher<RawCdr>,
+    pub markers: Publisher<RawCdr>,
+    /// Transient local, written once at start: held so that it serves every late joiner.
+    pub _robot_description: Publisher<RawCdr>,
+    pub reset: DualServer,
+    pub step: DualServer,
+    /// The parameter services, and `/parameter_events`.
+    pub params: Vec<(ParamService, DualServer)>,
+    pub parameter_events: Publisher<RawCdr>,
+    /// The ROS 2 Simulation Interfaces services.
+    pub sim: Vec<(SimService, DualServer)>,
+}
+
+impl Entities {
+    /// The tokens of vehicle `v`'s `cmd` subscription and reset service.
+    pub fn vehicle_tokens(&self, v: usize) -> (mio::Token, mio::Token) {
+        ready::vehicle_tokens(self.params.len(), self.sim.len(), v)
+    }
+
+    /// The server of `~/reset` (`None`) or of vehicle `v`'s `/<name>/reset`; `~/reset`'s when
+    /// that vehicle (or its server) is gone.
+    pub fn reset_server(&self, vehicle: Option<usize>) -> &DualServer {
+        vehicle
+            .and_then(|v| self.vehicles.get(v)?.as_ref()?.reset.as_ref())
+            .unwrap_or(&self.reset)
+    }
+}
+
+/// Makes every entity of the node: the global writers and servers (the global topics are the
+/// first vehicle's) and each vehicle's.
+pub(super) fn create(
+    ctx: &Context,
+    node: &mut ros2_client::Node,
+    id: &NodeIdentity,
+    endpoints: &Endpoints,
+) -> Result<Entities, NodeError> {
+    let Endpoints {
+        topics: fleet,
+        qos,
+        flow,
+        vehicle_resets,
+        ..
+    } = endpoints;
+    let flow = *flow;
+    let topics = fleet.first().ok_or(NodeError::NoVehicle)?;
+    let dp = ctx.domain_participant();
+    let vehicles = fleet
+        .iter()
+        .map(|t| vehicle_entities(&dp, node, t, qos, flow, *vehicle_resets).map(Some))
+        .collect::<Result<_, _>>()?;
+    let mut publisher =
+        |name: &str, ty: &MsgType, q: &Qos| raw_publisher(&dp, node, name, ty, q, flow);
+    let fq = id.fully_qualified();
+    let server = |base: &str, ty: &SrvType| dual_server(&dp, &format!("{fq}/{base}"), ty);
+    let tf = publisher(&topics.tf, &schema::TF_MESSAGE, &qos.tf)?;
+    let clock = publisher(&topics.clock, &schema::CLOCK, &qos.clock)?;
+    let diagnostics = publisher(
+        &topics.diagnostics,
+        &schema::DIAGNOSTIC_ARRAY,
+        &qos.diagnostics,
+    )?;
+    let parameter_events = publisher(
+        &topics.parameter_events,
+        &schema::PARAMETER_EVENT,
+        &Qos::PARAMETER_EVENTS,
+    )?;
+    let markers = publisher(&topics.markers, &schema::MARKER_ARRAY, &Qos::MARKERS)?;
+    let robot_description = publisher(&topics.robot_description, &schema::STRING, &Qos::LATCHED)?;
+    robot_description
+        .publish(RawCdr::of(&endpoints.robot_description))
+        .map_err(|e| NodeError::Dds {
+            what: topics.robot_description.clone(),
+            source: DdsCause::Io(std::io::Error::other(format!("{e:?}"))),
+        })?;
+    Ok(Entities {
+        vehicles,
+        tf,
+        clock,
+        diagnostics,
+        markers,
+        _robot_description: robot_description,
+        parameter_events,
+        reset: server("reset", &schema::TRIGGER)?,
+        step: server("step", &schema::STEP)?,
+        params: ParamService::ALL
+            .into_iter()
+            .map(|s| Ok((s, server(s.name(), s.srv_type())?)))
+            .collect::<Result<_, NodeError>>()?,
+        sim: SimService::ALL
+            .into_iter()
+            .map(|s| Ok((s, server(s.name(), s.srv_type())?)))
+            .collect::<Result<_, NodeError>>()?,
+    })
+}
+
+/// One vehicle's endpoints: its four state writers, its `cmd` subscription and, with
+/// `reset`, its `/<name>/reset` server.
+fn vehicle_entities(
+    dp: &DomainParticipant,
+    node: &mut ros2_client::Node,
+    t: &Topics,
+    qos: &QosParams,
+    flow: WriterFlow,
+    reset: bool,
+) -> Result<VehicleEntities, NodeError> {
+    let mut publisher =
+        |name: &str, ty: &MsgType, q: &Qos| raw_publisher(dp, node, name, ty, q, flow);
+    let (pose, twist) = (
+        publisher(&t.pose, &schema::POSE_STAMPED, &qos.pose)?,
+        publisher(&t.twist, &schema::TWIST_STAMPED, &qos.twist)?,
+    );
+    let (odom, imu) = (
+        publisher(&t.odom, &schema::ODOMETRY, &qos.odom)?,
+        publisher(&t.imu, &schema::IMU, &qos.imu)?,
+    );
+    let p = profile(&qos.cmd, flow);
+    let topic = typed_topic(dp, &t.cmd, &schema::COMMAND, &p).map_err(dds(&t.cmd))?;
+    let cmd = node
+        .create_subscription(&topic, Some(p))
+        .map_err(dds(&t.cmd))?;
+    let reset = reset
+        .then(|| dual_server(dp, &t.reset, &schema::TRIGGER))
+        .transpose()?;
+    Ok(VehicleEntities {
+        pose,
+        twist,
+        odom,
+        imu,
+        cmd,
+        reset,
+    })
+}
+
+/// A writer of the CDR the loop encoded on topic `name` of `ty` (its type hash in USER_DATA,
+/// as Jazzy's rmw announces it: vendor/rustdds patch 4).
+fn raw_publisher(
+    dp: &DomainParticipant,
+    node: &mut ros2_client::Node,
+    name: &str,
+    ty: &MsgType,
+    q: &Qos,
+    flow: WriterFlow,
+) -> Result<Publisher<RawCdr>, NodeError> {
+    let p = profile(q, flow);
+    let t = typed_topic(dp, name, ty, &p).map_err(dds(name))?;
+    node.create_publisher(&t, Some(p)).map_err(dds(name))
+}
+
+/// The service `name` (absolute) of `ty`, serving both request forms.
+fn dual_server(dp: &DomainParticipant, name: &str, ty: &SrvType) -> Result<DualServer, NodeError> {
+    DualServer::new(dp, name, ty).map_err(|e| NodeError::Dds {
+        what: name.to_string(),
+        source: e.into(),
+    })
+}
+
+/// The topic `name` (absolute) of `ty`, its type hash in USER_DATA (`typehash=RIHS01_...;`),
+/// as `ros2_client::Node::create_topic` would make it otherwise.
+fn typed_topic(
+    dp: &DomainParticipant,
+    name: &str,
+    ty: &MsgType,
+    p: &QosProfile,
+) -> rustdds::dds::CreateResult<rustdds::Topic> {
+    let (pkg, short) = ty.name.split_once("/msg/").unwrap_or(("", ty.name));
+    dp.create_topic(
+        format!("rt{name}"),
+        MessageTypeName::new(pkg, short).dds_msg_type(),
+        &QosPolicies::from(p).with_user_data(type_hash_user_data(ty.hash)),
+        TopicKind::NoKey,
+    )
+}
+
+/// Registers every reader of `e` with the DDS thread's poll, each under its own token.
+pub(super) fn register(e: &mut Entities, r: &mio::Registry) -> std::io::Result<()> {
+    let readable = mio::Interest::READABLE;
+    r.register(&mut e.reset.requests, RESET, readable)?;
+    (0..e.vehicles.len()).try_for_each(|v| register_vehicle(e, v, r))?;
+    r.register(&mut e.step.requests, STEP, readable)?;
+    for (i, (_, s)) in e.params.iter_mut().enumerate() {
+        r.register(&mut s.requests, param_token(i), readable)?;
+    }
+    let n = e.params.len();
+    for (i, (_, s)) in e.sim.iter_mut().enumerate() {
+        r.register(&mut s.requests, sim_token(n, i), readable)?;
+    }
+    Ok(())
+}
+
+/// Registers vehicle `v`'s reader and server (if it has them) with the DDS thread's poll.
+fn register_vehicle(e: &mut Entities, v: usize, r: &mio::Registry) -> std::io::Result<()> {
+    let (cmd, reset) = e.vehicle_tokens(v);
+    let Some(ve) = e.vehicles.get_mut(v).and_then(Option::as_mut) else {
+        return Ok(());
+    };
+    r.register(&mut ve.cmd, cmd, mio::Interest::READABLE)?;
+    match &mut ve.reset {
+        Some(s) => r.register(&mut s.requests, reset, mio::Interest::READABLE),
+        None => Ok(()),
+    }
+}
+
+/// What the DDS thread needs to make a spawned vehicle's endpoints.
+pub(super) struct Grow<'a> {
+    pub dp: DomainParticipant,
+    pub node: &'a mut ros2_client::Node,
+    pub endpoints: &'a Endpoints,
+}
+
+impl Grow<'_> {
+    /// Makes (or drops) the endpoints of a vehicle spawned (or deleted); says why not.
+    pub fn apply(
+        &mut self,
+        e: &mut Entities,
+        change: &VehicleEndpoints,
+        r: &mio::Registry,
+    ) -> Result<(), String> {
+        match change {
+            VehicleEndpoints::Spawned { vehicle, topics } => {
+                let ep = self.endpoints;
+                let ve = vehicle_entities(&self.dp, self.node, topics, &ep.qos, ep.flow, true)
+                    .map_err(|err| err.to_string())?;
+                if e.vehicles.len() <= *vehicle {
+                    e.vehicles.resize_with(*vehicle + 1, || None);
+                }
+                e.vehicles[*vehicle] = Some(ve);
+                register_vehicle(e, *vehicle, r).map_err(|err| err.to_string())
+            }
+            VehicleEndpoints::Deleted { vehicle } => {
+                if let Some(slot) = e.vehicles.get_mut(*vehicle) {
+                    *slot = None; // drops its writers, reader and server: they leave the graph
+                }
+                Ok(())
+            }
+        }
+    }
+}

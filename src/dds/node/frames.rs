@@ -1,0 +1,84 @@
+//! The frame publisher: takes each tick's encoded frame from the loop link, publishes its
+//! bytes on the node's writers (each live vehicle's state topics that are due, /tf and markers
+//! on state ticks; /clock, /diagnostics and /parameter_events whenever they come), times the
+//! handoff, and hands the box back to the loop to be refilled.
+
+use ros2_client::Publisher;
+
+use crate::dds::link::{DdsEnd, TickFrame};
+use crate::dds::raw::RawCdr;
+use crate::os;
+
+use super::entities::Entities;
+use super::report::DdsReport;
+
+/// Publishes the frames the loop queued.
+pub(super) struct FramePublisher {
+    /// The state's header stamps are wall-clock times (realtime), which say when a tick was
+    /// due: only then is the stamp-to-queued time measured.
+    pub wall_stamps: bool,
+}
+
+impl FramePublisher {
+    /// Publishes every frame waiting in `link`, oldest first, returning each box to the loop.
+    pub fn publish_queued(&self, e: &Entities, link: &DdsEnd, r: &mut DdsReport) {
+        while let Some(b) = link.outgoing.pop() {
+            self.publish(e, &b, r);
+            link.spare.push(b);
+        }
+    }
+
+    /// Publishes one frame (`publish()` takes its message: the copies of the bytes are made
+    /// here, and the box goes back to the loop to be refilled).
+    fn publish(&self, e: &Entities, b: &TickFrame, r: &mut DdsReport) {
+        let taken = os::monotonic_ns();
+        if b.state {
+            self.time_handoff(b, taken, r);
+            let live = b.cdr.states.iter().zip(&e.vehicles);
+            for (s, v) in live.filter_map(|(s, v)| Some((s, v.as_ref()?))) {
+                let writers = [&v.pose, &v.twist, &v.odom, &v.imu];
+                for ((w, cdr), due) in writers.into_iter().zip(s.each()).zip(b.cdr.due) {
+                    if due {
+                        raw(w, cdr, r);
+                    }
+                }
+            }
+            if let Some(tf) = &b.cdr.tf {
+                raw(&e.tf, tf, r);
+            }
+            if let Some(m) = &b.cdr.markers {
+                raw(&e.markers, m, r);
+            }
+            r.handoff
+                .publish
+                .record(os::monotonic_ns().saturating_sub(taken));
+        }
+        if let Some(c) = &b.cdr.clock {
+            raw(&e.clock, c, r);
+        }
+        if let Some(d) = &b.cdr.diagnostics {
+            raw(&e.diagnostics, d, r);
+        }
+        if let Some(p) = &b.cdr.parameter_event {
+            raw(&e.parameter_events, p, r);
+        }
+    }
+
+    /// Records how long the state of `b`, taken at `taken`, waited to be queued and taken.
+    fn time_handoff(&self, b: &TickFrame, taken: u64, r: &mut DdsReport) {
+        let wall = os::realtime_ns();
+        let waited = taken.saturating_sub(b.queued_ns);
+        let h = &mut r.handoff;
+        h.queued_to_taken.record(waited);
+        // Only wall-clock stamps (realtime) say when the tick was due.
+        if self.wall_stamps {
+            let lag = wall as i64 - b.stamp_ns as i64 - waited as i64;
+            h.stamp_to_queued.record(lag.max(0) as u64);
+        }
+    }
+}
+
+/// Publishes `cdr` (a whole message) on `p`, counting it.
+fn raw(p: &Publisher<RawCdr>, cdr: &[u8], r: &mut DdsReport) {
+    r.count(p.publish(RawCdr::of(cdr)).is_ok());
+}
