@@ -19,10 +19,9 @@ fn main() -> ExitCode {
         None => Vec::new(),
     };
     let cli = cli::Cli::parse_from(args);
-    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(
-        "warn,quadsim=info,rustdds::network::udp_sender=error,\
-         rustdds::dds::with_key::datawriter=error,ros2_client::distributions=error",
-    ))
+    env_logger::Builder::from_env(
+        env_logger::Env::default().default_filter_or(quadsim::dds::DEFAULT_LOG_FILTER),
+    )
     .format_timestamp_micros()
     .init();
     match run(cli, &ros_args) {

@@ -5,15 +5,13 @@
 //! streams through [`Recording::messages`] in log-time order, one chunk resident at a time; each
 //! pass of `repeat` reads it again.
 
-use ros2_client::{Context, MessageTypeName, Name, NodeName, NodeOptions, Publisher};
 use std::collections::BTreeMap;
 use std::io::{Read, Seek};
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use crate::dds::error::{dds, NodeError};
-use crate::dds::names::split_name;
-use crate::dds::options::{context_options, profile, WriterFlow};
-use crate::dds::raw::RawCdr;
+use crate::dds::error::NodeError;
+use crate::dds::options::WriterFlow;
+use crate::dds::publisher::{CdrNode, CdrPublisher};
 use crate::os;
 use crate::record::{ReadError, Recording};
 use crate::ros::msgs::{to_cdr, Clock, Time};
@@ -131,90 +129,149 @@ pub fn replay<R: Read + Seek>(
     // The live view listens before any DDS traffic: a taken address fails here.
     let (mut live, routes) = match opts.live {
         Some(addr) => {
-            let (mut spec, routes) = live_spec(&channels);
-            // The URDF is recorded once, at the start: a viewer that subscribes later gets it
-            // too, as from the node's transient-local topic.
-            let described = channels
-                .iter()
-                .find(|(_, c)| c.type_name == crate::ros::schema::STRING.name)
-                .map(|(id, _)| *id);
-            if let Some(id) = described {
-                let first = rec
-                    .messages()
-                    .map_err(not_mcap)?
-                    .map_while(Result::ok)
-                    .find(|m| m.header.channel_id == id);
-                spec.latched = first.map(|m| (routes[&id], m.header.log_time, m.data));
-            }
-            let server = crate::live::LiveServer::start(addr, spec)?;
-            log::info!(target: "quadsim", "live view on ws://{}", server.address);
+            let (server, routes) = start_live(&mut rec, &channels, addr)?;
             (Some(server), routes)
         }
         None => (None, BTreeMap::new()),
     };
-    let mut live_sink = live.as_mut().and_then(|l| l.sink());
-    let ctx = Context::with_options(context_options(opts.domain_id, opts.enclave.as_ref()))
-        .map_err(dds("context"))?;
-    let mut node = ctx
-        .new_node(
-            NodeName::new("/", "quadsim_replay").map_err(dds("node name"))?,
-            NodeOptions::new().start_parameter_services(false),
-        )
-        .map_err(dds("node"))?;
-    let mut pubs: BTreeMap<u16, Publisher<RawCdr>> = BTreeMap::new();
-    for (id, c) in &channels {
-        let (pkg, ty) = c
-            .type_name
-            .split_once("/msg/")
-            .ok_or_else(|| NodeError::TypeName(c.type_name.clone()))?;
-        let (ns, base) = split_name(&c.topic);
-        // Every recorded message reaches a matched reliable reader: unacknowledged samples stay
-        // for repair (a reader that stalled ~130 ms lost 129 of 2001 poses with keep-last
-        // eviction), and a full window makes the write wait rather than drop.
-        let p = profile(&c.qos, WriterFlow::Lossless);
-        let t = node
-            .create_topic(
-                &Name::new(ns, base).map_err(dds(&c.topic))?,
-                MessageTypeName::new(pkg, ty),
-                &p,
-            )
-            .map_err(dds(&c.topic))?;
-        pubs.insert(
-            *id,
-            node.create_publisher(&t, Some(p)).map_err(dds(&c.topic))?,
-        );
-    }
-    let clock_pub: Option<Publisher<RawCdr>> = if opts.clock {
-        let p = profile(
-            &Qos {
-                reliability: Reliability::BestEffort,
-                durability: Durability::Volatile,
-                depth: 1,
-            },
-            WriterFlow::KeepLast,
-        );
-        let t = node
-            .create_topic(
-                &Name::new("/", "clock").map_err(dds("/clock"))?,
-                MessageTypeName::new("rosgraph_msgs", "Clock"),
-                &p,
-            )
-            .map_err(dds("/clock"))?;
-        Some(node.create_publisher(&t, Some(p)).map_err(dds("/clock"))?)
-    } else {
-        None
-    };
+    let live_sink = live.as_mut().and_then(|l| l.sink());
+    let out = Outputs::new(&channels, opts)?;
     // Give subscribers a moment to match before the first message, as ros2 bag play does.
     std::thread::sleep(std::time::Duration::from_millis(500));
 
     // The same pacing tools as the node's loop; without privileges they just stay off.
     let _ = os::set_timer_slack_ns(1);
-    let mut clock_cdr = Vec::new();
     let _ = os::set_fifo_priority(crate::config::RealtimeParams::default().priority);
-    let mut report = ReplayReport::default();
-    let mut late = crate::stats::Histogram::default();
-    let mut last_clock = None;
-    'passes: loop {
+    let mut player = Player {
+        out,
+        live: live_sink,
+        routes,
+        clock_cdr: Vec::new(),
+        last_clock: None,
+        late: crate::stats::Histogram::default(),
+        report: ReplayReport::default(),
+    };
+    loop {
+        let pace = |start_ns| Playback {
+            start_ns,
+            origin_ns: t0,
+            rate: opts.rate,
+        };
+        if !player.pass(&mut rec, pace, stop)? {
+            break;
+        }
+        player.report.passes += 1;
+        if !opts.repeat {
+            break;
+        }
+    }
+    let p = player.late.percentiles();
+    let mut report = player.report;
+    report.late_p99_ns = p.p99_ns;
+    report.late_max_ns = p.max_ns;
+    // Let reliable readers fetch what was just sent (and have lost samples repaired, which
+    // takes a heartbeat and its answer) before the writers go.
+    std::thread::sleep(std::time::Duration::from_millis(1000));
+    player.out.close();
+    drop(player.live);
+    report.live = live.map(crate::live::LiveServer::finish);
+    Ok(report)
+}
+
+/// Starts the live view of `channels` on `addr`; says which live channel each recorded
+/// channel id goes to.
+fn start_live<R: Read + Seek>(
+    rec: &mut Recording<R>,
+    channels: &BTreeMap<u16, Channel>,
+    addr: std::net::SocketAddr,
+) -> Result<(crate::live::LiveServer, BTreeMap<u16, usize>), ReplayError> {
+    let (mut spec, routes) = live_spec(channels);
+    // The URDF is recorded once, at the start: a viewer that subscribes later gets it
+    // too, as from the node's transient-local topic.
+    let described = channels
+        .iter()
+        .find(|(_, c)| c.type_name == crate::ros::schema::STRING.name)
+        .map(|(id, _)| *id);
+    if let Some(id) = described {
+        let first = rec
+            .messages()
+            .map_err(not_mcap)?
+            .map_while(Result::ok)
+            .find(|m| m.header.channel_id == id);
+        spec.latched = first.map(|m| (routes[&id], m.header.log_time, m.data));
+    }
+    let server = crate::live::LiveServer::start(addr, spec)?;
+    log::info!(target: "quadsim", "live view on ws://{}", server.address);
+    Ok((server, routes))
+}
+
+/// The replay's DDS node and its writers: one per replayed channel, and `/clock`.
+struct Outputs {
+    pubs: BTreeMap<u16, CdrPublisher>,
+    clock: Option<CdrPublisher>,
+    node: CdrNode,
+}
+
+impl Outputs {
+    fn new(channels: &BTreeMap<u16, Channel>, opts: &ReplayOptions) -> Result<Self, NodeError> {
+        let mut node = CdrNode::new("quadsim_replay", opts.domain_id, opts.enclave.as_ref())?;
+        let mut pubs = BTreeMap::new();
+        for (id, c) in channels {
+            // Every recorded message reaches a matched reliable reader: unacknowledged samples
+            // stay for repair (a reader that stalled ~130 ms lost 129 of 2001 poses with
+            // keep-last eviction), and a full window makes the write wait rather than drop.
+            let w = node.publisher(&c.topic, &c.type_name, &c.qos, WriterFlow::Lossless)?;
+            pubs.insert(*id, w);
+        }
+        let clock = opts
+            .clock
+            .then(|| {
+                let q = Qos {
+                    reliability: Reliability::BestEffort,
+                    durability: Durability::Volatile,
+                    depth: 1,
+                };
+                node.publisher(
+                    "/clock",
+                    crate::ros::schema::CLOCK.name,
+                    &q,
+                    WriterFlow::KeepLast,
+                )
+            })
+            .transpose()?;
+        Ok(Outputs { pubs, clock, node })
+    }
+
+    /// Drops the channels' writers, the clock's, then the node and its participant.
+    fn close(self) {
+        drop(self.pubs);
+        drop(self.clock);
+        drop(self.node);
+    }
+}
+
+/// A replay under way: where each message goes and what was done.
+struct Player {
+    out: Outputs,
+    live: Option<crate::live::LiveSink>,
+    /// The live channel of each recorded channel id.
+    routes: BTreeMap<u16, usize>,
+    clock_cdr: Vec<u8>,
+    /// The log time last published on `/clock`.
+    last_clock: Option<u64>,
+    /// Lateness behind each message's deadline [ns].
+    late: crate::stats::Histogram,
+    report: ReplayReport,
+}
+
+impl Player {
+    /// One pass over the file, paced by `pace(start)` from its start; false when stopped.
+    fn pass<R: Read + Seek>(
+        &mut self,
+        rec: &mut Recording<R>,
+        pace: impl Fn(u64) -> Playback,
+        stop: &AtomicBool,
+    ) -> Result<bool, ReplayError> {
         // A damaged tail ends the pass, as the end of the file does.
         let mut messages = rec
             .messages()
@@ -224,66 +281,54 @@ pub fn replay<R: Read + Seek>(
         // The first chunk is read and unpacked before the clock starts: the first messages
         // go out on time, not in a burst after it.
         let _ = messages.peek();
-        let pace = Playback {
-            start_ns: os::monotonic_ns(),
-            origin_ns: t0,
-            rate: opts.rate,
-        };
+        let pace = pace(os::monotonic_ns());
         for m in messages {
             let (id, t) = (m.header.channel_id, m.header.log_time);
-            let Some(publisher) = pubs.get(&id).filter(|_| m.data.len() >= 4) else {
+            if m.data.len() < 4 || !self.out.pubs.contains_key(&id) {
                 continue;
-            };
+            }
             if stop.load(Ordering::Relaxed) {
-                break 'passes;
+                return Ok(false);
             }
             let deadline = pace.deadline(t);
             os::sleep_until(deadline);
-            late.record(pace.lateness(t, os::monotonic_ns()));
-            if let Some(c) = &clock_pub {
-                if last_clock != Some(t) {
-                    let clock = Clock {
-                        clock: Time::from(Stamp::from_nanos(t)),
-                    };
-                    to_cdr(&clock, &mut clock_cdr);
-                    let _ = c.publish(RawCdr::of(&clock_cdr));
-                    last_clock = Some(t);
-                }
-            }
-            if let (Some(sink), Some(&c)) = (&mut live_sink, routes.get(&id)) {
-                match sink.batch() {
-                    Some(mut b) => {
-                        b.push(c, t, &m.data);
-                        sink.send(b);
-                    }
-                    None => sink.drop_messages(1),
-                }
-            }
-            let mut body = m.data;
-            body.drain(..4);
-            match publisher.publish(RawCdr(body)) {
-                Ok(()) => report.published += 1,
-                Err(_) => report.errors += 1,
+            self.late.record(pace.lateness(t, os::monotonic_ns()));
+            self.clock(t);
+            self.show(id, t, &m.data);
+            let sent = self.out.pubs.get(&id).map(|w| w.publish_owned(m.data));
+            match sent {
+                Some(Ok(())) => self.report.published += 1,
+                _ => self.report.errors += 1,
             }
         }
-        report.passes += 1;
-        if !opts.repeat {
-            break;
+        Ok(true)
+    }
+
+    /// Publishes the recorded time `t` on `/clock` (when replayed) if it is new.
+    fn clock(&mut self, t: u64) {
+        let Some(c) = &self.out.clock else { return };
+        if self.last_clock != Some(t) {
+            let clock = Clock {
+                clock: Time::from(Stamp::from_nanos(t)),
+            };
+            to_cdr(&clock, &mut self.clock_cdr);
+            let _ = c.publish(&self.clock_cdr);
+            self.last_clock = Some(t);
         }
     }
-    let p = late.percentiles();
-    report.late_p99_ns = p.p99_ns;
-    report.late_max_ns = p.max_ns;
-    // Let reliable readers fetch what was just sent (and have lost samples repaired, which
-    // takes a heartbeat and its answer) before the writers go.
-    std::thread::sleep(std::time::Duration::from_millis(1000));
-    drop(pubs);
-    drop(clock_pub);
-    drop(node);
-    drop(ctx);
-    drop(live_sink);
-    report.live = live.map(crate::live::LiveServer::finish);
-    Ok(report)
+
+    /// Sends the message `data` of channel `id` logged at `t` to the live view, if it shows it.
+    fn show(&mut self, id: u16, t: u64, data: &[u8]) {
+        if let (Some(sink), Some(&c)) = (&mut self.live, self.routes.get(&id)) {
+            match sink.batch() {
+                Some(mut b) => {
+                    b.push(c, t, data);
+                    sink.send(b);
+                }
+                None => sink.drop_messages(1),
+            }
+        }
+    }
 }
 
 /// The live view of a recording: each replayed channel of a type quadsim records (by its
