@@ -12,13 +12,10 @@ use std::path::{Path, PathBuf};
 const MAX_FN_LINES: usize = 100;
 const MAX_STRUCT_FIELDS: usize = 20;
 
-/// Known offenders, (path from the repository's root, function or struct name). They are being
-/// removed by the redesign of issue 21 (one input stream, the DDS edge in parts): this list may
-/// only shrink. An entry that no longer exceeds its limit fails the test, so remove it then.
-const KNOWN: &[(&str, &str)] = &[
-    ("src/dds/node.rs", "serve"),
-    ("src/logtools/replay.rs", "replay"),
-];
+/// Known offenders, (path from the repository's root, function or struct name): none since the
+/// redesign of issue 21 (one input stream, the DDS edge in parts). The list may only shrink: an
+/// entry that no longer exceeds its limit fails the test.
+const KNOWN: &[(&str, &str)] = &[];
 
 /// What a source holds that is over a limit.
 #[derive(Debug, Clone, PartialEq, Eq)]
