@@ -1,9 +1,11 @@
 //! Every topic of the node, declared once: its id ([`Topic`]), its ROS type, whether it is each
 //! vehicle's or the node's, the config key of its cadence, its QoS, and whether it is published,
-//! recorded and shown live. The recording's channels and the live view's come from this table,
-//! as do the topic names ([`super::topics::Topics`]), the message type of each ([`Output::ty`])
-//! and the DDS writers' QoS; adding a topic is one row here, its conversion in the engine and its
-//! encoding in [`super::encoded`].
+//! recorded and shown live. The recording's channels (`record::SessionLog`), the live view's
+//! channels (`live::sink`), the DDS writers and the `cmd` subscription (`dds::node::entities`)
+//! and the message type of each topic ([`super::schema::of`]) come from this table. Adding a
+//! topic is one row here plus its conversion: the message in the engine's output
+//! (`TickOutput`), its encoding ([`super::encoded`]) and its place in a frame's recording order
+//! (`sink::Frame::each`).
 
 use super::qos::Qos;
 use super::schema::MsgType;

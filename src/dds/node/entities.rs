@@ -1,5 +1,6 @@
-//! The node's entities: the writers of the state, /tf, /clock, /diagnostics, markers,
-//! /parameter_events and robot_description, the `~/reset`, `~/step`, parameter and Simulation
+//! The node's entities: the writers of its published topics as the table of
+//! [`crate::ros::outputs`] declares them (the state, /tf, /clock, /diagnostics, markers,
+//! /parameter_events and robot_description), the `~/reset`, `~/step`, parameter and Simulation
 //! Interfaces servers, and per vehicle its four state writers, its `cmd` subscription and, in
 //! a named fleet, its `/<name>/reset`; how they are made ([`create`]), registered with the DDS
 //! thread's poll, and made (or dropped) for a vehicle spawned (or deleted) ([`Grow`]).
@@ -15,11 +16,12 @@ use crate::dds::options::{profile, WriterFlow};
 use crate::dds::raw::RawCdr;
 use crate::dds::service::DualServer;
 use crate::ros::msgs::Command;
+use crate::ros::outputs::{self, Scope};
 use crate::ros::params::ParamService;
 use crate::ros::qos::Qos;
 use crate::ros::schema::{self, type_hash_user_data, MsgType, SrvType};
 use crate::ros::sim_interfaces::SimService;
-use crate::ros::topics::Topics;
+use crate::ros::topics::{Topic, Topics};
 
 use super::ready::{self, param_token, sim_token, RESET, STEP};
 
@@ -49,34 +51,55 @@ pub struct Endpoints {
     pub robot_description: Vec<u8>,
 }
 
+/// A writer per published topic (indexed by `Topic as usize`), as the table of
+/// [`outputs`] declares them: each writes the CDR the loop encoded (the bytes the recorder
+/// wrote).
+#[derive(Default)]
+pub(super) struct Writers([Option<Publisher<RawCdr>>; Topic::ALL.len()]);
+
+impl Writers {
+    pub fn get(&self, t: Topic) -> Option<&Publisher<RawCdr>> {
+        self.0[t as usize].as_ref()
+    }
+}
+
 /// One vehicle's writers, its `cmd` subscription and, in a named fleet, its `/<name>/reset`.
 pub(super) struct VehicleEntities {
-    pub pose: Publisher<RawCdr>,
-    pub twist: Publisher<RawCdr>,
-    pub odom: Publisher<RawCdr>,
-    pub imu: Publisher<RawCdr>,
+    pub writers: Writers,
     pub cmd: Subscription<WireCommand>,
     pub reset: Option<DualServer>,
 }
 
-/// The state, /tf, /clock and /diagnostics writers publish the CDR the loop encoded (the bytes
-/// the recorder wrote).
 pub(super) struct Entities {
     /// One per vehicle, in the engine's order (`None`: deleted).
     pub vehicles: Vec<Option<VehicleEntities>>,
-    pub tf: Publisher<RawCdr>,
-    pub clock: Publisher<RawCdr>,
-    pub diagnostics: Publisher<RawCdr>,
-    pub markers: Publisher<RawCdr>,
-    /// Transient local, written once at start: held so that it serves every late joiner.
-    pub _robot_description: Publisher<RawCdr>,
+    /// The node's: /tf, /clock, /diagnostics, /parameter_events, markers and
+    /// robot_description (transient local, written once at start: held so that it serves
+    /// every late joiner).
+    pub node: Writers,
     pub reset: DualServer,
     pub step: DualServer,
-    /// The parameter services, and `/parameter_events`.
+    /// The parameter services.
     pub params: Vec<(ParamService, DualServer)>,
-    pub parameter_events: Publisher<RawCdr>,
     /// The ROS 2 Simulation Interfaces services.
     pub sim: Vec<(SimService, DualServer)>,
+}
+
+/// Makes a writer of the loop's CDR: (topic name, type, QoS) → the writer.
+type MakeWriter<'a> = dyn FnMut(&str, &MsgType, &Qos) -> Result<Publisher<RawCdr>, NodeError> + 'a;
+
+/// The writers of the published topics of `scope`, named as in `t`.
+fn writers(
+    scope: Scope,
+    t: &Topics,
+    qos: &QosParams,
+    publisher: &mut MakeWriter<'_>,
+) -> Result<Writers, NodeError> {
+    let mut w = Writers::default();
+    for o in outputs::each(scope, |o| o.published) {
+        w.0[o.topic as usize] = Some(publisher(t.name(o.topic), o.ty, &(o.qos)(qos))?);
+    }
+    Ok(w)
 }
 
 impl Entities {
@@ -120,34 +143,17 @@ pub(super) fn create(
         |name: &str, ty: &MsgType, q: &Qos| raw_publisher(&dp, node, name, ty, q, flow);
     let fq = id.fully_qualified();
     let server = |base: &str, ty: &SrvType| dual_server(&dp, &format!("{fq}/{base}"), ty);
-    let tf = publisher(&topics.tf, &schema::TF_MESSAGE, &qos.tf)?;
-    let clock = publisher(&topics.clock, &schema::CLOCK, &qos.clock)?;
-    let diagnostics = publisher(
-        &topics.diagnostics,
-        &schema::DIAGNOSTIC_ARRAY,
-        &qos.diagnostics,
-    )?;
-    let parameter_events = publisher(
-        &topics.parameter_events,
-        &schema::PARAMETER_EVENT,
-        &Qos::PARAMETER_EVENTS,
-    )?;
-    let markers = publisher(&topics.markers, &schema::MARKER_ARRAY, &Qos::MARKERS)?;
-    let robot_description = publisher(&topics.robot_description, &schema::STRING, &Qos::LATCHED)?;
-    robot_description
-        .publish(RawCdr::of(&endpoints.robot_description))
-        .map_err(|e| NodeError::Dds {
-            what: topics.robot_description.clone(),
-            source: DdsCause::Io(std::io::Error::other(format!("{e:?}"))),
-        })?;
+    let node_writers = writers(Scope::Node, topics, qos, &mut publisher)?;
+    if let Some(w) = node_writers.get(Topic::RobotDescription) {
+        w.publish(RawCdr::of(&endpoints.robot_description))
+            .map_err(|e| NodeError::Dds {
+                what: topics.robot_description.clone(),
+                source: DdsCause::Io(std::io::Error::other(format!("{e:?}"))),
+            })?;
+    }
     Ok(Entities {
         vehicles,
-        tf,
-        clock,
-        diagnostics,
-        markers,
-        _robot_description: robot_description,
-        parameter_events,
+        node: node_writers,
         reset: server("reset", &schema::TRIGGER)?,
         step: server("step", &schema::STEP)?,
         params: ParamService::ALL
@@ -173,16 +179,10 @@ fn vehicle_entities(
 ) -> Result<VehicleEntities, NodeError> {
     let mut publisher =
         |name: &str, ty: &MsgType, q: &Qos| raw_publisher(dp, node, name, ty, q, flow);
-    let (pose, twist) = (
-        publisher(&t.pose, &schema::POSE_STAMPED, &qos.pose)?,
-        publisher(&t.twist, &schema::TWIST_STAMPED, &qos.twist)?,
-    );
-    let (odom, imu) = (
-        publisher(&t.odom, &schema::ODOMETRY, &qos.odom)?,
-        publisher(&t.imu, &schema::IMU, &qos.imu)?,
-    );
-    let p = profile(&qos.cmd, flow);
-    let topic = typed_topic(dp, &t.cmd, &schema::COMMAND, &p).map_err(dds(&t.cmd))?;
+    let writers = writers(Scope::Vehicle, t, qos, &mut publisher)?;
+    let cmd = outputs::of(Topic::Cmd);
+    let p = profile(&(cmd.qos)(qos), flow);
+    let topic = typed_topic(dp, &t.cmd, cmd.ty, &p).map_err(dds(&t.cmd))?;
     let cmd = node
         .create_subscription(&topic, Some(p))
         .map_err(dds(&t.cmd))?;
@@ -190,10 +190,7 @@ fn vehicle_entities(
         .then(|| dual_server(dp, &t.reset, &schema::TRIGGER))
         .transpose()?;
     Ok(VehicleEntities {
-        pose,
-        twist,
-        odom,
-        imu,
+        writers,
         cmd,
         reset,
     })

@@ -8,6 +8,7 @@ use ros2_client::Publisher;
 use crate::dds::link::{DdsEnd, TickFrame};
 use crate::dds::raw::RawCdr;
 use crate::os;
+use crate::ros::topics::Topic;
 
 use super::entities::Entities;
 use super::report::DdsReport;
@@ -36,7 +37,7 @@ impl FramePublisher {
             self.time_handoff(b, taken, r);
             let live = b.cdr.states.iter().zip(&e.vehicles);
             for (s, v) in live.filter_map(|(s, v)| Some((s, v.as_ref()?))) {
-                let writers = [&v.pose, &v.twist, &v.odom, &v.imu];
+                let writers = Topic::STATE.map(|t| v.writers.get(t));
                 for ((w, cdr), due) in writers.into_iter().zip(s.each()).zip(b.cdr.due) {
                     if due {
                         raw(w, cdr, r);
@@ -44,23 +45,23 @@ impl FramePublisher {
                 }
             }
             if let Some(tf) = &b.cdr.tf {
-                raw(&e.tf, tf, r);
+                raw(e.node.get(Topic::Tf), tf, r);
             }
             if let Some(m) = &b.cdr.markers {
-                raw(&e.markers, m, r);
+                raw(e.node.get(Topic::Markers), m, r);
             }
             r.handoff
                 .publish
                 .record(os::monotonic_ns().saturating_sub(taken));
         }
-        if let Some(c) = &b.cdr.clock {
-            raw(&e.clock, c, r);
-        }
-        if let Some(d) = &b.cdr.diagnostics {
-            raw(&e.diagnostics, d, r);
-        }
-        if let Some(p) = &b.cdr.parameter_event {
-            raw(&e.parameter_events, p, r);
+        for (t, cdr) in [
+            (Topic::Clock, &b.cdr.clock),
+            (Topic::Diagnostics, &b.cdr.diagnostics),
+            (Topic::ParameterEvents, &b.cdr.parameter_event),
+        ] {
+            if let Some(cdr) = cdr {
+                raw(e.node.get(t), cdr, r);
+            }
         }
     }
 
@@ -79,6 +80,9 @@ impl FramePublisher {
 }
 
 /// Publishes `cdr` (a whole message) on `p`, counting it.
-fn raw(p: &Publisher<RawCdr>, cdr: &[u8], r: &mut DdsReport) {
-    r.count(p.publish(RawCdr::of(cdr)).is_ok());
+/// Publishes `cdr` on `p` (a topic the node has no writer of is not published).
+fn raw(p: Option<&Publisher<RawCdr>>, cdr: &[u8], r: &mut DdsReport) {
+    if let Some(p) = p {
+        r.count(p.publish(RawCdr::of(cdr)).is_ok());
+    }
 }
