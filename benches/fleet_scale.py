@@ -34,8 +34,10 @@ from node_vs_bare import LATENESS, bare_loop, cpu_ticks, thread_ticks  # noqa: E
 SUBSCRIBER = """
 import sys, time
 sys.path.insert(0, sys.argv[1])
-from quadsim_dds.peer import Peer, reliable_qos
-from quadsim_dds import types as t
+from quadsim_dds.peer import Peer
+from quadsim_commander.backend_cyclonedds import reliable_qos
+from quadsim_commander import dds_types as t
+from quadsim_dds.types import TFMessage_
 n, seconds, which = int(sys.argv[3]), float(sys.argv[4]), sys.argv[5].split(",")
 types = {"pose": t.PoseStamped_, "twist": t.TwistStamped_, "odom": t.Odometry_, "imu": t.Imu_}
 names = ["/quad"] if n == 1 else [f"/quad{i}" for i in range(n)]

@@ -73,12 +73,14 @@ def peak_rss_mb(pid: int) -> float:
 SUBSCRIBER = """
 import sys, time
 sys.path.insert(0, sys.argv[1])
-from quadsim_dds.peer import Peer, reliable_qos
-from quadsim_dds import types as t
+from quadsim_dds.peer import Peer
+from quadsim_commander.backend_cyclonedds import reliable_qos
+from quadsim_commander import dds_types as t
+from quadsim_dds.types import TFMessage_
 with Peer(domain_id=int(sys.argv[2])) as peer:
     readers = {n: peer.subscribe(n, ty, qos=reliable_qos()) for n, ty in [
         ("pose", t.PoseStamped_), ("twist", t.TwistStamped_), ("odom", t.Odometry_),
-        ("/tf", t.TFMessage_), ("/diagnostics", t.DiagnosticArray_)]}
+        ("/tf", TFMessage_), ("/diagnostics", t.DiagnosticArray_)]}
     time.sleep(float(sys.argv[3]))
     print({n: len(c) for n, c in readers.items()}, flush=True)
 """
@@ -88,8 +90,9 @@ def node_run(seconds: int, binary: Path) -> dict:
     from cyclonedds.core import Listener
     from cyclonedds.sub import DataReader
 
-    from quadsim_dds.peer import Peer, best_effort_qos
-    from quadsim_dds import types as t
+    from quadsim_dds.peer import Peer
+    from quadsim_commander.backend_cyclonedds import best_effort_qos
+    from quadsim_commander import dds_types as t
 
     domain = 42
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))

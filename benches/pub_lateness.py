@@ -40,14 +40,16 @@ BARE = re.compile(
 SUBSCRIBER = r"""
 import json, sys, time
 sys.path.insert(0, sys.argv[1])
-from quadsim_dds.peer import Peer, reliable_qos
-from quadsim_dds import types as t
+from quadsim_dds.peer import Peer
+from quadsim_commander.backend_cyclonedds import reliable_qos
+from quadsim_commander import dds_types as t
+from quadsim_dds.types import TFMessage_
 domain, seconds, out = int(sys.argv[2]), float(sys.argv[3]), sys.argv[4]
 STATE = [("pose", t.PoseStamped_), ("twist", t.TwistStamped_), ("odom", t.Odometry_),
          ("imu", t.Imu_)]
 with Peer(domain_id=domain) as peer:
     readers = [(n, ty, peer.reader(n, ty, reliable_qos(depth=1000))) for n, ty in STATE]
-    others = [peer.subscribe("/tf", t.TFMessage_), peer.subscribe("/diagnostics", t.DiagnosticArray_)]
+    others = [peer.subscribe("/tf", TFMessage_), peer.subscribe("/diagnostics", t.DiagnosticArray_)]
     lat = {n: [] for n, _, _ in readers}
 
     def drain(record):

@@ -34,13 +34,15 @@ PEER = """
 import sys, time
 sys.path.insert(0, sys.argv[1])
 from cyclonedds.sub import DataReader
-from quadsim_dds.peer import Peer, reliable_qos
-from quadsim_dds import types as t
+from quadsim_dds.peer import Peer
+from quadsim_commander.backend_cyclonedds import reliable_qos
+from quadsim_commander import dds_types as t
+from quadsim_dds.types import TFMessage_
 seconds = float(sys.argv[3])
 with Peer(domain_id=int(sys.argv[2])) as peer:
     readers = {n: peer.reader(n, ty, reliable_qos(depth=100)) for n, ty in [
         ("pose", t.PoseStamped_), ("twist", t.TwistStamped_), ("odom", t.Odometry_),
-        ("imu", t.Imu_), ("/tf", t.TFMessage_)]}
+        ("imu", t.Imu_), ("/tf", TFMessage_)]}
     counts = {n: 0 for n in readers}
     t0 = time.monotonic()
     next_cmd = t0

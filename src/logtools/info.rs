@@ -9,6 +9,8 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::io::Read;
 
+use crate::engine::Input;
+
 /// The type of the recording's input stream.
 const INPUT_EVENT: &str = "quadsim_msgs/msg/InputEvent";
 
@@ -55,7 +57,7 @@ pub struct LogInfo {
     pub attachments: Vec<String>,
     /// The input events but the commands, in order: (tick, what), from the input stream (or,
     /// for a recording made before it, from `quadsim.stats`).
-    pub inputs: Vec<(u64, crate::engine::Input)>,
+    pub inputs: Vec<(u64, Input)>,
     /// Whether the recording has an input stream.
     pub input_stream: bool,
 }
@@ -176,7 +178,7 @@ impl LogInfo {
             None => vec!["vehicle 0".to_string()],
         };
         for (_, i) in &self.inputs {
-            if let crate::engine::Input::Spawn { name, .. } = i {
+            if let Input::Spawn { name, .. } = i {
                 names.push(name.clone());
             }
         }
@@ -206,12 +208,15 @@ impl LogInfo {
                 .cloned()
                 .unwrap_or_else(|| format!("vehicle {v}"))
         };
+        let spawned = self
+            .inputs
+            .iter()
+            .filter(|(_, i)| matches!(i, Input::Spawn { .. }));
+        let mut slot = names.len() - spawned.count();
         for (tick, i) in &self.inputs {
-            writeln!(
-                f,
-                "  tick {tick}: {}",
-                crate::ros::inputs::describe(i, &name)
-            )?;
+            let what = crate::ros::inputs::describe(i, &name, slot);
+            slot += matches!(i, Input::Spawn { .. }) as usize;
+            writeln!(f, "  tick {tick}: {what}")?;
         }
         Ok(())
     }

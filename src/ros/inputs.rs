@@ -158,8 +158,9 @@ pub fn decode(e: &InputEvent) -> Result<(u64, Input), InputEventError> {
     Ok((e.tick, input))
 }
 
-/// One line for a person: what `input` did (`info`, the log).
-pub fn describe(input: &Input, names: &dyn Fn(usize) -> String) -> String {
+/// One line for a person: what `input` did (`info`); `names` names the vehicles, `slot` is
+/// the one a spawn takes.
+pub fn describe(input: &Input, names: &dyn Fn(usize) -> String, slot: usize) -> String {
     let xyz = |v: &Vector3<f64>| format!("[{}, {}, {}]", v.x, v.y, v.z);
     match input {
         Input::Command(c) => format!("command for {}", names(c.vehicle)),
@@ -189,8 +190,10 @@ pub fn describe(input: &Input, names: &dyn Fn(usize) -> String) -> String {
                 xyz(&body.p)
             )
         }
-        Input::Spawn { name, initial } => format!("spawn {name} at {}", xyz(&initial.p)),
-        Input::Delete(v) => format!("delete {}", names(*v)),
+        Input::Spawn { name, initial } => {
+            format!("spawned {name} (vehicle {slot}) at {}", xyz(&initial.p))
+        }
+        Input::Delete(v) => format!("deleted vehicle {v} ({})", names(*v)),
         Input::Parameters(changes) => {
             let each: Vec<String> = changes
                 .iter()

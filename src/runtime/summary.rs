@@ -18,6 +18,9 @@ pub struct Summary {
     resets: Vec<(u64, usize)>,
     /// Input events but the commands, by kind.
     inputs: BTreeMap<&'static str, u64>,
+    /// Spawns (`tick:spawn:vehicle:name:<the 13 numbers of its initial state>`) and deletions
+    /// (`tick:delete:vehicle`), in order.
+    fleet_changes: Vec<String>,
 }
 
 impl Summary {
@@ -26,9 +29,9 @@ impl Summary {
     }
 
     /// `failsafe_changes` (`tick:Engaged`, `tick:Cleared:vehicle` for vehicles past 0),
-    /// `reset_ticks` (`tick` for vehicle 0, `tick:vehicle` for the others) and `input_events`
-    /// (`kind:count` for each kind seen), for `quadsim.stats`.
-    pub fn stats(&self) -> [(String, String); 3] {
+    /// `reset_ticks` (`tick` for vehicle 0, `tick:vehicle` for the others), `input_events`
+    /// (`kind:count` for each kind seen) and `fleet_changes`, for `quadsim.stats`.
+    pub fn stats(&self) -> [(String, String); 4] {
         let join = |xs: Vec<String>| xs.join(",");
         let failsafe = self.failsafe_changes.iter().map(|f| match f.vehicle {
             0 => format!("{}:{:?}", f.tick, f.event),
@@ -43,6 +46,7 @@ impl Summary {
             ("failsafe_changes".into(), join(failsafe.collect())),
             ("reset_ticks".into(), join(resets.collect())),
             ("input_events".into(), join(inputs.collect())),
+            ("fleet_changes".into(), self.fleet_changes.join(";")),
         ]
     }
 }
@@ -55,6 +59,11 @@ impl Sink for Summary {
             }
         }
         let k = f.inputs_tick;
+        // The spawns of the boundary, in order: the k-th `Spawned` event is the k-th of them.
+        let mut spawns = f.inputs.events.iter().filter_map(|i| match i {
+            Input::Spawn { name, initial } => Some((name, initial)),
+            _ => None,
+        });
         for ev in f.out.events {
             match *ev {
                 Event::Failsafe { vehicle, event } => self.failsafe_changes.push(FailsafeChange {
@@ -71,6 +80,21 @@ impl Sink for Summary {
                     vehicle,
                     reset: true,
                 } => self.resets.push((f.out.tick, vehicle)),
+                Event::Spawned { vehicle } => {
+                    if let Some((name, initial)) = spawns.next() {
+                        let body: Vec<String> = initial
+                            .to_array()
+                            .iter()
+                            .map(|x| format!("{x:?}"))
+                            .collect();
+                        let body = body.join(" ");
+                        self.fleet_changes
+                            .push(format!("{k}:spawn:{vehicle}:{name}:{body}"));
+                    }
+                }
+                Event::Deleted { vehicle } => {
+                    self.fleet_changes.push(format!("{k}:delete:{vehicle}"))
+                }
                 _ => {}
             }
         }

@@ -32,9 +32,13 @@ def quadsim(quadsim_bin: Path, *args: object) -> subprocess.CompletedProcess:
     )
 
 
+WORDS = {"spawned": "spawn", "deleted": "delete"}
+
+
 def info_events(text: str) -> list[tuple[int, str]]:
-    """The input events ``quadsim info`` lists: (tick, kind word)."""
-    return [(int(t), what) for t, what in re.findall(r"^  tick (\d+): (\w+)", text, re.M)]
+    """The input events ``quadsim info`` lists: (tick, their kind, as the summary names it)."""
+    found = re.findall(r"^  tick (\d+): (\w+)", text, re.M)
+    return [(int(t), WORDS.get(what, what)) for t, what in found]
 
 
 class Flight:
@@ -224,5 +228,6 @@ def test_a_fleet_of_three_killed_mid_run_resimulates_from_its_input_stream(
         s.close()
     path = killed_and_salvaged(node, quadsim_bin, tmp_path)
     out, _ = check_info(quadsim_bin, path, asked)
-    assert "reset quad0" in out and "spawn scout" in out and "delete scout" in out, out
+    assert "reset quad0" in out and "spawned scout (vehicle 3)" in out, out
+    assert "deleted vehicle 3 (scout)" in out, out
     check_resim(quadsim_bin, path)

@@ -166,6 +166,11 @@ class Peer:
             self._collectors.append(c)
         return c
 
+    def reader(self, name: str, sample_type: type, qos: Qos) -> DataReader:
+        """A bare reader on topic ``name`` (ROS name) with ``qos``, not collected: the caller
+        takes its samples (the benches read this way)."""
+        return DataReader(self.dp, self._topic("rt" + self.resolve(name), sample_type), qos=qos)
+
     def _run(self) -> None:
         while not self._stop.is_set():
             self.poll_starts.append(time.monotonic())
