@@ -41,6 +41,7 @@ from quadsim_commander.backend_cyclonedds import (
     reliable_qos,
 )
 from quadsim_commander.dds_types import (
+    MODE_MIXER,
     MODE_MOTORS,
     MODE_RATES,
     STATE_TYPES,
@@ -229,6 +230,10 @@ class Peer:
     ) -> Command_:
         """[collective m/s², roll, pitch, yaw rate rad/s (body)]."""
         return self.send(MODE_RATES, u, reliable, frame_id, topic=topic)
+
+    def send_mixer(self, u: Sequence[float], reliable: bool = True, frame_id: str = "") -> Command_:
+        """The seed's mixer inputs [u_c, u_p, u_q, u_r] (benches/node_vs_bare.py)."""
+        return self.send(MODE_MIXER, u, reliable, frame_id)
 
     def send_motors(
         self, u: Sequence[float], reliable: bool = True, frame_id: str = ""
