@@ -11,6 +11,7 @@ use crate::engine::{Engine, Health, Input, Inputs, TickOutput};
 use crate::ros::encoded::Encoded;
 use crate::ros::inputs;
 use crate::ros::msgs::to_cdr;
+use crate::ros::outputs::{self, Scope};
 use crate::ros::topics::{Topic, Topics};
 use crate::time::Stamp;
 
@@ -33,12 +34,13 @@ pub struct Frame<'a> {
 
 impl Frame<'_> {
     /// Each message of the frame in recording order (parameter changes, the input events —
-    /// each command on its vehicle's `cmd`, the others on `input_events` —, state, /tf, markers,
-    /// /clock, /diagnostics) with its vehicle (0 for the global topics) and log time; `scratch`
+    /// each command on its vehicle's `cmd`, the others on `input_events` —, state, then the
+    /// node's messages in the order of the outputs table: /tf, markers, /clock, /diagnostics) with its vehicle (0 for the global topics) and log time; `scratch`
     /// holds each input's CDR in turn. Parameter changes and inputs are logged at the tick they
     /// took effect.
     pub fn each(&self, scratch: &mut Vec<u8>, mut put: impl FnMut(Topic, usize, Stamp, &[u8])) {
-        if let Some(p) = &self.cdr.parameter_event {
+        // Parameter changes are logged at the tick they took effect, as the inputs are.
+        if let Some(p) = self.cdr.node(Topic::ParameterEvents) {
             put(Topic::ParameterEvents, 0, self.inputs_at, p);
         }
         // The slot of each spawn: after the vehicles of the boundary, in order.
@@ -55,15 +57,19 @@ impl Frame<'_> {
         }
         let t = self.out.stamp;
         if self.stepped {
-            self.each_output(t, &mut put);
+            self.each_state(t, &mut put);
         }
-        if let Some(d) = &self.cdr.diagnostics {
-            put(Topic::Diagnostics, 0, t, d);
+        // The node's messages, in the table's order (/tf, markers, /clock, /diagnostics).
+        let node = outputs::each(Scope::Node, |o| o.topic != Topic::ParameterEvents);
+        for o in node.filter(|o| self.stepped || !o.with_state) {
+            if let Some(d) = self.cdr.node(o.topic) {
+                put(o.topic, 0, t, d);
+            }
         }
     }
 
-    /// The state of each active vehicle as due, then /tf, markers and /clock as present.
-    fn each_output(&self, t: Stamp, put: &mut impl FnMut(Topic, usize, Stamp, &[u8])) {
+    /// The state of each active vehicle as due.
+    fn each_state(&self, t: Stamp, put: &mut impl FnMut(Topic, usize, Stamp, &[u8])) {
         let due = self.cdr.due;
         let active = |v: usize| self.cdr.active.get(v).copied().unwrap_or(true);
         for (v, s) in self
@@ -77,15 +83,6 @@ impl Frame<'_> {
                 if due {
                     put(topic, v, t, data);
                 }
-            }
-        }
-        for (topic, data) in [
-            (Topic::Tf, &self.cdr.tf),
-            (Topic::Markers, &self.cdr.markers),
-            (Topic::Clock, &self.cdr.clock),
-        ] {
-            if let Some(d) = data {
-                put(topic, 0, t, d);
             }
         }
     }

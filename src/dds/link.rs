@@ -248,6 +248,7 @@ impl LoopEnd {
 mod tests {
     use super::*;
     use crate::ros::encoded::StateCdr;
+    use crate::ros::topics::Topic;
 
     fn encoded(tick: u8, tf: bool) -> Encoded {
         Encoded {
@@ -257,7 +258,7 @@ mod tests {
                 odom: vec![tick; 700],
                 imu: vec![tick; 300],
             }],
-            tf: tf.then(|| vec![tick; 90]),
+            node: std::array::from_fn(|t| (tf && t == Topic::Tf as usize).then(|| vec![tick; 90])),
             ..Encoded::default()
         }
     }
@@ -283,7 +284,10 @@ mod tests {
         for tick in 0..100u64 {
             loop_end.push_frame(&encoded(tick as u8, tick % 10 == 0), true, tick, tick);
             let b = dds_end.outgoing.pop().expect("a frame queued");
-            assert_eq!((b.queued_ns, b.cdr.tf.is_some()), (tick, tick % 10 == 0));
+            assert_eq!(
+                (b.queued_ns, b.cdr.node(Topic::Tf).is_some()),
+                (tick, tick % 10 == 0)
+            );
             seen.insert(&*b as *const TickFrame as usize);
             dds_end.spare.push(b);
         }

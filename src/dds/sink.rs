@@ -6,6 +6,7 @@ use std::sync::Arc;
 use super::link::LoopEnd;
 use crate::engine::Health;
 use crate::os;
+use crate::ros::outputs::{self, Scope};
 use crate::sink::{Frame, Sink};
 
 /// The loop's sending half of the link: the same queues and waker as the session's link, whose
@@ -34,8 +35,10 @@ impl DdsSink {
 impl Sink for DdsSink {
     fn frame(&mut self, f: &Frame<'_>) {
         let state = f.stepped && f.publish;
-        let c = f.cdr;
-        if state || c.clock.is_some() || c.diagnostics.is_some() || c.parameter_event.is_some() {
+        // Without a published state, only what does not go with it (/diagnostics, parameter
+        // changes).
+        let alone = outputs::each(Scope::Node, |o| o.published && !o.with_state);
+        if state || alone.into_iter().any(|o| f.cdr.node(o.topic).is_some()) {
             let stamp = f.out.stamp.nanos();
             self.link
                 .push_frame(f.cdr, state, stamp, os::monotonic_ns());

@@ -3,6 +3,7 @@
 //! tick, so encoding allocates nothing once they have grown.
 
 use super::msgs::{to_cdr, DiagnosticArray};
+use super::topics::Topic;
 use crate::convert::StateMessages;
 use crate::engine::TickOutput;
 
@@ -38,7 +39,7 @@ impl StateCdr {
     }
 }
 
-/// A tick's encoded messages; the optional ones are empty on ticks without them.
+/// A tick's encoded messages; the node's are empty on ticks without them.
 #[derive(Clone, Debug, Default)]
 pub struct Encoded {
     /// One per vehicle.
@@ -48,19 +49,15 @@ pub struct Encoded {
     pub due: [bool; 4],
     /// Which vehicles exist (a deleted one's buffers are stale).
     pub active: Vec<bool>,
-    pub tf: Option<Vec<u8>>,
-    /// `markers`, on the ticks they are due.
-    pub markers: Option<Vec<u8>>,
-    pub clock: Option<Vec<u8>>,
-    pub diagnostics: Option<Vec<u8>>,
-    /// `/parameter_events`, on a tick that applied parameter changes.
-    pub parameter_event: Option<Vec<u8>>,
-    /// Spare buffers of the optional messages, kept for their capacity (not part of the
+    /// The node's messages of this tick, by topic (`Topic as usize`): /tf, markers, /clock,
+    /// /diagnostics and /parameter_events as due; the rows of `super::outputs` say which.
+    pub node: [Option<Vec<u8>>; Topic::ALL.len()],
+    /// Spare buffers of the node's messages, kept for their capacity (not part of the
     /// content: two frames with the same messages are equal whatever their spares).
     pub spare: Vec<Vec<u8>>,
 }
 
-/// Fills an optional message's slot with `write` (a buffer from `spare` if it has none), or
+/// Fills a node message's slot with `write` (a buffer from `spare` if it has none), or
 /// empties it into `spare` when the message is absent.
 fn fill(
     slot: &mut Option<Vec<u8>>,
@@ -73,10 +70,6 @@ fn fill(
     }
 }
 
-fn put<T: serde::Serialize>(slot: &mut Option<Vec<u8>>, spare: &mut Vec<Vec<u8>>, m: Option<&T>) {
-    fill(slot, spare, m.map(|m| move |b: &mut Vec<u8>| to_cdr(m, b)));
-}
-
 fn copy(dst: &mut Vec<u8>, src: &[u8]) {
     dst.clear();
     dst.extend_from_slice(src);
@@ -87,24 +80,24 @@ impl PartialEq for Encoded {
         self.due == o.due
             && self.active == o.active
             && self.states == o.states
-            && (
-                &self.tf,
-                &self.markers,
-                &self.clock,
-                &self.diagnostics,
-                &self.parameter_event,
-            ) == (
-                &o.tf,
-                &o.markers,
-                &o.clock,
-                &o.diagnostics,
-                &o.parameter_event,
-            )
+            && self.node == o.node
     }
 }
 
 impl Encoded {
-    /// Encodes `out` (and the diagnostics, when given) in place.
+    /// The node's message of `topic` at this tick, if there is one.
+    pub fn node(&self, topic: Topic) -> Option<&[u8]> {
+        self.node[topic as usize].as_deref()
+    }
+
+    /// Encodes `m` as the node's message of `topic`, or empties its slot.
+    fn put<T: serde::Serialize>(&mut self, topic: Topic, m: Option<&T>) {
+        let write = m.map(|m| move |b: &mut Vec<u8>| to_cdr(m, b));
+        fill(&mut self.node[topic as usize], &mut self.spare, write);
+    }
+
+    /// Encodes `out` (and the diagnostics, when given) in place: each message of the output
+    /// as its topic's CDR.
     pub fn encode(&mut self, out: &TickOutput<'_>, diagnostics: Option<&DiagnosticArray>) {
         self.states.resize_with(out.states.len(), StateCdr::default);
         self.due = out.state_due;
@@ -119,15 +112,11 @@ impl Encoded {
         {
             cdr.encode(m, self.due);
         }
-        put(&mut self.tf, &mut self.spare, out.tf);
-        put(&mut self.markers, &mut self.spare, out.markers);
-        put(&mut self.clock, &mut self.spare, out.clock.as_ref());
-        put(&mut self.diagnostics, &mut self.spare, diagnostics);
-        put(
-            &mut self.parameter_event,
-            &mut self.spare,
-            out.parameter_event,
-        );
+        self.put(Topic::Tf, out.tf);
+        self.put(Topic::Markers, out.markers);
+        self.put(Topic::Clock, out.clock.as_ref());
+        self.put(Topic::Diagnostics, diagnostics);
+        self.put(Topic::ParameterEvents, out.parameter_event);
     }
 
     /// Makes `self` a copy of `src`, reusing its buffers (no allocation once they have grown).
@@ -145,13 +134,7 @@ impl Encoded {
                 copy(d, s);
             }
         }
-        for (d, s) in [
-            (&mut self.tf, &src.tf),
-            (&mut self.markers, &src.markers),
-            (&mut self.clock, &src.clock),
-            (&mut self.diagnostics, &src.diagnostics),
-            (&mut self.parameter_event, &src.parameter_event),
-        ] {
+        for (d, s) in self.node.iter_mut().zip(&src.node) {
             let write = s.as_deref().map(|s| move |b: &mut Vec<u8>| copy(b, s));
             fill(d, &mut self.spare, write);
         }

@@ -4,8 +4,9 @@
 //! channels (`live::sink`), the DDS writers and the `cmd` subscription (`dds::node::entities`)
 //! and the message type of each topic ([`super::schema::of`]) come from this table. Adding a
 //! topic is one row here plus its conversion: the message in the engine's output
-//! (`TickOutput`), its encoding ([`super::encoded`]) and its place in a frame's recording order
-//! (`sink::Frame::each`).
+//! (`TickOutput`) and its encoding in [`super::encoded::Encoded::encode`]; the encoder keeps the
+//! node's messages by topic, and the recorder, the DDS thread and the live view take them in
+//! table order.
 
 use super::qos::Qos;
 use super::schema::MsgType;
@@ -38,6 +39,10 @@ pub struct Output {
     pub recorded: bool,
     /// Served by the live view.
     pub live: bool,
+    /// Only with a tick's state: recorded on a tick that stepped (not a halt), published with a
+    /// state that is published (not a tick skipped to catch up). The others go whenever they
+    /// come (/diagnostics also at a halt).
+    pub with_state: bool,
 }
 
 use super::schema as s;
@@ -53,6 +58,7 @@ pub const OUTPUTS: [Output; 12] = [
         published: true,
         recorded: true,
         live: true,
+        with_state: true,
     },
     Output {
         topic: Topic::Twist,
@@ -63,6 +69,7 @@ pub const OUTPUTS: [Output; 12] = [
         published: true,
         recorded: true,
         live: true,
+        with_state: true,
     },
     Output {
         topic: Topic::Odom,
@@ -73,6 +80,7 @@ pub const OUTPUTS: [Output; 12] = [
         published: true,
         recorded: true,
         live: true,
+        with_state: true,
     },
     Output {
         topic: Topic::Imu,
@@ -83,6 +91,7 @@ pub const OUTPUTS: [Output; 12] = [
         published: true,
         recorded: true,
         live: true,
+        with_state: true,
     },
     Output {
         topic: Topic::Cmd,
@@ -93,6 +102,7 @@ pub const OUTPUTS: [Output; 12] = [
         published: false,
         recorded: true,
         live: true,
+        with_state: false,
     },
     Output {
         topic: Topic::Tf,
@@ -103,36 +113,7 @@ pub const OUTPUTS: [Output; 12] = [
         published: true,
         recorded: true,
         live: true,
-    },
-    Output {
-        topic: Topic::Clock,
-        ty: &s::CLOCK,
-        scope: Scope::Node,
-        cadence: "publish.clock_rate_hz (lockstep and fast)",
-        qos: |q| q.clock,
-        published: true,
-        recorded: true,
-        live: true,
-    },
-    Output {
-        topic: Topic::Diagnostics,
-        ty: &s::DIAGNOSTIC_ARRAY,
-        scope: Scope::Node,
-        cadence: "publish.diagnostics_rate_hz",
-        qos: |q| q.diagnostics,
-        published: true,
-        recorded: true,
-        live: true,
-    },
-    Output {
-        topic: Topic::ParameterEvents,
-        ty: &s::PARAMETER_EVENT,
-        scope: Scope::Node,
-        cadence: "each parameter change, at the tick it takes effect",
-        qos: |_| Qos::PARAMETER_EVENTS,
-        published: true,
-        recorded: true,
-        live: false,
+        with_state: true,
     },
     Output {
         topic: Topic::Markers,
@@ -143,6 +124,40 @@ pub const OUTPUTS: [Output; 12] = [
         published: true,
         recorded: true,
         live: true,
+        with_state: true,
+    },
+    Output {
+        topic: Topic::Clock,
+        ty: &s::CLOCK,
+        scope: Scope::Node,
+        cadence: "publish.clock_rate_hz (lockstep and fast)",
+        qos: |q| q.clock,
+        published: true,
+        recorded: true,
+        live: true,
+        with_state: true,
+    },
+    Output {
+        topic: Topic::Diagnostics,
+        ty: &s::DIAGNOSTIC_ARRAY,
+        scope: Scope::Node,
+        cadence: "publish.diagnostics_rate_hz",
+        qos: |q| q.diagnostics,
+        published: true,
+        recorded: true,
+        live: true,
+        with_state: false,
+    },
+    Output {
+        topic: Topic::ParameterEvents,
+        ty: &s::PARAMETER_EVENT,
+        scope: Scope::Node,
+        cadence: "each parameter change, at the tick it takes effect",
+        qos: |_| Qos::PARAMETER_EVENTS,
+        published: true,
+        recorded: true,
+        live: false,
+        with_state: false,
     },
     Output {
         topic: Topic::RobotDescription,
@@ -153,6 +168,7 @@ pub const OUTPUTS: [Output; 12] = [
         published: true,
         recorded: true,
         live: true,
+        with_state: false,
     },
     Output {
         topic: Topic::InputEvents,
@@ -163,6 +179,7 @@ pub const OUTPUTS: [Output; 12] = [
         published: false,
         recorded: true,
         live: false,
+        with_state: false,
     },
 ];
 

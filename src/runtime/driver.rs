@@ -295,7 +295,7 @@ mod tests {
             dds.requests.send(Request::Step { token, ticks }).unwrap();
             let reply = dds.replies.recv_timeout(Duration::from_secs(5)).unwrap();
             while let Some(f) = dds.outgoing.pop() {
-                frames.push(f.cdr.clock.is_some());
+                frames.push(f.cdr.node(crate::ros::topics::Topic::Clock).is_some());
                 dds.spare.push(f);
             }
             reply

@@ -8,6 +8,7 @@ use ros2_client::Publisher;
 use crate::dds::link::{DdsEnd, TickFrame};
 use crate::dds::raw::RawCdr;
 use crate::os;
+use crate::ros::outputs::{self, Scope};
 use crate::ros::topics::Topic;
 
 use super::entities::Entities;
@@ -44,23 +45,22 @@ impl FramePublisher {
                     }
                 }
             }
-            if let Some(tf) = &b.cdr.tf {
-                raw(e.node.get(Topic::Tf), tf, r);
-            }
-            if let Some(m) = &b.cdr.markers {
-                raw(e.node.get(Topic::Markers), m, r);
-            }
+            Self::node_messages(e, b, true, r);
             r.handoff
                 .publish
                 .record(os::monotonic_ns().saturating_sub(taken));
         }
-        for (t, cdr) in [
-            (Topic::Clock, &b.cdr.clock),
-            (Topic::Diagnostics, &b.cdr.diagnostics),
-            (Topic::ParameterEvents, &b.cdr.parameter_event),
-        ] {
-            if let Some(cdr) = cdr {
-                raw(e.node.get(t), cdr, r);
+        Self::node_messages(e, b, false, r);
+    }
+
+    /// The node's messages of `b` that go with its state (`with_state`: /tf, markers, /clock)
+    /// or those that do not (/diagnostics, /parameter_events), in the outputs table's order.
+    fn node_messages(e: &Entities, b: &TickFrame, with_state: bool, r: &mut DdsReport) {
+        for o in outputs::each(Scope::Node, |o| o.published) {
+            if o.with_state == with_state {
+                if let Some(cdr) = b.cdr.node(o.topic) {
+                    raw(e.node.get(o.topic), cdr, r);
+                }
             }
         }
     }
