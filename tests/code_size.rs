@@ -9,6 +9,10 @@
 
 use std::path::{Path, PathBuf};
 
+#[path = "common/rust_files.rs"]
+mod rust_files;
+use rust_files::rust_files;
+
 const MAX_FN_LINES: usize = 100;
 const MAX_STRUCT_FIELDS: usize = 20;
 
@@ -253,24 +257,6 @@ fn offenders(text: &str) -> Vec<Offender> {
             }
         }
     }
-    out
-}
-
-/// The `.rs` files under `dir`, recursively, sorted.
-fn rust_files(dir: &Path) -> Vec<PathBuf> {
-    let mut out = Vec::new();
-    let mut dirs = vec![dir.to_path_buf()];
-    while let Some(d) = dirs.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                dirs.push(p);
-            } else if p.extension().is_some_and(|x| x == "rs") {
-                out.push(p);
-            }
-        }
-    }
-    out.sort();
     out
 }
 

@@ -5,28 +5,14 @@
 
 #![allow(clippy::unwrap_used)] // a test helper may unwrap
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
+
+#[path = "common/rust_files.rs"]
+mod rust_files;
+use rust_files::rust_files;
 
 /// The names that only `src/dds/` may use.
 const DDS_CRATES: [&str; 3] = ["ros2_client", "rustdds", "ros2-client"];
-
-/// Every `.rs` file under `dir`.
-fn rust_files(dir: &Path) -> Vec<PathBuf> {
-    let mut out = Vec::new();
-    let mut dirs = vec![dir.to_path_buf()];
-    while let Some(d) = dirs.pop() {
-        for e in std::fs::read_dir(d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                dirs.push(p);
-            } else if p.extension().is_some_and(|x| x == "rs") {
-                out.push(p);
-            }
-        }
-    }
-    out.sort();
-    out
-}
 
 /// `text` without its comments (`//` to the end of a line, `/* ... */`), as far as a line scan
 /// tells them apart: a `//` inside a string literal cuts the rest of its line too, which can

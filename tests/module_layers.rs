@@ -8,6 +8,10 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
+#[path = "common/rust_files.rs"]
+mod rust_files;
+use rust_files::rust_files;
+
 /// The library's top modules (src/<m>.rs or src/<m>/), not the binary's files.
 const MODULES: [&str; 10] = [
     "dds", "files", "keystore", "live", "logtools", "os", "record", "ros", "runtime", "sink",
@@ -19,19 +23,7 @@ fn sources(m: &str) -> Vec<PathBuf> {
     if file.exists() {
         return vec![file];
     }
-    let mut out = Vec::new();
-    let mut dirs = vec![src.join(m)];
-    while let Some(d) = dirs.pop() {
-        for e in std::fs::read_dir(d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                dirs.push(p);
-            } else if p.extension().is_some_and(|x| x == "rs") {
-                out.push(p);
-            }
-        }
-    }
-    out
+    rust_files(&src.join(m))
 }
 
 /// module → (module it names → a file that names it).

@@ -1,0 +1,24 @@
+//! The `.rs` files under a folder, for the tests that read the sources (`tests/module_layers.rs`,
+//! `tests/code_size.rs`, `tests/dds_boundary.rs`): `mod` it from the test file.
+
+#![allow(clippy::unwrap_used)] // a test helper may unwrap
+
+use std::path::{Path, PathBuf};
+
+/// Every `.rs` file under `dir`, recursively, sorted.
+pub fn rust_files(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    let mut dirs = vec![dir.to_path_buf()];
+    while let Some(d) = dirs.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                dirs.push(p);
+            } else if p.extension().is_some_and(|x| x == "rs") {
+                out.push(p);
+            }
+        }
+    }
+    out.sort();
+    out
+}
