@@ -37,7 +37,7 @@ WORDS = {"spawned": "spawn", "deleted": "delete"}
 
 def info_events(text: str) -> list[tuple[int, str]]:
     """The input events ``quadsim info`` lists: (tick, their kind, as the summary names it)."""
-    found = re.findall(r"^  tick (\d+): (\w+)", text, re.M)
+    found = re.findall(r"^  tick (\d+): (\w+)", text, re.MULTILINE)
     return [(int(t), WORDS.get(what, what)) for t, what in found]
 
 
@@ -204,7 +204,7 @@ def test_a_session_resimulates_from_its_input_stream(
         path = node.record
         out, listed = check_info(quadsim_bin, path, asked)
         # The closing summary counts the same events the stream holds.
-        m = re.search(r"^summary:   input events (\S+)$", out, re.M)
+        m = re.search(r"^summary:   input events (\S+)$", out, re.MULTILINE)
         assert m, out
         counted = Counter({k: int(n) for k, n in (e.split(":") for e in m.group(1).split(","))})
         assert counted == listed, (counted, listed)
