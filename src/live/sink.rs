@@ -9,25 +9,11 @@ use std::sync::Arc;
 use super::{Batch, LiveChannel, LiveCounters, LiveSpec};
 use crate::ros::outputs::{self, Scope};
 use crate::ros::schema;
-use crate::ros::topics::{Topic, Topics};
+use crate::ros::topics::{ByTopic, PerTopic, Topic, Topics};
 use crate::sink::{Frame, Sink};
 
-/// A channel per topic (indexed by `Topic as usize`), `None` where the view has none.
-type ByTopic = [Option<usize>; Topic::ALL.len()];
-
 /// Which channel each (topic, vehicle) of a node goes to.
-#[derive(Clone, Debug, Default)]
-pub struct ChannelMap {
-    vehicles: Vec<ByTopic>,
-    node: ByTopic,
-}
-
-impl ChannelMap {
-    pub fn of(&self, topic: Topic, vehicle: usize) -> Option<usize> {
-        let t = topic as usize;
-        self.node[t].or_else(|| self.vehicles.get(vehicle).and_then(|c| c[t]))
-    }
-}
+pub type ChannelMap = PerTopic<usize>;
 
 /// The topics of `scope` the view serves (as the table of [`outputs`] declares them).
 fn served(scope: Scope) -> impl Iterator<Item = Topic> {
@@ -35,7 +21,7 @@ fn served(scope: Scope) -> impl Iterator<Item = Topic> {
 }
 
 /// Appends `topics`' channels of `scope` to `channels`: which channel each topic is.
-fn add(channels: &mut Vec<LiveChannel>, topics: &Topics, scope: Scope) -> ByTopic {
+fn add(channels: &mut Vec<LiveChannel>, topics: &Topics, scope: Scope) -> ByTopic<usize> {
     let mut by = ByTopic::default();
     for topic in served(scope) {
         by[topic as usize] = Some(channels.len());

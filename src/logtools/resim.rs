@@ -461,12 +461,12 @@ impl Pass<'_> {
         })
     }
 
-    fn channel(&mut self, id: u16, name: &str) -> Result<(), ResimError> {
+    fn channel(&mut self, id: u16, name: &str) {
         let stream = self.topics.first().map(|t| t.input_events.as_str());
         if stream == Some(name) {
             self.stream = true;
             self.channels.insert(id, Carries::Inputs);
-            return Ok(());
+            return;
         }
         let input = |t: &Topic| matches!(t, Topic::Cmd | Topic::ParameterEvents);
         if let Some(t) = self.carries(name) {
@@ -474,7 +474,6 @@ impl Pass<'_> {
                 self.channels.insert(id, Carries::Topic(t.0, t.1));
             }
         }
-        Ok(())
     }
 
     /// Before the first message: a recording without an input stream has its inputs in
@@ -602,7 +601,7 @@ pub fn resim_from<R: Read + Seek>(file: R) -> Result<ResimReport, ResimError> {
         .map_err(|e| ResimError::NotQuadsim(format!("not a readable MCAP: {e}")))?;
     for r in records {
         match r {
-            Ok(Record::Channel(c)) => pass.channel(c.id, &c.topic)?,
+            Ok(Record::Channel(c)) => pass.channel(c.id, &c.topic),
             Ok(Record::Message { header, data }) => {
                 pass.message(header.channel_id, header.log_time, data.into_owned())?
             }

@@ -15,7 +15,7 @@ use super::{
 use crate::config::QosParams;
 use crate::ros::msgs::Command;
 use crate::ros::outputs::{self, Scope};
-use crate::ros::topics::{Topic, Topics};
+use crate::ros::topics::{ByTopic, PerTopic, Topic, Topics};
 use crate::time::Stamp;
 
 /// Which of the optional topics a run records besides state and commands.
@@ -51,24 +51,8 @@ impl Extras {
     }
 }
 
-/// A channel per topic (indexed by `Topic as usize`), `None` where the run has none.
-type ByTopic = [Option<ChannelId>; Topic::ALL.len()];
-
-struct Channels {
-    /// The node's.
-    node: ByTopic,
-    /// One set per vehicle.
-    vehicles: Vec<ByTopic>,
-}
-
-impl Channels {
-    /// The channel of `topic` (of `vehicle`, for a vehicle's topics); `None` for an optional
-    /// topic this session does not record, or a vehicle it does not have.
-    fn of(&self, topic: Topic, vehicle: usize) -> Option<ChannelId> {
-        let t = topic as usize;
-        self.node[t].or_else(|| self.vehicles.get(vehicle).and_then(|c| c[t]))
-    }
-}
+/// The channel of each (topic, vehicle) the run records.
+type Channels = PerTopic<ChannelId>;
 
 /// The recorded topics of `scope` (as the table of [`outputs`] declares them) that `extras`
 /// keeps, named as in `t`: (topic, name, type, QoS).
@@ -79,11 +63,11 @@ fn recorded(scope: Scope, t: &Topics, qos: &QosParams, extras: &Extras) -> Vec<(
         .collect()
 }
 
-/// Adds `list`'s channels to `rec`, as a [`ByTopic`].
+/// Adds `list`'s channels to `rec`, by topic.
 fn add_all<W: Write + Seek>(
     rec: &mut Recorder<W>,
     list: Vec<(Topic, NewTopic)>,
-) -> Result<ByTopic, RecordError> {
+) -> Result<ByTopic<ChannelId>, RecordError> {
     let mut by = ByTopic::default();
     for (topic, (name, ty, q)) in list {
         by[topic as usize] = Some(rec.add_topic(&name, ty, &q)?);

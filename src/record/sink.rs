@@ -69,11 +69,6 @@ impl<W: Write + Seek + Send + 'static> McapSink<W> {
         self.watch.clone()
     }
 
-    /// The log, until the sink is closed.
-    pub fn log(&mut self) -> Option<&mut SessionLog<W>> {
-        self.log.as_mut()
-    }
-
     /// Finishes the file with the closing statistics `stats`; the writer back.
     pub fn finish(
         mut self,

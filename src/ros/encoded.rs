@@ -3,7 +3,7 @@
 //! tick, so encoding allocates nothing once they have grown.
 
 use super::msgs::{to_cdr, DiagnosticArray};
-use super::topics::Topic;
+use super::topics::{ByTopic, Topic};
 use crate::convert::StateMessages;
 use crate::engine::TickOutput;
 
@@ -51,7 +51,7 @@ pub struct Encoded {
     pub active: Vec<bool>,
     /// The node's messages of this tick, by topic (`Topic as usize`): /tf, markers, /clock,
     /// /diagnostics and /parameter_events as due; the rows of `super::outputs` say which.
-    pub node: [Option<Vec<u8>>; Topic::ALL.len()],
+    pub node: ByTopic<Vec<u8>>,
     /// Spare buffers of the node's messages, kept for their capacity (not part of the
     /// content: two frames with the same messages are equal whatever their spares).
     pub spare: Vec<Vec<u8>>,

@@ -79,6 +79,36 @@ impl Topic {
     ];
 }
 
+/// One `T` per topic (indexed by `Topic as usize`), `None` where there is none.
+pub type ByTopic<T> = [Option<T>; Topic::ALL.len()];
+
+/// One `T` per topic of the node's and of each vehicle's (a recording's channels, the live
+/// view's): where (topic, vehicle) goes.
+#[derive(Clone, Debug)]
+pub struct PerTopic<T> {
+    pub node: ByTopic<T>,
+    /// One set per vehicle.
+    pub vehicles: Vec<ByTopic<T>>,
+}
+
+impl<T> Default for PerTopic<T> {
+    fn default() -> Self {
+        PerTopic {
+            node: std::array::from_fn(|_| None),
+            vehicles: Vec::new(),
+        }
+    }
+}
+
+impl<T: Copy> PerTopic<T> {
+    /// The `T` of `topic` (of `vehicle`, for a vehicle's topics); `None` for a topic there is
+    /// none of, or a vehicle there is not.
+    pub fn of(&self, topic: Topic, vehicle: usize) -> Option<T> {
+        let t = topic as usize;
+        self.node[t].or_else(|| self.vehicles.get(vehicle).and_then(|c| c[t]))
+    }
+}
+
 /// The topics' names under one namespace.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Topics {

@@ -21,7 +21,7 @@ use crate::ros::params::ParamService;
 use crate::ros::qos::Qos;
 use crate::ros::schema::{self, type_hash_user_data, MsgType, SrvType};
 use crate::ros::sim_interfaces::SimService;
-use crate::ros::topics::{Topic, Topics};
+use crate::ros::topics::{ByTopic, Topic, Topics};
 
 use super::ready::{self, param_token, sim_token, RESET, STEP};
 
@@ -55,7 +55,7 @@ pub struct Endpoints {
 /// [`outputs`] declares them: each writes the CDR the loop encoded (the bytes the recorder
 /// wrote).
 #[derive(Default)]
-pub(super) struct Writers([Option<Publisher<RawCdr>>; Topic::ALL.len()]);
+pub(super) struct Writers(ByTopic<Publisher<RawCdr>>);
 
 impl Writers {
     pub fn get(&self, t: Topic) -> Option<&Publisher<RawCdr>> {

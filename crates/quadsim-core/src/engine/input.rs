@@ -71,10 +71,6 @@ impl Inputs {
         self.events.push(input);
     }
 
-    pub fn is_empty(&self) -> bool {
-        self.events.is_empty()
-    }
-
     /// These commands, in order.
     pub fn commands(commands: impl IntoIterator<Item = VehicleCommand>) -> Self {
         Inputs {
