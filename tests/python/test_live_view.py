@@ -76,9 +76,11 @@ def test_a_client_lists_the_channels_and_gets_the_recorded_poses(start_node, tmp
     markers = c.received["/quad/markers"]
     assert 40 <= len(markers) <= 60, len(markers)  # 10 Hz
     assert all(msgs["/quad/markers"][t] == data for t, data in markers)
-    # A scene per markers message (the last may still be on its way when the client closes).
+    # A scene per markers message: the two go out one after the other, so when the client
+    # closes, the last of either may still be on its way.
     scenes = c.received["/quad/scene"]
-    assert len(markers) - 1 <= len(scenes) <= len(markers), (len(scenes), len(markers))
+    assert abs(len(scenes) - len(markers)) <= 1, (len(scenes), len(markers))
+    assert len({t for t, _ in scenes} ^ {t for t, _ in markers}) <= 1
     assert {t for t, _ in scenes} <= set(msgs["/quad/markers"])
     (_, urdf), *_ = c.received["/quad/robot_description"]
     assert urdf == next(iter(msgs["/quad/robot_description"].values()))
