@@ -162,6 +162,11 @@ fn print_node_summary(s: &NodeSummary) -> ExitCode {
         "  commands: {} accepted, {} rejected; failsafe engaged {} times; {} resets; DDS: {} published, {} publish errors, {} dropped before publishing",
         c.accepted, c.rejected, c.failsafe_engaged, c.resets, s.dds.published, s.dds.publish_errors, s.publish_dropped
     );
+    let d = &s.dds;
+    println!(
+        "  services: {} requests, {} undecodable; {} replies waited for their client's reply reader ({} written unmatched); {} replies failed",
+        d.requests, d.request_errors, d.replies_held, d.replies_unmatched, d.reply_errors
+    );
     if let Some(l) = &s.live {
         println!("  {l}");
     }

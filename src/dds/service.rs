@@ -4,21 +4,31 @@
 //! {client guid, sequence} before the request, no identity in the QoS). ROS 2 itself does not
 //! serve one client vendor from another's server; quadsim does, with no setting.
 //!
+//! A reply waits, bounded, until the reply writer has matched the client's reply reader (a
+//! client that calls at once after it found the service may not be matched yet, and a reply
+//! written before then never reaches it: rmw_cyclonedds' own servers wait for it too): see
+//! [`DualServer::reply`] and [`DualServer::flush`].
+//!
 //! Built on a raw-bytes RustDDS reader/writer pair (ros2-client's servers are hard-wired to one
 //! form). Its two endpoints are not in the node's `ros_discovery_info` entity list (ros2-client
 //! keeps that private): clients find and call the service by its topics, as `ros2 service list`
 //! and rclpy's `wait_for_service` do.
 
+use std::cell::RefCell;
+use std::collections::HashSet;
+use std::time::{Duration, Instant};
+
 use ros2_client::dds::rustdds::{
     self,
     no_key::{DataWriter, DeserializerAdapter, SimpleDataReader},
-    policy, DomainParticipant, QosPolicies, QosPolicyBuilder, RepresentationIdentifier,
-    SampleIdentity, SequenceNumber, TopicKind, WriteOptionsBuilder, GUID,
+    policy, DataWriterStatus, DomainParticipant, QosPolicies, QosPolicyBuilder,
+    RepresentationIdentifier, SampleIdentity, SequenceNumber, StatusEvented, TopicKind,
+    WriteOptions, WriteOptionsBuilder, GUID,
 };
 use rustdds::dds::adapters::no_key::{Decode, DefaultDecoder};
 
 use crate::dds::raw::RawCdr;
-use crate::ros::schema::{type_hash_user_data, SrvType};
+use crate::ros::schema::{parts, type_hash_user_data, SrvType};
 
 /// The request/reply form a request came in, and what its reply must carry.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -30,9 +40,30 @@ pub enum ReplyTo {
         id: SampleIdentity,
         reader: Option<GUID>,
     },
-    /// rmw_cyclonedds (and ros2-client's Cyclone mapping): echo the header before the reply.
-    Header([u8; 16]),
+    /// rmw_cyclonedds (and ros2-client's Cyclone mapping): echo the header before the reply;
+    /// `client`: the request's writer (the client's reply reader is in its participant).
+    Header { header: [u8; 16], client: GUID },
 }
+
+impl ReplyTo {
+    /// Whether the reply can reach its client: the client's reply reader is among the reply
+    /// writer's `matched` readers (a reader the request named; else any reader of the
+    /// requester's participant, as rmw_cyclonedds' servers check).
+    fn reaches(&self, matched: &HashSet<GUID>) -> bool {
+        let of = |g: &GUID| matched.iter().any(|r| r.prefix == g.prefix);
+        match self {
+            ReplyTo::Enhanced {
+                reader: Some(r), ..
+            } => matched.contains(r),
+            ReplyTo::Enhanced { id, reader: None } => of(&id.writer_guid),
+            ReplyTo::Header { client, .. } => of(client),
+        }
+    }
+}
+
+/// How long a reply waits for its client's reply reader to match before it is written
+/// anyway (and counted, [`Flushed::unmatched`]).
+pub const MATCH_WAIT: Duration = Duration::from_secs(5);
 
 /// A request's body (without any header): CDR with its 4-byte encapsulation header, as
 /// `ros::msgs::from_cdr` reads it.
@@ -86,9 +117,15 @@ pub fn form(
         (true, Some(rsi), _) => Some((enhanced(rsi), body)),
         (true, None, _) => Some((enhanced(own), body)),
         (false, _, true) => {
-            let mut h = [0u8; 16];
-            h.copy_from_slice(&body[..16]);
-            Some((ReplyTo::Header(h), &body[16..]))
+            let mut header = [0u8; 16];
+            header.copy_from_slice(&body[..16]);
+            Some((
+                ReplyTo::Header {
+                    header,
+                    client: writer,
+                },
+                &body[16..],
+            ))
         }
         (false, Some(rsi), false) => Some((enhanced(rsi), body)),
         (false, None, false) => None,
@@ -128,10 +165,28 @@ impl DefaultDecoder<Bytes> for BytesAdapter {
 
 type Writer = DataWriter<RawCdr, rustdds::serialization::CDRSerializerAdapter<RawCdr>>;
 
-/// One service: its request reader (a mio source) and reply writer.
+/// One service: its request reader (a mio source) and reply writer, the readers that writer
+/// has matched, and the replies waiting for theirs.
 pub struct DualServer {
     pub requests: SimpleDataReader<Bytes, BytesAdapter>,
     replies: Writer,
+    matched: RefCell<HashSet<GUID>>,
+    held: RefCell<Vec<Held>>,
+}
+
+/// A reply waiting for its client's reply reader.
+struct Held {
+    to: ReplyTo,
+    msg: RawCdr,
+    since: Instant,
+}
+
+/// What [`DualServer::flush`] wrote: replies whose client matched, and replies written
+/// unmatched after [`MATCH_WAIT`].
+#[derive(Debug, Default, PartialEq, Eq)]
+pub struct Flushed {
+    pub sent: u64,
+    pub unmatched: u64,
 }
 
 /// Reliable, volatile, keep last 10: the services' QoS in both RMWs.
@@ -153,9 +208,9 @@ impl DualServer {
         name: &str,
         ty: &SrvType,
     ) -> rustdds::dds::CreateResult<Self> {
-        let (pkg, ty_name) = ty.parts();
+        let (pkg, kind, ty_name) = parts(ty.name);
         let q = qos().with_user_data(type_hash_user_data(ty.hash));
-        let dds_type = |part: &str| format!("{pkg}::srv::dds_::{ty_name}_{part}_");
+        let dds_type = |part: &str| format!("{pkg}::{kind}::dds_::{ty_name}_{part}_");
         let rq = dp.create_topic(
             format!("rq{name}Request"),
             dds_type("Request"),
@@ -174,7 +229,12 @@ impl DualServer {
         let replies = dp
             .create_publisher(&q)?
             .create_datawriter_no_key_cdr::<RawCdr>(&rr, Some(q))?;
-        Ok(DualServer { requests, replies })
+        Ok(DualServer {
+            requests,
+            replies,
+            matched: RefCell::default(),
+            held: RefCell::default(),
+        })
     }
 
     /// The next request, if one is waiting.
@@ -202,26 +262,113 @@ impl DualServer {
         Ok(Some(Request { reply_to, cdr }))
     }
 
-    /// Replies to `to` with `cdr` (a whole message, as `ros::msgs::to_cdr` writes it).
-    pub fn reply(&self, to: ReplyTo, cdr: &[u8]) -> Result<(), ServiceError> {
+    /// Replies to `to` with `cdr` (a whole message, as `ros::msgs::to_cdr` writes it): at once
+    /// when the client's reply reader is matched, else held for [`DualServer::flush`].
+    pub fn reply(&self, to: ReplyTo, cdr: &[u8], now: Instant) -> Result<(), ServiceError> {
         let body = cdr.get(4..).unwrap_or_default();
-        let (msg, opts) = match to {
+        let msg = match to {
+            ReplyTo::Enhanced { .. } => RawCdr(body.to_vec()),
+            ReplyTo::Header { header, .. } => {
+                let mut b = header.to_vec();
+                b.extend_from_slice(body);
+                RawCdr(b)
+            }
+        };
+        self.update_matched();
+        if to.reaches(&self.matched.borrow()) {
+            return self.send(to, msg);
+        }
+        self.held.borrow_mut().push(Held {
+            to,
+            msg,
+            since: now,
+        });
+        Ok(())
+    }
+
+    /// Writes `msg` to its client: the related sample identity and the named reader for the
+    /// enhanced form; for the header form, to each matched reply reader of the client's
+    /// participant (so that no other client, of either form, sees it: a Fast DDS client's
+    /// reply reader would refuse it as too large, and log so), or to every reader if none is
+    /// matched (the bound ran out).
+    fn send(&self, to: ReplyTo, msg: RawCdr) -> Result<(), ServiceError> {
+        match to {
             ReplyTo::Enhanced { id, reader } => {
                 let opts = WriteOptionsBuilder::new().related_sample_identity(id);
                 let opts = match reader {
                     Some(r) => opts.to_single_reader(r),
                     None => opts,
                 };
-                (RawCdr(body.to_vec()), opts)
+                self.write(msg, opts.build())
             }
-            ReplyTo::Header(h) => {
-                let mut b = h.to_vec();
-                b.extend_from_slice(body);
-                (RawCdr(b), WriteOptionsBuilder::new())
+            ReplyTo::Header { client, .. } => {
+                let targets: Vec<GUID> = (self.matched.borrow().iter())
+                    .filter(|r| r.prefix == client.prefix)
+                    .copied()
+                    .collect();
+                if targets.is_empty() {
+                    return self.write(msg, WriteOptionsBuilder::new().build());
+                }
+                for r in targets {
+                    let opts = WriteOptionsBuilder::new().to_single_reader(r).build();
+                    self.write(msg.clone(), opts)?;
+                }
+                Ok(())
             }
-        };
+        }
+    }
+
+    /// Writes every held reply whose client has matched since, and those held longer than
+    /// [`MATCH_WAIT`] (to whoever is matched: counted as unmatched). Also keeps the matched set
+    /// current, so it is called on every pass of the DDS thread.
+    pub fn flush(&self, now: Instant) -> (Flushed, Vec<ServiceError>) {
+        self.update_matched();
+        let mut done = Flushed::default();
+        let mut errors = Vec::new();
+        if self.held.borrow().is_empty() {
+            return (done, errors);
+        }
+        let held = std::mem::take(&mut *self.held.borrow_mut());
+        for h in held {
+            let reaches = h.to.reaches(&self.matched.borrow());
+            if !reaches && now.duration_since(h.since) < MATCH_WAIT {
+                self.held.borrow_mut().push(h);
+                continue;
+            }
+            match self.send(h.to, h.msg) {
+                Ok(()) if reaches => done.sent += 1,
+                Ok(()) => done.unmatched += 1,
+                Err(e) => errors.push(e),
+            }
+        }
+        (done, errors)
+    }
+
+    /// How many replies are waiting for their client's reply reader.
+    pub fn held(&self) -> usize {
+        self.held.borrow().len()
+    }
+
+    /// Takes the reply writer's match events into the matched set.
+    fn update_matched(&self) {
+        let mut matched = self.matched.borrow_mut();
+        while let Some(status) = self.replies.try_recv_status() {
+            if let DataWriterStatus::PublicationMatched {
+                current, reader, ..
+            } = status
+            {
+                if current.count_change() > 0 {
+                    matched.insert(reader);
+                } else if current.count_change() < 0 {
+                    matched.remove(&reader);
+                }
+            }
+        }
+    }
+
+    fn write(&self, msg: RawCdr, opts: WriteOptions) -> Result<(), ServiceError> {
         self.replies
-            .write_with_options(msg, opts.build())
+            .write_with_options(msg, opts)
             .map(|_| ())
             .map_err(|e| ServiceError::Write(e.to_string()))
     }
@@ -276,12 +423,45 @@ mod tests {
     }
 
     #[test]
+    fn a_reply_reaches_its_client_once_the_clients_reply_reader_is_matched() {
+        let client = guid([0x01, 0x10]); // the request's writer
+        let mut reply_reader = client;
+        reply_reader.entity_id = GUID::from_bytes([3u8; 16]).entity_id;
+        let other = guid([0x01, 0x0f]);
+        let header = ReplyTo::Header {
+            header: [0; 16],
+            client,
+        };
+        let named = ReplyTo::Enhanced {
+            id: id(reply_reader, 1),
+            reader: Some(reply_reader),
+        };
+        let own = ReplyTo::Enhanced {
+            id: id(client, 1),
+            reader: None,
+        };
+        let none = HashSet::new();
+        let others = HashSet::from([other]);
+        let theirs = HashSet::from([other, reply_reader]);
+        for to in [header, named, own] {
+            assert!(!to.reaches(&none), "{to:?}");
+            assert!(!to.reaches(&others), "{to:?}");
+            assert!(to.reaches(&theirs), "{to:?}");
+        }
+        // A named reader must be that reader, not another of its participant.
+        let sibling = HashSet::from([client]);
+        assert!(!named.reaches(&sibling));
+        assert!(header.reaches(&sibling));
+    }
+
+    #[test]
     fn cyclone_requests_echo_their_header() {
         let w = guid([0x01, 0x10]);
         let mut body = vec![0xAB; 16];
         body.extend_from_slice(&[10, 0, 0, 0]);
         let (to, req) = form(w, None, id(w, 1), &body).unwrap();
-        assert_eq!(to, ReplyTo::Header([0xAB; 16]));
+        let header = [0xAB; 16];
+        assert_eq!(to, ReplyTo::Header { header, client: w });
         assert_eq!(req, &[10, 0, 0, 0]);
         // A short request from a non-Fast-DDS writer with no identity cannot be answered.
         assert!(form(w, None, id(w, 1), &[0u8; 4]).is_none());

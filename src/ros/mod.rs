@@ -12,6 +12,7 @@ pub mod params;
 pub mod qos;
 pub mod schema;
 pub mod sim_interfaces;
+pub mod simulate_steps;
 pub mod topics;
 #[cfg(test)]
 mod type_hash;

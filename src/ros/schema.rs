@@ -315,11 +315,15 @@ pub struct SrvType {
     pub hash: &'static str,
 }
 
-impl SrvType {
-    /// (`pkg`, `Type`).
-    pub fn parts(&self) -> (&'static str, &'static str) {
-        let (pkg, ty) = self.name.split_once("/srv/").unwrap_or(("", self.name));
-        (pkg, ty)
+/// (`pkg`, `kind`, `Type`) of a ROS type name `pkg/kind/Type` (`kind`: `msg`, `srv` or
+/// `action`); a name without both slashes is a `msg` type of no package.
+pub fn parts(name: &str) -> (&str, &str, &str) {
+    match name
+        .split_once('/')
+        .map(|(p, rest)| (p, rest.split_once('/')))
+    {
+        Some((pkg, Some((kind, ty)))) => (pkg, kind, ty),
+        _ => ("", "msg", name),
     }
 }
 

@@ -53,8 +53,9 @@ const BOUNDS_SPHERE: u8 = 3;
 /// 8); entity state get and set (10, 11); reset, of the state only (20, 22: the time stays
 /// monotonic, for /clock and the recording; spawned vehicles stay, reset to where they were
 /// spawned); simulation state get, set and pause (24, 25, 26); single and multiple steps
-/// through `StepSimulation` (31, 32; not the `SimulateSteps` action).
-pub const FEATURES: [u16; 13] = [0, 1, 6, 8, 10, 11, 20, 22, 24, 25, 26, 31, 32];
+/// through `StepSimulation` (31, 32) and the `SimulateSteps` action (33, `~/simulate_steps`:
+/// [`super::simulate_steps`]).
+pub const FEATURES: [u16; 14] = [0, 1, 6, 8, 10, 11, 20, 22, 24, 25, 26, 31, 32, 33];
 
 /// What `GetSimulatorFeatures` says besides the list.
 pub const CUSTOM_INFO: &str = "quadsim: quadcopters at 1 kHz. Entities are the vehicles, \
@@ -62,7 +63,7 @@ category ROBOT, no tags. SpawnEntity starts a vehicle of the configured airframe
 is accepted and not read) at initial_pose (world frame), at rest, its topics under \
 <node namespace>/<name>; DeleteEntity removes one. ResetSimulation resets the state, never the time (SCOPE_TIME alone is \
 unsupported). SetSimulationState: PLAYING, PAUSED (the clock and the vehicle hold, also in \
-realtime), STOPPED (reset and paused). StepSimulation steps when paused. SetEntityState: pose \
+realtime), STOPPED (reset and paused). StepSimulation and the SimulateSteps action (~/simulate_steps: feedback per batch, cancel honoured) step when paused. SetEntityState: pose \
 and twist in the world frame, applied at the next tick boundary and recorded; acceleration is \
 ignored.";
 

@@ -165,12 +165,12 @@ def test_a_standard_client_pauses_steps_teleports_and_resets_a_realtime_node(
         F.SIMULATION_RESET_STATE,
         F.SPAWNING,
         F.DELETING,
+        F.STEP_SIMULATION_ACTION,
     ]:
         assert want in f.features, (want, list(f.features))
-    # Truthful: no time reset, no action, no worlds, no resource strings.
+    # Truthful: no time reset, no worlds, no resource strings.
     for never in [
         F.SIMULATION_RESET_TIME,
-        F.STEP_SIMULATION_ACTION,
         F.WORLD_LOADING,
         F.SPAWNING_RESOURCE_STRING,
     ]:

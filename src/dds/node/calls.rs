@@ -6,9 +6,10 @@
 //! ([`DualServer`]).
 
 use std::collections::HashMap;
+use std::time::Instant;
 
 use crate::dds::link::{DdsEnd, Reply, Request};
-use crate::dds::service::{DualServer, ReplyTo};
+use crate::dds::service::{DualServer, ReplyTo, MATCH_WAIT};
 
 use super::drain::{drain, RateLimit};
 use super::entities::Entities;
@@ -74,6 +75,7 @@ pub(super) struct Calls {
     next_token: u64,
     warn_request: RateLimit,
     warn_reply: RateLimit,
+    warn_unmatched: RateLimit,
 }
 
 impl Calls {
@@ -153,6 +155,32 @@ impl Calls {
         }
     }
 
+    /// Writes the replies held for their clients' reply readers on every server of `e` (see
+    /// [`DualServer::flush`]); counts and warns about those written unmatched.
+    pub fn flush(&mut self, e: &Entities, r: &mut DdsReport) {
+        let now = Instant::now();
+        for (what, server) in e.servers() {
+            if server.held() == 0 {
+                server.flush(now); // keeps its matched set current
+                continue;
+            }
+            let (done, errors) = server.flush(now);
+            r.replies_held += done.sent + done.unmatched;
+            r.replies_unmatched += done.unmatched;
+            if done.unmatched > 0 && self.warn_unmatched.ready() {
+                log::warn!(
+                    "~/{what}: a reply's client did not match its reply reader within {} s; \
+                     written anyway, {} such replies so far",
+                    MATCH_WAIT.as_secs(),
+                    r.replies_unmatched
+                );
+            }
+            for err in errors {
+                self.reply_failed(what, err.to_string(), r);
+            }
+        }
+    }
+
     /// Counts a request that failed to decode, warning at most once a second.
     fn request_failed(&mut self, what: &str, err: String, r: &mut DdsReport) {
         r.request_errors += 1;
@@ -188,5 +216,7 @@ fn answer<S: Service>(server: &DualServer, reply: Reply, to: ReplyTo) -> Result<
 fn send<S: Service>(server: &DualServer, reply: &S::Reply, to: ReplyTo) -> Result<(), String> {
     let mut cdr = Vec::new();
     S::encode(reply, &mut cdr);
-    server.reply(to, &cdr).map_err(|e| e.to_string())
+    server
+        .reply(to, &cdr, Instant::now())
+        .map_err(|e| e.to_string())
 }

@@ -6,7 +6,7 @@
 //! thread's poll, and made (or dropped) for a vehicle spawned (or deleted) ([`Grow`]).
 
 use ros2_client::dds::rustdds::{self, DomainParticipant, QosPolicies, TopicKind};
-use ros2_client::{Context, MessageTypeName, Publisher, QosProfile, Subscription};
+use ros2_client::{Context, Publisher, QosProfile, Subscription};
 
 use crate::config::{Config, QosParams};
 use crate::dds::error::{dds, DdsCause, NodeError};
@@ -21,9 +21,11 @@ use crate::ros::params::ParamService;
 use crate::ros::qos::Qos;
 use crate::ros::schema::{self, type_hash_user_data, MsgType, SrvType};
 use crate::ros::sim_interfaces::SimService;
+use crate::ros::simulate_steps;
 use crate::ros::topics::{ByTopic, Topic, Topics};
 
-use super::ready::{self, param_token, sim_token, RESET, STEP};
+use super::action::{ActionService, StepsAction};
+use super::ready::{self, action_token, param_token, sim_token, RESET, STEP};
 
 macro_rules! messages {
     ($($t:ty),*) => { $(impl ros2_client::Message for $t {})* };
@@ -83,6 +85,8 @@ pub(super) struct Entities {
     pub params: Vec<(ParamService, DualServer)>,
     /// The ROS 2 Simulation Interfaces services.
     pub sim: Vec<(SimService, DualServer)>,
+    /// The Simulation Interfaces `SimulateSteps` action (`~/simulate_steps`).
+    pub action: StepsAction,
 }
 
 /// Makes a writer of the loop's CDR: (topic name, type, QoS) → the writer.
@@ -106,6 +110,21 @@ impl Entities {
     /// The tokens of vehicle `v`'s `cmd` subscription and reset service.
     pub fn vehicle_tokens(&self, v: usize) -> (mio::Token, mio::Token) {
         ready::vehicle_tokens(self.params.len(), self.sim.len(), v)
+    }
+
+    /// Every server, with its name for warnings: `~/reset`, `~/step`, the parameter and
+    /// Simulation Interfaces services, each vehicle's `/<name>/reset`.
+    pub fn servers(&self) -> impl Iterator<Item = (&str, &DualServer)> {
+        let fixed = [("reset", &self.reset), ("step", &self.step)];
+        let params = self.params.iter().map(|(s, d)| (s.name(), d));
+        let sim = self.sim.iter().map(|(s, d)| (s.name(), d));
+        let action = ActionService::ALL.map(|s| (s.name(), self.action.server(s)));
+        let vehicles = self
+            .vehicles
+            .iter()
+            .filter_map(|v| Some(("reset", v.as_ref()?.reset.as_ref()?)));
+        let fixed = fixed.into_iter().chain(params).chain(sim).chain(action);
+        fixed.chain(vehicles)
     }
 
     /// The server of `~/reset` (`None`) or of vehicle `v`'s `/<name>/reset`; `~/reset`'s when
@@ -144,6 +163,7 @@ pub(super) fn create(
     let fq = id.fully_qualified();
     let server = |base: &str, ty: &SrvType| dual_server(&dp, &format!("{fq}/{base}"), ty);
     let node_writers = writers(Scope::Node, topics, qos, &mut publisher)?;
+    let action = steps_action(&fq, &mut publisher, &server)?;
     if let Some(w) = node_writers.get(Topic::RobotDescription) {
         w.publish(RawCdr::of(&endpoints.robot_description))
             .map_err(|e| NodeError::Dds {
@@ -164,7 +184,28 @@ pub(super) fn create(
             .into_iter()
             .map(|s| Ok((s, server(s.name(), s.srv_type())?)))
             .collect::<Result<_, NodeError>>()?,
+        action,
     })
+}
+
+/// `~/simulate_steps` (`fq`: the node's name): its services under `_action/`, and its
+/// feedback (the services' QoS) and status (reliable, transient local, keep last 1: rcl's
+/// action status profile) writers.
+fn steps_action(
+    fq: &str,
+    publisher: &mut MakeWriter<'_>,
+    server: &dyn Fn(&str, &SrvType) -> Result<DualServer, NodeError>,
+) -> Result<StepsAction, NodeError> {
+    let base = format!("{}/_action", simulate_steps::NAME);
+    let servers = [
+        server(&format!("{base}/send_goal"), &simulate_steps::SEND_GOAL)?,
+        server(&format!("{base}/get_result"), &simulate_steps::GET_RESULT)?,
+        server(&format!("{base}/cancel_goal"), &simulate_steps::CANCEL_GOAL)?,
+    ];
+    let name = |t: &str| format!("{fq}/{base}/{t}");
+    let feedback = publisher(&name("feedback"), &simulate_steps::FEEDBACK, &Qos::STATE)?;
+    let status = publisher(&name("status"), &simulate_steps::STATUS, &Qos::LATCHED)?;
+    Ok(StepsAction::new(servers, feedback, status))
 }
 
 /// One vehicle's endpoints: its four state writers, its `cmd` subscription and, with
@@ -227,13 +268,19 @@ fn typed_topic(
     ty: &MsgType,
     p: &QosProfile,
 ) -> rustdds::dds::CreateResult<rustdds::Topic> {
-    let (pkg, short) = ty.name.split_once("/msg/").unwrap_or(("", ty.name));
     dp.create_topic(
         format!("rt{name}"),
-        MessageTypeName::new(pkg, short).dds_msg_type(),
+        dds_type_name(ty.name),
         &QosPolicies::from(p).with_user_data(type_hash_user_data(ty.hash)),
         TopicKind::NoKey,
     )
+}
+
+/// The DDS type name of ROS type `pkg/kind/Type` (`msg` or `action`), as rmw names it:
+/// `pkg::kind::dds_::Type_`.
+fn dds_type_name(ros: &str) -> String {
+    let (pkg, kind, ty) = schema::parts(ros);
+    format!("{pkg}::{kind}::dds_::{ty}_")
 }
 
 /// Registers every reader of `e` with the DDS thread's poll, each under its own token.
@@ -248,6 +295,11 @@ pub(super) fn register(e: &mut Entities, r: &mio::Registry) -> std::io::Result<(
     let n = e.params.len();
     for (i, (_, s)) in e.sim.iter_mut().enumerate() {
         r.register(&mut s.requests, sim_token(n, i), readable)?;
+    }
+    let a = &mut e.action;
+    let action = [&mut a.send_goal, &mut a.get_result, &mut a.cancel_goal];
+    for (i, s) in action.into_iter().enumerate() {
+        r.register(&mut s.requests, action_token(n, e.sim.len(), i), readable)?;
     }
     Ok(())
 }

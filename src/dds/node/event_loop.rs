@@ -1,8 +1,8 @@
 //! The DDS thread's event loop (mio): on each pass it makes the endpoints of vehicles spawned
 //! (or drops those deleted), publishes what the loop queued, takes each due vehicle's commands,
 //! serves the due services in a fixed order (`~/reset`, each `/<name>/reset`, `~/step`, the
-//! parameter services, the Simulation Interfaces services), sends the loop's replies, and
-//! waits for the next reader to become readable.
+//! parameter services, the Simulation Interfaces services), sends the loop's replies (and
+//! those that waited for their client's reply reader), and waits for the next reader to become readable.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -11,12 +11,13 @@ use crate::dds::link::{DdsEnd, Reply};
 use crate::engine::VehicleCommand;
 use crate::ros::params::ParamStore;
 
+use super::action::ActionService;
 use super::calls::{Calls, Route};
 use super::drain::drain;
 use super::entities::{Entities, Grow, WireCommand};
 use super::families::{Params, ResetService, StepService};
 use super::frames::FramePublisher;
-use super::ready::{param_token, sim_token, Readiness, RESET, STEP};
+use super::ready::{action_token, param_token, sim_token, Readiness, RESET, STEP};
 use super::report::DdsReport;
 
 /// Serves until `stop` is set (and the loop's last frames are published); returns what it did.
@@ -39,7 +40,7 @@ pub(super) fn serve(
         let stopping = stop.load(Ordering::Relaxed);
         // Replies first, then the queue: whatever the loop queued before a reply (the last
         // pose of a step) goes out before the reply does.
-        let replies: Vec<Reply> = link.replies.try_iter().collect();
+        let mut replies: Vec<Reply> = link.replies.try_iter().collect();
         // A spawned vehicle's endpoints exist before its first state goes out.
         grow_with(&replies, e, grow, poll.registry());
         frames.publish_queued(e, link, &mut r);
@@ -50,7 +51,9 @@ pub(super) fn serve(
         // all of them on a sweep: each take on a reader costs even when it has nothing.
         take_commands(e, link, &mut ready, &mut r);
         take_requests(e, link, &mut store, &mut calls, &mut ready, &mut r);
+        e.action.take_replies(&mut replies, link, &mut r);
         calls.answer(e, replies, &mut r);
+        calls.flush(e, &mut r);
         // Wakes when a command or request arrives (so it reaches the loop before its next
         // tick) and when the loop has queued a tick's messages.
         ready.wait(&mut poll, &mut events);
@@ -99,9 +102,9 @@ fn take_commands(e: &Entities, link: &DdsEnd, ready: &mut Readiness, r: &mut Dds
 }
 
 /// Serves every due service, in order: `~/reset`, each vehicle's `/<name>/reset`, `~/step`,
-/// the parameter services, the Simulation Interfaces services.
+/// the parameter services, the Simulation Interfaces services, the action's.
 fn take_requests(
-    e: &Entities,
+    e: &mut Entities,
     link: &DdsEnd,
     store: &mut ParamStore,
     calls: &mut Calls,
@@ -138,6 +141,13 @@ fn take_requests(
         let token = sim_token(e.params.len(), i);
         if ready.due(token) {
             let bounded = calls.serve(&mut { *service }, server, Route::Sim(i), link, r);
+            ready.more(token, bounded);
+        }
+    }
+    for (i, service) in ActionService::ALL.into_iter().enumerate() {
+        let token = action_token(e.params.len(), e.sim.len(), i);
+        if ready.due(token) {
+            let bounded = e.action.serve(service, link, r);
             ready.more(token, bounded);
         }
     }

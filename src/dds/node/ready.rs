@@ -1,6 +1,6 @@
 //! Which readers the DDS thread takes from on a pass. Each reader (and the waker) has its own
 //! mio token: [`WAKE`], `~/reset`, `~/step`, one per parameter service, one per Simulation
-//! Interfaces service, then two per vehicle (its `cmd`, its `/<name>/reset`). [`Readiness`]
+//! Interfaces service, one per service of the `~/simulate_steps` action, then two per vehicle (its `cmd`, its `/<name>/reset`). [`Readiness`]
 //! keeps one flag per token ([`TokenSet`]), so no two readers share one however many vehicles
 //! there are: a pass takes from the readers poll said are readable, those left with samples,
 //! and every reader on a sweep.
@@ -25,10 +25,19 @@ pub(super) fn sim_token(params: usize, i: usize) -> Token {
     Token(PARAMS + params + i)
 }
 
+/// The services of the `~/simulate_steps` action.
+pub(super) const ACTION_SERVICES: usize = 3;
+
+/// The token of the action's service `i`, after `params` parameter and `sim` Simulation
+/// Interfaces services.
+pub(super) fn action_token(params: usize, sim: usize, i: usize) -> Token {
+    Token(PARAMS + params + sim + i)
+}
+
 /// The tokens of vehicle `v`'s `cmd` subscription and reset service, after `params` parameter
-/// and `sim` Simulation Interfaces services.
+/// and `sim` Simulation Interfaces services and the action's.
 pub(super) fn vehicle_tokens(params: usize, sim: usize, v: usize) -> (Token, Token) {
-    let base = PARAMS + params + sim + 2 * v;
+    let base = PARAMS + params + sim + ACTION_SERVICES + 2 * v;
     (Token(base), Token(base + 1))
 }
 
@@ -180,7 +189,8 @@ mod tests {
         let services = [WAKE, RESET, STEP]
             .into_iter()
             .chain((0..params).map(param_token))
-            .chain((0..sim).map(|i| sim_token(params, i)));
+            .chain((0..sim).map(|i| sim_token(params, i)))
+            .chain((0..ACTION_SERVICES).map(|i| action_token(params, sim, i)));
         let vehicles = (0..100).flat_map(|v| {
             let (c, r) = vehicle_tokens(params, sim, v);
             [c, r]

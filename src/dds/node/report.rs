@@ -18,6 +18,10 @@ pub struct DdsReport {
     pub request_errors: u64,
     /// Service replies that could not be sent (`send_response()` errors).
     pub reply_errors: u64,
+    /// Replies that waited for their client's reply reader to match (a client that called at
+    /// once), and of those, the ones written unmatched after the bound.
+    pub replies_held: u64,
+    pub replies_unmatched: u64,
     pub handoff: Handoff,
 }
 

@@ -1,0 +1,47 @@
+"""Cyclone DDS mirrors of the ``SimulateSteps`` action's ``send_goal`` and ``get_result``
+services in the rmw_cyclonedds wire form (the 16-byte header ``{client_guid, seq}`` first), for
+test_simulate_steps.py. Nested messages are flattened: XCDR1 lays a nested struct out as its
+fields, so the bytes are the same.
+
+No ``from __future__ import annotations`` here: the field annotations are the IDL types.
+"""
+
+from dataclasses import dataclass, field
+
+from cyclonedds.idl import IdlStruct
+from cyclonedds.idl.types import array, int8, int32, int64, uint8, uint32, uint64
+
+PREFIX = "simulation_interfaces::action::dds_::SimulateSteps_"
+
+
+@dataclass
+class SendReq(IdlStruct, typename=PREFIX + "SendGoal_Request_"):
+    client_guid: uint64 = 0
+    seq: int64 = 0
+    goal_id: array[uint8, 16] = field(default_factory=lambda: [0] * 16)
+    steps: uint64 = 0
+
+
+@dataclass
+class SendRep(IdlStruct, typename=PREFIX + "SendGoal_Response_"):
+    client_guid: uint64 = 0
+    seq: int64 = 0
+    accepted: bool = False
+    sec: int32 = 0
+    nanosec: uint32 = 0
+
+
+@dataclass
+class ResultReq(IdlStruct, typename=PREFIX + "GetResult_Request_"):
+    client_guid: uint64 = 0
+    seq: int64 = 0
+    goal_id: array[uint8, 16] = field(default_factory=lambda: [0] * 16)
+
+
+@dataclass
+class ResultRep(IdlStruct, typename=PREFIX + "GetResult_Response_"):
+    client_guid: uint64 = 0
+    seq: int64 = 0
+    status: int8 = 0
+    result: uint8 = 0
+    error_message: str = ""
