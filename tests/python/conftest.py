@@ -270,14 +270,20 @@ def require_isolated_dds() -> None:
 _next_domain = iter(range(int(os.environ.get("QUADSIM_TEST_DOMAIN_BASE", "40")), 233))
 
 
-@pytest.fixture
-def dds_domain() -> int:
-    """A ROS_DOMAIN_ID no other test of this session uses (checks the DDS isolation first)."""
+def take_dds_domain() -> int:
+    """A ROS_DOMAIN_ID no other test of this session uses (checks the DDS isolation first): what
+    :func:`dds_domain` gives, for a module-scoped fixture."""
     require_isolated_dds()
     try:
         return next(_next_domain)
     except StopIteration:
         pytest.fail("ran out of DDS domain ids (233 per session)", pytrace=False)
+
+
+@pytest.fixture
+def dds_domain() -> int:
+    """A ROS_DOMAIN_ID no other test of this session uses (checks the DDS isolation first)."""
+    return take_dds_domain()
 
 
 @pytest.fixture

@@ -29,13 +29,11 @@ RMWS = ("rmw_fastrtps_cpp", "rmw_cyclonedds_cpp")
 BUILD = "tests/jazzy/build-rmw-cyclonedds"
 
 RMW_WARNING = re.compile(
-    r"Failed to parse type hash|\[(?:WARN|ERROR)\]|rmw_cyclonedds|rmw_fastrtps|"
-    r"warning|error",
-    re.IGNORECASE,
+    r"Failed to parse type hash|\[(?:WARN|ERROR|FATAL)\]|\b(?:warning|error)\b", re.IGNORECASE
 )
-"""What an rclpy process on either RMW prints when the RMW (or rcl under it) warns: rcutils'
-``[WARN]``/``[ERROR]`` log lines, rmw_cyclonedds_cpp's ``Failed to parse type hash`` and any line
-naming an RMW or saying warning/error."""
+"""What an rclpy process on either RMW prints to stderr when the RMW (or rcl or the DDS under
+it) warns: rcutils' ``[WARN]``/``[ERROR]`` log lines (rmw_cyclonedds_cpp's ``Failed to parse
+type hash`` among them) and Fast DDS's and Cyclone DDS's own ``... Warning``/``Error`` lines."""
 
 
 def cyclonedds_dir(prefix: str | Path | None = None) -> Path:

@@ -4,11 +4,13 @@ at 1 kHz with default QoS, and its service calls (Fast DDS's "enhanced" request/
 answered in the same node run as the Cyclone peer's (the 16-byte-header form), each once.
 
 tests/run installs rclpy into the test venv and builds msg/ with Jazzy's rosidl; without them
-these tests skip, loudly, with the reason."""
+these tests skip, loudly, with the reason. test_rclpy_cyclonedds.py runs this module again with
+rclpy on rmw_cyclonedds_cpp (a child pytest)."""
 
 from __future__ import annotations
 
 import collections
+import os
 import struct
 import threading
 import time
@@ -77,7 +79,8 @@ def test_rclpy_on_fast_dds_sees_the_node_and_gets_the_state_at_1khz(start_node, 
     from nav_msgs.msg import Odometry
     from sensor_msgs.msg import Imu
 
-    assert jazzy.rmw == "rmw_fastrtps_cpp", jazzy.rmw
+    # Fast DDS unless test_rclpy_cyclonedds.py runs this module on Cyclone (tests/python/rmw.py).
+    assert jazzy.rmw == os.environ.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp"), jazzy.rmw
     start_node(record=False)
     n = jazzy.node
     stamps: dict[str, list[int]] = {k: [] for k in STATE}
@@ -123,7 +126,7 @@ def test_rclpy_on_fast_dds_sees_the_node_and_gets_the_state_at_1khz(start_node, 
         # sample per 1 ms tick): what arrived, not how fast Python counted it.
         span_ticks = round((window[-1] - window[0]) / 1e6) + 1
         got[k] = (len(set(window)), span_ticks)
-    print(f"rclpy (Fast DDS) received / ticks in 5 s: {got}; machine idle {idle:.0%}")
+    print(f"rclpy ({jazzy.rmw}) received / ticks in 5 s: {got}; machine idle {idle:.0%}")
     # A Python subscriber takes 4 kHz only with a CPU to spare: keep-last 10 is 10 ms of slack.
     # On a saturated machine (other processes took the CPUs) the 99 % bar measures the
     # machine, so it then asks only for a third (a stalled node gives far less) and says so.
