@@ -31,7 +31,7 @@ BUILD = "tests/jazzy/build-rmw-cyclonedds"
 RMW_WARNING = re.compile(
     r"Failed to parse type hash|\[(?:WARN|ERROR|FATAL)\]|\b(?:warning|error)\b", re.IGNORECASE
 )
-"""What an rclpy process on either RMW prints to stderr when the RMW (or rcl or the DDS under
+"""What an rclpy process on either RMW prints (to stderr; Fast DDS's log to stdout) when the RMW (or rcl or the DDS under
 it) warns: rcutils' ``[WARN]``/``[ERROR]`` log lines (rmw_cyclonedds_cpp's ``Failed to parse
 type hash`` among them) and Fast DDS's and Cyclone DDS's own ``... Warning``/``Error`` lines."""
 
@@ -79,6 +79,15 @@ def rmw_env(
     return env
 
 
+TYPE_HASH = re.compile(r"Failed to parse type hash for topic '(?P<topic>[^']*)'")
+"""rmw_cyclonedds_cpp's warning about a remote endpoint whose USER_DATA carries no
+``typehash=RIHS01_...;`` (a ROS 2 Jazzy endpoint has one; a plain DDS one has no USER_DATA)."""
+
+_ANSI = re.compile(r"\x1b\[[0-9;]*m")
+
+
 def rmw_warnings(text: str) -> list[str]:
-    """The lines of a process's output that :data:`RMW_WARNING` matches."""
-    return [ln for ln in text.splitlines() if RMW_WARNING.search(ln)]
+    """The lines of a process's output that :data:`RMW_WARNING` matches, without the terminal
+    colours Fast DDS's log puts in them."""
+    lines = (_ANSI.sub("", ln) for ln in text.splitlines())
+    return [ln for ln in lines if RMW_WARNING.search(ln)]

@@ -5,9 +5,9 @@
 
 It subscribes to ``<ns>/pose`` (reliable, keep last 1000; raw: the stamp read from the CDR),
 makes ``~/step`` (quadsim_msgs/Step) and ``~/get_entity_state`` (Simulation Interfaces) clients,
-waits for both services and the pose writer, calls each once and prints a JSON line
-``{"ready": rmw, "ticks": [...]}``. Then it reads commands from stdin, one a line:
-``run N`` makes N rounds of ``step(1)`` then ``get_entity_state("quad")`` and prints one JSON
+waits for both services and the pose writer, calls each once and prints a line ``@rmw_client``
+then JSON ``{"ready": rmw, "ticks": [...]}`` (so marked: Fast DDS prints its log on stdout). Then it reads commands from stdin, one a line:
+``run N`` makes N rounds of ``step(1)`` then ``get_entity_state("quad")`` and prints one such
 line with what came back (:func:`run`); ``quit`` ends it. A reply that does not come within 10 s
 is counted as missing, never waited for longer."""
 
@@ -20,6 +20,11 @@ import threading
 import time
 
 TIMEOUT = 10.0
+MARK = "@rmw_client "
+
+
+def say(obj: dict) -> None:
+    print(MARK + json.dumps(obj), flush=True)
 
 
 class Client:
@@ -129,15 +134,15 @@ def main() -> int:
     domain = int(sys.argv[1])
     ns = sys.argv[2] if len(sys.argv) > 2 else "/quad"
     c = Client(domain, ns)
-    print(json.dumps({"ready": c.rmw, "ticks": c.ready()}), flush=True)
+    say({"ready": c.rmw, "ticks": c.ready()})
     for line in sys.stdin:
         cmd = line.split()
         if cmd[:1] == ["run"]:
-            print(json.dumps(c.run(int(cmd[1]))), flush=True)
+            say(c.run(int(cmd[1])))
         elif cmd == ["quit"]:
             break
         else:
-            print(json.dumps({"error": f"unknown command {line!r}"}), flush=True)
+            say({"error": f"unknown command {line!r}"})
     c.close()
     return 0
 

@@ -4,11 +4,13 @@ child pytest whose environment (:func:`rmw.rmw_env`) puts rclpy on Cyclone DDS. 
 cover the pose subscription at 1 kHz, the type hashes, ``~/step`` and ``~/reset``, parameters
 listed, got and set, lockstep with use_sim_time, the RViz topics, every Simulation Interfaces
 call, and commands published by the commander's rclpy backend. Every test of each module passes
-there, and the child prints no RMW warning on stderr."""
+there, and the child prints no RMW warning on stderr (today but for the missing type hashes
+rmw_cyclonedds_cpp warns of: marked xfail, strict, with whose endpoints they are)."""
 
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -17,51 +19,63 @@ import pytest
 
 from commander_testing import rclpy_missing
 from conftest import find_quadsim_bin, require_isolated_dds
-from rmw import cyclonedds_missing, rmw_env, rmw_warnings
+from rmw import TYPE_HASH, cyclonedds_missing, rmw_env, rmw_warnings
 
 WHY = rclpy_missing() or cyclonedds_missing()
 pytestmark = pytest.mark.skipif(WHY is not None, reason=f"rclpy on Cyclone DDS not here: {WHY}")
 
 HERE = Path(__file__).parent
-# (module, -k expression): the rclpy tests. The commander tests run their rclpy backend only.
+# (module, -k expression, whether it uses the raw Cyclone DDS peer): the rclpy tests. The
+# commander tests run their rclpy backend only.
 MODULES = [
-    ("test_rclpy_jazzy.py", None),
-    ("test_sim_interfaces.py", None),
-    ("test_mission_hover.py", "rclpy"),
+    ("test_rclpy_jazzy.py", None, True),
+    ("test_sim_interfaces.py", None, True),
+    ("test_mission_hover.py", "rclpy", False),
 ]
 # The child's own DDS domains: above those this session's tests take (40 up), so that no node
 # of an earlier test (all stopped by now) shares one.
 DOMAIN_BASE = 200
+FIGURE = re.compile(r"^rclpy \(rmw_|^lockstep played|^WARNING: machine saturated")
+NODE_HASHES = "the node's ros_discovery_info, rt/parameter_events and rt/rosout (ros2-client)"
+PEER_HASHES = "the suite's raw Cyclone DDS peer (quadsim_dds.Peer: plain DDS, no USER_DATA)"
 
 
-@pytest.fixture(scope="module", params=MODULES, ids=[m for m, _ in MODULES])
-def child(request) -> subprocess.CompletedProcess:
-    """The child pytest of one module on rmw_cyclonedds_cpp: ``-s``, so that what rclpy and the
-    RMW print reaches the child's stderr (pytest's own report goes to stdout)."""
+@pytest.fixture(scope="module", params=MODULES, ids=[m for m, _, _ in MODULES])
+def child(request) -> tuple[subprocess.CompletedProcess, bool]:
+    """The child pytest of one module on rmw_cyclonedds_cpp (``-s``, so that what rclpy and the
+    RMW print reaches the child's stderr; pytest's own report goes to stdout), and whether the
+    module uses the raw Cyclone DDS peer."""
     if os.environ.get("RMW_IMPLEMENTATION") == "rmw_cyclonedds_cpp":
         pytest.fail("already on rmw_cyclonedds_cpp: run this module under Fast DDS", pytrace=False)
     require_isolated_dds()
-    module, k = request.param
-    index = MODULES.index(request.param)
+    module, k, peer = request.param
     env = rmw_env("rmw_cyclonedds_cpp")
     env["QUADSIM_BIN"] = str(find_quadsim_bin())
-    env["QUADSIM_TEST_DOMAIN_BASE"] = str(DOMAIN_BASE + 10 * index)
+    env["QUADSIM_TEST_DOMAIN_BASE"] = str(DOMAIN_BASE + 10 * MODULES.index(request.param))
     args = [sys.executable, "-m", "pytest", str(HERE / module), "-q", "-s", "-rs"]
     args += ["-p", "no:cacheprovider"] + (["-k", k] if k else [])
-    return subprocess.run(args, env=env, cwd=HERE, capture_output=True, text=True, timeout=600)
+    run = subprocess.run(args, env=env, cwd=HERE, capture_output=True, text=True, timeout=600)
+    return run, peer
 
 
 def test_passes_with_rclpy_on_cyclone_dds(child):
-    out = child.stdout + "\n--- stderr\n" + child.stderr[-4000:]
-    assert child.returncode == 0, out
-    assert " passed" in child.stdout and "skipped" not in child.stdout, out
-    print(child.stdout.strip().splitlines()[-1])
+    run, _ = child
+    out = run.stdout + "\n--- stderr\n" + run.stderr[-4000:]
+    assert run.returncode == 0, out
+    assert " passed" in run.stdout and "skipped" not in run.stdout, out
+    # The child's figures (the 1 kHz reception, the lockstep pace) and its summary line.
+    figures = [ln for ln in (run.stdout + run.stderr).splitlines() if FIGURE.search(ln)]
+    print("\n".join([*figures, run.stdout.strip().splitlines()[-1]]))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="rmw_cyclonedds warns 'Failed to parse type hash' for the node's discovery data "
-    "(ros2-client's USER_DATA): fixed in ros2-client separately",
-)
-def test_rclpy_on_cyclone_dds_prints_no_warning(child):
-    assert rmw_warnings(child.stderr) == []
+def test_rclpy_on_cyclone_dds_warns_of_nothing_but_type_hashes(child):
+    run, _ = child
+    assert [w for w in rmw_warnings(run.stderr) if not TYPE_HASH.search(w)] == []
+
+
+def test_rclpy_on_cyclone_dds_prints_no_warning(child, request):
+    run, peer = child
+    # Known today: the endpoints without a type hash (rmw_cyclonedds_cpp warns of each).
+    why = NODE_HASHES + (" and of " + PEER_HASHES if peer else "")
+    request.applymarker(pytest.mark.xfail(strict=True, reason=f"type hash warnings for {why}"))
+    assert rmw_warnings(run.stderr) == []

@@ -3,15 +3,18 @@ rmw_cyclonedds_cpp (two processes, rmw_client.py, started at once; Cyclone built
 tests/jazzy/build-rmw-cyclonedds) subscribe to /quad/pose and call ``~/step`` (paused: lockstep
 starts paused) and ``get_entity_state``: each alone, then both at once. Every reply arrives, every
 step is served exactly once (the ticks of both clients' replies are 1..N with none twice), each
-client gets the pose of every tick it stepped, and neither process prints an RMW warning. The
-step round trip from rclpy on each RMW is printed (a figure, not asserted)."""
+client gets the pose of every tick it stepped, and neither process prints an RMW warning (today
+each does, for a known reason: marked xfail, strict). The step round trip from rclpy on each RMW
+is printed (a figure, not asserted)."""
 
 from __future__ import annotations
 
 import json
+import re
 import select
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -19,6 +22,7 @@ import pytest
 from commander_testing import rclpy_missing
 from conftest import find_quadsim_bin, take_dds_domain
 from rmw import RMWS, cyclonedds_missing, rmw_env, rmw_warnings
+from rmw_client import MARK
 
 WHY = rclpy_missing() or cyclonedds_missing()
 pytestmark = pytest.mark.skipif(WHY is not None, reason=f"rclpy on both RMWs not here: {WHY}")
@@ -27,11 +31,19 @@ CLIENT = Path(__file__).with_name("rmw_client.py")
 SOLO, BOTH = 150, 300  # rounds (a step and a get_entity_state each) alone, then both at once
 
 
-def _line(p: subprocess.Popen, what: str, timeout: float = 60.0) -> dict:
-    ready, _, _ = select.select([p.stdout], [], [], timeout)
-    line = p.stdout.readline() if ready else ""
-    assert line, f"{what}: no answer in {timeout} s (exit {p.poll()})"
-    return json.loads(line)
+def _line(p: subprocess.Popen, what: str, other: list[str], timeout: float = 60.0) -> dict:
+    """The client's next result line; the lines before it (what the RMW printed on stdout: Fast
+    DDS logs there) go to ``other``."""
+    end = time.monotonic() + timeout
+    while (left := end - time.monotonic()) > 0:
+        ready, _, _ = select.select([p.stdout], [], [], left)
+        line = p.stdout.readline() if ready else ""
+        if not line:
+            break
+        if line.startswith(MARK):
+            return json.loads(line[len(MARK) :])
+        other.append(line.rstrip("\n"))
+    raise AssertionError(f"{what}: no answer in {timeout} s (exit {p.poll()})\n" + "\n".join(other))
 
 
 @pytest.fixture(scope="module")
@@ -44,6 +56,7 @@ def mixed(tmp_path_factory):
     node = NodeProcess(find_quadsim_bin(), domain, tmp, params={"clock": "lockstep"})
     node.start()
     procs, errs = {}, {}
+    stdout: dict[str, list[str]] = {rmw: [] for rmw in RMWS}
     try:
         for rmw in RMWS:
             errs[rmw] = tmp / f"{rmw}.stderr"
@@ -56,23 +69,30 @@ def mixed(tmp_path_factory):
                     text=True,
                     env=rmw_env(rmw),
                 )
-        out: dict = {rmw: {"ready": _line(p, f"{rmw} ready")} for rmw, p in procs.items()}
+        out: dict = {
+            rmw: {"ready": _line(p, f"{rmw} ready", stdout[rmw])} for rmw, p in procs.items()
+        }
         for rmw, p in procs.items():  # each alone: the round trip of that RMW
             p.stdin.write(f"run {SOLO}\n")
             p.stdin.flush()
-            out[rmw]["solo"] = _line(p, f"{rmw} solo")
+            out[rmw]["solo"] = _line(p, f"{rmw} solo", stdout[rmw])
         for p in procs.values():  # both at once
             p.stdin.write(f"run {BOTH}\n")
             p.stdin.flush()
         for rmw, p in procs.items():
-            out[rmw]["both"] = _line(p, f"{rmw} both")
+            out[rmw]["both"] = _line(p, f"{rmw} both", stdout[rmw])
         for rmw, p in procs.items():
             p.stdin.write("quit\n")
             p.stdin.flush()
-            out[rmw]["exit"] = p.wait(15)
+            rest, _ = p.communicate(timeout=15)
+            stdout[rmw] += rest.splitlines()
+            out[rmw]["exit"] = p.returncode
         out["summary"] = node.stop()
         for rmw in RMWS:
-            out[rmw]["stderr"] = errs[rmw].read_text(errors="replace")
+            # What the client printed but its results: the RMW's own output, on either stream.
+            out[rmw]["printed"] = (
+                "\n".join(stdout[rmw]) + "\n" + errs[rmw].read_text("utf-8", "replace")
+            )
         yield out
     finally:
         for p in procs.values():
@@ -86,7 +106,7 @@ def test_both_rmws_get_every_reply_and_pose_and_each_step_is_served_once(mixed):
     for rmw in RMWS:
         r = mixed[rmw]
         assert r["ready"]["ready"] == rmw, r["ready"]  # the RMW the environment asked for
-        assert r["exit"] == 0, (rmw, r["stderr"][-2000:])
+        assert r["exit"] == 0, (rmw, r["printed"][-2000:])
         for phase in ("solo", "both"):
             got = r[phase]
             assert got["missing"] == {"step": 0, "get_entity_state": 0}, (rmw, phase, got)
@@ -114,14 +134,39 @@ def test_both_rmws_get_every_reply_and_pose_and_each_step_is_served_once(mixed):
     assert mixed["summary"].ticks == total, mixed["summary"].text
 
 
-def test_rclpy_on_fast_dds_prints_no_warning(mixed):
-    assert rmw_warnings(mixed["rmw_fastrtps_cpp"]["stderr"]) == []
+# What each RMW prints today in this graph, and why (a Fast DDS reader logs each reply to the
+# other client that does not fit it; rmw_cyclonedds_cpp warns of each endpoint of the node
+# without a type hash): anything else fails at once.
+KNOWN = {
+    "rmw_fastrtps_cpp": re.compile(
+        r"RTPS_READER_HISTORY Error\] Change payload size of '36' bytes is larger than the "
+        r"history payload size of '\d+' bytes"
+    ),
+    "rmw_cyclonedds_cpp": re.compile(
+        r"Failed to parse type hash for topic '(ros_discovery_info|rt/parameter_events|rt/rosout)'"
+    ),
+}
+
+
+def test_no_rmw_warns_of_anything_but_what_is_known(mixed):
+    for rmw in RMWS:
+        warnings = rmw_warnings(mixed[rmw]["printed"])
+        assert [w for w in warnings if not KNOWN[rmw].search(w)] == [], rmw
 
 
 @pytest.mark.xfail(
     strict=True,
-    reason="rmw_cyclonedds warns 'Failed to parse type hash' for the node's discovery data "
-    "(ros2-client's USER_DATA): fixed in ros2-client separately",
+    reason="Fast DDS's ~/step reply reader gets the node's Cyclone-form replies to the other "
+    "client (36 B, over its bounded 23 B payload) and logs RTPS_READER_HISTORY Error for each",
+)
+def test_rclpy_on_fast_dds_prints_no_warning(mixed):
+    assert rmw_warnings(mixed["rmw_fastrtps_cpp"]["printed"]) == []
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="rmw_cyclonedds warns 'Failed to parse type hash' of the node's ros_discovery_info, "
+    "rt/parameter_events and rt/rosout (ros2-client's USER_DATA): fixed in ros2-client separately",
 )
 def test_rclpy_on_cyclone_dds_prints_no_warning(mixed):
-    assert rmw_warnings(mixed["rmw_cyclonedds_cpp"]["stderr"]) == []
+    assert rmw_warnings(mixed["rmw_cyclonedds_cpp"]["printed"]) == []
