@@ -19,7 +19,7 @@ import pytest
 
 from commander_testing import rclpy_missing
 from conftest import find_quadsim_bin, require_isolated_dds
-from rmw import TYPE_HASH, cyclonedds_missing, rmw_env, rmw_warnings
+from rmw import TYPE_HASH, cyclonedds_dir, cyclonedds_missing, rmw_env, rmw_warnings
 
 WHY = rclpy_missing() or cyclonedds_missing()
 pytestmark = pytest.mark.skipif(WHY is not None, reason=f"rclpy on Cyclone DDS not here: {WHY}")
@@ -79,3 +79,22 @@ def test_rclpy_on_cyclone_dds_prints_no_warning(child, request):
     why = NODE_HASHES + (" and of " + PEER_HASHES if peer else "")
     request.applymarker(pytest.mark.xfail(strict=True, reason=f"type hash warnings for {why}"))
     assert rmw_warnings(run.stderr) == []
+
+
+def test_the_environment_puts_the_chosen_rmw_first_in_a_fixed_order():
+    lib = Path(sys.prefix) / "lib"
+    link = cyclonedds_dir() / "librmw_fastrtps_cpp.so"
+    assert link.resolve() == (lib / "librmw_cyclonedds_cpp.so").resolve(), link
+    base = {"LD_LIBRARY_PATH": f"/elsewhere:{lib}:{cyclonedds_dir()}", "X": "1"}
+    cyclone = rmw_env("rmw_cyclonedds_cpp", base=base)
+    parts = cyclone["LD_LIBRARY_PATH"].split(os.pathsep)
+    assert parts[:2] == [str(cyclonedds_dir()), str(lib)], parts
+    assert parts[-1] == "/elsewhere" and len(parts) == len(set(parts)), parts
+    assert all(Path(p).name.startswith("ros_") for p in parts[2:-1]), parts
+    assert cyclone["RMW_IMPLEMENTATION"] == "rmw_cyclonedds_cpp" and cyclone["X"] == "1"
+    assert cyclone["_ROS_WHEELS_BOOTSTRAP_COMPLETE"] == "1"  # no re-exec in a random order
+    fast = rmw_env("rmw_fastrtps_cpp", base=cyclone)  # from a Cyclone parent: Cyclone gone
+    assert fast["LD_LIBRARY_PATH"].split(os.pathsep) == parts[1:]
+    assert fast["RMW_IMPLEMENTATION"] == "rmw_fastrtps_cpp"
+    with pytest.raises(ValueError, match="unknown RMW"):
+        rmw_env("rmw_connextdds")
