@@ -71,7 +71,8 @@ class Flight:
         st.header.frame_id = "world"
         st.pose = Pose(position=Point(x=x, y=y, z=z), orientation=Quaternion(w=1.0))
         st.twist = Twist(linear=Vector3(x=0.5, y=-0.25, z=1.0), angular=Vector3(z=0.3))
-        r = self.s.call("set_entity_state", entity=entity, state=st, set_pose=True, set_twist=True)
+        # Jazzy's release (1.5.1): no set_* flags, pose and twist are both set.
+        r = self.s.call("set_entity_state", entity=entity, state=st)
         assert r.result.result == r.result.RESULT_OK, r
 
     def spawn(self, name: str, x: float, y: float, z: float) -> None:

@@ -1,10 +1,11 @@
-"""ROS 2 Simulation Interfaces (simulation_interfaces 2.1.0, built by tests/jazzy/build-msgs from
-the standard's own files) served by the node, driven by a client written against the standard:
-a real Jazzy rclpy on Fast DDS that asks GetSimulatorFeatures first and uses only what it says.
-Pause holds the clock and the vehicle in real time, steps advance it by exactly the steps asked,
-teleports and resets take effect at a tick boundary and resim replays them bit for bit; lockstep
-starts paused and can be played; the Cyclone peer (the other request/reply form) is answered in
-the same run.
+"""ROS 2 Simulation Interfaces (simulation_interfaces 1.5.1, Jazzy's release, built by
+tests/jazzy/build-msgs from the standard's own files) served by the node, driven by a client
+written against the standard: a real Jazzy rclpy on Fast DDS that asks GetSimulatorFeatures first
+and uses only what it says. Pause holds the clock and the vehicle in real time, steps advance it
+by exactly the steps asked, teleports and resets take effect at a tick boundary and resim replays
+them bit for bit; lockstep starts paused and can be played; the Cyclone peer (the other
+request/reply form) is answered in the same run; clients on 1.5.1 and on 2.1.0 (the set_* flags,
+entity_resource) are answered in one run.
 
 Without the Jazzy wheels these tests skip, loudly, with the reason."""
 
@@ -211,14 +212,14 @@ def test_a_standard_client_pauses_steps_teleports_and_resets_a_realtime_node(
     up = EntityState()
     up.header.frame_id = "world"
     up.pose = Pose(position=Point(x=1.0, y=-2.0, z=10.0), orientation=Quaternion(w=1.0))
-    r = s.call("set_entity_state", entity="quad", state=up, set_pose=True)
+    r = s.call("set_entity_state", entity="quad", state=up)  # 1.5.1: sets pose and twist (0)
     assert r.result.result == ok, r
     st = s.call("get_entity_state", entity="quad").state
     assert (st.pose.position.x, st.pose.position.y, st.pose.position.z) == (1.0, -2.0, 10.0)
     assert abs(st.acceleration.linear.z + 9.81) < 1e-9, st.acceleration  # motors off: free fall
     bad = EntityState()
     bad.pose.orientation = Quaternion(x=0.0, y=0.0, z=0.0, w=0.0)
-    r = s.call("set_entity_state", entity="quad", state=bad, set_pose=True).result
+    r = s.call("set_entity_state", entity="quad", state=bad).result
     assert r.result == SetEntityStateInvalidPose() and "not a rotation" in r.error_message, r
 
     # 200 steps of free fall from rest under linear drag (the default airframe: m = 0.8 kg,
@@ -438,3 +439,95 @@ def test_a_standard_client_spawns_and_deletes_vehicles_of_a_fleet(
     assert "fleet:     2 vehicles: quad0, quad1" in info.stdout, info.stdout
     assert "tick 0: spawned scout (vehicle 2) at [5, 5, 2]" in info.stdout, info.stdout
     assert "tick 500: deleted vehicle 2" in info.stdout, info.stdout
+
+
+def test_clients_on_jazzy_1_5_1_and_on_2_1_0_teleport_spawn_and_list_in_one_run(
+    start_node, dds_domain, quadsim_bin
+):
+    """Two client processes, one on Jazzy's simulation_interfaces 1.5.1 and one on 2.1.0 (the
+    prefix tests/jazzy/build-msgs builds it into first), each teleport a vehicle of a paused
+    lockstep fleet (1.5.1 sets pose and twist; 2.1.0 asks set_pose only, and its twist is not
+    applied), spawn one (1.5.1 from ``uri``, 2.1.0 from ``entity_resource``) and list the
+    entities; a third client (1.5.1) then sees both teleports and both spawned vehicles, a step
+    flies the teleported vehicles from there, and the recording re-simulates bit for bit."""
+    import json
+    import os
+    from pathlib import Path
+
+    from simulation_interfaces.msg import Result
+
+    import sim_interfaces_2
+
+    share = Path(sys.prefix) / "share" / "simulation_interfaces" / "srv"
+    share2 = sim_interfaces_2.prefix() / "share" / "simulation_interfaces" / "srv"
+
+    def rihs(d: Path, ty: str, part: str = "") -> str:
+        hashes = json.loads((d / f"{ty}.json").read_text())["type_hashes"]
+        name = f"simulation_interfaces/srv/{ty}{part}"
+        return next(h["hash_string"] for h in hashes if h["type_name"] == name)
+
+    node = start_node(params={"fleet.count": 2, "clock": "lockstep"})
+    client = Path(__file__).with_name("sim_release_client.py")
+
+    def run(env: dict[str, str], entity: str, to: tuple[float, ...], name: str, at: float):
+        args = [str(v) for v in (dds_domain, "/quadsim", entity, *to, name, at)]
+        return subprocess.Popen(
+            [sys.executable, str(client), *args], env=env, stdout=subprocess.PIPE, text=True
+        )
+
+    # Both at once: the node answers the two releases' requests in the same run.
+    v1 = run(dict(os.environ), "quad0", (3.0, -1.0, 4.0), "scout_a", 6.0)
+    v2 = run(sim_interfaces_2.env(), "quad1", (-3.0, 2.0, 5.0), "scout_b", 9.0)
+    outs = []
+    for p in (v1, v2):
+        out, _ = p.communicate(timeout=120)
+        assert p.returncode == 0, (p.args, out)
+        outs.append(json.loads(out.strip().splitlines()[-1]))
+    a, b = outs
+    print(json.dumps(outs, indent=1), file=sys.stderr)
+    ok = Result.RESULT_OK
+    assert (a["release"], b["release"]) == ("1.5.1", "2.x")
+    # Each client is really on its release: its request writers announce the hash of that
+    # release's request type (rmw_fastrtps_cpp announces <Type>_Request's).
+    for out, d in [(a, share), (b, share2)]:
+        for srv, ty in [("set_entity_state", "SetEntityState"), ("spawn_entity", "SpawnEntity")]:
+            assert out["own_hashes"][srv] == [rihs(d, ty, "_Request")], (out["release"], srv)
+    assert rihs(share, "SetEntityState") != rihs(share2, "SetEntityState")
+    assert rihs(share, "SpawnEntity") != rihs(share2, "SpawnEntity")
+
+    assert a["set_entity_state"] == ok and b["set_entity_state"] == ok, (a, b)
+    assert a["state"] == {"result": ok, "position": [3.0, -1.0, 4.0], "twist_x": 0.5}, a
+    assert b["state"] == {"result": ok, "position": [-3.0, 2.0, 5.0], "twist_x": 0.0}, b
+    assert a["spawn_entity"] == [ok, "scout_a", ""], a
+    assert b["spawn_entity"] == [ok, "scout_b", ""], b
+    for out in (a, b):
+        res, names = out["get_entities"]
+        assert res == ok and {"quad0", "quad1", out["spawn_entity"][1]} <= set(names), out
+
+    s = Standard(dds_domain, ns="/quadsim", pose_topic="/quad0/pose")
+    try:
+        s.ready()
+        names = list(s.call("get_entities").entities)
+        assert names == ["quad0", "quad1", "scout_a", "scout_b"], names
+        for entity, pos in [
+            ("quad0", (3.0, -1.0, 4.0)),
+            ("quad1", (-3.0, 2.0, 5.0)),
+            ("scout_a", (6.0, 0.0, 0.0)),
+            ("scout_b", (9.0, 0.0, 0.0)),
+        ]:
+            st = s.call("get_entity_state", entity=entity).state.pose.position
+            assert (st.x, st.y, st.z) == pos, (entity, st)
+        # One step: quad0 flies on from there at 0.5 m/s along x, quad1 from rest.
+        assert s.call("step_simulation", steps=1).result.result == ok
+        q0 = s.call("get_entity_state", entity="quad0").state
+        q1 = s.call("get_entity_state", entity="quad1").state
+        assert abs(q0.pose.position.x - (3.0 + 0.5e-3)) < 1e-6, q0.pose.position
+        assert abs(q0.pose.position.z - 4.0) < 1e-4 and abs(q1.pose.position.z - 5.0) < 1e-4
+        assert abs(q1.pose.position.x + 3.0) < 1e-9 and abs(q1.twist.linear.x) < 1e-9, q1
+    finally:
+        s.close()
+    node.stop()
+    r = subprocess.run(
+        [str(quadsim_bin), "resim", str(node.record)], capture_output=True, text=True
+    )
+    assert r.returncode == 0 and "bit-identical" in r.stdout, r.stdout + r.stderr
