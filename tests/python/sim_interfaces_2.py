@@ -1,11 +1,12 @@
 """The environment of a process that imports the Simulation Interfaces release 2.1.0 instead of
 the venv's Jazzy 1.5.1: tests/jazzy/build-msgs builds 2.1.0 into
-``VENV/opt/simulation_interfaces_2`` and the prefix goes first on PYTHONPATH (the Python package), LD_LIBRARY_PATH (rosidl's
-typesupport dispatch finds ``libsimulation_interfaces__rosidl_typesupport_*.so`` by name there,
-and the extension modules link them) and AMENT_PREFIX_PATH. _ROS_WHEELS_BOOTSTRAP_COMPLETE=1
-keeps the wheels' bootstrapper (ros_wheels_bootstrapper.pth) from re-executing Python with an
-LD_LIBRARY_PATH rebuilt from a set, in no set order, so the venv's lib and
-``site-packages/ros_*.libs`` are named here too."""
+``VENV/opt/simulation_interfaces_2`` and the prefix goes first on PYTHONPATH (the Python
+package), LD_LIBRARY_PATH (rosidl's typesupport dispatch finds
+``libsimulation_interfaces__rosidl_typesupport_*.so`` by name there, and the extension modules
+link them) and AMENT_PREFIX_PATH. _ROS_WHEELS_BOOTSTRAP_COMPLETE=1 keeps the wheels'
+bootstrapper (ros_wheels_bootstrapper.pth) from re-executing Python with an LD_LIBRARY_PATH
+rebuilt from a set, in no set order, so the venv's lib and ``site-packages/ros_*.libs`` are named
+here too."""
 
 from __future__ import annotations
 
