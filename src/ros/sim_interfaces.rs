@@ -1,8 +1,20 @@
-//! ROS 2 Simulation Interfaces (`simulation_interfaces`, release 2.1.0: the simulator-agnostic
-//! standard that Gazebo, Isaac Sim and O3DE serve): the mirrors of the services quadsim serves
-//! under `~/` (`/quad/quadsim/get_simulator_features`, ...), their Jazzy type hashes, what
-//! quadsim says it supports, and the entity filters. A `SetEntityState` request from a client
-//! built on release 1.x (no `set_*` flags) is read too: pose and twist are then both set.
+//! ROS 2 Simulation Interfaces (`simulation_interfaces`: the simulator-agnostic standard that
+//! Gazebo, Isaac Sim and O3DE serve): the mirrors of the services quadsim serves under `~/`
+//! (`/quad/quadsim/get_simulator_features`, ...), their type hashes, what quadsim says it
+//! supports, and the entity filters.
+//!
+//! Two releases are in use: 1.5.1, the one ROS 2 Jazzy ships, and 2.x (2.1.0). Of the services
+//! served here only two differ between them, and both releases' requests are read:
+//! - `SetEntityState`: 2.x adds the `set_pose`, `set_twist`, `set_acceleration` flags after the
+//!   state; a 1.5.1 request (no flags) sets pose and twist both.
+//! - `SpawnEntity`: 1.5.1's `string uri, string resource_string` are 2.x's
+//!   `Resource entity_resource`, the same two strings: the same CDR.
+//!
+//! The responses, the nested messages (`EntityState`, `EntityFilters`, `Bounds`, `Result`,
+//! `SimulatorFeatures` and its constants) and the other nine services are the same in both. An
+//! endpoint announces one type hash: these are Jazzy's 1.5.1 (endpoints match by type name, so
+//! a 2.x client of those two services is answered all the same, as
+//! tests/python/test_sim_interfaces.py shows).
 
 use serde::{Deserialize, Serialize};
 
@@ -130,7 +142,7 @@ pub struct EntityState {
     pub acceleration: Twist,
 }
 
-/// `simulation_interfaces/srv/SetEntityState` request (2.1.0).
+/// `simulation_interfaces/srv/SetEntityState` request (2.x; 1.5.1's has no flags).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct SetEntityStateRequest {
     pub entity: String,
@@ -147,7 +159,8 @@ pub struct Resource {
     pub resource_string: String,
 }
 
-/// `simulation_interfaces/srv/SpawnEntity` request (2.1.0).
+/// `simulation_interfaces/srv/SpawnEntity` request (2.x's form; 1.5.1's `uri` and
+/// `resource_string` are the two strings of `entity_resource`, the same CDR).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct SpawnEntityRequest {
     pub name: String,
@@ -157,7 +170,7 @@ pub struct SpawnEntityRequest {
     pub initial_pose: super::msgs::PoseStamped,
 }
 
-/// The same request from a release 1.x client.
+/// The same request from a release 1.x client (Jazzy's 1.5.1).
 #[derive(Deserialize)]
 struct SetEntityStateRequestV1 {
     entity: String,
@@ -180,9 +193,11 @@ pub enum SimService {
     DeleteEntity,
 }
 
-// The hashes of release 2.1.0 as Jazzy's rosidl computes them (the build of
+// The hashes of Jazzy's release 1.5.1 as Jazzy's rosidl computes them (the build of
 // tests/jazzy/build-msgs writes them to share/simulation_interfaces/srv/<Type>.json;
 // tests/python/test_rclpy_jazzy.py checks what the endpoints announce against those files).
+// Release 2.1.0's differ for SetEntityState (RIHS01_fba636c9...) and SpawnEntity
+// (RIHS01_66860313...) only.
 srv! {
     GET_SIMULATOR_FEATURES = "simulation_interfaces/srv/GetSimulatorFeatures",
         "RIHS01_abb9439c8cf196722a469fb6c68b44b484f198c2a1356ac38849a29c2a20a794";
@@ -201,9 +216,9 @@ srv! {
     GET_ENTITY_STATE = "simulation_interfaces/srv/GetEntityState",
         "RIHS01_749c91f2a2353d98367b64f2995a0f5842ce92a08ec1ffb3e185540a91557fb5";
     SET_ENTITY_STATE = "simulation_interfaces/srv/SetEntityState",
-        "RIHS01_fba636c91d38832dbd4f6896ffce54ff98fd9929962b0533546b56ce00f988ac";
+        "RIHS01_ca210e7d2b66629ae133c8e1edf5246e618106d75c78ed0556c0e7a33c59ee5e";
     SPAWN_ENTITY = "simulation_interfaces/srv/SpawnEntity",
-        "RIHS01_66860313e11009faddbfc8568e5d410d1a11607fe75eeb1308671dc0406fe3a7";
+        "RIHS01_d4c086345d4194a5fc4c9ae45095736ca4062b5cdac4d06a42dec93d683e03cf";
     DELETE_ENTITY = "simulation_interfaces/srv/DeleteEntity",
         "RIHS01_ff7e96a5b83dc8e2bb34b8b034480028b3a24d9f8376b2c0590bac3704be3e28";
 }
@@ -546,5 +561,69 @@ mod tests {
         );
         assert_eq!(v1.state, req.state);
         assert!(SimService::SetEntityState.decode(&cdr[..10]).is_err());
+    }
+    fn hex(s: &str) -> Vec<u8> {
+        (0..s.len())
+            .step_by(2)
+            .map(|i| u8::from_str_radix(&s[i..i + 2], 16).unwrap())
+            .collect()
+    }
+
+    /// The requests as Jazzy's rclpy serializes them (`rclpy.serialization.serialize_message`),
+    /// built from release 1.5.1 and from 2.1.0 by tests/jazzy/build-msgs (the padding bytes are
+    /// whatever rclpy left there): `SetEntityState` of `quad` to (1, -2, 10), twist x 0.5
+    /// (2.1.0: `set_pose` only), and `SpawnEntity` of `scout`, renaming allowed, from
+    /// `model://x` / `<sdf/>` under `ns` at (5, 6, 2).
+    const SET_1_5_1: &str = "00010000050000007175616400000000000000000000000006000000776f72\
+        6c6400a5a5000000000000f03f00000000000000c00000000000002440000000000000000000000000000000\
+        000000000000000000000000000000f03f000000000000e03f00000000000000000000000000000000000000\
+        0000000000000000000000000000000000000000000000000000000000000000000000000000000000000000\
+        00000000000000000000000000000000000000000000000000";
+    const SET_2_1_0: &str = "00010000050000007175616400000000000000000000000006000000776f72\
+        6c640053f8000000000000f03f00000000000000c00000000000002440000000000000000000000000000000\
+        000000000000000000000000000000f03f000000000000e03f00000000000000000000000000000000000000\
+        0000000000000000000000000000000000000000000000000000000000000000000000000000000000000000\
+        00000000000000000000000000000000000000000000000000010000";
+    const SPAWN_1_5_1: &str = "000100000600000073636f75740001000a0000006d6f64656c3a2f2f780000\
+        00070000003c7364662f3e00a3030000006e7300a7000000000000000006000000776f726c64000000b07753\
+        a700000000000014400000000000001840000000000000004000000000000000000000000000000000000000\
+        0000000000000000000000f03f";
+    const SPAWN_2_1_0: &str = "000100000600000073636f75740001000a0000006d6f64656c3a2f2f780000\
+        00070000003c7364662f3e00fa030000006e7300fa000000000000000006000000776f726c64000000e070b4\
+        fa00000000000014400000000000001840000000000000004000000000000000000000000000000000000000\
+        0000000000000000000000f03f";
+
+    #[test]
+    fn rclpy_requests_of_jazzy_1_5_1_and_of_2_1_0_are_read() {
+        let set = |h: &str| match SimService::SetEntityState.decode(&hex(h)).unwrap() {
+            SimRequest::SetEntity(r) => r,
+            other => panic!("{other:?}"),
+        };
+        let (v1, v2) = (set(SET_1_5_1), set(SET_2_1_0));
+        for r in [&v1, &v2] {
+            assert_eq!(r.entity, "quad");
+            assert_eq!(r.state.header.frame_id, "world");
+            let p = &r.state.pose.position;
+            assert_eq!((p.x, p.y, p.z), (1.0, -2.0, 10.0));
+            assert_eq!(r.state.pose.orientation.w, 1.0);
+            assert_eq!(r.state.twist.linear.x, 0.5);
+        }
+        let flags = |r: &SetEntityStateRequest| (r.set_pose, r.set_twist, r.set_acceleration);
+        assert_eq!(flags(&v1), (true, true, false)); // 1.5.1: pose and twist
+        assert_eq!(flags(&v2), (true, false, false)); // as the 2.1.0 client asked
+        let spawn = |h: &str| match SimService::SpawnEntity.decode(&hex(h)).unwrap() {
+            SimRequest::Spawn(r) => r,
+            other => panic!("{other:?}"),
+        };
+        for r in [spawn(SPAWN_1_5_1), spawn(SPAWN_2_1_0)] {
+            assert_eq!((r.name.as_str(), r.allow_renaming), ("scout", true));
+            assert_eq!(r.entity_resource.uri, "model://x");
+            assert_eq!(r.entity_resource.resource_string, "<sdf/>");
+            assert_eq!(r.entity_namespace, "ns");
+            assert_eq!(r.initial_pose.header.frame_id, "world");
+            let p = &r.initial_pose.pose.position;
+            assert_eq!((p.x, p.y, p.z), (5.0, 6.0, 2.0));
+            assert_eq!(r.initial_pose.pose.orientation.w, 1.0);
+        }
     }
 }
