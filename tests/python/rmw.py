@@ -1,6 +1,7 @@
 """The environment that runs a Python subprocess with rclpy (the Jazzy wheels of this venv) on a
-chosen RMW: ``rmw_fastrtps_cpp`` (the wheels' own) or ``rmw_cyclonedds_cpp`` (built into the venv
-by tests/jazzy/build-rmw-cyclonedds). rclpy in one process uses one RMW, so a test that wants
+chosen RMW: ``rmw_fastrtps_cpp`` (the wheels' own) or ``rmw_cyclonedds_cpp`` (when a Jazzy build of
+it is in the venv: ``<venv>/lib/librmw_cyclonedds_cpp.so``; PyPI has no wheel of it and the suite
+does not build it, see the README's Tests). rclpy in one process uses one RMW, so a test that wants
 Cyclone DDS runs rclpy in a child process::
 
     from rmw import rmw_env
@@ -26,7 +27,10 @@ from pathlib import Path
 
 RMWS = ("rmw_fastrtps_cpp", "rmw_cyclonedds_cpp")
 
-BUILD = "tests/jazzy/build-rmw-cyclonedds"
+WHERE = (
+    "a Jazzy rmw_cyclonedds_cpp in <venv>/lib, with lib/rmw_cyclonedds_cpp/librmw_fastrtps_cpp.so "
+    "a link to it (not on PyPI, not built by the suite: README, Tests)"
+)
 
 RMW_WARNING = re.compile(
     r"Failed to parse type hash|\[(?:WARN|ERROR|FATAL)\]|\b(?:warning|error)\b", re.IGNORECASE
@@ -46,7 +50,7 @@ def cyclonedds_missing(prefix: str | Path | None = None) -> str | None:
     """Why rclpy cannot run on rmw_cyclonedds_cpp here, or None when it can."""
     link = cyclonedds_dir(prefix) / "librmw_fastrtps_cpp.so"
     if not link.is_file():
-        return f"{link} missing: run {BUILD} {prefix or sys.prefix}"
+        return f"{link} missing: needs {WHERE}"
     return None
 
 

@@ -1,6 +1,6 @@
-"""The rclpy tests again with rclpy on rmw_cyclonedds_cpp (built into the venv by
-tests/jazzy/build-rmw-cyclonedds): rclpy uses one RMW per process, so each module below runs in a
-child pytest whose environment (:func:`rmw.rmw_env`) puts rclpy on Cyclone DDS. Together they
+"""The rclpy tests again with rclpy on rmw_cyclonedds_cpp (when a Jazzy build of it is in the
+venv: tests/python/rmw.py; else skipped, with the reason): rclpy uses one RMW per process, so each
+module below runs in a child pytest whose environment (:func:`rmw.rmw_env`) puts rclpy on Cyclone DDS. Together they
 cover the pose subscription at 1 kHz, the type hashes, ``~/step`` and ``~/reset``, parameters
 listed, got and set, lockstep with use_sim_time, the RViz topics, every Simulation Interfaces
 call, and commands published by the commander's rclpy backend. Every test of each module passes

@@ -1,6 +1,6 @@
 """A mixed graph: in one run of a lockstep node, one rclpy client on rmw_fastrtps_cpp and one on
-rmw_cyclonedds_cpp (two processes, rmw_client.py, started at once; Cyclone built by
-tests/jazzy/build-rmw-cyclonedds) subscribe to /quad/pose and call ``~/step`` (paused: lockstep
+rmw_cyclonedds_cpp (two processes, rmw_client.py, started at once; Cyclone when a Jazzy build of it
+is in the venv, tests/python/rmw.py) subscribe to /quad/pose and call ``~/step`` (paused: lockstep
 starts paused) and ``get_entity_state``: each alone, then both at once. Every reply arrives, every
 step is served exactly once (the ticks of both clients' replies are 1..N with none twice), each
 client gets the pose of every tick it stepped, and neither process prints an RMW warning (today
@@ -154,12 +154,10 @@ def test_no_rmw_warns_of_anything_but_what_is_known(mixed):
         assert [w for w in warnings if not KNOWN[rmw].search(w)] == [], rmw
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="Fast DDS's ~/step reply reader gets the node's Cyclone-form replies to the other "
-    "client (36 B, over its bounded 23 B payload) and logs RTPS_READER_HISTORY Error for each",
-)
 def test_rclpy_on_fast_dds_prints_no_warning(mixed):
+    # A Cyclone-form reply goes to the requester's participant only: the Fast DDS client's
+    # reply reader never sees the other client's replies (36 B, over its bounded 23 B payload:
+    # it would log RTPS_READER_HISTORY Error for each).
     assert rmw_warnings(mixed["rmw_fastrtps_cpp"]["printed"]) == []
 
 
