@@ -5,14 +5,13 @@
 //! serve one client vendor from another's server; quadsim does, with no setting.
 //!
 //! Built on a raw-bytes RustDDS reader/writer pair (ros2-client's servers are hard-wired to one
-//! form). Its two endpoints are not in the node's `ros_discovery_info` entity list (ros2-client
-//! keeps that private): clients find and call the service by its topics, as `ros2 service list`
-//! and rclpy's `wait_for_service` do.
+//! form). Its two endpoints are made outside the ros2-client node: [`DualServer::guids`] names
+//! them for the node's `ros_discovery_info` entry (`src/dds/node/entities.rs`).
 
 use ros2_client::dds::rustdds::{
     self,
     no_key::{DataWriter, DeserializerAdapter, SimpleDataReader},
-    policy, DomainParticipant, QosPolicies, QosPolicyBuilder, RepresentationIdentifier,
+    policy, DomainParticipant, QosPolicies, QosPolicyBuilder, RTPSEntity, RepresentationIdentifier,
     SampleIdentity, SequenceNumber, TopicKind, WriteOptionsBuilder, GUID,
 };
 use rustdds::dds::adapters::no_key::{Decode, DefaultDecoder};
@@ -175,6 +174,11 @@ impl DualServer {
             .create_publisher(&q)?
             .create_datawriter_no_key_cdr::<RawCdr>(&rr, Some(q))?;
         Ok(DualServer { requests, replies })
+    }
+
+    /// Its request reader's and reply writer's GUIDs (for the node's `ros_discovery_info`).
+    pub fn guids(&self) -> (GUID, GUID) {
+        (self.requests.guid(), self.replies.guid())
     }
 
     /// The next request, if one is waiting.

@@ -3,9 +3,13 @@
 //! /parameter_events and robot_description), the `~/reset`, `~/step`, parameter and Simulation
 //! Interfaces servers, and per vehicle its four state writers, its `cmd` subscription and, in
 //! a named fleet, its `/<name>/reset`; how they are made ([`create`]), registered with the DDS
-//! thread's poll, and made (or dropped) for a vehicle spawned (or deleted) ([`Grow`]).
+//! thread's poll, and made (or dropped) for a vehicle spawned (or deleted) ([`Grow`]). The
+//! servers are raw RustDDS entities, made beside the ros2-client node: their endpoints are added
+//! to the node's `ros_discovery_info` entry ([`list_servers`]), so `ros2 node info` and rclpy's
+//! `get_service_names_and_types_by_node` count them as the node's, and a deleted vehicle's are
+//! taken out before they are dropped.
 
-use ros2_client::dds::rustdds::{self, DomainParticipant, QosPolicies, TopicKind};
+use ros2_client::dds::rustdds::{self, DomainParticipant, QosPolicies, TopicKind, GUID};
 use ros2_client::{Context, MessageTypeName, Publisher, QosProfile, Subscription};
 
 use crate::config::{Config, QosParams};
@@ -70,6 +74,20 @@ pub(super) struct VehicleEntities {
     pub reset: Option<DualServer>,
 }
 
+impl VehicleEntities {
+    /// The GUIDs of its readers and of its writers (its reset server's included), as the node's
+    /// `ros_discovery_info` entry lists them.
+    fn guids(&self) -> (Vec<GUID>, Vec<GUID>) {
+        let mut readers = vec![self.cmd.guid()];
+        let mut writers: Vec<GUID> = self.writers.0.iter().flatten().map(|w| w.guid()).collect();
+        if let Some((r, w)) = self.reset.as_ref().map(DualServer::guids) {
+            readers.push(r);
+            writers.push(w);
+        }
+        (readers, writers)
+    }
+}
+
 pub(super) struct Entities {
     /// One per vehicle, in the engine's order (`None`: deleted).
     pub vehicles: Vec<Option<VehicleEntities>>,
@@ -106,6 +124,17 @@ impl Entities {
     /// The tokens of vehicle `v`'s `cmd` subscription and reset service.
     pub fn vehicle_tokens(&self, v: usize) -> (mio::Token, mio::Token) {
         ready::vehicle_tokens(self.params.len(), self.sim.len(), v)
+    }
+
+    /// The node's own servers (`~/reset`, `~/step`, the parameter and Simulation Interfaces
+    /// services; not the vehicles' resets).
+    pub fn servers(&self) -> impl Iterator<Item = &DualServer> {
+        let params = self.params.iter().map(|(_, s)| s);
+        let sim = self.sim.iter().map(|(_, s)| s);
+        [&self.reset, &self.step]
+            .into_iter()
+            .chain(params)
+            .chain(sim)
     }
 
     /// The server of `~/reset` (`None`) or of vehicle `v`'s `/<name>/reset`; `~/reset`'s when
@@ -151,7 +180,7 @@ pub(super) fn create(
                 source: DdsCause::Io(std::io::Error::other(format!("{e:?}"))),
             })?;
     }
-    Ok(Entities {
+    let e = Entities {
         vehicles,
         node: node_writers,
         reset: server("reset", &schema::TRIGGER)?,
@@ -164,7 +193,20 @@ pub(super) fn create(
             .into_iter()
             .map(|s| Ok((s, server(s.name(), s.srv_type())?)))
             .collect::<Result<_, NodeError>>()?,
-    })
+    };
+    list_servers(node, e.servers());
+    Ok(e)
+}
+
+/// Adds the endpoints of `servers` (each one's request reader and reply writer) to the node's
+/// `ros_discovery_info` entry (vendor/ros2-client patch 1), re-published once.
+pub(super) fn list_servers<'a>(
+    node: &mut ros2_client::Node,
+    servers: impl IntoIterator<Item = &'a DualServer>,
+) {
+    let (readers, writers): (Vec<GUID>, Vec<GUID>) =
+        servers.into_iter().map(DualServer::guids).unzip();
+    node.add_external_endpoints(readers, writers);
 }
 
 /// One vehicle's endpoints: its four state writers, its `cmd` subscription and, with
@@ -189,6 +231,7 @@ fn vehicle_entities(
     let reset = reset
         .then(|| dual_server(dp, &t.reset, &schema::TRIGGER))
         .transpose()?;
+    list_servers(node, reset.as_ref());
     Ok(VehicleEntities {
         writers,
         cmd,
@@ -292,11 +335,114 @@ impl Grow<'_> {
                 register_vehicle(e, *vehicle, r).map_err(|err| err.to_string())
             }
             VehicleEndpoints::Deleted { vehicle } => {
-                if let Some(slot) = e.vehicles.get_mut(*vehicle) {
-                    *slot = None; // drops its writers, reader and server: they leave the graph
+                if let Some(ve) = e.vehicles.get_mut(*vehicle).and_then(Option::take) {
+                    // Out of the node's `ros_discovery_info` entry first, then dropped (its
+                    // writers, reader and server leave the DDS graph).
+                    let (readers, writers) = ve.guids();
+                    self.node.remove_external_endpoints(readers, writers);
                 }
                 Ok(())
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ros2_client::entities_info::NodeEntitiesInfo;
+    use ros2_client::{ContextOptions, Gid, NodeName, NodeOptions};
+
+    fn listed(entry: &NodeEntitiesInfo, readers: &[GUID], writers: &[GUID]) -> bool {
+        readers
+            .iter()
+            .all(|r| entry.readers().contains(&Gid::from(*r)))
+            && writers
+                .iter()
+                .all(|w| entry.writers().contains(&Gid::from(*w)))
+    }
+
+    fn unlisted(entry: &NodeEntitiesInfo, readers: &[GUID], writers: &[GUID]) -> bool {
+        readers
+            .iter()
+            .all(|r| !entry.readers().contains(&Gid::from(*r)))
+            && writers
+                .iter()
+                .all(|w| !entry.writers().contains(&Gid::from(*w)))
+    }
+
+    #[test]
+    fn the_nodes_discovery_entry_lists_every_server_and_drops_a_deleted_vehicles_endpoints() {
+        // Opens a DDS participant: only in a private network namespace (as tests/node_cli.rs).
+        let isolated = std::env::var("QUADSIM_DDS_ISOLATED").as_deref() == Ok("1");
+        let allowed = std::env::var("QUADSIM_ALLOW_HOST_DDS").as_deref() == Ok("1");
+        assert!(
+            isolated || allowed,
+            "REFUSING to open a DDS participant on the host network: run this test through \
+             `tests/isolated cargo test` (or set QUADSIM_ALLOW_HOST_DDS=1 to opt in)"
+        );
+        let domain = (150 + std::process::id() % 50) as u16;
+        let ctx = Context::with_options(ContextOptions::new().domain_id(domain)).unwrap();
+        let name = NodeName::new("/", "quadsim").unwrap();
+        let options = NodeOptions::new()
+            .enable_rosout(true)
+            .start_parameter_services(false);
+        let mut node = ctx.new_node(name, options).unwrap();
+        let config = Config::default();
+        let endpoints = Endpoints {
+            topics: vec![Topics::vehicle("/", "quad0"), Topics::vehicle("/", "quad1")],
+            vehicle_resets: true,
+            qos: config.qos.clone(),
+            flow: WriterFlow::KeepLast,
+            config,
+            use_sim_time: false,
+            robot_description: vec![0, 1, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0],
+        };
+        let id = NodeIdentity {
+            namespace: "/".into(),
+            name: "quadsim".into(),
+            domain_id: domain,
+            enclave: None,
+        };
+        let mut e = create(&ctx, &mut node, &id, &endpoints).unwrap();
+        let entry = || {
+            let info = ctx.participant_entities_info();
+            let ours = info
+                .nodes()
+                .iter()
+                .find(|n| n.fully_qualified_name() == "/quadsim");
+            ours.cloned().expect("the node's entry")
+        };
+        let (readers, writers): (Vec<GUID>, Vec<GUID>) = e.servers().map(|s| s.guids()).unzip();
+        assert_eq!(readers.len(), 2 + 6 + 11);
+        assert!(listed(&entry(), &readers, &writers));
+        let vehicle = |e: &Entities, v: usize| e.vehicles[v].as_ref().expect("live").guids();
+        let (r0, w0) = vehicle(&e, 0);
+        let (r1, w1) = vehicle(&e, 1);
+        // cmd and reset's requests; four state writers and reset's replies.
+        assert_eq!((r1.len(), w1.len()), (2, 5));
+        assert!(listed(&entry(), &r0, &w0) && listed(&entry(), &r1, &w1));
+
+        let poll = mio::Poll::new().unwrap();
+        register(&mut e, poll.registry()).unwrap();
+        let mut grow = Grow {
+            dp: ctx.domain_participant(),
+            node: &mut node,
+            endpoints: &endpoints,
+        };
+        let deleted = VehicleEndpoints::Deleted { vehicle: 1 };
+        grow.apply(&mut e, &deleted, poll.registry()).unwrap();
+        assert!(e.vehicles[1].is_none());
+        let after = entry();
+        assert!(unlisted(&after, &r1, &w1));
+        assert!(listed(&after, &r0, &w0) && listed(&after, &readers, &writers));
+
+        let spawned = VehicleEndpoints::Spawned {
+            vehicle: 2,
+            topics: Box::new(Topics::vehicle("/", "scout")),
+        };
+        grow.apply(&mut e, &spawned, poll.registry()).unwrap();
+        let (r2, w2) = vehicle(&e, 2);
+        assert!(listed(&entry(), &r2, &w2));
     }
 }
