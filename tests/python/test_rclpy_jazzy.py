@@ -200,8 +200,7 @@ def test_every_endpoint_carries_its_jazzy_type_hash(start_node, jazzy):
     want = {t: {_jazzy_hash(ty)} for t, ty in writers.items()}
     want["/quad/cmd"] = {_jazzy_hash("quadsim_msgs/msg/Command")}
     # ros2-client also creates a /parameter_events writer of its own for the node (never used:
-    # the node's parameters are quadsim's), without a hash.
-    got["/parameter_events"].discard("INVALID")
+    # the node's parameters are quadsim's): it carries the hash too (vendor/ros2-client patch 2).
     assert got == want
     # Services: the request reader and reply writer announce the service type's hash.
     sim = [
