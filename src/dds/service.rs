@@ -10,9 +10,8 @@
 //! [`DualServer::reply`] and [`DualServer::flush`].
 //!
 //! Built on a raw-bytes RustDDS reader/writer pair (ros2-client's servers are hard-wired to one
-//! form). Its two endpoints are not in the node's `ros_discovery_info` entity list (ros2-client
-//! keeps that private): clients find and call the service by its topics, as `ros2 service list`
-//! and rclpy's `wait_for_service` do.
+//! form). Its two endpoints are made outside the ros2-client node: [`DualServer::guids`] names
+//! them for the node's `ros_discovery_info` entry (`src/dds/node/entities.rs`).
 
 use std::cell::RefCell;
 use std::collections::HashSet;
@@ -21,7 +20,7 @@ use std::time::{Duration, Instant};
 use ros2_client::dds::rustdds::{
     self,
     no_key::{DataWriter, DeserializerAdapter, SimpleDataReader},
-    policy, DataWriterStatus, DomainParticipant, QosPolicies, QosPolicyBuilder,
+    policy, DataWriterStatus, DomainParticipant, QosPolicies, QosPolicyBuilder, RTPSEntity,
     RepresentationIdentifier, SampleIdentity, SequenceNumber, StatusEvented, TopicKind,
     WriteOptions, WriteOptionsBuilder, GUID,
 };
@@ -235,6 +234,11 @@ impl DualServer {
             matched: RefCell::default(),
             held: RefCell::default(),
         })
+    }
+
+    /// Its request reader's and reply writer's GUIDs (for the node's `ros_discovery_info`).
+    pub fn guids(&self) -> (GUID, GUID) {
+        (self.requests.guid(), self.replies.guid())
     }
 
     /// The next request, if one is waiting.
