@@ -123,7 +123,9 @@ pub enum SecurityCmd {
         /// The keystore's directory (ROS_SECURITY_KEYSTORE).
         dir: PathBuf,
     },
-    /// Create an enclave in a keystore: its key, its certificate and its signed permissions.
+    /// Create an enclave in a keystore: its key, its certificate and its signed permissions
+    /// (without --allow-* grants, those of `ros2 security create_enclave`: every ROS topic,
+    /// service and action).
     CreateEnclave {
         /// The keystore's directory.
         dir: PathBuf,

@@ -1,4 +1,5 @@
-//! `quadsim security create-keystore DIR` and `create-enclave DIR /enclave --allow-...`.
+//! `quadsim security create-keystore DIR` and `create-enclave DIR /enclave [--allow-...]` (no
+//! grants: sros2's default policy).
 
 use anyhow::{Context, Result};
 use std::process::ExitCode;
@@ -32,7 +33,12 @@ pub fn run(cmd: SecurityCmd) -> Result<ExitCode> {
             };
             let e = create_enclave(&dir, &enclave, &grants)
                 .with_context(|| format!("enclave {enclave} in {}", dir.display()))?;
-            println!("enclave {enclave}: {}", e.display());
+            let policy = if grants.is_empty() {
+                " (no grants: sros2's default policy, every ROS topic, service and action)"
+            } else {
+                ""
+            };
+            println!("enclave {enclave}: {}{policy}", e.display());
         }
     }
     Ok(ExitCode::SUCCESS)

@@ -44,7 +44,8 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> KeystoreError + '_ {
     }
 }
 
-fn openssl(what: &str, args: &[&str]) -> Result<(), KeystoreError> {
+/// Runs `openssl args`; what it prints.
+fn openssl(what: &str, args: &[&str]) -> Result<String, KeystoreError> {
     let out = Command::new("openssl")
         .args(args)
         .output()
@@ -55,7 +56,7 @@ fn openssl(what: &str, args: &[&str]) -> Result<(), KeystoreError> {
             stderr: String::from_utf8_lossy(&out.stderr).trim().to_string(),
         });
     }
-    Ok(())
+    Ok(String::from_utf8_lossy(&out.stdout).into_owned())
 }
 
 fn s(p: &Path) -> &str {
@@ -110,6 +111,7 @@ fn sign(ks: &Path, text: &Path, out: &Path) -> Result<(), KeystoreError> {
             s(&key),
         ],
     )
+    .map(drop)
 }
 
 /// The domains a keystore's governance and permissions cover (ROS_DOMAIN_ID 0..=232).
@@ -195,6 +197,7 @@ pub fn create_keystore(dir: &Path) -> Result<(), KeystoreError> {
 }
 
 /// What an enclave may do, in ROS names (`/quad/pose`; `*` matches as DDS permissions match).
+/// None at all (`Grants::default()`) means sros2's default policy ([`SROS2_DEFAULT_TOPICS`]).
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct Grants {
     pub publish: Vec<String>,
@@ -219,7 +222,34 @@ fn dds_name(ros: &str, prefix: &str, suffix: &str) -> Result<String, KeystoreErr
     Ok(format!("{prefix}{ros}{suffix}"))
 }
 
+/// The DDS topics `ros2 security create_enclave` (Jazzy's sros2) lets an enclave publish and
+/// subscribe to when it is given no policy: its default policy (`policy/defaults/policy.xml`:
+/// topics, services and actions `/*`, every verb ALLOW) rendered by its
+/// `policy/templates/dds/permissions.xsl`, in that template's order. It adds a second rule for
+/// `ros_discovery_info` (on rmw_fastrtps, rmw_cyclonedds and rmw_connextdds), as this does.
+pub const SROS2_DEFAULT_TOPICS: [&str; 11] = [
+    "rq/*/_action/cancel_goalRequest",
+    "rq/*/_action/get_resultRequest",
+    "rq/*/_action/send_goalRequest",
+    "rq/*Request",
+    "rr/*/_action/cancel_goalReply",
+    "rr/*/_action/get_resultReply",
+    "rr/*/_action/send_goalReply",
+    "rt/*/_action/feedback",
+    "rt/*/_action/status",
+    "rr/*Reply",
+    "rt/*",
+];
+
 impl Grants {
+    /// No grant at all: the enclave gets sros2's default policy.
+    pub fn is_empty(&self) -> bool {
+        self.publish.is_empty()
+            && self.subscribe.is_empty()
+            && self.serve.is_empty()
+            && self.call.is_empty()
+    }
+
     /// The DDS topics it may publish and subscribe to, with what every ROS 2 node uses
     /// (`ros_discovery_info`, `rt/rosout`, `rt/parameter_events`).
     pub fn dds(&self) -> Result<(Vec<String>, Vec<String>), KeystoreError> {
@@ -245,18 +275,53 @@ impl Grants {
     }
 }
 
-/// `enclave`'s permissions for `grants`, valid from `not_before` for ten years (ISO 8601).
+/// One `allow_rule` of a grant: these DDS topics to publish and to subscribe to, on every domain.
+fn allow_rule(publish: &[&str], subscribe: &[&str]) -> String {
+    let topics = |ts: &[&str]| {
+        ts.iter()
+            .map(|t| format!("            <topic>{t}</topic>\n"))
+            .collect::<String>()
+    };
+    format!(
+        r#"      <allow_rule>
+        {DOMAINS}
+        <publish>
+          <topics>
+{}          </topics>
+        </publish>
+        <subscribe>
+          <topics>
+{}          </topics>
+        </subscribe>
+      </allow_rule>
+"#,
+        topics(publish),
+        topics(subscribe)
+    )
+}
+
+/// `enclave`'s permissions for `grants`, valid from `not_before` to `not_after` (ISO 8601, UTC;
+/// its certificate's validity, as sros2 writes it). No grants: sros2's default policy, the
+/// rules `ros2 security create_enclave` writes (everything ROS, [`SROS2_DEFAULT_TOPICS`], and
+/// `ros_discovery_info`); with grants, one rule with what they name (see [`Grants::dds`]). Both
+/// deny everything else and cover every ROS domain, as the governance does (sros2 writes the one
+/// `ROS_DOMAIN_ID` it was run with).
 pub fn permissions_xml(
     enclave: &str,
     grants: &Grants,
     not_before: &str,
     not_after: &str,
 ) -> Result<String, KeystoreError> {
-    let (publish, subscribe) = grants.dds()?;
-    let topics = |ts: &[String]| {
-        ts.iter()
-            .map(|t| format!("            <topic>{t}</topic>\n"))
-            .collect::<String>()
+    let rules = if grants.is_empty() {
+        let discovery = ["ros_discovery_info"];
+        allow_rule(&SROS2_DEFAULT_TOPICS, &SROS2_DEFAULT_TOPICS)
+            + &allow_rule(&discovery, &discovery)
+    } else {
+        let (publish, subscribe) = grants.dds()?;
+        fn refs(v: &[String]) -> Vec<&str> {
+            v.iter().map(String::as_str).collect()
+        }
+        allow_rule(&refs(&publish), &refs(&subscribe))
     };
     Ok(format!(
         r#"<?xml version="1.0" encoding="UTF-8"?>
@@ -268,42 +333,42 @@ pub fn permissions_xml(
         <not_before>{not_before}</not_before>
         <not_after>{not_after}</not_after>
       </validity>
-      <allow_rule>
-        {DOMAINS}
-        <publish>
-          <topics>
-{}          </topics>
-        </publish>
-        <subscribe>
-          <topics>
-{}          </topics>
-        </subscribe>
-      </allow_rule>
-      <default>DENY</default>
+{rules}      <default>DENY</default>
     </grant>
   </permissions>
 </dds>
-"#,
-        topics(&publish),
-        topics(&subscribe)
+"#
     ))
 }
 
-/// UTC now and ten years on, as `YYYY-MM-DDTHH:MM:SS` (from `date`, which every system has).
-fn validity() -> Result<(String, String), KeystoreError> {
-    let date = |args: &[&str]| -> Result<String, KeystoreError> {
+/// The validity of the certificate `cert` as `YYYY-MM-DDTHH:MM:SS` (UTC): what sros2 writes in
+/// the enclave's permissions (`openssl` prints the dates, GNU `date` rewrites them).
+fn cert_validity(cert: &Path) -> Result<(String, String), KeystoreError> {
+    let dates = openssl(
+        "x509 -dates (the enclave's certificate)",
+        &["x509", "-in", s(cert), "-noout", "-startdate", "-enddate"],
+    )?;
+    let iso = |key: &str| -> Result<String, KeystoreError> {
+        let bad = |err: std::io::Error| KeystoreError::Io {
+            path: format!("date (for {key} of {})", cert.display()),
+            err,
+        };
+        let when = dates
+            .lines()
+            .find_map(|l| l.strip_prefix(key))
+            .ok_or_else(|| bad(std::io::Error::other(format!("openssl printed {dates:?}"))))?;
         let out = Command::new("date")
-            .args(args)
+            .args(["-u", "-d", when, "+%Y-%m-%dT%H:%M:%S"])
             .output()
-            .map_err(|e| KeystoreError::Io {
-                path: "date".into(),
-                err: e,
-            })?;
-        Ok(String::from_utf8_lossy(&out.stdout).trim().to_string())
+            .map_err(bad)?;
+        let text = String::from_utf8_lossy(&out.stdout).trim().to_string();
+        if !out.status.success() || text.is_empty() {
+            let stderr = String::from_utf8_lossy(&out.stderr).trim().to_string();
+            return Err(bad(std::io::Error::other(stderr)));
+        }
+        Ok(text)
     };
-    let now = date(&["-u", "+%Y-%m-%dT%H:%M:%S"])?;
-    let later = date(&["-u", "-d", "+10 years", "+%Y-%m-%dT%H:%M:%S"])?;
-    Ok((now, later))
+    Ok((iso("notBefore=")?, iso("notAfter=")?))
 }
 
 /// A serial number unique to this certificate: the time in nanoseconds.
@@ -315,7 +380,8 @@ fn serial() -> String {
 }
 
 /// Creates (or renews) `enclave` in the keystore `dir`: its key and certificate (subject
-/// `CN=<enclave>`, signed by the keystore's CA) and its signed permissions for `grants`.
+/// `CN=<enclave>`, signed by the keystore's CA, not a CA itself, ten years) and its signed
+/// permissions for `grants` (none: sros2's default policy), valid as long as the certificate.
 pub fn create_enclave(
     dir: &Path,
     enclave: &str,
@@ -355,7 +421,10 @@ pub fn create_enclave(
         dir.join("public/ca.cert.pem"),
         dir.join("private/ca.key.pem"),
     );
-    openssl(
+    // Not a CA, as sros2 marks its enclaves' certificates.
+    let ext = e.join("cert.ext");
+    write(&ext, "basicConstraints=CA:FALSE\n")?;
+    let signed = openssl(
         "x509 -req (the enclave's certificate)",
         &[
             "x509",
@@ -371,24 +440,32 @@ pub fn create_enclave(
             "-days",
             "3650",
             "-sha256",
+            "-extfile",
+            s(&ext),
             "-out",
             s(&cert),
         ],
-    )?;
+    );
     let _ = std::fs::remove_file(&csr);
-    let (not_before, not_after) = validity()?;
+    let _ = std::fs::remove_file(&ext);
+    signed?;
+    let (not_before, not_after) = cert_validity(&cert)?;
     let xml = e.join("permissions.xml");
     write(
         &xml,
         &permissions_xml(enclave, grants, &not_before, &not_after)?,
     )?;
     sign(dir, &xml, &e.join("permissions.p7s"))?;
-    // The shared files, linked relative to the enclave (as sros2 links them).
-    let up = "../".repeat(enclave.trim_start_matches('/').split('/').count() + 1);
-    link(
-        &format!("{up}enclaves/governance.p7s"),
-        &e.join("governance.p7s"),
-    )?;
+    // The shared files, linked relative to the enclave (as sros2 links them); the root enclave
+    // `/` is `enclaves/` itself, whose governance.p7s is the keystore's own.
+    let depth = enclave.split('/').filter(|p| !p.is_empty()).count();
+    let up = "../".repeat(depth + 1);
+    if depth > 0 {
+        link(
+            &format!("{up}enclaves/governance.p7s"),
+            &e.join("governance.p7s"),
+        )?;
+    }
     for f in ["identity_ca.cert.pem", "permissions_ca.cert.pem"] {
         link(&format!("{up}public/{f}"), &e.join(f))?;
     }
@@ -421,5 +498,154 @@ mod tests {
             .expect("xml");
         assert!(x.contains("<subject_name>CN=/peer</subject_name>"));
         assert!(x.contains("<default>DENY</default>"));
+    }
+
+    /// A grant's rules as (kind, domains, publish topics, subscribe topics).
+    type Rule = (String, String, Vec<String>, Vec<String>);
+
+    /// The child elements of `n`.
+    fn elems<'a, 'i>(n: roxmltree::Node<'a, 'i>) -> Vec<roxmltree::Node<'a, 'i>> {
+        n.children().filter(|c| c.is_element()).collect()
+    }
+
+    fn text(n: roxmltree::Node<'_, '_>) -> String {
+        n.text().unwrap_or_default().trim().to_string()
+    }
+
+    /// Reads the one grant of a permissions document: its name, subject, validity, rules and
+    /// default.
+    fn read_grant(xml: &str) -> (String, String, (String, String), Vec<Rule>, String) {
+        let doc = roxmltree::Document::parse(xml).expect("well-formed XML");
+        let root = doc.root_element();
+        assert_eq!(root.tag_name().name(), "dds");
+        let perms = elems(root);
+        assert_eq!(perms.len(), 1);
+        let grants = elems(perms[0]);
+        assert_eq!(grants.len(), 1, "one grant");
+        let g = grants[0];
+        let parts = elems(g);
+        let names: Vec<&str> = parts.iter().map(|n| n.tag_name().name()).collect();
+        assert_eq!(names[..2], ["subject_name", "validity"], "{names:?}");
+        assert_eq!(names.last(), Some(&"default"), "{names:?}");
+        let v = elems(parts[1]);
+        let validity = (text(v[0]), text(v[1]));
+        let topics = |rule: roxmltree::Node<'_, '_>, verb: &str| -> Vec<String> {
+            elems(rule)
+                .into_iter()
+                .filter(|n| n.tag_name().name() == verb)
+                .flat_map(|n| elems(elems(n)[0]))
+                .map(text)
+                .collect()
+        };
+        let rules = parts[2..parts.len() - 1]
+            .iter()
+            .map(|r| {
+                let d = elems(*r)[0];
+                assert_eq!(d.tag_name().name(), "domains");
+                let domains = elems(d)
+                    .into_iter()
+                    .map(|x| {
+                        elems(x)
+                            .into_iter()
+                            .map(text)
+                            .collect::<Vec<_>>()
+                            .join("..")
+                    })
+                    .collect::<Vec<_>>()
+                    .join(",");
+                (
+                    r.tag_name().name().to_string(),
+                    domains,
+                    topics(*r, "publish"),
+                    topics(*r, "subscribe"),
+                )
+            })
+            .collect();
+        (
+            g.attribute("name").unwrap_or_default().to_string(),
+            text(parts[0]),
+            validity,
+            rules,
+            text(*parts.last().expect("default")),
+        )
+    }
+
+    #[test]
+    fn no_grants_is_sros2s_default_policy() {
+        assert!(Grants::default().is_empty());
+        let x = permissions_xml(
+            "/quad/quadsim",
+            &Grants::default(),
+            "2026-01-01T00:00:00",
+            "2035-12-30T00:00:00",
+        )
+        .expect("xml");
+        let (name, subject, validity, rules, default) = read_grant(&x);
+        assert_eq!(name, "/quad/quadsim");
+        assert_eq!(subject, "CN=/quad/quadsim");
+        assert_eq!(
+            validity,
+            ("2026-01-01T00:00:00".into(), "2035-12-30T00:00:00".into())
+        );
+        assert_eq!(default, "DENY");
+        // What sros2's permissions.xsl makes of its policy/defaults/policy.xml: every ROS topic,
+        // service and action both ways, then `ros_discovery_info`; no deny rule.
+        let all: Vec<String> = [
+            "rq/*/_action/cancel_goalRequest",
+            "rq/*/_action/get_resultRequest",
+            "rq/*/_action/send_goalRequest",
+            "rq/*Request",
+            "rr/*/_action/cancel_goalReply",
+            "rr/*/_action/get_resultReply",
+            "rr/*/_action/send_goalReply",
+            "rt/*/_action/feedback",
+            "rt/*/_action/status",
+            "rr/*Reply",
+            "rt/*",
+        ]
+        .map(String::from)
+        .into();
+        let discovery = vec!["ros_discovery_info".to_string()];
+        assert_eq!(
+            rules,
+            vec![
+                ("allow_rule".into(), "0..232".into(), all.clone(), all),
+                (
+                    "allow_rule".into(),
+                    "0..232".into(),
+                    discovery.clone(),
+                    discovery
+                ),
+            ]
+        );
+    }
+
+    #[test]
+    fn grants_replace_the_default_policy() {
+        let g = Grants {
+            subscribe: vec!["/quad/*".into()],
+            ..Grants::default()
+        };
+        assert!(!g.is_empty());
+        let x = permissions_xml(
+            "/listener",
+            &g,
+            "2026-01-01T00:00:00",
+            "2036-01-01T00:00:00",
+        )
+        .expect("xml");
+        let (_, _, _, rules, default) = read_grant(&x);
+        assert_eq!(default, "DENY");
+        assert_eq!(rules.len(), 1, "{rules:?}");
+        let (kind, domains, publish, subscribe) = &rules[0];
+        assert_eq!((kind.as_str(), domains.as_str()), ("allow_rule", "0..232"));
+        assert_eq!(
+            publish,
+            &["ros_discovery_info", "rt/rosout", "rt/parameter_events"]
+        );
+        assert_eq!(
+            subscribe,
+            &["ros_discovery_info", "rt/parameter_events", "rt/quad/*"]
+        );
     }
 }
