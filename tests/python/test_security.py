@@ -246,3 +246,172 @@ def test_enforce_names_a_missing_file_before_dds_and_permissive_runs_unsecured(
     assert "running UNSECURED" in r.stderr and "ROS_SECURITY_KEYSTORE is not set" in r.stderr
     r = run({"ROS_SECURITY_ENABLE": "maybe"})
     assert r.returncode != 0 and "ROS_SECURITY_ENABLE must be true or false" in r.stderr
+
+
+# The README's shortest path: no grants, so each enclave gets sros2's default policy.
+
+SROS2 = Path(__file__).resolve().parents[1] / "jazzy" / "sros2"
+
+
+@pytest.fixture(scope="module")
+def default_keystore(quadsim_bin, tmp_path_factory) -> Path:
+    """A keystore whose node and peer enclaves were made without grants."""
+    ks = tmp_path_factory.mktemp("sros2-default") / "keystore"
+    security_cli(quadsim_bin, "create-keystore", str(ks))
+    security_cli(quadsim_bin, "create-enclave", str(ks), NODE)
+    security_cli(quadsim_bin, "create-enclave", str(ks), "/peer")
+    return ks
+
+
+def openssl(*args: str) -> str:
+    r = subprocess.run(["openssl", *args], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return r.stdout
+
+
+def cert_validity(cert: Path) -> tuple[str, str]:
+    """The certificate's validity as sros2 writes it in the permissions (`isoformat()`)."""
+    from datetime import datetime
+
+    out = openssl("x509", "-in", str(cert), "-noout", "-startdate", "-enddate")
+    dates = dict(line.split("=", 1) for line in out.strip().splitlines())
+
+    def iso(text: str) -> str:
+        return datetime.strptime(text, "%b %d %H:%M:%S %Y %Z").isoformat()
+
+    return iso(dates["notBefore"]), iso(dates["notAfter"])
+
+
+def sros2_default_permissions(enclave: str, validity: tuple[str, str], domain: str):
+    """What `ros2 security create_enclave KEYSTORE ENCLAVE` writes in permissions.xml (sros2's
+    `_permission.create_permission_file` on its default policy): sros2's own default policy and
+    XSL template (tests/jazzy/sros2, from sros2 0.13.0), rendered with lxml as sros2 renders
+    them, on rmw_fastrtps_cpp (Jazzy's default RMW: the `ros_discovery_info` rule)."""
+    from lxml import etree
+
+    policy = etree.parse(str(SROS2 / "policy.xml"))
+    policy.find("enclaves/enclave").attrib["path"] = enclave
+    xsl = etree.XSLT(etree.parse(str(SROS2 / "permissions.xsl")))
+    doc = xsl(
+        policy,
+        not_valid_before=etree.XSLT.strparam(validity[0]),
+        not_valid_after=etree.XSLT.strparam(validity[1]),
+        allow_ros_discovery_topic=etree.XSLT.strparam("1"),
+    )
+    for d in doc.findall("permissions/grant/*/domains/id"):
+        d.text = domain
+    return doc
+
+
+def grants_of(doc) -> list[dict]:
+    """Each grant: name, subject, validity, its rules in order (allow/deny, publish and
+    subscribe topics) and default; the rules' domains apart."""
+    out = []
+    for g in doc.getroot().findall("permissions/grant"):
+        rules = [r for r in g if r.tag in ("allow_rule", "deny_rule")]
+        out.append(
+            {
+                "name": g.get("name"),
+                "subject": g.findtext("subject_name"),
+                "validity": (g.findtext("validity/not_before"), g.findtext("validity/not_after")),
+                "rules": [
+                    (
+                        r.tag,
+                        [t.text for t in r.findall("publish/topics/topic")],
+                        [t.text for t in r.findall("subscribe/topics/topic")],
+                    )
+                    for r in rules
+                ],
+                "domains": [r.find("domains") for r in rules],
+                "default": g.findtext("default"),
+            }
+        )
+    return out
+
+
+def covers(domains, domain: int) -> bool:
+    """Whether a `<domains>` element covers `domain` (its `id`s and `id_range`s)."""
+    ids = [int(i.text) for i in domains.findall("id")]
+    ranges = [(int(r.findtext("min")), int(r.findtext("max"))) for r in domains.findall("id_range")]
+    return domain in ids or any(lo <= domain <= hi for lo, hi in ranges)
+
+
+@pytest.mark.parametrize("enclave", [NODE, "/peer"])
+def test_an_enclave_without_grants_gets_the_permissions_sros2_makes(default_keystore, enclave):
+    """Same grant as sros2's default: subject, validity (the certificate's), the same allow
+    rules with the same topics in the same order, nothing denied but by default. The domains
+    differ on purpose: sros2 writes the one ROS_DOMAIN_ID it ran with, quadsim every domain
+    0-232, as its governance does; so quadsim's cover sros2's."""
+    from lxml import etree
+
+    ks = default_keystore
+    e = ks / "enclaves" / enclave.lstrip("/")
+    ours = etree.parse(str(e / "permissions.xml"))
+    # It is a permissions document by sros2's own schema...
+    etree.XMLSchema(etree.parse(str(SROS2 / "permissions.xsd"))).assertValid(ours)
+    theirs = sros2_default_permissions(enclave, cert_validity(e / "cert.pem"), "0")
+    [mine], [sros2] = grants_of(ours), grants_of(theirs)
+    print(f"{enclave}: {[(kind, len(pub), len(sub)) for kind, pub, sub in mine['rules']]}")
+    assert mine["subject"] == f"CN={enclave}"
+    assert {k: v for k, v in mine.items() if k != "domains"} == {
+        k: v for k, v in sros2.items() if k != "domains"
+    }
+    assert any("rt/*" in pub for _, pub, _ in mine["rules"])  # it allows every ROS topic
+    for d in mine["domains"]:
+        assert all(covers(d, i) for i in (0, 1, 42, 232)) and not covers(d, 233)
+    # ...signed by the keystore's permissions CA, what it signed being that very file.
+    signed = openssl(
+        "smime",
+        "-verify",
+        "-text",  # signed as text/plain (as sros2 signs): the content without that header
+        "-in",
+        str(e / "permissions.p7s"),
+        "-CAfile",
+        str(ks / "public" / "permissions_ca.cert.pem"),
+    )
+    assert signed.replace("\r\n", "\n") == (e / "permissions.xml").read_text()
+
+
+def test_an_enclave_is_what_sros2_makes_of_it(default_keystore):
+    """The rest of what `ros2 security create_enclave` makes: a certificate with subject
+    CN=<enclave>, issued by the keystore's identity CA and not a CA itself, and the keystore's
+    governance and CA certificates linked in relatively."""
+    ks = default_keystore
+    e = ks / "enclaves" / "quad" / "quadsim"
+    cert = str(e / "cert.pem")
+    subject = openssl("x509", "-in", cert, "-noout", "-subject", "-nameopt", "RFC2253")
+    assert subject.strip() == "subject=CN=/quad/quadsim"
+    ca = str(ks / "public" / "identity_ca.cert.pem")
+    assert openssl("verify", "-CAfile", ca, cert).strip() == f"{cert}: OK"
+    text = openssl("x509", "-in", cert, "-noout", "-text")
+    assert "CA:FALSE" in text and "prime256v1" in text, text
+    for name, target in [
+        ("governance.p7s", ks / "enclaves" / "governance.p7s"),
+        ("identity_ca.cert.pem", ks / "public" / "identity_ca.cert.pem"),
+        ("permissions_ca.cert.pem", ks / "public" / "permissions_ca.cert.pem"),
+    ]:
+        link = e / name
+        assert link.is_symlink() and not Path(link.readlink()).is_absolute(), link
+        assert link.resolve() == target.resolve(), link
+
+
+def test_the_shortest_path_secures_the_node_and_a_peer_flies_it(
+    default_keystore, start_node, fastdds_peer, monkeypatch
+):
+    """README, "Security (SROS2)": create-keystore, create-enclave for the node and for a
+    peer, both without grants; the node runs secured (Enforce) and the peer, with its enclave,
+    gets the poses and its commands are taken."""
+    ks = default_keystore
+    node = start_secured(start_node, ks, monkeypatch)
+    out = run_peer(fastdds_peer, node.domain_id, ks / "enclaves" / "peer", *CLIMB)
+    summary = node.stop()
+    print(
+        f"no grants: peer got {out['pose']['count']} poses in its 5 s window, "
+        f"node accepted {summary.accepted} commands"
+    )
+    assert out["returncode"] == 0 and out["secured"], out
+    assert out["pose"]["count"] >= 0.99 * 4900, out["pose"]
+    assert out["pose_best_effort"]["count"] >= 0.99 * 4900, out["pose_best_effort"]
+    assert out["cmd"]["writer"], out["cmd"]
+    assert summary.accepted >= 300, summary.text  # 100 Hz for 4 s
+    assert climbed(node) > 1.0
