@@ -12,6 +12,10 @@
 //!     governance.p7s, identity_ca.cert.pem, permissions_ca.cert.pem (the last three links)}
 //! ```
 //!
+//! An enclave made without grants gets sros2's default policy (what `ros2 security
+//! create_enclave` writes: every ROS topic, service and action, [`SROS2_DEFAULT_TOPICS`]); grants
+//! narrow it to what they name.
+//!
 //! The governance encrypts discovery, liveliness and every DATA submessage
 //! (`metadata_protection_kind` ENCRYPT) and signs each RTPS message; it sets
 //! `data_protection_kind` NONE where sros2 sets ENCRYPT, because RustDDS 0.15 cannot decrypt a
