@@ -3,14 +3,12 @@ rmw_cyclonedds_cpp (two processes, rmw_client.py, started at once; Cyclone when 
 is in the venv, tests/python/rmw.py) subscribe to /quad/pose and call ``~/step`` (paused: lockstep
 starts paused) and ``get_entity_state``: each alone, then both at once. Every reply arrives, every
 step is served exactly once (the ticks of both clients' replies are 1..N with none twice), each
-client gets the pose of every tick it stepped, and neither process prints an RMW warning (today
-each does, for a known reason: marked xfail, strict). The step round trip from rclpy on each RMW
+client gets the pose of every tick it stepped, and neither process prints an RMW warning. The step round trip from rclpy on each RMW
 is printed (a figure, not asserted)."""
 
 from __future__ import annotations
 
 import json
-import re
 import select
 import subprocess
 import sys
@@ -134,26 +132,6 @@ def test_both_rmws_get_every_reply_and_pose_and_each_step_is_served_once(mixed):
     assert mixed["summary"].ticks == total, mixed["summary"].text
 
 
-# What each RMW prints today in this graph, and why (a Fast DDS reader logs each reply to the
-# other client that does not fit it; rmw_cyclonedds_cpp warns of each endpoint of the node
-# without a type hash): anything else fails at once.
-KNOWN = {
-    "rmw_fastrtps_cpp": re.compile(
-        r"RTPS_READER_HISTORY Error\] Change payload size of '36' bytes is larger than the "
-        r"history payload size of '\d+' bytes"
-    ),
-    "rmw_cyclonedds_cpp": re.compile(
-        r"Failed to parse type hash for topic '(ros_discovery_info|rt/parameter_events|rt/rosout)'"
-    ),
-}
-
-
-def test_no_rmw_warns_of_anything_but_what_is_known(mixed):
-    for rmw in RMWS:
-        warnings = rmw_warnings(mixed[rmw]["printed"])
-        assert [w for w in warnings if not KNOWN[rmw].search(w)] == [], rmw
-
-
 def test_rclpy_on_fast_dds_prints_no_warning(mixed):
     # A Cyclone-form reply goes to the requester's participant only: the Fast DDS client's
     # reply reader never sees the other client's replies (36 B, over its bounded 23 B payload:
@@ -161,10 +139,7 @@ def test_rclpy_on_fast_dds_prints_no_warning(mixed):
     assert rmw_warnings(mixed["rmw_fastrtps_cpp"]["printed"]) == []
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="rmw_cyclonedds warns 'Failed to parse type hash' of the node's ros_discovery_info, "
-    "rt/parameter_events and rt/rosout (ros2-client's USER_DATA): fixed in ros2-client separately",
-)
 def test_rclpy_on_cyclone_dds_prints_no_warning(mixed):
+    # Every endpoint of the node announces its type hash (ros2-client's own too: its vendored
+    # patch 2), so rmw_cyclonedds_cpp has nothing to warn of.
     assert rmw_warnings(mixed["rmw_cyclonedds_cpp"]["printed"]) == []

@@ -244,9 +244,10 @@ def test_a_cyclone_client_sends_a_goal_and_gets_its_result_in_the_header_form(
     """The rmw_cyclonedds request form (16-byte header {client guid, seq}) on send_goal and
     get_result, with no settling pause before the first request: the replies wait for the
     client's reply reader."""
-    from action_types import ResultRep, ResultReq, SendRep, SendReq
     from cyclonedds.domain import DomainParticipant
     from quadsim_commander.backend_cyclonedds import ServiceClient
+
+    from action_types import ResultRep, ResultReq, SendRep, SendReq
 
     node = start_node(params={"clock": "lockstep"}, record=False)
     dp = DomainParticipant(dds_domain)

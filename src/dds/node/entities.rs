@@ -467,8 +467,9 @@ mod tests {
                 .find(|n| n.fully_qualified_name() == "/quadsim");
             ours.cloned().expect("the node's entry")
         };
-        let (readers, writers): (Vec<GUID>, Vec<GUID>) = e.node_servers().map(|s| s.guids()).unzip();
-        assert_eq!(readers.len(), 2 + 6 + 11);
+        let (readers, writers): (Vec<GUID>, Vec<GUID>) =
+            e.node_servers().map(|s| s.guids()).unzip();
+        assert_eq!(readers.len(), 2 + 6 + 11 + 3); // with the action's three services
         assert!(listed(&entry(), &readers, &writers));
         let vehicle = |e: &Entities, v: usize| e.vehicles[v].as_ref().expect("live").guids();
         let (r0, w0) = vehicle(&e, 0);
