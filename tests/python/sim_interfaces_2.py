@@ -14,6 +14,8 @@ import os
 import sys
 from pathlib import Path
 
+from rmw import cyclonedds_dir
+
 
 def prefix() -> Path:
     return Path(sys.prefix) / "opt" / "simulation_interfaces_2"
@@ -35,6 +37,8 @@ def env() -> dict[str, str]:
     e["_ROS_WHEELS_BOOTSTRAP_COMPLETE"] = "1"
     e["PYTHONPATH"] = first("PYTHONPATH", p / "lib" / pyver / "site-packages")
     libs = sorted(site.glob("ros_*.libs"))
-    e["LD_LIBRARY_PATH"] = first("LD_LIBRARY_PATH", p / "lib", venv / "lib", *libs)
+    # On Cyclone DDS (rmw.rmw_env's environment) its link directory stays first.
+    rmw = [cyclonedds_dir()] if e.get("RMW_IMPLEMENTATION") == "rmw_cyclonedds_cpp" else []
+    e["LD_LIBRARY_PATH"] = first("LD_LIBRARY_PATH", *rmw, p / "lib", venv / "lib", *libs)
     e["AMENT_PREFIX_PATH"] = first("AMENT_PREFIX_PATH", p, venv)
     return e

@@ -36,7 +36,6 @@ MODULES = [
 # of an earlier test (all stopped by now) shares one.
 DOMAIN_BASE = 200
 FIGURE = re.compile(r"^rclpy \(rmw_|^lockstep played|^WARNING: machine saturated")
-NODE_HASHES = "the node's ros_discovery_info, rt/parameter_events and rt/rosout (ros2-client)"
 PEER_HASHES = "the suite's raw Cyclone DDS peer (quadsim_dds.Peer: plain DDS, no USER_DATA)"
 
 
@@ -75,9 +74,9 @@ def test_rclpy_on_cyclone_dds_warns_of_nothing_but_type_hashes(child):
 
 def test_rclpy_on_cyclone_dds_prints_no_warning(child, request):
     run, peer = child
-    # Known today: the endpoints without a type hash (rmw_cyclonedds_cpp warns of each).
-    why = NODE_HASHES + (" and of " + PEER_HASHES if peer else "")
-    request.applymarker(pytest.mark.xfail(strict=True, reason=f"type hash warnings for {why}"))
+    if peer:  # known today: the raw peer's endpoints have no type hash
+        reason = f"type hash warnings for {PEER_HASHES}"
+        request.applymarker(pytest.mark.xfail(strict=True, reason=reason))
     assert rmw_warnings(run.stderr) == []
 
 
