@@ -552,6 +552,34 @@ def check_step_simulation(b: Block, ln: Line, m: re.Match) -> None:
     assert all(q[1] - p[1] == tick for p, q in itertools.pairwise(new)), "not one tick apart"
 
 
+def check_send_goal(b: Block, ln: Line, m: re.Match) -> None:
+    """``ros2 action send_goal --feedback ACTION SimulateSteps "{steps: N}"`` (paused): the
+    goal is accepted, feedback is printed, it finishes SUCCEEDED, and the pose the node
+    published last is N ticks after the one it held."""
+    steps = int(yaml.safe_load(m.group("goal"))["steps"])
+    assert b.paused, f"{ln}: the README steps a paused simulation (a line before pauses it)"
+    probe = b.probe
+    assert probe is not None
+    topic = pose_topic_of_service(m.group("action"))
+    held = probe.poses(topic)
+    assert held, f"no pose on {topic} before the goal"
+    held_stamp = held[-1][1]
+    tick = round(1e9 / b.rate_hz)
+    run = ok(sh(ln.command, b.domain))
+    assert "Goal accepted" in run.out, run.describe()
+    feedback = re.findall(r"completed_steps: (\d+)", run.out)
+    assert feedback, f"no feedback printed\n{run.describe()}"
+    assert "Goal finished with status: SUCCEEDED" in run.out, run.describe()
+    probe.wait(lambda: probe.poses(topic)[-1][1] >= held_stamp + steps * tick, 2.0)
+    time.sleep(0.3)
+    advanced = (probe.poses(topic)[-1][1] - held_stamp) / tick
+    b.say(
+        f"accepted, {len(feedback)} feedbacks printed (last completed_steps {feedback[-1]}), "
+        f"SUCCEEDED; the last pose {advanced:g} ticks after the held one"
+    )
+    assert advanced == steps, f"{steps} steps advanced the published stamps {advanced} ticks"
+
+
 def check_set_entity_state(b: Block, ln: Line, m: re.Match) -> None:
     """``... set_entity_state ... "{entity: E, ... state: {pose: {position: P}}}"``: answered OK,
     and the next pose of E the node publishes (after play, when paused) is at P."""
@@ -610,6 +638,13 @@ CHECKS: list[tuple[str, Callable[[Block, Line, re.Match], None]]] = [
     ),
     (SRV + r"step_simulation simulation_interfaces/srv/StepSimulation ", check_step_simulation),
     (SRV + r"set_entity_state simulation_interfaces/srv/SetEntityState ", check_set_entity_state),
+    (
+        (
+            r"^ros2 action send_goal --feedback (?P<action>\S+) "
+            r"simulation_interfaces/action/SimulateSteps \"(?P<goal>[^\"]+)\""
+        ),
+        check_send_goal,
+    ),
     (SRV + r"spawn_entity simulation_interfaces/srv/SpawnEntity ", check_spawn_entity),
 ]
 
@@ -859,8 +894,8 @@ def test_ros2_commands_at_the_node(start_node, dds_domain: int, capsys) -> None:
         ("daemon node list", "the daemon's graph has the node", lambda o: "/quad/quadsim" in o),
         (
             "action list",
-            "no action but SimulateSteps under the node",
-            lambda o: set(o.split("\n")) <= {"", f"{NODE}/simulate_steps [{SIMULATE_STEPS}]"},
+            "SimulateSteps under the node, no other action",
+            lambda o: set(o.split("\n")) == {"", f"{NODE}/simulate_steps [{SIMULATE_STEPS}]"},
         ),
         ("daemon stop", "stops it", lambda o: "The daemon has been stopped" in o),
         ("daemon status", "none left running", lambda o: "The daemon is not running" in o),
@@ -920,10 +955,6 @@ SERVICES = {
 
 
 @needs_ros2
-@pytest.mark.xfail(
-    strict=True,
-    reason="the node's service servers are not yet in the ROS graph (ros_discovery_info)",
-)
 def test_ros2_node_info_lists_the_service_servers(start_node, dds_domain: int) -> None:
     start_node(record=False)
     run = ok(sh(f"ros2 node info /quad/quadsim {SPIN}", dds_domain))
@@ -932,3 +963,6 @@ def test_ros2_node_info_lists_the_service_servers(start_node, dds_domain: int) -
     listed = {s.strip(): ty.strip() for s, ty in found}
     missing = {s: ty for s, ty in SERVICES.items() if listed.get(s) != ty}
     assert not missing, f"not listed as service servers: {missing}\n{run.describe()}"
+    actions = run.out.split("Action Servers:", 1)[1].split("Action Clients:", 1)[0]
+    found = re.findall(r"^\s+(/\S+): (\S+)$", actions, re.MULTILINE)
+    assert found == [(f"{NODE}/simulate_steps", SIMULATE_STEPS)], run.describe()
