@@ -200,34 +200,37 @@ fn qos() -> QosPolicies {
 }
 
 impl DualServer {
-    /// The service `name` (absolute, e.g. `/quad/quadsim/reset`) of type `ty`; both endpoints
-    /// announce its type hash in USER_DATA, as Jazzy's rmw does.
+    /// The service `name` (absolute, e.g. `/quad/quadsim/reset`) of type `ty`; the request
+    /// reader announces `<Type>_Request`'s type hash in USER_DATA and the reply writer
+    /// `<Type>_Response`'s, as Jazzy's rmw does.
     pub fn new(
         dp: &DomainParticipant,
         name: &str,
         ty: &SrvType,
     ) -> rustdds::dds::CreateResult<Self> {
         let (pkg, kind, ty_name) = parts(ty.name);
-        let q = qos().with_user_data(type_hash_user_data(ty.hash));
+        // Each endpoint announces its own message's hash, as Jazzy's rmw does.
+        let rq_q = qos().with_user_data(type_hash_user_data(ty.request));
+        let rr_q = qos().with_user_data(type_hash_user_data(ty.response));
         let dds_type = |part: &str| format!("{pkg}::{kind}::dds_::{ty_name}_{part}_");
         let rq = dp.create_topic(
             format!("rq{name}Request"),
             dds_type("Request"),
-            &q,
+            &rq_q,
             TopicKind::NoKey,
         )?;
         let rr = dp.create_topic(
             format!("rr{name}Reply"),
             dds_type("Response"),
-            &q,
+            &rr_q,
             TopicKind::NoKey,
         )?;
         let requests = dp
-            .create_subscriber(&q)?
-            .create_simple_datareader_no_key::<Bytes, BytesAdapter>(&rq, Some(q.clone()))?;
+            .create_subscriber(&rq_q)?
+            .create_simple_datareader_no_key::<Bytes, BytesAdapter>(&rq, Some(rq_q.clone()))?;
         let replies = dp
-            .create_publisher(&q)?
-            .create_datawriter_no_key_cdr::<RawCdr>(&rr, Some(q))?;
+            .create_publisher(&rr_q)?
+            .create_datawriter_no_key_cdr::<RawCdr>(&rr, Some(rr_q))?;
         Ok(DualServer {
             requests,
             replies,

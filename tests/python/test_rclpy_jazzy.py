@@ -170,9 +170,15 @@ def _jazzy_hash(ty: str) -> str:
     from pathlib import Path
 
     pkg, kind, name = ty.split("/")
+    part = ""  # a service's ``_Request`` or ``_Response``: their hashes are in its file
+    for suffix in ("_Request", "_Response"):
+        if kind == "srv" and name.endswith(suffix):
+            name, part = name.removesuffix(suffix), suffix
     # The wheels and tests/jazzy/build-msgs install into the venv's prefix.
     path = Path(sys.prefix) / "share" / pkg / kind / f"{name}.json"
-    return json.loads(path.read_text())["type_hashes"][0]["hash_string"]
+    want = f"{pkg}/{kind}/{name}{part}"
+    found = json.loads(path.read_text())["type_hashes"]
+    return next(t["hash_string"] for t in found if t["type_name"] == want)
 
 
 def test_every_endpoint_carries_its_jazzy_type_hash(start_node, jazzy):
@@ -205,7 +211,9 @@ def test_every_endpoint_carries_its_jazzy_type_hash(start_node, jazzy):
     # ros2-client also creates a /parameter_events writer of its own for the node (never used:
     # the node's parameters are quadsim's): it carries the hash too (vendor/ros2-client patch 2).
     assert got == want
-    # Services: the request reader and reply writer announce the service type's hash.
+    # Services: the request reader announces the hash of the service's `_Request` message and
+    # the reply writer that of its `_Response`, as Jazzy's rmw does (a Jazzy client's endpoints
+    # announce the same).
     sim = [
         "GetSimulatorFeatures",
         "ResetSimulation",
@@ -235,7 +243,8 @@ def test_every_endpoint_carries_its_jazzy_type_hash(start_node, jazzy):
     for srv, ty in services:
         rq = n.get_subscriptions_info_by_topic(f"rq/quad/quadsim/{srv}Request", no_mangle=True)
         rr = n.get_publishers_info_by_topic(f"rr/quad/quadsim/{srv}Reply", no_mangle=True)
-        assert {str(i.topic_type_hash) for i in rq + rr} == {_jazzy_hash(ty)}, (srv, rq, rr)
+        assert {str(i.topic_type_hash) for i in rq} == {_jazzy_hash(ty + "_Request")}, (srv, rq)
+        assert {str(i.topic_type_hash) for i in rr} == {_jazzy_hash(ty + "_Response")}, (srv, rr)
 
 
 def test_services_answer_rclpy_on_fast_dds_and_the_cyclone_peer_in_one_run(

@@ -225,17 +225,17 @@ def check_hashes(n) -> None:
         "simulation_interfaces/action/SimulateSteps_GetResult"
     ]
     assert services[f"{ACTION}/_action/cancel_goal"] == ["action_msgs/srv/CancelGoal"]
-    # The request topics' hashes (a service endpoint announces its srv type's hash).
+    # The request and reply topics' hashes: the service's `_Request` and `_Response`
+    # messages', as Jazzy's rmw announces them.
     for name, ty in [
         ("send_goal", "simulation_interfaces/action/SimulateSteps_SendGoal"),
         ("get_result", "simulation_interfaces/action/SimulateSteps_GetResult"),
         ("cancel_goal", "action_msgs/srv/CancelGoal"),
     ]:
-        infos = n.get_subscriptions_info_by_topic(
-            f"rq{ACTION}/_action/{name}Request", no_mangle=True
-        )
-        got = {str(i.topic_type_hash) for i in infos}
-        assert got == {hashes[ty]}, (name, got)
+        rq = n.get_subscriptions_info_by_topic(f"rq{ACTION}/_action/{name}Request", no_mangle=True)
+        rr = n.get_publishers_info_by_topic(f"rr{ACTION}/_action/{name}Reply", no_mangle=True)
+        assert {str(i.topic_type_hash) for i in rq} == {hashes[ty + "_Request"]}, (name, rq)
+        assert {str(i.topic_type_hash) for i in rr} == {hashes[ty + "_Response"]}, (name, rr)
 
 
 def test_a_cyclone_client_sends_a_goal_and_gets_its_result_in_the_header_form(
