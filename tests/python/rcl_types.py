@@ -1,7 +1,9 @@
 """Cyclone DDS Python types of the rcl_interfaces parameter services in the rmw_cyclonedds wire
 form (the 16-byte request id before the payload), written from rcl_interfaces' .msg/.srv files
-(Jazzy). No ``from __future__ import annotations`` here: Cyclone resolves the field types at
-class creation."""
+(Jazzy); each request and response type carries its ``TYPE_HASH`` (Jazzy's RIHS01 hash of
+``<Type>_Request``/``<Type>_Response``, which its endpoint announces; checked by
+test_dds_type_hashes.py). No ``from __future__ import annotations`` here: Cyclone resolves the
+field types at class creation."""
 
 from dataclasses import dataclass, field
 
@@ -27,6 +29,7 @@ class ParameterValue_(IdlStruct, typename="rcl_interfaces::msg::dds_::ParameterV
 class GetParameters_Request_(
     IdlStruct, typename="rcl_interfaces::srv::dds_::GetParameters_Request_"
 ):
+    TYPE_HASH = "RIHS01_135a9e1c3d7cebef792f6687d7ddf99949b21a0bd9a320d863a9110a3f5cf4d6"
     client_guid: uint64 = 0
     seq: int64 = 0
     names: sequence[str] = field(default_factory=list)
@@ -36,6 +39,7 @@ class GetParameters_Request_(
 class GetParameters_Response_(
     IdlStruct, typename="rcl_interfaces::srv::dds_::GetParameters_Response_"
 ):
+    TYPE_HASH = "RIHS01_9fa773b46e39cc5d02db6224d8fd520bb9caeeffc2b27c96c1e59431baba9f2a"
     client_guid: uint64 = 0
     seq: int64 = 0
     values: sequence[ParameterValue_] = field(default_factory=list)
