@@ -12,12 +12,17 @@ One :class:`~cyclonedds.domain.DomainParticipant` with
 * node discovery from ``ros_discovery_info`` (the ROS graph) and the DDS participants that are
   alive (a node whose participant left is gone even if its last announcement never arrived).
 
+Every writer and reader announces its type's ROS 2 Jazzy type hash in USER_DATA
+(:func:`typed_qos`), as Jazzy's rmw does: rclpy on rmw_cyclonedds_cpp warns of any endpoint in
+its graph without one.
+
 The message types are the IDL mirrors of :mod:`quadsim_commander.dds_types`. Opening one opens
 a DDS participant on its domain: run it only where that traffic may go (the test suite runs
 inside ``tests/isolated``).
 
 The pieces are public for raw Cyclone DDS peers of a node (the test suite's is one):
 :func:`reliable_qos` and :func:`best_effort_qos` (the QoS the node's endpoints match),
+:func:`typed_qos` (a QoS plus the type hash of a type of :mod:`quadsim_commander.dds_types`),
 :func:`command_message`, :class:`ServiceClient` (any service of the node in the rmw_cyclonedds
 form, e.g. ``get_parameters`` with the rcl_interfaces types) and :class:`Discovery` (the ROS
 nodes in the graph).
@@ -56,6 +61,7 @@ from .dds_types import (
     Time_,
     Trigger_Request_,
     Trigger_Response_,
+    type_hash_user_data,
 )
 from .state import CONVERT, Imu, Mode, Odometry, Pose, Twist, diagnostics_from_msg
 
@@ -77,6 +83,14 @@ def best_effort_qos(depth: int = 1) -> Qos:
     return Qos(
         Policy.Reliability.BestEffort, Policy.Durability.Volatile, Policy.History.KeepLast(depth)
     )
+
+
+def typed_qos(qos: Qos, sample_type: type) -> Qos:
+    """``qos`` with the USER_DATA ``typehash=RIHS01_...;`` of ``sample_type`` (its
+    ``TYPE_HASH``; :class:`TypeError` without one), for a writer or a reader: the endpoint QoS
+    that Jazzy's rmw announces. (A DDS topic has no USER_DATA; the endpoints carry it.) USER_DATA
+    plays no part in matching."""
+    return qos + Qos(Policy.Userdata(type_hash_user_data(sample_type)))
 
 
 def command_message(mode: int, u: Sequence[float], stamp_ns: int, frame_id: str = "") -> Command_:
@@ -117,10 +131,11 @@ class _Latest:
 class ServiceClient:
     """A request writer and a reply reader of the service ``name`` (``/quad/quadsim/reset``) in
     the rmw_cyclonedds form: requests on ``rq<name>Request``, replies on ``rr<name>Reply``;
-    ``req_type`` and ``rep_type`` start with ``client_guid`` and ``seq`` (the types of
-    :mod:`~quadsim_commander.dds_types`). Replies are matched by ``guid`` and a sequence
-    number of this client: two clients of one service need different guids (None: a random
-    one); clients of different services may share one."""
+    ``req_type`` and ``rep_type`` start with ``client_guid`` and ``seq`` and carry their
+    ``TYPE_HASH`` (the types of :mod:`~quadsim_commander.dds_types`; :func:`typed_qos`).
+    Replies are matched by ``guid`` and a sequence number of this client: two clients of one
+    service need different guids (None: a random one); clients of different services may share
+    one."""
 
     # Seconds a server must have been matched before the first request: we see the match when
     # *we* have discovered the server, but its reply writer drops (volatile) any reply sent
@@ -138,10 +153,10 @@ class ServiceClient:
         self.name = name
         self.rep_type = rep_type
         self._writer: DataWriter[Any] = DataWriter(
-            dp, Topic(dp, f"rq{name}Request", req_type), qos=reliable_qos(10)
+            dp, Topic(dp, f"rq{name}Request", req_type), qos=typed_qos(reliable_qos(10), req_type)
         )
         self._reader: DataReader[Any] = DataReader(
-            dp, Topic(dp, f"rr{name}Reply", rep_type), qos=reliable_qos(10)
+            dp, Topic(dp, f"rr{name}Reply", rep_type), qos=typed_qos(reliable_qos(10), rep_type)
         )
         self._guid = random.getrandbits(63) | 1 if guid is None else guid
         self._seq = itertools.count(1)
@@ -182,7 +197,8 @@ class Discovery:
 
     def __init__(self, dp: DomainParticipant) -> None:
         topic = Topic(dp, "ros_discovery_info", ParticipantEntitiesInfo_)
-        self._info = DataReader(dp, topic, qos=reliable_qos(100, transient_local=True))
+        qos = typed_qos(reliable_qos(100, transient_local=True), ParticipantEntitiesInfo_)
+        self._info = DataReader(dp, topic, qos=qos)
         self._participants = BuiltinDataReader(dp, BuiltinTopicDcpsParticipant)
         self._nodes: dict[bytes, set[tuple[str, str]]] = {}
         self._alive: dict[bytes, bool] = {}
@@ -210,10 +226,16 @@ class _Entities:
         self, namespace: str, domain: int, target: str, dp: DomainParticipant | None
     ) -> None:
         dp = self.dp = dp if dp is not None else DomainParticipant(domain)
-        self.cmd = DataWriter(dp, Topic(dp, f"rt{namespace}/cmd", Command_), qos=best_effort_qos())
+        self.cmd = DataWriter(
+            dp,
+            Topic(dp, f"rt{namespace}/cmd", Command_),
+            qos=typed_qos(best_effort_qos(), Command_),
+        )
         self.state = {
             which: _Latest(
-                DataReader(dp, Topic(dp, f"rt{namespace}/{which}", t), qos=reliable_qos(1)),
+                DataReader(
+                    dp, Topic(dp, f"rt{namespace}/{which}", t), qos=typed_qos(reliable_qos(1), t)
+                ),
                 t,
                 CONVERT[which],
             )
@@ -221,7 +243,11 @@ class _Entities:
         }
         # /diagnostics is reliable keep-last 10 at the node; 1 Hz: keep the newest.
         self.diag = _Latest(
-            DataReader(dp, Topic(dp, "rt/diagnostics", DiagnosticArray_), qos=reliable_qos(1)),
+            DataReader(
+                dp,
+                Topic(dp, "rt/diagnostics", DiagnosticArray_),
+                qos=typed_qos(reliable_qos(1), DiagnosticArray_),
+            ),
             DiagnosticArray_,
             diagnostics_from_msg,
         )

@@ -1,5 +1,5 @@
 """The ROS 2 Jazzy type hashes that the Cyclone DDS mirrors carry (``TYPE_HASH``, announced in
-each endpoint's USER_DATA as Jazzy's rmw does), checked
+each endpoint's USER_DATA by :func:`quadsim_commander.backend_cyclonedds.typed_qos`), checked
 against Jazzy's own: the ``share/<pkg>/<msg|srv|action>/<Type>.json`` that rosidl wrote into
 the venv (the wheels', and tests/jazzy/build-msgs' for quadsim_msgs and simulation_interfaces).
 tf2_msgs has no wheel: its TFMessage hash is computed here with rosidl's own function from
@@ -140,3 +140,23 @@ def test_every_request_and_reply_type_has_a_hash():
     services = [c for c in _mirrors() if list(c.__annotations__)[:2] == ["client_guid", "seq"]]
     assert len(services) == 12, services
     assert [c for c in services if not hasattr(c, "TYPE_HASH")] == []
+
+
+def test_typed_qos_adds_the_user_data_rmw_writes():
+    from cyclonedds.core import Policy
+    from quadsim_commander.backend_cyclonedds import reliable_qos, typed_qos
+    from quadsim_commander.dds_types import Header_, PoseStamped_
+
+    base = reliable_qos(7, transient_local=True)
+    q = typed_qos(base, PoseStamped_)
+    assert q[Policy.Userdata] == Policy.Userdata(
+        b"typehash=RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8;"
+    )
+    assert [p for p in q if not isinstance(p, Policy.Userdata)] == list(base)
+    # rmw_dds_common's parser: `key=value;` pairs, the hash "RIHS01_" and 64 hex digits.
+    value = q[Policy.Userdata].data.decode()
+    key, _, rest = value.partition("=")
+    assert key == "typehash" and rest.endswith(";") and rest.count(";") == 1
+    assert rest.startswith("RIHS01_") and len(rest[7:-1]) == 64 and int(rest[7:-1], 16) >= 0
+    with pytest.raises(TypeError, match="Header_ .* has no TYPE_HASH"):
+        typed_qos(base, Header_)  # nested only: no topic's own type

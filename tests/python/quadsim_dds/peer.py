@@ -15,6 +15,11 @@ and stores them, with their arrival time, in a :class:`Collector` (a commander k
 only). Names follow ROS 2: a relative name (``"pose"``) is under the node's namespace, an absolute
 one (``"/tf"``) is global; the DDS topic is ``rt`` + the absolute name.
 
+Every reader and writer of the peer announces its type's ROS 2 Jazzy type hash in USER_DATA, as
+Jazzy's rmw does (:func:`~quadsim_commander.backend_cyclonedds.typed_qos`): a type it is given
+needs its ``TYPE_HASH`` (rclpy on rmw_cyclonedds_cpp in the same graph warns of any endpoint
+without one).
+
 Opening a peer opens a DDS participant on ``domain_id``: run it only where that traffic may go
 (the test suite runs everything inside ``tests/isolated``).
 """
@@ -39,6 +44,7 @@ from quadsim_commander.backend_cyclonedds import (
     best_effort_qos,
     command_message,
     reliable_qos,
+    typed_qos,
 )
 from quadsim_commander.dds_types import (
     MODE_MIXER,
@@ -158,10 +164,16 @@ class Peer:
         qos: Qos | None = None,
     ) -> Collector:
         """A new reader on topic ``name`` (ROS name), reliable or best-effort with keep-last
-        ``depth`` unless ``qos`` is given; its samples are collected from now on."""
+        ``depth`` unless ``qos`` is given; its samples are collected from now on. Like every
+        endpoint of the peer it announces ``sample_type``'s type hash (``TYPE_HASH``:
+        :func:`~quadsim_commander.backend_cyclonedds.typed_qos`)."""
         if qos is None:
             qos = reliable_qos(depth) if reliable else best_effort_qos(depth)
-        reader = DataReader(self.dp, self._topic("rt" + self.resolve(name), sample_type), qos=qos)
+        reader = DataReader(
+            self.dp,
+            self._topic("rt" + self.resolve(name), sample_type),
+            qos=typed_qos(qos, sample_type),
+        )
         c = Collector(reader, sample_type)
         with self._lock:
             self._collectors.append(c)
@@ -169,8 +181,12 @@ class Peer:
 
     def reader(self, name: str, sample_type: type, qos: Qos) -> DataReader:
         """A bare reader on topic ``name`` (ROS name) with ``qos``, not collected: the caller
-        takes its samples (the benches read this way)."""
-        return DataReader(self.dp, self._topic("rt" + self.resolve(name), sample_type), qos=qos)
+        takes its samples (the benches read this way). ``qos`` plus the type hash."""
+        return DataReader(
+            self.dp,
+            self._topic("rt" + self.resolve(name), sample_type),
+            qos=typed_qos(qos, sample_type),
+        )
 
     def _run(self) -> None:
         while not self._stop.is_set():
@@ -199,7 +215,7 @@ class Peer:
         if key not in self._cmd_writers:
             qos = reliable_qos(10) if reliable else best_effort_qos(1)
             t = self._topic("rt" + key[1], Command_)
-            self._cmd_writers[key] = DataWriter(self.dp, t, qos=qos)
+            self._cmd_writers[key] = DataWriter(self.dp, t, qos=typed_qos(qos, Command_))
         return self._cmd_writers[key]
 
     def wait_command_matched(
