@@ -21,9 +21,6 @@ pytestmark = pytest.mark.skipif(WHY is not None, reason=f"real Jazzy rclpy not h
 
 HERE = Path(__file__).parent
 
-# The node's own endpoints without a type hash (ros2-client's, not the peer's: fixed there).
-NODE_TOPICS = {"ros_discovery_info", "rt/rosout", "rt/parameter_events"}
-
 
 def _rmws() -> list:
     why = cyclonedds_missing()
@@ -123,9 +120,6 @@ def test_the_peers_and_the_commanders_endpoints_carry_their_type_hashes(
     )
     assert got == expected, out
     if rmw == "rmw_cyclonedds_cpp":
-        # rmw_cyclonedds_cpp warns of each endpoint it discovers without a parsable hash: none
-        # of the peer's or the commander's (the node's ros2-client endpoints on NODE_TOPICS are
-        # left out here: they are being given their hashes in ros2-client).
-        warned = {m.group("topic") for m in TYPE_HASH.finditer(run.stderr)}
-        assert warned <= NODE_TOPICS, out
-        print(f"rmw_cyclonedds_cpp warned of the node's {sorted(warned)} only")
+        # rmw_cyclonedds_cpp warns of each endpoint it discovers without a parsable hash: of
+        # none (the peer's, the commander's, the node's).
+        assert [m.group("topic") for m in TYPE_HASH.finditer(run.stderr)] == [], out

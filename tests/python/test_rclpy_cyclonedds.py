@@ -4,8 +4,9 @@ module below runs in a child pytest whose environment (:func:`rmw.rmw_env`) puts
 cover the pose subscription at 1 kHz, the type hashes, ``~/step`` and ``~/reset``, parameters
 listed, got and set, lockstep with use_sim_time, the RViz topics, every Simulation Interfaces
 call, and commands published by the commander's rclpy backend. Every test of each module passes
-there, and the child prints no RMW warning on stderr (today but for the missing type hashes
-rmw_cyclonedds_cpp warns of: marked xfail, strict, with whose endpoints they are)."""
+there, and the child prints no RMW warning on stderr: no ``Failed to parse type hash`` either,
+for any endpoint of the node, of rclpy or of the raw Cyclone DDS peer (which announces its types'
+hashes: test_peer_type_hashes.py)."""
 
 from __future__ import annotations
 
@@ -25,40 +26,37 @@ WHY = rclpy_missing() or cyclonedds_missing()
 pytestmark = pytest.mark.skipif(WHY is not None, reason=f"rclpy on Cyclone DDS not here: {WHY}")
 
 HERE = Path(__file__).parent
-# (module, -k expression, whether it uses the raw Cyclone DDS peer): the rclpy tests. The
-# commander tests run their rclpy backend only.
+# (module, -k expression): the rclpy tests. The commander tests run their rclpy backend only.
 MODULES = [
-    ("test_rclpy_jazzy.py", None, True),
-    ("test_sim_interfaces.py", None, True),
-    ("test_mission_hover.py", "rclpy", False),
+    ("test_rclpy_jazzy.py", None),
+    ("test_sim_interfaces.py", None),
+    ("test_mission_hover.py", "rclpy"),
 ]
 # The child's own DDS domains: above those this session's tests take (40 up), so that no node
 # of an earlier test (all stopped by now) shares one.
 DOMAIN_BASE = 200
 FIGURE = re.compile(r"^rclpy \(rmw_|^lockstep played|^WARNING: machine saturated")
-PEER_HASHES = "the suite's raw Cyclone DDS peer (quadsim_dds.Peer: plain DDS, no USER_DATA)"
 
 
-@pytest.fixture(scope="module", params=MODULES, ids=[m for m, _, _ in MODULES])
-def child(request) -> tuple[subprocess.CompletedProcess, bool]:
+@pytest.fixture(scope="module", params=MODULES, ids=[m for m, _ in MODULES])
+def child(request) -> subprocess.CompletedProcess:
     """The child pytest of one module on rmw_cyclonedds_cpp (``-s``, so that what rclpy and the
-    RMW print reaches the child's stderr; pytest's own report goes to stdout), and whether the
-    module uses the raw Cyclone DDS peer."""
+    RMW print reaches the child's stderr; pytest's own report goes to stdout)."""
     if os.environ.get("RMW_IMPLEMENTATION") == "rmw_cyclonedds_cpp":
         pytest.fail("already on rmw_cyclonedds_cpp: run this module under Fast DDS", pytrace=False)
     require_isolated_dds()
-    module, k, peer = request.param
+    module, k = request.param
     env = rmw_env("rmw_cyclonedds_cpp")
     env["QUADSIM_BIN"] = str(find_quadsim_bin())
     env["QUADSIM_TEST_DOMAIN_BASE"] = str(DOMAIN_BASE + 10 * MODULES.index(request.param))
     args = [sys.executable, "-m", "pytest", str(HERE / module), "-q", "-s", "-rs"]
     args += ["-p", "no:cacheprovider"] + (["-k", k] if k else [])
     run = subprocess.run(args, env=env, cwd=HERE, capture_output=True, text=True, timeout=600)
-    return run, peer
+    return run
 
 
 def test_passes_with_rclpy_on_cyclone_dds(child):
-    run, _ = child
+    run = child
     out = run.stdout + "\n--- stderr\n" + run.stderr[-4000:]
     assert run.returncode == 0, out
     assert " passed" in run.stdout and "skipped" not in run.stdout, out
@@ -68,16 +66,13 @@ def test_passes_with_rclpy_on_cyclone_dds(child):
 
 
 def test_rclpy_on_cyclone_dds_warns_of_nothing_but_type_hashes(child):
-    run, _ = child
+    run = child
     assert [w for w in rmw_warnings(run.stderr) if not TYPE_HASH.search(w)] == []
 
 
-def test_rclpy_on_cyclone_dds_prints_no_warning(child, request):
-    run, peer = child
-    if peer:  # known today: the raw peer's endpoints have no type hash
-        reason = f"type hash warnings for {PEER_HASHES}"
-        request.applymarker(pytest.mark.xfail(strict=True, reason=reason))
-    assert rmw_warnings(run.stderr) == []
+def test_rclpy_on_cyclone_dds_prints_no_warning(child):
+    # Not even a missing type hash: every endpoint in the graph announces one.
+    assert rmw_warnings(child.stderr) == []
 
 
 def test_the_environment_puts_the_chosen_rmw_first_in_a_fixed_order():
