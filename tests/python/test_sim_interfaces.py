@@ -508,7 +508,9 @@ def test_clients_on_jazzy_1_5_1_and_on_2_1_0_teleport_spawn_and_list_in_one_run(
     try:
         s.ready()
         names = list(s.call("get_entities").entities)
-        assert names == ["quad0", "quad1", "scout_a", "scout_b"], names
+        # The two clients ran at once: their spawns come in either order, after the fleet.
+        assert names[:2] == ["quad0", "quad1"], names
+        assert sorted(names[2:]) == ["scout_a", "scout_b"], names
         for entity, pos in [
             ("quad0", (3.0, -1.0, 4.0)),
             ("quad1", (-3.0, 2.0, 5.0)),
