@@ -31,10 +31,12 @@ MODULES = [
     ("test_rclpy_jazzy.py", None),
     ("test_sim_interfaces.py", None),
     ("test_mission_hover.py", "rclpy"),
+    # Every README `ros2` line and the other ros2 commands, on Cyclone (when ros2cli is here).
+    ("test_ros2cli.py", None),
 ]
-# The child's own DDS domains: above those this session's tests take (40 up), so that no node
-# of an earlier test (all stopped by now) shares one.
-DOMAIN_BASE = 200
+# The child's own DDS domains, 20 for each module (the domains go up to 232): no node of this
+# session's earlier tests (which take them from 40 up) is running by now.
+DOMAIN_BASE = 140
 FIGURE = re.compile(r"^rclpy \(rmw_|^lockstep played|^WARNING: machine saturated")
 
 
@@ -46,9 +48,11 @@ def child(request) -> subprocess.CompletedProcess:
         pytest.fail("already on rmw_cyclonedds_cpp: run this module under Fast DDS", pytrace=False)
     require_isolated_dds()
     module, k = request.param
+    if module == "test_ros2cli.py" and not (Path(sys.prefix) / "bin" / "ros2").is_file():
+        pytest.skip(f"Jazzy's ros2 command not here: no {Path(sys.prefix) / 'bin' / 'ros2'}")
     env = rmw_env("rmw_cyclonedds_cpp")
     env["QUADSIM_BIN"] = str(find_quadsim_bin())
-    env["QUADSIM_TEST_DOMAIN_BASE"] = str(DOMAIN_BASE + 10 * MODULES.index(request.param))
+    env["QUADSIM_TEST_DOMAIN_BASE"] = str(DOMAIN_BASE + 20 * MODULES.index(request.param))
     args = [sys.executable, "-m", "pytest", str(HERE / module), "-q", "-s", "-rs"]
     args += ["-p", "no:cacheprovider"] + (["-k", k] if k else [])
     run = subprocess.run(args, env=env, cwd=HERE, capture_output=True, text=True, timeout=600)
