@@ -214,19 +214,8 @@ def test_every_endpoint_carries_its_jazzy_type_hash(start_node, jazzy):
     # Services: the request reader announces the hash of the service's `_Request` message and
     # the reply writer that of its `_Response`, as Jazzy's rmw does (a Jazzy client's endpoints
     # announce the same).
-    sim = [
-        "GetSimulatorFeatures",
-        "ResetSimulation",
-        "StepSimulation",
-        "GetSimulationState",
-        "SetSimulationState",
-        "GetEntities",
-        "GetEntitiesStates",
-        "GetEntityState",
-        "SetEntityState",
-        "SpawnEntity",
-        "DeleteEntity",
-    ]
+    from test_node_graph import SIM_SERVICES as sim
+
     services = [
         ("reset", "std_srvs/srv/Trigger"),
         ("step", "quadsim_msgs/srv/Step"),
