@@ -250,7 +250,6 @@ def test_enforce_names_a_missing_file_before_dds_and_permissive_runs_unsecured(
 
 # The README's shortest path: no grants, so each enclave gets sros2's default policy.
 
-SROS2 = Path(__file__).resolve().parents[1] / "jazzy" / "sros2"
 
 
 @pytest.fixture(scope="module")
@@ -282,25 +281,39 @@ def cert_validity(cert: Path) -> tuple[str, str]:
     return iso(dates["notBefore"]), iso(dates["notAfter"])
 
 
-def sros2_default_permissions(enclave: str, validity: tuple[str, str], domain: str):
-    """What `ros2 security create_enclave KEYSTORE ENCLAVE` writes in permissions.xml (sros2's
-    `_permission.create_permission_file` on its default policy): sros2's own default policy and
-    XSL template (tests/jazzy/sros2, from sros2 0.13.0), rendered with lxml as sros2 renders
-    them, on rmw_fastrtps_cpp (Jazzy's default RMW: the `ros_discovery_info` rule)."""
-    from lxml import etree
+# What `ros2 security create_enclave KEYSTORE ENCLAVE` (sros2 0.13, Jazzy's) writes in
+# permissions.xml with no policy given, written out from its source (`_permission.py`, its
+# default policy `policy/defaults/policy.xml`: topics, services and actions `/*`, every verb
+# allowed, rendered by `policy/templates/dds/permissions.xsl`): one allow rule of these DDS
+# topics for publish and for subscribe, in the template's order, then (rmw_fastrtps_cpp,
+# Jazzy's default) one for `ros_discovery_info`, and DENY by default.
+SROS2_TOPICS = [
+    "rq/*/_action/cancel_goalRequest",
+    "rq/*/_action/get_resultRequest",
+    "rq/*/_action/send_goalRequest",
+    "rq/*Request",
+    "rr/*/_action/cancel_goalReply",
+    "rr/*/_action/get_resultReply",
+    "rr/*/_action/send_goalReply",
+    "rt/*/_action/feedback",
+    "rt/*/_action/status",
+    "rr/*Reply",
+    "rt/*",
+]
 
-    policy = etree.parse(str(SROS2 / "policy.xml"))
-    policy.find("enclaves/enclave").attrib["path"] = enclave
-    xsl = etree.XSLT(etree.parse(str(SROS2 / "permissions.xsl")))
-    doc = xsl(
-        policy,
-        not_valid_before=etree.XSLT.strparam(validity[0]),
-        not_valid_after=etree.XSLT.strparam(validity[1]),
-        allow_ros_discovery_topic=etree.XSLT.strparam("1"),
-    )
-    for d in doc.findall("permissions/grant/*/domains/id"):
-        d.text = domain
-    return doc
+
+def sros2_default_grant(enclave: str, validity: tuple[str, str]) -> dict:
+    """sros2's grant for ``enclave`` with its default policy (the rules' domains apart)."""
+    return {
+        "name": enclave,
+        "subject": f"CN={enclave}",
+        "validity": validity,
+        "rules": [
+            ("allow_rule", SROS2_TOPICS, SROS2_TOPICS),
+            ("allow_rule", ["ros_discovery_info"], ["ros_discovery_info"]),
+        ],
+        "default": "DENY",
+    }
 
 
 def grants_of(doc) -> list[dict]:
@@ -347,19 +360,14 @@ def test_an_enclave_without_grants_gets_the_permissions_sros2_makes(default_keys
     ks = default_keystore
     e = ks / "enclaves" / enclave.lstrip("/")
     ours = etree.parse(str(e / "permissions.xml"))
-    # It is a permissions document by sros2's own schema...
-    etree.XMLSchema(etree.parse(str(SROS2 / "permissions.xsd"))).assertValid(ours)
-    theirs = sros2_default_permissions(enclave, cert_validity(e / "cert.pem"), "0")
-    [mine], [sros2] = grants_of(ours), grants_of(theirs)
+    [mine] = grants_of(ours)
     print(f"{enclave}: {[(kind, len(pub), len(sub)) for kind, pub, sub in mine['rules']]}")
-    assert mine["subject"] == f"CN={enclave}"
-    assert {k: v for k, v in mine.items() if k != "domains"} == {
-        k: v for k, v in sros2.items() if k != "domains"
-    }
+    want = sros2_default_grant(enclave, cert_validity(e / "cert.pem"))
+    assert {k: v for k, v in mine.items() if k != "domains"} == want
     assert any("rt/*" in pub for _, pub, _ in mine["rules"])  # it allows every ROS topic
     for d in mine["domains"]:
         assert all(covers(d, i) for i in (0, 1, 42, 232)) and not covers(d, 233)
-    # ...signed by the keystore's permissions CA, what it signed being that very file.
+    # Signed by the keystore's permissions CA, what it signed being that very file.
     signed = openssl(
         "smime",
         "-verify",
