@@ -251,7 +251,6 @@ def test_enforce_names_a_missing_file_before_dds_and_permissive_runs_unsecured(
 # The README's shortest path: no grants, so each enclave gets sros2's default policy.
 
 
-
 @pytest.fixture(scope="module")
 def default_keystore(quadsim_bin, tmp_path_factory) -> Path:
     """A keystore whose node and peer enclaves were made without grants."""
