@@ -132,6 +132,15 @@ pub fn secure(
     })
 }
 
+/// The exit summary's line of the services: requests, and replies that waited for their
+/// client's reply reader.
+fn print_services(d: &quadsim::dds::node::DdsReport) {
+    println!(
+        "  services: {} requests, {} undecodable; {} replies waited for their client's reply reader ({} written unmatched); {} replies failed",
+        d.requests, d.request_errors, d.replies_held, d.replies_unmatched, d.reply_errors
+    );
+}
+
 /// The exit summary; a failed recording makes the exit code non-zero.
 fn print_node_summary(s: &NodeSummary) -> ExitCode {
     let c = &s.counters;
@@ -162,11 +171,7 @@ fn print_node_summary(s: &NodeSummary) -> ExitCode {
         "  commands: {} accepted, {} rejected; failsafe engaged {} times; {} resets; DDS: {} published, {} publish errors, {} dropped before publishing",
         c.accepted, c.rejected, c.failsafe_engaged, c.resets, s.dds.published, s.dds.publish_errors, s.publish_dropped
     );
-    let d = &s.dds;
-    println!(
-        "  services: {} requests, {} undecodable; {} replies waited for their client's reply reader ({} written unmatched); {} replies failed",
-        d.requests, d.request_errors, d.replies_held, d.replies_unmatched, d.reply_errors
-    );
+    print_services(&s.dds);
     if let Some(l) = &s.live {
         println!("  {l}");
     }
