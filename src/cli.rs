@@ -22,8 +22,8 @@ pub enum Cmd {
         /// Config file (ROS 2 params-file YAML); default: the embedded config/default.yaml.
         #[arg(long)]
         config: Option<PathBuf>,
-        /// Stop cleanly after this many seconds of sim time.
-        #[arg(long)]
+        /// Stop cleanly after this many seconds of sim time (a number > 0).
+        #[arg(long, allow_negative_numbers = true)]
         duration: Option<f64>,
         /// Record to this file instead of record.dir/quadsim_<UTC timestamp>.mcap.
         #[arg(long, conflicts_with = "no_record")]
@@ -73,7 +73,7 @@ pub enum Cmd {
     Plot {
         /// The recording.
         file: PathBuf,
-        /// The figure to write: an SVG if its name ends in .svg, else a PNG.
+        /// The figure to write: a PNG (NAME.png) or an SVG (NAME.svg); any other name is refused.
         #[arg(short = 'o', long = "output")]
         output: PathBuf,
         /// Figure size in pixels, WIDTHxHEIGHT.

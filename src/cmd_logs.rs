@@ -95,9 +95,15 @@ pub fn plot(
         .split_once('x')
         .and_then(|(w, h)| Some((w.parse::<usize>().ok()?, h.parse::<usize>().ok()?)))
         .with_context(|| format!("--size must be WIDTHxHEIGHT, e.g. 900x800 (got {size:?})"))?;
+    let format = plot::Format::of_path(output).with_context(|| {
+        format!(
+            "-o {}: the figure is written as PNG or SVG: name it .png or .svg",
+            output.display()
+        )
+    })?;
     let (f, len) = open(file)?;
     let rows = plot::rows_from(f, len, vehicle).with_context(|| file.display().to_string())?;
-    let figure = plot::figure(&rows, w, h, plot::Format::of_path(output))?;
+    let figure = plot::figure(&rows, w, h, format)?;
     std::fs::write(output, figure).with_context(|| format!("cannot write {}", output.display()))?;
     if let Some(c) = &csv {
         std::fs::write(c, plot::csv(&rows))
@@ -148,7 +154,11 @@ pub fn salvage(input: &Path, output: &Path) -> Result<()> {
     }
     let out =
         File::create(output).with_context(|| format!("cannot create {}", output.display()))?;
-    let (w, report) = quadsim::record::salvage_from(f, len, BufWriter::new(out))?;
+    let (w, report) = quadsim::record::salvage_from(f, len, BufWriter::new(out))
+        .with_context(|| format!("cannot salvage {}", input.display()))
+        .inspect_err(|_| {
+            let _ = std::fs::remove_file(output); // nothing half-made is left behind
+        })?;
     w.into_inner()
         .map_err(|e| e.into_error())
         .and_then(|f| f.sync_all())

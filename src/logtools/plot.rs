@@ -186,11 +186,13 @@ pub enum Format {
 }
 
 impl Format {
-    /// SVG for a path ending in `.svg` (any case), PNG for anything else.
-    pub fn of_path(path: &Path) -> Self {
+    /// SVG for a path ending in `.svg`, PNG for one ending in `.png` (any case); `None` for
+    /// any other name (a `.jpg` would otherwise get PNG bytes under its name).
+    pub fn of_path(path: &Path) -> Option<Self> {
         match path.extension().and_then(|e| e.to_str()) {
-            Some(e) if e.eq_ignore_ascii_case("svg") => Format::Svg,
-            _ => Format::Png,
+            Some(e) if e.eq_ignore_ascii_case("svg") => Some(Format::Svg),
+            Some(e) if e.eq_ignore_ascii_case("png") => Some(Format::Png),
+            _ => None,
         }
     }
 }
@@ -851,9 +853,11 @@ mod tests {
     #[test]
     fn the_figure_follows_the_output_name() {
         let rows = yaw_run(500);
-        assert_eq!(Format::of_path(Path::new("a/b.SVG")), Format::Svg);
-        assert_eq!(Format::of_path(Path::new("b.png")), Format::Png);
-        assert_eq!(Format::of_path(Path::new("b")), Format::Png);
+        assert_eq!(Format::of_path(Path::new("a/b.SVG")), Some(Format::Svg));
+        assert_eq!(Format::of_path(Path::new("b.png")), Some(Format::Png));
+        assert_eq!(Format::of_path(Path::new("b.PNG")), Some(Format::Png));
+        assert_eq!(Format::of_path(Path::new("b")), None);
+        assert_eq!(Format::of_path(Path::new("x.jpg")), None);
         let svg = figure(&rows, 640, 480, Format::Svg).expect("an SVG");
         assert!(svg.starts_with(b"<svg"));
         let png = figure(&rows, 640, 480, Format::Png).expect("a PNG");

@@ -1,0 +1,43 @@
+"""Bad command lines get an error that says what is wrong, naming the file or the flag, and
+leave nothing behind: ``run --duration -1`` (was clap's ``unexpected argument '-1'``), ``plot -o
+x.jpg`` (was a PNG under a .jpg name), ``salvage`` of an empty file (named no file)."""
+
+from __future__ import annotations
+
+import subprocess
+
+from conftest import SCENARIO_DIR, SEED_CONFIG, find_quadsim_bin, run_sim
+
+
+def quadsim(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [str(find_quadsim_bin()), *args], capture_output=True, text=True, timeout=60
+    )
+
+
+def test_a_negative_duration_is_refused_with_the_reason():
+    r = quadsim("run", "--no-record", "--duration", "-1")
+    assert r.returncode != 0
+    assert "--duration must be a positive number of seconds (got -1)" in r.stderr, r.stderr
+    assert "unexpected argument" not in r.stderr, r.stderr
+
+
+def test_a_figure_name_that_is_neither_png_nor_svg_is_refused(tmp_path):
+    mcap_path, _ = run_sim(tmp_path, SCENARIO_DIR / "seed_yaw.yaml", SEED_CONFIG)
+    for name in ("x.jpg", "x"):
+        out = tmp_path / name
+        r = quadsim("plot", str(mcap_path), "-o", str(out))
+        assert r.returncode != 0, r.stdout
+        assert f"-o {out}: the figure is written as PNG or SVG: name it .png or .svg" in r.stderr
+        assert not out.exists()
+    r = quadsim("plot", str(mcap_path), "-o", str(tmp_path / "x.PNG"))
+    assert r.returncode == 0, r.stderr
+
+
+def test_salvage_of_an_empty_file_names_it_and_leaves_no_output(tmp_path):
+    empty, out = tmp_path / "empty.mcap", tmp_path / "out.mcap"
+    empty.write_bytes(b"")
+    r = quadsim("salvage", str(empty), str(out))
+    assert r.returncode != 0
+    assert f"cannot salvage {empty}" in r.stderr, r.stderr
+    assert not out.exists()
