@@ -128,7 +128,7 @@ pub fn resim(file: &Path) -> Result<ExitCode> {
     }
     match &r.divergence {
         None if r.command_divergence.is_none() => println!(
-            "resim: bit-identical: {} ticks, {} state messages, {} commands ({} run)",
+            "resim: bit-identical: {} ticks, {} state messages, {} commands (a `quadsim {}` recording)",
             r.ticks, r.messages, r.commands, r.mode
         ),
         None => println!(

@@ -1,12 +1,13 @@
 """Bad command lines get an error that says what is wrong, naming the file or the flag, and
 leave nothing behind: ``run --duration -1`` (was clap's ``unexpected argument '-1'``), ``plot -o
-x.jpg`` (was a PNG under a .jpg name), ``salvage`` of an empty file (named no file)."""
+x.jpg`` (was a PNG under a .jpg name), ``salvage`` of an empty file (named no file); and resim
+says which command made the recording (was "(run run)")."""
 
 from __future__ import annotations
 
 import subprocess
 
-from conftest import SCENARIO_DIR, SEED_CONFIG, find_quadsim_bin, run_sim
+from conftest import REPO, SCENARIO_DIR, SEED_CONFIG, find_quadsim_bin, run_sim
 
 
 def quadsim(*args: str) -> subprocess.CompletedProcess:
@@ -41,3 +42,12 @@ def test_salvage_of_an_empty_file_names_it_and_leaves_no_output(tmp_path):
     assert r.returncode != 0
     assert f"cannot salvage {empty}" in r.stderr, r.stderr
     assert not out.exists()
+
+
+def test_resim_says_which_command_made_the_recording():
+    """Was "(run run)" and "(sim run)"."""
+    golden = REPO / "tests" / "data" / "golden"
+    for name, made_by in [("sim.mcap", "quadsim sim"), ("node_realtime.mcap", "quadsim run")]:
+        r = quadsim("resim", str(golden / name))
+        assert r.returncode == 0, r.stdout + r.stderr
+        assert f"commands (a `{made_by}` recording)" in r.stdout, r.stdout
