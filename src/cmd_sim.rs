@@ -21,7 +21,8 @@ pub fn sim(
     let config = load_config(config)?;
     let text = std::fs::read_to_string(scenario_path)
         .with_context(|| format!("cannot read scenario {}", scenario_path.display()))?;
-    let scenario = Scenario::from_yaml(&text)?;
+    let scenario =
+        Scenario::from_yaml(&text).with_context(|| scenario_path.display().to_string())?;
     scenario.check_vehicles(&offline::vehicle_names(&config))?;
     let out =
         (!no_record).then(|| out.unwrap_or_else(|| default_recording(Path::new("recordings"))));

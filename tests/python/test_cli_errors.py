@@ -51,3 +51,14 @@ def test_resim_says_which_command_made_the_recording():
         r = quadsim("resim", str(golden / name))
         assert r.returncode == 0, r.stdout + r.stderr
         assert f"commands (a `{made_by}` recording)" in r.stdout, r.stdout
+
+
+def test_a_scenario_missing_a_key_names_its_file(tmp_path):
+    """Was ``scenario: .: missing field `duration```, naming no file."""
+    scenario = tmp_path / "no_duration.yaml"
+    scenario.write_text("initial_state: {}\ncommands: []\n")
+    r = quadsim("sim", "--scenario", str(scenario), "--out", str(tmp_path / "x.mcap"))
+    assert r.returncode != 0
+    assert f"{scenario}: scenario: missing field `duration`" in r.stderr, r.stderr
+    assert ".:" not in r.stderr, r.stderr
+    assert not (tmp_path / "x.mcap").exists()

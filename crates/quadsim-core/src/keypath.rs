@@ -6,9 +6,10 @@ use std::fmt;
 
 /// A file that does not parse into the expected shape.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{key}: {message}")]
+#[error("{}{message}", if key == "." { String::new() } else { format!("{key}: ") })]
 pub struct ParseError {
-    /// Dotted path to the offending key (`.` for the document itself).
+    /// Dotted path to the offending key (`.` for the document itself, which the message
+    /// leaves out: "missing field `duration`", not ".: missing field").
     pub key: String,
     pub message: String,
 }
