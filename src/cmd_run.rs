@@ -147,10 +147,13 @@ fn print_node_summary(s: &NodeSummary) -> ExitCode {
     let p = &s.lateness;
     let us = |ns: u64| ns as f64 / 1000.0;
     println!(
-        "quadsim run: {} ticks ({:.3} s sim); {}",
+        "quadsim run: {} ticks ({:.3} s sim){}",
         c.ticks,
         (c.ticks * s.period_ns) as f64 * 1e-9,
-        s.realtime.notes.join(", ")
+        match s.realtime.notes.join(", ") {
+            n if n.is_empty() => n, // lockstep and fast: no real-time notes
+            n => format!("; {n}"),
+        }
     );
     if s.realtime.elapsed_ns > 0 {
         println!(

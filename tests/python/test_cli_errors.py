@@ -62,3 +62,10 @@ def test_a_scenario_missing_a_key_names_its_file(tmp_path):
     assert f"{scenario}: scenario: missing field `duration`" in r.stderr, r.stderr
     assert ".:" not in r.stderr, r.stderr
     assert not (tmp_path / "x.mcap").exists()
+
+
+def test_a_lockstep_summary_has_no_dangling_separator(start_node):
+    """Lockstep has no real-time notes: the summary's first line ended in "; "."""
+    node = start_node(params={"clock": "lockstep"}, record=False)
+    first = node.stop().text.splitlines()[0]
+    assert first.startswith("quadsim run: 0 ticks") and first.endswith("s sim)"), first
