@@ -351,11 +351,6 @@ impl DualServer {
         (done, errors)
     }
 
-    /// How many replies are waiting for their client's reply reader.
-    pub fn held(&self) -> usize {
-        self.held.borrow().len()
-    }
-
     /// Takes the reply writer's match events into the matched set.
     fn update_matched(&self) {
         let mut matched = self.matched.borrow_mut();

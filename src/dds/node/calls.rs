@@ -160,10 +160,7 @@ impl Calls {
     pub fn flush(&mut self, e: &Entities, r: &mut DdsReport) {
         let now = Instant::now();
         for (what, server) in e.servers() {
-            if server.held() == 0 {
-                server.flush(now); // keeps its matched set current
-                continue;
-            }
+            // Also keeps the server's matched set current when it holds nothing.
             let (done, errors) = server.flush(now);
             r.replies_held += done.sent + done.unmatched;
             r.replies_unmatched += done.unmatched;
