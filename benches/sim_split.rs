@@ -242,7 +242,8 @@ fn fly_and_record(config: &Config, sc: &Scenario, path: &Path, options: RecordOp
 /// (d): the offline runner as `quadsim sim` calls it.
 fn offline_run(config: &Config, sc: &Scenario, path: &Path) -> u64 {
     let f = BufWriter::with_capacity(1 << 20, File::create(path).unwrap());
-    let (summary, _) = offline::run(config, sc, SCENARIO_YAML, Some(f), |_, _| {}).unwrap();
+    let names = offline::SimNames::default_for(config);
+    let (summary, _) = offline::run(config, sc, SCENARIO_YAML, &names, Some(f), |_, _| {}).unwrap();
     summary.record.unwrap().messages
 }
 

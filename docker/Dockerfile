@@ -4,7 +4,7 @@
 #   docker build -f docker/Dockerfile -t quadsim .           # the build context is the repo root
 #   docker run --rm -v quadsim-recordings:/data/recordings quadsim run --duration 10
 #   docker run --rm quadsim sim --no-record \
-#       --scenario /usr/share/quadsim/config/scenarios/seed_yaw.yaml
+#       /usr/share/quadsim/config/scenarios/seed_yaw.yaml
 #
 # Needs BuildKit (Docker's default builder since 23.0): the cache mounts below, and
 # docker/Dockerfile.dockerignore, which keeps target/, .venv and recordings out of the context.

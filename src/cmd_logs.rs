@@ -6,7 +6,13 @@ use std::io::{BufReader, BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-/// The whole file (for resim, which does not stream yet).
+use crate::cmd_common::node_names;
+use quadsim::ros::args::RosArgs;
+use quadsim::ros::topics::fully_qualified;
+
+/// The replay's node name (before `-r __node:=`).
+const REPLAY_NODE: &str = "quadsim_replay";
+
 /// The file opened for streaming, and its length.
 fn open(file: &Path) -> Result<(BufReader<File>, u64)> {
     let f = File::open(file).with_context(|| format!("cannot read {}", file.display()))?;
@@ -17,7 +23,9 @@ fn open(file: &Path) -> Result<(BufReader<File>, u64)> {
     Ok((BufReader::new(f), len))
 }
 
-pub fn info(file: &Path) -> Result<ExitCode> {
+/// `quadsim info FILE [--full]` (`full`: the whole recorded config).
+pub fn info(file: &Path, full: bool) -> Result<ExitCode> {
+    let _ = full; // the summary of the config keys set comes with the next change
     let (f, len) = open(file)?;
     let info = quadsim::logtools::info::LogInfo::read_from(f, len)
         .with_context(|| file.display().to_string())?;
@@ -37,11 +45,19 @@ pub fn replay(
     topics: Vec<String>,
     clock: bool,
     live: Option<String>,
+    ros: &RosArgs,
 ) -> Result<ExitCode> {
     anyhow::ensure!(
         rate.is_finite() && rate > 0.0,
         "--rate must be a positive number (got {rate})"
     );
+    anyhow::ensure!(
+        ros.params.is_empty() && ros.params_files.is_empty(),
+        "--ros-args: replay has no parameters (-p, --params-file); it takes -r FROM:=TO, \
+         -r __ns:= and -r __node:="
+    );
+    let (namespace, name) = node_names(ros, "/", REPLAY_NODE)?;
+    let remaps = ros.remaps(&namespace, &name)?;
     let (f, _) = open(file)?;
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
@@ -54,7 +70,13 @@ pub fn replay(
         clock,
         domain_id: quadsim::dds::node::domain_from_env()?,
         // Its node is /quadsim_replay: the enclave of that name (ROS_SECURITY_* as for `run`).
-        enclave: crate::cmd_run::secure("/quadsim_replay", None)?,
+        enclave: crate::cmd_run::secure(
+            &fully_qualified(&namespace, &name),
+            ros.enclave.as_deref(),
+        )?,
+        namespace,
+        node: name,
+        remaps,
         live: live
             .map(|a| {
                 let a = if a.is_empty() {
@@ -69,7 +91,7 @@ pub fn replay(
     };
     let r = quadsim::logtools::replay::replay(f, &opts, &stop)
         .with_context(|| file.display().to_string())?;
-    println!(
+    out!(
         "replay: {} messages published ({} errors) in {} pass(es); lateness p99 {:.1} us, max {:.1} us",
         r.published,
         r.errors,
@@ -78,7 +100,7 @@ pub fn replay(
         r.late_max_ns as f64 / 1000.0
     );
     if let Some(l) = &r.live {
-        println!("  {l}");
+        out!("  {l}");
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -109,7 +131,7 @@ pub fn plot(
         std::fs::write(c, plot::csv(&rows))
             .with_context(|| format!("cannot write {}", c.display()))?;
     }
-    println!(
+    out!(
         "plot: {} samples, {w}x{h} -> {}",
         rows.len(),
         output.display()
@@ -121,21 +143,21 @@ pub fn resim(file: &Path) -> Result<ExitCode> {
     let (f, _) = open(file)?;
     let r = quadsim::logtools::resim::resim_from(f).with_context(|| file.display().to_string())?;
     if let Some(c) = &r.command_divergence {
-        println!(
+        out!(
             "resim: DIVERGED from the scenario at tick {} on {} command {} field {}: recorded {} vs scenario {}",
             c.tick, c.topic, c.number, c.field, c.recorded, c.scenario
         );
     }
     match &r.divergence {
-        None if r.command_divergence.is_none() => println!(
+        None if r.command_divergence.is_none() => out!(
             "resim: bit-identical: {} ticks, {} state messages, {} commands (a `quadsim {}` recording)",
             r.ticks, r.messages, r.commands, r.mode
         ),
-        None => println!(
+        None => out!(
             "resim: the states match the re-simulation of the recorded commands: {} ticks, {} state messages",
             r.ticks, r.messages
         ),
-        Some(d) => println!(
+        Some(d) => out!(
             "resim: DIVERGED at tick {} on {} field {}: recorded {} vs resimulated {} ({} messages identical before it)",
             d.tick, d.topic, d.field, d.recorded, d.resimulated, r.messages
         ),
@@ -166,7 +188,7 @@ pub fn salvage(input: &Path, output: &Path) -> Result<()> {
     let last = report
         .last_log_time
         .map_or("none".into(), |t| format!("{:.3} s", t as f64 * 1e-9));
-    println!(
+    out!(
         "salvaged {} messages (last log time {last}) into {}; {}",
         report.messages,
         output.display(),

@@ -5,13 +5,13 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use quadsim::config::NODE_NAME;
-use quadsim::dds::node::{absolute_namespace, NodeIdentity};
+use quadsim::dds::node::NodeIdentity;
 use quadsim::ros::args::RosArgs;
 use quadsim::ros::topics::default_namespace;
 use quadsim::runtime::launch::{self, NodeSetup, NodeSummary};
 use quadsim::time::SimTime;
 
-use crate::cmd_common::{default_recording, load_config};
+use crate::cmd_common::{default_recording, layered_config, node_names};
 
 pub fn node(
     config: Option<&Path>,
@@ -19,31 +19,18 @@ pub fn node(
     record: Option<PathBuf>,
     no_record: bool,
     live: Option<String>,
-    ros_args: &[String],
+    ros: &RosArgs,
 ) -> Result<ExitCode> {
-    let ros = RosArgs::parse(ros_args)?;
-    if !ros.remaps.is_empty() {
-        anyhow::bail!("topic remapping is not supported (got {:?})", ros.remaps);
-    }
-    let mut cfg = load_config(config)?;
-    let mut files = Vec::new();
-    for f in &ros.params_files {
-        let text = std::fs::read_to_string(f)
-            .with_context(|| format!("cannot read params file {}", f.display()))?;
-        cfg = cfg
-            .overlay_params_file(&text)
-            .with_context(|| format!("params file {}", f.display()))?;
-        files.push(text);
-    }
-    cfg = cfg.overlay_params(&ros.params)?;
-    let files: Vec<&str> = files.iter().map(String::as_str).collect();
-    let use_sim_time = quadsim::config::use_sim_time(&files, &ros.params).unwrap_or(false);
+    let (mut cfg, use_sim_time) = layered_config(config, ros, NODE_NAME)?;
+    let (namespace, name) = node_names(ros, default_namespace(&cfg), NODE_NAME)?;
+    let remaps = ros.remaps(&namespace, &name)?;
     let domain_id = quadsim::dds::node::domain_from_env()?;
     let mut identity = NodeIdentity {
-        namespace: absolute_namespace(ros.namespace.as_deref().unwrap_or(default_namespace(&cfg))),
-        name: ros.node_name.unwrap_or_else(|| NODE_NAME.to_string()),
+        namespace,
+        name,
         domain_id,
         enclave: None,
+        remaps,
     };
     identity.enclave = secure(&identity.fully_qualified(), ros.enclave.as_deref())?;
     let max_ticks = match duration {
@@ -76,6 +63,7 @@ pub fn node(
         .transpose()
         .context("live.address")?;
     let clock = cfg.clock;
+    let recording = record.clone();
     let summary = launch::run(
         NodeSetup {
             config: cfg,
@@ -94,10 +82,14 @@ pub fn node(
                 id.domain_id,
                 clock
             );
+            match &recording {
+                Some(p) => log::info!(target: "quadsim", "recording to {}", p.display()),
+                None => log::info!(target: "quadsim", "not recording"),
+            }
         },
         |err| {
             // On stdout too, where a script watching the run reads it.
-            println!("quadsim: error: the recorder failed, the simulation goes on without recording: {err}");
+            out!("quadsim: error: the recorder failed, the simulation goes on without recording: {err}");
         },
     )?;
     Ok(print_node_summary(&summary))
@@ -135,7 +127,7 @@ pub fn secure(
 /// The exit summary's line of the services: requests, and replies that waited for their
 /// client's reply reader.
 fn print_services(d: &quadsim::dds::node::DdsReport) {
-    println!(
+    out!(
         "  services: {} requests, {} undecodable; {} replies waited for their client's reply reader ({} written unmatched); {} replies failed",
         d.requests, d.request_errors, d.replies_held, d.replies_unmatched, d.reply_errors
     );
@@ -146,7 +138,7 @@ fn print_node_summary(s: &NodeSummary) -> ExitCode {
     let c = &s.counters;
     let p = &s.lateness;
     let us = |ns: u64| ns as f64 / 1000.0;
-    println!(
+    out!(
         "quadsim run: {} ticks ({:.3} s sim){}",
         c.ticks,
         (c.ticks * s.period_ns) as f64 * 1e-9,
@@ -156,7 +148,7 @@ fn print_node_summary(s: &NodeSummary) -> ExitCode {
         }
     );
     if s.realtime.elapsed_ns > 0 {
-        println!(
+        out!(
             "  wall time {:.3} s: {} ticks due, {} run (drift {})",
             s.realtime.elapsed_ns as f64 * 1e-9,
             s.realtime.due_ticks,
@@ -165,18 +157,18 @@ fn print_node_summary(s: &NodeSummary) -> ExitCode {
         );
     }
     if p.count > 0 {
-        println!(
+        out!(
             "  lateness: p50 {:.1} us, p99 {:.1} us, p99.9 {:.1} us, max {:.1} us; {} ticks late by more than one period; {} publications skipped",
             us(p.p50_ns), us(p.p99_ns), us(p.p999_ns), us(p.max_ns), c.late_ticks, c.skipped
         );
     }
-    println!(
+    out!(
         "  commands: {} accepted, {} rejected; failsafe engaged {} times; {} resets; DDS: {} published, {} publish errors, {} dropped before publishing",
         c.accepted, c.rejected, c.failsafe_engaged, c.resets, s.dds.published, s.dds.publish_errors, s.publish_dropped
     );
     print_services(&s.dds);
     if let Some(l) = &s.live {
-        println!("  {l}");
+        out!("  {l}");
     }
     let h = &s.dds.handoff;
     if h.publish.count() > 0 {
@@ -193,12 +185,12 @@ fn print_node_summary(s: &NodeSummary) -> ExitCode {
                 us(p.max_ns)
             )
         };
-        println!(
+        out!(
             "  DDS handoff p50/p99/p99.9/max [us]: stamp -> queued {}; queued -> DDS thread {}; publish() of a tick {}",
             f(&h.stamp_to_queued), f(&h.queued_to_taken), f(&h.publish)
         );
     }
-    println!(
+    out!(
         "  non-finite states: {}{}",
         c.non_finite,
         match s.halted_at {
@@ -214,13 +206,13 @@ fn print_node_summary(s: &NodeSummary) -> ExitCode {
                 .iter()
                 .map(|(t, n)| format!("{t} {n}"))
                 .collect();
-            println!(
+            out!(
                 "  recorded {} messages to {}: {}",
                 stats.messages,
                 path.display(),
                 topics.join(", ")
             );
-            println!("  recorder: {} messages dropped", c.recorder_dropped);
+            out!("  recorder: {} messages dropped", c.recorder_dropped);
             ExitCode::SUCCESS
         }
         (Some(path), Some(Err(e))) => {
@@ -228,7 +220,7 @@ fn print_node_summary(s: &NodeSummary) -> ExitCode {
             ExitCode::FAILURE
         }
         _ => {
-            println!("  not recorded");
+            out!("  not recorded");
             ExitCode::SUCCESS
         }
     };

@@ -11,7 +11,7 @@ pub fn run(cmd: SecurityCmd) -> Result<ExitCode> {
     match cmd {
         SecurityCmd::CreateKeystore { dir } => {
             create_keystore(&dir).with_context(|| format!("keystore {}", dir.display()))?;
-            println!(
+            out!(
                 "keystore {}: CA and signed governance; ROS_SECURITY_KEYSTORE={}",
                 dir.display(),
                 dir.display()
@@ -38,7 +38,7 @@ pub fn run(cmd: SecurityCmd) -> Result<ExitCode> {
             } else {
                 ""
             };
-            println!("enclave {enclave}: {}{policy}", e.display());
+            out!("enclave {enclave}: {}{policy}", e.display());
         }
     }
     Ok(ExitCode::SUCCESS)

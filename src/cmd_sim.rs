@@ -8,7 +8,10 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use crate::cmd_common::{default_recording, load_config};
+use crate::cmd_common::{default_recording, layered_config, node_names};
+use quadsim::config::NODE_NAME;
+use quadsim::ros::args::RosArgs;
+use quadsim::ros::topics::{default_namespace, fully_qualified, Naming};
 use quadsim::runtime::offline;
 use quadsim::scenario::Scenario;
 
@@ -17,13 +20,27 @@ pub fn sim(
     config: Option<&Path>,
     out: Option<PathBuf>,
     no_record: bool,
+    ros: &RosArgs,
 ) -> Result<ExitCode> {
-    let config = load_config(config)?;
+    let (config, _) = layered_config(config, ros, NODE_NAME)?;
     let text = std::fs::read_to_string(scenario_path)
         .with_context(|| format!("cannot read scenario {}", scenario_path.display()))?;
     let scenario =
         Scenario::from_yaml(&text).with_context(|| scenario_path.display().to_string())?;
     scenario.check_vehicles(&offline::vehicle_names(&config))?;
+    // The recording names the node and topics as a `run` with these ROS arguments would.
+    let (namespace, name) = node_names(ros, default_namespace(&config), NODE_NAME)?;
+    let names = offline::SimNames {
+        node: fully_qualified(&namespace, &name),
+        naming: Naming {
+            remaps: ros.remaps(&namespace, &name)?,
+            namespace,
+        },
+        scenario: scenario_path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+    };
     let out =
         (!no_record).then(|| out.unwrap_or_else(|| default_recording(Path::new("recordings"))));
     let file = match &out {
@@ -40,7 +57,7 @@ pub fn sim(
 
     let start = Instant::now();
     let mut bar: Option<ProgressBar> = None;
-    let (summary, w) = offline::run(&config, &scenario, &text, file, |done, total| {
+    let (summary, w) = offline::run(&config, &scenario, &text, &names, file, |done, total| {
         if bar.is_none() && start.elapsed() > Duration::from_secs(1) {
             let b = ProgressBar::new(total);
             b.set_style(
@@ -68,7 +85,7 @@ pub fn sim(
         (Some(p), Some(s)) => format!("; wrote {} ({} messages)", p.display(), s.messages),
         _ => String::new(),
     };
-    println!(
+    out!(
         "quadsim sim: {} ticks, {:.3} s sim in {:.3} s ({:.0}x real time); final p=[{:?}, {:?}, {:?}] \
          q=[{:?}, {:?}, {:?}, {:?}] v=[{:?}, {:?}, {:?}] w=[{:?}, {:?}, {:?}]; saturated ticks {}{rec}",
         summary.ticks,

@@ -55,9 +55,8 @@ fn sim_writes_the_messages_the_old_code_wrote() {
     let scenario = golden("scenario.yaml");
     let (ok, text) = quadsim(&[
         "sim",
-        "--scenario",
         scenario.to_str().unwrap(),
-        "--out",
+        "-o",
         out.to_str().unwrap(),
     ]);
     assert!(ok, "{text}");

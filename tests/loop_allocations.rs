@@ -70,7 +70,8 @@ fn steady_state(clock: ClockMode, record: bool) {
         )
         .unwrap()
     });
-    let mut s = Session::new(&config, loop_end, log, 0, "/quadsim".into());
+    let naming = quadsim::ros::topics::Naming::plain("/");
+    let mut s = Session::new(&config, loop_end, log, 0, "/quadsim".into(), naming);
     // One tick as the node runs it: a command (made by "the DDS thread"), a bad one now and
     // then, the step, and the frame published and handed back.
     let run = |s: &mut Session, k: u64, count: bool| {

@@ -59,7 +59,7 @@ fn message_counts(path: &PathBuf) -> Vec<(String, u64)> {
 fn fast_clock_runs_exactly_the_duration_and_records_every_tick() {
     let rec = tmp("fast.mcap");
     let o = quadsim()
-        .args(["run", "--duration", "2", "--record"])
+        .args(["run", "--duration", "2", "--output"])
         .arg(&rec)
         .args([
             "--ros-args",
@@ -86,7 +86,7 @@ fn fast_clock_runs_exactly_the_duration_and_records_every_tick() {
 fn namespace_and_node_name_move_the_topics() {
     let rec = tmp("ns.mcap");
     let o = quadsim()
-        .args(["run", "--duration", "0.2", "--record"])
+        .args(["run", "--duration", "0.2", "--output"])
         .arg(&rec)
         .args([
             "--ros-args",
@@ -112,7 +112,7 @@ fn namespace_and_node_name_move_the_topics() {
 #[test]
 fn an_unwritable_recording_path_fails_before_dds_naming_the_path() {
     let o = quadsim()
-        .args(["run", "--duration", "1", "--record", "/proc/quadsim/x.mcap"])
+        .args(["run", "--duration", "1", "--output", "/proc/quadsim/x.mcap"])
         .output()
         .unwrap();
     assert!(!o.status.success());
@@ -143,12 +143,18 @@ fn bad_parameters_and_arguments_name_the_key() {
         text(&o)
     );
     let o = quadsim()
-        .args(["run", "--no-record", "--ros-args", "-r", "/quad/pose:=/x"])
+        .args([
+            "run",
+            "--no-record",
+            "--ros-args",
+            "-r",
+            "/quad/pose:=/x//y",
+        ])
         .output()
         .unwrap();
     assert!(!o.status.success());
     assert!(
-        text(&o).contains("remapping is not supported"),
+        text(&o).contains("remap rule `/quad/pose:=/x//y`: `/x//y` has an empty token"),
         "{}",
         text(&o)
     );
@@ -169,7 +175,7 @@ fn bad_parameters_and_arguments_name_the_key() {
 fn a_fleet_records_each_vehicle_under_its_name_in_one_node() {
     let rec = tmp("fleet.mcap");
     let o = quadsim()
-        .args(["run", "--duration", "0.5", "--record"])
+        .args(["run", "--duration", "0.5", "--output"])
         .arg(&rec)
         .args(["--ros-args", "-p", "clock:=fast", "-p", "fleet.count:=3"])
         .output()
@@ -243,7 +249,7 @@ fn bad_fleets_fail_before_dds_naming_the_key() {
 fn state_topics_can_be_decimated_per_topic_while_physics_keeps_the_tick() {
     let rec = tmp("decimated.mcap");
     let o = quadsim()
-        .args(["run", "--duration", "2", "--record"])
+        .args(["run", "--duration", "2", "--output"])
         .arg(&rec)
         .args([
             "--ros-args",
@@ -336,7 +342,7 @@ fn a_node_that_fails_to_start_leaves_no_recording_behind() {
     let dir = tmp("failed-start-dir");
     std::fs::create_dir_all(&dir).unwrap();
     let o = quadsim()
-        .args(["run", "--duration", "1", "--live", &addr, "--record"])
+        .args(["run", "--duration", "1", "--live", &addr, "--output"])
         .arg(dir.join("x.mcap"))
         .output()
         .unwrap();
@@ -371,7 +377,7 @@ fn a_node_denied_by_its_permissions_leaves_no_recording_behind() {
         .env("ROS_SECURITY_ENABLE", "true")
         .env("ROS_SECURITY_STRATEGY", "Enforce")
         .env("ROS_SECURITY_KEYSTORE", &ks)
-        .args(["run", "--duration", "1", "--record"])
+        .args(["run", "--duration", "1", "--output"])
         .arg(dir.join("sub/x.mcap"))
         .args(["--ros-args", "-p", "clock:=fast"])
         .output()

@@ -31,7 +31,9 @@ const THIRD_TICK: u64 = 401;
 fn sim_recording() -> Vec<u8> {
     let scenario = Scenario::from_yaml(SCENARIO).unwrap();
     let out = Some(Cursor::new(Vec::new()));
-    let (_, out) = offline::run(&Config::default(), &scenario, SCENARIO, out, |_, _| {}).unwrap();
+    let config = Config::default();
+    let names = offline::SimNames::default_for(&config);
+    let (_, out) = offline::run(&config, &scenario, SCENARIO, &names, out, |_, _| {}).unwrap();
     out.unwrap().into_inner()
 }
 

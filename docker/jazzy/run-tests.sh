@@ -112,8 +112,8 @@ if [ "${QUADSIM_SKIP_BAG:-}" != 1 ]; then
     export ROS_DOMAIN_ID=${QUADSIM_BAG_DOMAIN:-17}
     rmws=(rmw_fastrtps_cpp rmw_cyclonedds_cpp)
 
-    say "quadsim run --duration 6 --record $rec (ROS_DOMAIN_ID=$ROS_DOMAIN_ID)"
-    "$QUADSIM_BIN" run --duration 6 --record "$rec" > "$work/node.log" 2>&1 &
+    say "quadsim run --duration 6 --output $rec (ROS_DOMAIN_ID=$ROS_DOMAIN_ID)"
+    "$QUADSIM_BIN" run --duration 6 --output "$rec" > "$work/node.log" 2>&1 &
     node=$!
     pids+=("$node")
     live=()

@@ -13,27 +13,25 @@ pub struct NodeIdentity {
     pub domain_id: u16,
     /// The SROS2 enclave the participant authenticates with (`None`: unsecured).
     pub enclave: Option<crate::dds::security::Enclave>,
+    /// `--ros-args -r from:=to` for this node: its topics', services' and action's names.
+    pub remaps: crate::ros::remap::Remaps,
 }
 
 impl NodeIdentity {
-    pub fn fully_qualified(&self) -> String {
-        if self.namespace == "/" {
-            format!("/{}", self.name)
-        } else {
-            format!("{}/{}", self.namespace, self.name)
+    /// How the node names its topics.
+    pub fn naming(&self) -> crate::ros::topics::Naming {
+        crate::ros::topics::Naming {
+            namespace: self.namespace.clone(),
+            remaps: self.remaps.clone(),
         }
+    }
+
+    pub fn fully_qualified(&self) -> String {
+        crate::ros::topics::fully_qualified(&self.namespace, &self.name)
     }
 }
 
-/// Normalizes a namespace to absolute form without a trailing slash (`quad/` → `/quad`).
-pub fn absolute_namespace(ns: &str) -> String {
-    let t = ns.trim_matches('/');
-    if t.is_empty() {
-        "/".into()
-    } else {
-        format!("/{t}")
-    }
-}
+pub use crate::ros::topics::absolute_namespace;
 
 /// Splits `/a/b/name` into (`/a/b`, `name`), `/name` into (`/`, `name`).
 pub(crate) fn split_name(topic: &str) -> (&str, &str) {
@@ -74,6 +72,7 @@ mod tests {
             name: "quadsim".into(),
             domain_id: 0,
             enclave: None,
+            remaps: Default::default(),
         };
         assert_eq!(id.fully_qualified(), "/quadsim");
     }

@@ -29,13 +29,18 @@ pub struct CdrPublisher(Publisher<RawCdr>);
 pub struct PublishError(String);
 
 impl CdrNode {
-    /// The node `/<name>` on `domain_id`, secured with `enclave` when given.
-    pub fn new(name: &str, domain_id: u16, enclave: Option<&Enclave>) -> Result<Self, NodeError> {
+    /// The node `<namespace>/<name>` on `domain_id`, secured with `enclave` when given.
+    pub fn new(
+        namespace: &str,
+        name: &str,
+        domain_id: u16,
+        enclave: Option<&Enclave>,
+    ) -> Result<Self, NodeError> {
         let ctx =
             Context::with_options(context_options(domain_id, enclave)).map_err(dds("context"))?;
         let node = ctx
             .new_node(
-                NodeName::new("/", name).map_err(dds("node name"))?,
+                NodeName::new(namespace, name).map_err(dds("node name"))?,
                 NodeOptions::new().start_parameter_services(false),
             )
             .map_err(dds("node"))?;

@@ -762,8 +762,10 @@ mod tests {
                     - {t: 0.0, mode: rates, u: [9.81, 0, 0, 0]}\n";
         let scenario = Scenario::from_yaml(text).unwrap();
         let out = std::io::Cursor::new(Vec::new());
+        use crate::runtime::offline::{self, SimNames};
+        let names = SimNames::default_for(&config);
         let (_, out) =
-            crate::runtime::offline::run(&config, &scenario, text, Some(out), |_, _| {}).unwrap();
+            offline::run(&config, &scenario, text, &names, Some(out), |_, _| {}).unwrap();
         let bytes = out.unwrap().into_inner();
         let x0 = |v: Option<&str>| rows(&bytes, v).map(|r| (r.len(), r[0].p[0]));
         // The 2 x 2 grid: quad0 at x = -1, quad1 at x = +1; the first by default.

@@ -33,6 +33,11 @@ pub struct ReplayOptions {
     pub domain_id: u16,
     /// The SROS2 enclave to replay in (`None`: unsecured).
     pub enclave: Option<crate::dds::security::Enclave>,
+    /// The replay node's namespace (absolute) and name (`/quadsim_replay` by default).
+    pub namespace: String,
+    pub node: String,
+    /// The recorded topics' names as republished (`--ros-args -r from:=to`).
+    pub remaps: crate::ros::remap::Remaps,
     /// Also serve the recording to the live view on this address.
     pub live: Option<std::net::SocketAddr>,
 }
@@ -214,13 +219,19 @@ struct Outputs {
 
 impl Outputs {
     fn new(channels: &BTreeMap<u16, Channel>, opts: &ReplayOptions) -> Result<Self, NodeError> {
-        let mut node = CdrNode::new("quadsim_replay", opts.domain_id, opts.enclave.as_ref())?;
+        let mut node = CdrNode::new(
+            &opts.namespace,
+            &opts.node,
+            opts.domain_id,
+            opts.enclave.as_ref(),
+        )?;
         let mut pubs = BTreeMap::new();
         for (id, c) in channels {
             // Every recorded message reaches a matched reliable reader: unacknowledged samples
             // stay for repair (a reader that stalled ~130 ms lost 129 of 2001 poses with
             // keep-last eviction), and a full window makes the write wait rather than drop.
-            let w = node.publisher(&c.topic, &c.type_name, &c.qos, WriterFlow::Lossless)?;
+            let topic = opts.remaps.apply(&c.topic);
+            let w = node.publisher(&topic, &c.type_name, &c.qos, WriterFlow::Lossless)?;
             pubs.insert(*id, w);
         }
         let clock = opts
@@ -232,7 +243,7 @@ impl Outputs {
                     depth: 1,
                 };
                 node.publisher(
-                    "/clock",
+                    &opts.remaps.apply("/clock"),
                     crate::ros::schema::CLOCK.name,
                     &q,
                     WriterFlow::KeepLast,

@@ -28,7 +28,8 @@ use crate::engine::{EngineSpec, VehicleSpec};
 use crate::record::{RecordError, Recording};
 use crate::ros::inputs;
 use crate::ros::msgs::{self, from_cdr, to_cdr, Imu, Odometry, PoseStamped, TwistStamped};
-use crate::ros::topics::{default_namespace, find, fleet_topics, Topic, Topics};
+use crate::ros::remap::Remaps;
+use crate::ros::topics::{default_namespace, find, Naming, Topic, Topics};
 use crate::runtime::offline;
 use crate::scenario::Scenario;
 use crate::sink::Collected;
@@ -328,8 +329,8 @@ pub fn resim(bytes: &[u8]) -> Result<ResimReport, ResimError> {
 struct Setup {
     config: Config,
     mode: String,
-    /// The node's namespace (its vehicles' topics are under it).
-    ns: String,
+    /// The node's namespace (its vehicles' topics are under it) and remaps.
+    naming: Naming,
     period: u64,
     /// `stamp_offset_ns`: tick 0's stamp.
     offset: u64,
@@ -359,6 +360,14 @@ impl Setup {
             .get("node")
             .and_then(|n| n.rsplit_once('/').map(|(ns, _)| ns.to_string()))
             .unwrap_or_else(|| default_namespace(&config).to_string());
+        let remaps = match quadsim.get("remaps") {
+            None => Default::default(),
+            Some(s) => Remaps::from_lines(s).ok_or_else(|| {
+                ResimError::NotQuadsim(format!(
+                    "metadata `quadsim` has remaps = {s:?}, not lines of from:=to"
+                ))
+            })?,
+        };
         let offset: u64 = match quadsim.get("stamp_offset_ns") {
             None => 0,
             Some(s) => s.parse().map_err(|_| {
@@ -382,7 +391,10 @@ impl Setup {
                 .unwrap_or_default(),
             config,
             mode,
-            ns,
+            naming: Naming {
+                namespace: ns,
+                remaps,
+            },
             offset,
             scenario,
         })
@@ -448,7 +460,7 @@ impl Pass<'_> {
         }
         let (head, _) = name.rsplit_once('/')?;
         let vehicle = head.rsplit('/').next().filter(|v| !v.is_empty())?;
-        let spawned = Topics::vehicle(&self.setup.ns, vehicle);
+        let spawned = self.setup.naming.vehicle(vehicle);
         let topic = spawned.topic(name)?;
         matches!(
             topic,
@@ -582,7 +594,7 @@ pub fn resim_from<R: Read + Seek>(file: R) -> Result<ResimReport, ResimError> {
     let mut rec = Recording::open(file)
         .map_err(|e| ResimError::NotQuadsim(format!("not a readable MCAP: {e}")))?;
     let setup = Setup::read(&mut rec)?;
-    let topics = fleet_topics(&setup.ns, &setup.config);
+    let topics = setup.naming.fleet(&setup.config);
     let mut pass = Pass {
         rerun: setup.rerun(),
         sim_commands: vec![Vec::new(); topics.len()],
@@ -643,6 +655,7 @@ mod tests {
             config,
             &scenario,
             text,
+            &offline::SimNames::default_for(config),
             Some(Cursor::new(Vec::new())),
             |_, _| {},
         )

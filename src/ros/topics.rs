@@ -14,6 +14,21 @@ pub fn default_namespace(config: &crate::config::Config) -> &'static str {
     }
 }
 
+/// Normalizes a namespace to absolute form without a trailing slash (`quad/` → `/quad`).
+pub fn absolute_namespace(ns: &str) -> String {
+    let t = ns.trim_matches('/');
+    if t.is_empty() {
+        "/".into()
+    } else {
+        format!("/{t}")
+    }
+}
+
+/// The node `name` in the namespace `ns` (absolute): `/ns/name`, `/name` at the root.
+pub fn fully_qualified(ns: &str, name: &str) -> String {
+    format!("{}/{name}", ns.trim_end_matches('/'))
+}
+
 /// Each vehicle's topics under the node's namespace `ns`: the namespace's own for one vehicle
 /// without a fleet, `<ns>/<name>/...` for each vehicle of a named fleet.
 pub fn fleet_topics(ns: &str, config: &crate::config::Config) -> Vec<Topics> {
@@ -26,6 +41,36 @@ pub fn fleet_topics(ns: &str, config: &crate::config::Config) -> Vec<Topics> {
         .iter()
         .map(|name| Topics::vehicle(ns, name))
         .collect()
+}
+
+/// How a node names its topics: its namespace (absolute) and its remap rules.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Naming {
+    pub namespace: String,
+    pub remaps: crate::ros::remap::Remaps,
+}
+
+impl Naming {
+    /// The default names under `ns`, without remaps.
+    pub fn plain(ns: &str) -> Naming {
+        Naming {
+            namespace: ns.to_string(),
+            remaps: Default::default(),
+        }
+    }
+
+    /// Each vehicle's topics ([`fleet_topics`]), remapped.
+    pub fn fleet(&self, config: &crate::config::Config) -> Vec<Topics> {
+        fleet_topics(&self.namespace, config)
+            .into_iter()
+            .map(|t| t.remapped(&self.remaps))
+            .collect()
+    }
+
+    /// A fleet vehicle's topics ([`Topics::vehicle`]), remapped.
+    pub fn vehicle(&self, name: &str) -> Topics {
+        Topics::vehicle(&self.namespace, name).remapped(&self.remaps)
+    }
 }
 
 /// The vehicle and topic that `name` is, in a fleet's topics (global topics: vehicle 0).
@@ -171,6 +216,32 @@ impl Topics {
         }
     }
 
+    /// These names under `remaps` (the vehicle's reset service too).
+    pub fn remapped(self, remaps: &crate::ros::remap::Remaps) -> Topics {
+        if remaps.is_empty() {
+            return self;
+        }
+        let mut t = self;
+        for name in [
+            &mut t.pose,
+            &mut t.twist,
+            &mut t.odom,
+            &mut t.imu,
+            &mut t.cmd,
+            &mut t.reset,
+            &mut t.tf,
+            &mut t.clock,
+            &mut t.diagnostics,
+            &mut t.parameter_events,
+            &mut t.markers,
+            &mut t.robot_description,
+            &mut t.input_events,
+        ] {
+            *name = remaps.apply(name);
+        }
+        t
+    }
+
     pub fn name(&self, t: Topic) -> &str {
         match t {
             Topic::Pose => &self.pose,
@@ -214,6 +285,39 @@ mod tests {
         assert_eq!(t.topic("/a/imu"), Some(Topic::Imu));
         assert_eq!(t.topic("/tf").map(|x| t.name(x)), Some("/tf"));
         assert_eq!(t.topic("/quad/imu"), None);
+    }
+
+    #[test]
+    fn remaps_rename_a_fleets_topics_and_services() {
+        use crate::ros::remap::{Remaps, Rule};
+        let mut c = crate::config::Config::default();
+        c.fleet.count = Some(2);
+        let rule = |from: &str, to: &str| Rule {
+            node: None,
+            from: from.into(),
+            to: to.into(),
+        };
+        let naming = Naming {
+            namespace: "/".into(),
+            remaps: Remaps::resolve(
+                &[
+                    rule("quad1/pose", "/q1/pose"),
+                    rule("/tf", "tf_sim"),
+                    rule("quad0/reset", "/r0"),
+                ],
+                "/",
+                "quadsim",
+            )
+            .unwrap(),
+        };
+        let f = naming.fleet(&c);
+        assert_eq!(f[1].pose, "/q1/pose");
+        assert_eq!(f[0].pose, "/quad0/pose");
+        assert_eq!((f[0].tf.as_str(), f[1].tf.as_str()), ("/tf_sim", "/tf_sim"));
+        assert_eq!(f[0].reset, "/r0");
+        assert_eq!(naming.vehicle("quad1").pose, "/q1/pose");
+        assert_eq!(naming.vehicle("quad7").pose, "/quad7/pose");
+        assert_eq!(Naming::plain("/").fleet(&c), fleet_topics("/", &c));
     }
 
     #[test]

@@ -282,7 +282,14 @@ mod tests {
         let looper = {
             let (stop, config) = (stop.clone(), config.clone());
             std::thread::spawn(move || {
-                let mut s = Session::new(&config, loop_end, None, 0, "/quadsim".into());
+                let mut s = Session::new(
+                    &config,
+                    loop_end,
+                    None,
+                    0,
+                    "/quadsim".into(),
+                    crate::ros::topics::Naming::plain("/"),
+                );
                 let rt = config.realtime.clone();
                 let setup = prepare(ClockMode::Lockstep, &rt, None);
                 run(ClockMode::Lockstep, &mut s, &stop, None, &rt, setup);

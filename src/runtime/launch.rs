@@ -18,7 +18,7 @@ use crate::dds::link::{link, LoopEnd};
 use crate::dds::node::{self, DdsReport, DdsThread, NodeError, NodeIdentity};
 use crate::live::{LiveServer, LiveSink};
 use crate::record::{Extras, RecordError, RecordStats, RecorderWatch, SessionLog};
-use crate::ros::topics::{fleet_topics, Topics};
+use crate::ros::topics::{Naming, Topics};
 use crate::stats::Percentiles;
 
 /// Everything `quadsim run` was asked for, already parsed.
@@ -136,11 +136,12 @@ fn start_log(
     topics: &[Topics],
     config: &Config,
     node: &str,
+    naming: &Naming,
     stamp_offset_ns: u64,
     security: &str,
 ) -> Result<SessionLog<BufWriter<File>>, RecordError> {
     let yaml = config.to_yaml();
-    let metadata = BTreeMap::from([
+    let mut metadata = BTreeMap::from([
         ("version".into(), env!("CARGO_PKG_VERSION").into()),
         ("mode".into(), "run".into()),
         ("config".into(), yaml.clone()),
@@ -151,6 +152,9 @@ fn start_log(
         ("clock".into(), format!("{:?}", config.clock).to_lowercase()),
         ("security".into(), security.to_string()),
     ]);
+    if !naming.remaps.is_empty() {
+        metadata.insert("remaps".into(), naming.remaps.to_lines());
+    }
     let extras = Extras {
         tf: true,
         clock: config.clock != ClockMode::Realtime,
@@ -195,7 +199,8 @@ pub fn run(
     // The recording is opened first: an unusable path fails before any DDS traffic. Until the
     // session has started, `created` removes it again on any error.
     let (file, created) = record.as_ref().map(open_recording).transpose()?.unzip();
-    let topics = fleet_topics(&identity.namespace, &config);
+    let naming = identity.naming();
+    let topics = naming.fleet(&config);
     let robot_description = crate::ros::urdf::description_cdr(&config);
     // The live view listens before any DDS traffic: a taken address fails here.
     let (live, live_sink) = match live {
@@ -212,6 +217,7 @@ pub fn run(
     let (started_tx, started_rx) = std::sync::mpsc::sync_channel(1);
     let looper = LoopStart {
         name: identity.fully_qualified(),
+        naming,
         security: recorded_security(&identity),
         config,
         plan,
@@ -357,6 +363,8 @@ struct LoopStart {
     topics: Vec<Topics>,
     /// The node's fully qualified name.
     name: String,
+    /// Its topics' names (a spawned vehicle's too).
+    naming: Naming,
     security: String,
     loop_end: LoopEnd,
     live_sink: Option<LiveSink>,
@@ -394,6 +402,7 @@ impl LoopStart {
             file,
             topics,
             name,
+            naming,
             security,
             loop_end,
             live_sink,
@@ -414,7 +423,17 @@ impl LoopStart {
             .then(|| driver::prepare_recorder(plan.as_ref()))
             .flatten();
         let log = match file
-            .map(|w| start_log(w, &topics, &config, &name, stamp_offset_ns, &security))
+            .map(|w| {
+                start_log(
+                    w,
+                    &topics,
+                    &config,
+                    &name,
+                    &naming,
+                    stamp_offset_ns,
+                    &security,
+                )
+            })
             .transpose()
         {
             Ok(log) => log,
@@ -423,7 +442,7 @@ impl LoopStart {
                 return None;
             }
         };
-        let mut session = Session::new(&config, loop_end, log, stamp_offset_ns, name);
+        let mut session = Session::new(&config, loop_end, log, stamp_offset_ns, name, naming);
         session.set_live(live_sink);
         let mut setup = driver::prepare(mode, rt, plan.as_ref());
         setup.start_ns = start_ns;

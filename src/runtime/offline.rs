@@ -15,7 +15,7 @@ use crate::engine::{Engine, EngineSpec, Input, Inputs, Tick, VehicleCommand, Veh
 use crate::record::{Extras, Flush, McapSink, RecordError, RecordStats, SessionLog};
 use crate::ros::encoded::Encoded;
 use crate::ros::msgs::{self, Header};
-use crate::ros::topics::{default_namespace, fleet_topics, Topics};
+use crate::ros::topics::{absolute_namespace, default_namespace, fully_qualified, Naming, Topics};
 use crate::scenario::Scenario;
 use crate::sim::Outputs;
 use crate::sink::record_tick;
@@ -41,21 +41,53 @@ pub struct RunSummary {
 /// Ticks per batch handed to the recorder thread.
 const BATCH_TICKS: usize = 250;
 
+/// What an offline run is called in its recording: the node it stands for (`/quad/quadsim`
+/// by default, as `run` would be), its topics' names and its scenario's name.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SimNames {
+    /// The node's fully qualified name.
+    pub node: String,
+    pub naming: Naming,
+    /// The scenario's name (its file's, without `.yaml`); empty when it has none.
+    pub scenario: String,
+}
+
+impl SimNames {
+    /// The names of a `run` of `config` without ROS arguments.
+    pub fn default_for(config: &Config) -> SimNames {
+        let ns = absolute_namespace(default_namespace(config));
+        SimNames {
+            node: fully_qualified(&ns, crate::config::NODE_NAME),
+            naming: Naming::plain(&ns),
+            scenario: String::new(),
+        }
+    }
+}
+
 fn start_log<W: Write + Seek + Send + 'static>(
     w: W,
     topics: &[Topics],
     config: &Config,
     scenario_text: &str,
+    names: &SimNames,
 ) -> Result<SessionLog<W>, RecordError> {
     let config_yaml = config.to_yaml();
-    let metadata = BTreeMap::from([
+    let mut metadata = BTreeMap::from([
         ("version".into(), env!("CARGO_PKG_VERSION").into()),
         ("mode".into(), "sim".into()),
         ("config".into(), config_yaml.clone()),
         ("scenario".into(), scenario_text.into()),
         ("period_ns".into(), config.period_ns().to_string()),
         ("seed".into(), config.seed.to_string()),
+        ("node".into(), names.node.clone()),
+        ("clock".into(), "offline".into()),
     ]);
+    if !names.scenario.is_empty() {
+        metadata.insert("scenario_name".into(), names.scenario.clone());
+    }
+    if !names.naming.remaps.is_empty() {
+        metadata.insert("remaps".into(), names.naming.remaps.to_lines());
+    }
     SessionLog::start(
         w,
         topics,
@@ -128,21 +160,22 @@ pub fn vehicle_commands<'a>(
         })
 }
 
-/// Runs `scenario` under `config`, recording to `out` when given. `progress(done, total)` is
-/// called every 1000 ticks.
+/// Runs `scenario` under `config`, recording to `out` when given (its topics named as `names`
+/// says). `progress(done, total)` is called every 1000 ticks.
 pub fn run<W: Write + Seek + Send + 'static>(
     config: &Config,
     scenario: &Scenario,
     scenario_text: &str,
+    names: &SimNames,
     out: Option<W>,
     mut progress: impl FnMut(u64, u64),
 ) -> Result<(RunSummary, Option<W>), RecordError> {
     let period = config.period_ns();
     let total = scenario.duration.ceil_tick(period);
-    let topics = fleet_topics(default_namespace(config), config);
-    let names = vehicle_names(config);
+    let topics = names.naming.fleet(config);
+    let vehicle_names = vehicle_names(config);
     let mut sink = out
-        .map(|w| start_log(w, &topics, config, scenario_text))
+        .map(|w| start_log(w, &topics, config, scenario_text, names))
         .transpose()?
         .map(|l| {
             McapSink::new(
@@ -160,7 +193,7 @@ pub fn run<W: Write + Seek + Send + 'static>(
     let mut due = |tick: u64, inputs: &mut Inputs| {
         inputs.clear();
         while let Some(tc) = next.next_if(|tc| tc.t.ceil_tick(period) <= tick) {
-            let commands = vehicle_commands(tc, &names).map(Input::Command);
+            let commands = vehicle_commands(tc, &vehicle_names).map(Input::Command);
             inputs.events.extend(commands);
         }
     };

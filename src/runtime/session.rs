@@ -21,7 +21,7 @@ use crate::failsafe::FailsafeEvent;
 use crate::record::{Closed, Flush, McapSink, RecordError, RecordStats, RecorderWatch, SessionLog};
 use crate::ros::encoded::Encoded;
 use crate::ros::sim_interfaces::{SimResponse, SimResult};
-use crate::ros::topics::{Topic, Topics};
+use crate::ros::topics::{Naming, Topic};
 use crate::sink::{Frame, Sink};
 use crate::stats::{Histogram, Percentiles};
 
@@ -189,6 +189,8 @@ pub struct Session {
     /// The vehicles as Simulation Interfaces entities (index = vehicle, spawns queued for the
     /// next tick included).
     entities: Vec<Entity>,
+    /// The node's names: a spawned vehicle's topics.
+    naming: Naming,
 }
 
 impl Session {
@@ -198,6 +200,7 @@ impl Session {
         log: Option<FileLog>,
         stamp_offset_ns: u64,
         node_name: String,
+        naming: Naming,
     ) -> Self {
         let vehicles = VehicleSpec::fleet(config);
         let entities = vehicles
@@ -244,6 +247,7 @@ impl Session {
             undecodable_seen: 0,
             warnings: Warnings::default(),
             entities,
+            naming,
         };
         s.emit(true, true, 0);
         s
@@ -341,9 +345,7 @@ impl Session {
     /// before it publishes the vehicle's first state), which answers the request.
     fn spawn(&mut self, token: u64, name: String, initial: RigidBody) {
         let v = self.entities.len();
-        let fq = &self.engine.spec().node_name;
-        let ns = fq.rsplit_once('/').map_or("", |(ns, _)| ns);
-        let topics = Topics::vehicle(ns, &name);
+        let topics = self.naming.vehicle(&name);
         let mut recorded = String::new();
         for sink in &mut self.sinks {
             if let Err(e) = sink.add_vehicle(&topics) {
@@ -605,7 +607,14 @@ mod tests {
     #[test]
     fn commands_that_failed_to_decode_count_as_rejected() {
         let (loop_end, dds_end) = link(16, 16);
-        let mut s = Session::new(&Config::default(), loop_end, None, 0, "quadsim".into());
+        let mut s = Session::new(
+            &Config::default(),
+            loop_end,
+            None,
+            0,
+            "quadsim".into(),
+            Naming::plain("/"),
+        );
         dds_end.commands.push(crate::engine::VehicleCommand {
             vehicle: 0,
             msg: Command {

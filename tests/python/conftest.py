@@ -106,14 +106,14 @@ def run_sim(
     config: str | Path | None = None,
     name: str = "run",
 ) -> tuple[Path, dict[str, Any]]:
-    """Runs ``quadsim sim --scenario S [--config C] --out tmp_path/<name>.mcap``.
+    """Runs ``quadsim sim S [--config C] -o tmp_path/<name>.mcap``.
 
     ``scenario``/``config`` are paths or YAML text. Returns the MCAP path and the parsed final
     state (see :func:`parse_summary`)."""
     tmp_path.mkdir(parents=True, exist_ok=True)
     scen = _as_file(tmp_path, f"{name}.scenario.yaml", scenario)
     out = tmp_path / f"{name}.mcap"
-    cmd = [str(find_quadsim_bin()), "sim", "--scenario", str(scen), "--out", str(out)]
+    cmd = [str(find_quadsim_bin()), "sim", str(scen), "-o", str(out)]
     if config is not None:
         cmd += ["--config", str(_as_file(tmp_path, f"{name}.config.yaml", config))]
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=120, cwd=tmp_path)

@@ -630,7 +630,7 @@ def test_run_tests_selects_existing_commander_tests() -> None:
     assert "RMW_IMPLEMENTATION=rmw_cyclonedds_cpp python3 -m pytest" in text
     for rmw in ("rmw_fastrtps_cpp", "rmw_cyclonedds_cpp"):
         assert rmw in text
-    for tool in ("ros2 bag info", "ros2 bag play", "ros2 topic echo", "--record"):
+    for tool in ("ros2 bag info", "ros2 bag play", "ros2 topic echo", "--output"):
         assert tool in text, tool
 
 

@@ -192,9 +192,13 @@ pub(super) fn create(
     let mut publisher =
         |name: &str, ty: &MsgType, q: &Qos| raw_publisher(&dp, node, name, ty, q, flow);
     let fq = id.fully_qualified();
-    let server = |base: &str, ty: &SrvType| dual_server(&dp, &format!("{fq}/{base}"), ty);
+    // `~/<base>`, remapped (`--ros-args -r`); the action's services follow its name.
+    let service =
+        |base: &str, ty: &SrvType| dual_server(&dp, &id.remaps.apply(&format!("{fq}/{base}")), ty);
+    let dual = |name: &str, ty: &SrvType| dual_server(&dp, name, ty);
     let node_writers = writers(Scope::Node, topics, qos, &mut publisher)?;
-    let action = steps_action(&fq, &mut publisher, &server)?;
+    let action_name = id.remaps.apply(&format!("{fq}/{}", simulate_steps::NAME));
+    let action = steps_action(&action_name, &mut publisher, &dual)?;
     if let Some(w) = node_writers.get(Topic::RobotDescription) {
         w.publish(RawCdr::of(&endpoints.robot_description))
             .map_err(|e| NodeError::Dds {
@@ -205,15 +209,15 @@ pub(super) fn create(
     let e = Entities {
         vehicles,
         node: node_writers,
-        reset: server("reset", &schema::TRIGGER)?,
-        step: server("step", &schema::STEP)?,
+        reset: service("reset", &schema::TRIGGER)?,
+        step: service("step", &schema::STEP)?,
         params: ParamService::ALL
             .into_iter()
-            .map(|s| Ok((s, server(s.name(), s.srv_type())?)))
+            .map(|s| Ok((s, service(s.name(), s.srv_type())?)))
             .collect::<Result<_, NodeError>>()?,
         sim: SimService::ALL
             .into_iter()
-            .map(|s| Ok((s, server(s.name(), s.srv_type())?)))
+            .map(|s| Ok((s, service(s.name(), s.srv_type())?)))
             .collect::<Result<_, NodeError>>()?,
         action,
     };
@@ -232,21 +236,21 @@ pub(super) fn list_servers<'a>(
     node.add_external_endpoints(readers, writers);
 }
 
-/// `~/simulate_steps` (`fq`: the node's name): its services under `_action/`, and its
-/// feedback (the services' QoS) and status (reliable, transient local, keep last 1: rcl's
-/// action status profile) writers.
+/// The action `name` (absolute: `~/simulate_steps`, remapped): its services under `_action/`,
+/// and its feedback (the services' QoS) and status (reliable, transient local, keep last 1:
+/// rcl's action status profile) writers.
 fn steps_action(
-    fq: &str,
+    name: &str,
     publisher: &mut MakeWriter<'_>,
     server: &dyn Fn(&str, &SrvType) -> Result<DualServer, NodeError>,
 ) -> Result<StepsAction, NodeError> {
-    let base = format!("{}/_action", simulate_steps::NAME);
+    let base = format!("{name}/_action");
     let servers = [
         server(&format!("{base}/send_goal"), &simulate_steps::SEND_GOAL)?,
         server(&format!("{base}/get_result"), &simulate_steps::GET_RESULT)?,
         server(&format!("{base}/cancel_goal"), &simulate_steps::CANCEL_GOAL)?,
     ];
-    let name = |t: &str| format!("{fq}/{base}/{t}");
+    let name = |t: &str| format!("{base}/{t}");
     let feedback = publisher(&name("feedback"), &simulate_steps::FEEDBACK, &Qos::STATE)?;
     let status = publisher(&name("status"), &simulate_steps::STATUS, &Qos::LATCHED)?;
     Ok(StepsAction::new(servers, feedback, status))
@@ -457,6 +461,7 @@ mod tests {
             name: "quadsim".into(),
             domain_id: domain,
             enclave: None,
+            remaps: Default::default(),
         };
         let mut e = create(&ctx, &mut node, &id, &endpoints).unwrap();
         let entry = || {

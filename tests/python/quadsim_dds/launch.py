@@ -100,7 +100,7 @@ class NodeProcess:
         self.domain_id = domain_id
         self.record = record
         args = [*prefix, str(binary), "run", *extra_args]
-        args += ["--record", str(record)] if record is not None else ["--no-record"]
+        args += ["--output", str(record)] if record is not None else ["--no-record"]
         ros = [*ros_args, *params_args(params)]
         if ros:
             args += ["--ros-args", *ros]
