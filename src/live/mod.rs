@@ -7,7 +7,12 @@
 //! The loop never waits for it: [`LiveSink`] copies each tick's messages into a batch from a
 //! fixed pool and hands it to the live thread without blocking; with no free batch, or a full
 //! queue, the tick's messages are dropped and counted. The server's own per-client outboxes
-//! drop a slow client's oldest messages, also counted (the vendored crate's one patch).
+//! drop a slow client's oldest messages, also counted (the vendored crate's first patch).
+//!
+//! A client may offer `foxglove.sdk.v1.1`, `foxglove.sdk.v1` or the classic
+//! `foxglove.websocket.v1` (Foxglove Studio, `@foxglove/ws-protocol`, Lichtblick before Dec
+//! 2025): the server picks the first of these it offers, in that order, and refuses any other
+//! offer with a warning that says what was offered (the vendored crate's third patch).
 
 mod scene;
 pub mod sink;
@@ -406,6 +411,9 @@ impl std::fmt::Display for LiveSummary {
         )
     }
 }
+
+#[cfg(test)]
+mod handshake_tests;
 
 #[cfg(test)]
 mod tests {
