@@ -20,10 +20,16 @@ fn served(scope: Scope) -> impl Iterator<Item = Topic> {
     outputs::each(scope, |o| o.live).map(|o| o.topic)
 }
 
-/// Appends `topics`' channels of `scope` to `channels`: which channel each topic is.
-fn add(channels: &mut Vec<LiveChannel>, topics: &Topics, scope: Scope) -> ByTopic<usize> {
+/// Appends `topics`' channels of `scope` that `keep` keeps to `channels`: which channel each
+/// topic is.
+fn add(
+    channels: &mut Vec<LiveChannel>,
+    topics: &Topics,
+    scope: Scope,
+    keep: impl Fn(Topic) -> bool,
+) -> ByTopic<usize> {
     let mut by = ByTopic::default();
-    for topic in served(scope) {
+    for topic in served(scope).filter(|t| keep(*t)) {
         by[topic as usize] = Some(channels.len());
         channels.push(LiveChannel::of(topics.name(topic), schema::of(topic)));
     }
@@ -32,14 +38,21 @@ fn add(channels: &mut Vec<LiveChannel>, topics: &Topics, scope: Scope) -> ByTopi
 
 /// The live view of a node with `fleet`'s topics: every vehicle's topics, the node's, the
 /// scene (`<ns>/scene` beside `<ns>/markers`) and the URDF (`robot_description`, CDR), latched.
-pub fn node_spec(fleet: &[Topics], robot_description: Vec<u8>) -> (LiveSpec, ChannelMap) {
+/// `/clock` only with `sim_clock` (the lockstep and fast clocks: in real time there is none).
+pub fn node_spec(
+    fleet: &[Topics],
+    robot_description: Vec<u8>,
+    sim_clock: bool,
+) -> (LiveSpec, ChannelMap) {
     let mut spec = LiveSpec::default();
     let vehicles = fleet
         .iter()
-        .map(|t| add(&mut spec.channels, t, Scope::Vehicle))
+        .map(|t| add(&mut spec.channels, t, Scope::Vehicle, |_| true))
         .collect();
     let node = fleet.first().cloned().unwrap_or_default();
-    let global = add(&mut spec.channels, &node, Scope::Node);
+    let global = add(&mut spec.channels, &node, Scope::Node, |t| {
+        sim_clock || t != Topic::Clock
+    });
     let map = ChannelMap {
         vehicles,
         node: global,
@@ -121,7 +134,7 @@ impl Sink for LiveSink {
     /// (allocates: a spawn is rare).
     fn add_vehicle(&mut self, topics: &Topics) -> Result<(), String> {
         let mut list = Vec::new();
-        let mut by = add(&mut list, topics, Scope::Vehicle);
+        let mut by = add(&mut list, topics, Scope::Vehicle, |_| true);
         for c in by.iter_mut().flatten() {
             *c += self.channels;
         }
@@ -159,6 +172,37 @@ impl Sink for LiveSink {
                 });
                 self.drop_messages(n);
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn topics_of(spec: &LiveSpec) -> Vec<&str> {
+        spec.channels.iter().map(|c| c.topic.as_str()).collect()
+    }
+
+    #[test]
+    fn clock_is_served_only_with_a_sim_clock() {
+        let fleet = [Topics::default()];
+        let (realtime, map) = node_spec(&fleet, Vec::new(), false);
+        assert!(!topics_of(&realtime).contains(&"/clock"));
+        assert_eq!(map.of(Topic::Clock, 0), None);
+        assert!(topics_of(&realtime).contains(&"/diagnostics"));
+        let (sim, map) = node_spec(&fleet, Vec::new(), true);
+        let c = map.of(Topic::Clock, 0).expect("a /clock channel");
+        assert_eq!(sim.channels[c].topic, "/clock");
+        assert_eq!(sim.channels.len(), realtime.channels.len() + 1);
+        // The latched URDF's and the markers' channels are where they are said to be.
+        for spec in [&realtime, &sim] {
+            let (urdf, _, _) = spec.latched.as_ref().expect("latched");
+            assert_eq!(spec.channels[*urdf].topic, "/quad/robot_description");
+            assert_eq!(
+                spec.channels[spec.markers.expect("markers")].topic,
+                "/quad/markers"
+            );
         }
     }
 }

@@ -199,7 +199,7 @@ pub fn run(
     let robot_description = crate::ros::urdf::description_cdr(&config);
     // The live view listens before any DDS traffic: a taken address fails here.
     let (live, live_sink) = match live {
-        Some(addr) => start_live(addr, &topics, robot_description.clone())?,
+        Some(addr) => start_live(addr, &topics, &config, robot_description.clone())?,
         None => (None, None),
     };
     let plan = driver::thread_plan(config.clock, &config.realtime);
@@ -271,13 +271,16 @@ fn stop_on_signals() -> Result<Arc<AtomicBool>, LaunchError> {
     Ok(stop)
 }
 
-/// Starts the live view on `addr` with the node's channels: the server and the loop's sink.
+/// Starts the live view on `addr` with the node's channels (`/clock` in sim time only, where it
+/// is published): the server and the loop's sink.
 fn start_live(
     addr: std::net::SocketAddr,
     topics: &[Topics],
+    config: &Config,
     robot_description: Vec<u8>,
 ) -> Result<(Option<LiveServer>, Option<LiveSink>), LaunchError> {
-    let (spec, map) = crate::live::sink::node_spec(topics, robot_description);
+    let sim_clock = config.clock != ClockMode::Realtime;
+    let (spec, map) = crate::live::sink::node_spec(topics, robot_description, sim_clock);
     let mut server = LiveServer::start(addr, spec)?;
     log::info!(
         target: "quadsim",
