@@ -2,7 +2,9 @@
 (github.com/foxglove/ws-protocol, docs/spec.md) on the `websockets` package, independent of
 quadsim's server and of the Foxglove SDK: the server's ``serverInfo`` and ``advertise``
 messages (JSON text), ``subscribe``/``unsubscribe`` (JSON text), and binary ``Message Data``
-frames (opcode 0x01: uint32 subscription id, uint64 log time [ns], payload; little endian)."""
+frames (opcode 0x01: uint32 subscription id, uint64 log time [ns], payload; little endian).
+It offers ``foxglove.sdk.v1`` unless told otherwise (the protocol's classic name is
+``foxglove.websocket.v1``), and decodes CDR payloads with the schema the server advertised."""
 
 from __future__ import annotations
 
@@ -13,9 +15,13 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
+from mcap.records import Schema
+from mcap_ros2.decoder import DecoderFactory
 from websockets.sync.client import ClientConnection, connect
 
-SUBPROTOCOLS = ["foxglove.sdk.v1"]
+SDK_V1 = "foxglove.sdk.v1"
+CLASSIC_V1 = "foxglove.websocket.v1"
+SUBPROTOCOLS = [SDK_V1]
 LIVE = re.compile(r"live view on ws://(\S+)")
 MESSAGE_DATA = 0x01
 
@@ -32,10 +38,11 @@ class Channel:
 
 @dataclass
 class FoxgloveClient:
-    """Connected to ``url``: ``channels`` by topic once advertised, received messages per
-    topic as (log_time_ns, payload bytes)."""
+    """Connected to ``url`` offering ``subprotocols``: ``channels`` by topic once advertised,
+    received messages per topic as (log_time_ns, payload bytes)."""
 
     url: str
+    subprotocols: list[str] = field(default_factory=lambda: list(SUBPROTOCOLS))
     ws: ClientConnection | None = None
     server_info: dict[str, Any] = field(default_factory=dict)
     channels: dict[str, Channel] = field(default_factory=dict)
@@ -48,7 +55,9 @@ class FoxgloveClient:
         deadline = time.monotonic() + timeout
         while True:
             try:
-                conn = connect(self.url, subprotocols=SUBPROTOCOLS, open_timeout=2, max_size=None)
+                conn = connect(
+                    self.url, subprotocols=self.subprotocols, open_timeout=2, max_size=None
+                )
                 self.ws = conn.__enter__()
                 break
             except OSError:
@@ -56,6 +65,12 @@ class FoxgloveClient:
                     raise
                 time.sleep(0.1)
         return self
+
+    @property
+    def subprotocol(self) -> str | None:
+        """The subprotocol the server chose."""
+        assert self.ws is not None
+        return self.ws.subprotocol
 
     def close(self) -> None:
         if self.ws is not None:
@@ -116,6 +131,22 @@ class FoxgloveClient:
     def send_raw(self, frame: str | bytes) -> None:
         assert self.ws is not None
         self.ws.send(frame)
+
+    def decoded(self, topic: str) -> list[tuple[int, Any]]:
+        """The messages received on ``topic`` as (log_time_ns, message), decoded (CDR) with the
+        ``ros2msg`` schema the server advertised for it."""
+        return decode_cdr(self.channels[topic], self.received.get(topic, []))
+
+
+def decode_cdr(channel: Channel, messages: list[tuple[int, bytes]]) -> list[tuple[int, Any]]:
+    """``messages`` of ``channel`` (CDR, ``ros2msg`` schema) decoded with ``mcap_ros2``."""
+    assert (channel.encoding, channel.schema_encoding) == ("cdr", "ros2msg"), channel
+    schema = Schema(
+        id=1, data=channel.schema.encode(), encoding="ros2msg", name=channel.schema_name
+    )
+    decode = DecoderFactory().decoder_for("cdr", schema)
+    assert decode is not None, channel
+    return [(t, decode(data)) for t, data in messages]
 
 
 def live_url(node) -> str:
