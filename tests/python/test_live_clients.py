@@ -3,9 +3,9 @@ client of the classic subprotocol ``foxglove.websocket.v1`` (Foxglove Studio, Li
 Dec 2025) and one of ``foxglove.sdk.v1`` both receive the vehicle's poses, and so does Foxglove's
 own client library (``@foxglove/ws-protocol``, tests/ws_protocol); a client offering only an
 unknown subprotocol is refused with a WARN line that says why, and no ERROR; clients that reset
-their connection, close their socket without a Close frame or are killed leave no ERROR line;
-``/clock`` is advertised in lockstep and fast mode, where the node publishes it, not in real
-time."""
+their connection, close their socket without a Close frame (or before the handshake) or are
+killed leave no ERROR or WARN line; ``/clock`` is advertised in lockstep mode, where the node
+publishes it, and not in real time, where it does not."""
 
 from __future__ import annotations
 
@@ -221,6 +221,11 @@ def test_clients_that_go_away_abruptly_leave_no_error(start_node, monkeypatch):
         killed.wait(5)
     finally:
         killed.kill()
+    # 4. A TCP connection closed before its handshake (a port probe), and one half-way through.
+    host, port = url.removeprefix("ws://").rsplit(":", 1)
+    socket.create_connection((host, int(port)), timeout=5).close()
+    with socket.create_connection((host, int(port)), timeout=5) as half:
+        half.sendall(b"GET / HTTP/1.1\r\nHost: quadsim\r\nUpgrade: websocket\r\n")
     end = time.monotonic() + 1.5
     while time.monotonic() < end:
         good.pump(0.05)
