@@ -1,4 +1,4 @@
-//! Command-line interface (README: "The node: `quadsim run`", "Scenarios", "Log tools").
+//! Command-line interface (docs/node.md, docs/scenarios.md, docs/log-tools.md).
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;

@@ -19,7 +19,7 @@
 //! The governance encrypts discovery, liveliness and every DATA submessage
 //! (`metadata_protection_kind` ENCRYPT) and signs each RTPS message; it sets
 //! `data_protection_kind` NONE where sros2 sets ENCRYPT, because RustDDS 0.15 cannot decrypt a
-//! Fast DDS payload encrypted that way (README, "Security (SROS2)"; with the submessage encrypted
+//! Fast DDS payload encrypted that way (docs/security.md; with the submessage encrypted
 //! the payload is not on the wire in clear either way).
 
 use std::path::{Path, PathBuf};

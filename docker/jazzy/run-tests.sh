@@ -11,7 +11,7 @@
 #
 # Why Cyclone for pytest: topics interoperate with either RMW, but the node serves ~/reset and
 # ~/step in the rmw_cyclonedds request/reply form (rq/...Request, rr/...Reply with a 16-byte
-# request header: README, "The node: `quadsim run`", and src/dds/service.rs). Every commander
+# request header: docs/node.md, Services, and src/dds/service.rs). Every commander
 # mission uses them (lockstep), and tests/python/commander_testing.py skips the rclpy case under
 # any other RMW, so a second pytest
 # pass under Fast DDS would skip everything; steps 2 and 3 cover Fast DDS on topics instead.

@@ -2,7 +2,7 @@
 
 A backend owns the transport: one DDS participant (Cyclone DDS Python) or one rclpy node, with
 
-* a command writer on ``<ns>/cmd`` (best effort, keep-last 1, as the README's topic table says),
+* a command writer on ``<ns>/cmd`` (best effort, keep-last 1, as docs/node.md's topic table says),
 * keep-last-1 readers of ``<ns>/pose``, ``twist``, ``odom``, ``imu`` and ``/diagnostics``
   (reliable: they match the node's reliable writers and never hold more than the newest sample),
 * clients of ``<ns>/<node>/reset`` (std_srvs/Trigger) and ``<ns>/<node>/step``

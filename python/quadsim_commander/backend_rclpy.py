@@ -15,7 +15,7 @@ asked for (or ``auto`` finds rclpy).
   state messages that overhead kept it far behind (measured: ~200-600 callbacks a second per
   topic instead of 1000, and service replies waiting up to 1.5 s behind them).
 * State subscriptions reliable, volatile, keep-last 1 (the node's reliable state writers match
-  them: README, "The node: `quadsim run`"); each callback only stores the message, converted
+  them: docs/node.md, Topics); each callback only stores the message, converted
   when asked for.
 * Command publisher best effort, volatile, keep-last 1 (the node's subscription is best effort).
 * ``<ns>/<node>/reset`` (std_srvs/Trigger) and ``<ns>/<node>/step`` (quadsim_msgs/Step): the

@@ -1,7 +1,7 @@
 """A cascaded position controller for MODE_RATES, and reference trajectories. Pure: no I/O, no
 clock, no numpy; every function takes the state and returns a command.
 
-Cascade (world ENU z-up, body FLU, q = (w, x, y, z) body → world, as in the README's model):
+Cascade (world ENU z-up, body FLU, q = (w, x, y, z) body → world, as in docs/model.md):
 
 1. **Position PD** with acceleration feed-forward:
    ``a = a_ref + Kp (p_ref − p) + Kd (v_ref − v)``; the wanted specific force is

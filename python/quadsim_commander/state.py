@@ -2,12 +2,12 @@
 units, built from either backend's messages.
 
 Vectors are plain tuples of floats (``Vec3``) and quaternions are ``(w, x, y, z)`` tuples
-(``Quat``, body → world, the order the README's model and the core use; geometry_msgs orders
+(``Quat``, body → world, the order docs/model.md and the core use; geometry_msgs orders
 its fields ``x, y, z, w``). Nothing here needs numpy: ``numpy.asarray(pose.position)`` works when
 you want an array. Stamps are integer nanoseconds on the node's clock (sim time from 0 in the
 lockstep and fast clock modes, wall-clock epoch time in realtime); ``.t`` gives seconds.
 
-Frames (README, "The model" and "Recordings (MCAP)"; REP-103/105/145): world ENU z-up, body FLU.
+Frames (docs/model.md and docs/recordings.md; REP-103/105/145): world ENU z-up, body FLU.
 
 * :class:`Pose` — ``/<ns>/pose``: position (world), orientation.
 * :class:`Twist` — ``/<ns>/twist``: linear velocity (world) and ω rotated into world.

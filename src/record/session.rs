@@ -1,4 +1,4 @@
-//! [`SessionLog`]: what a run records (the README's Recordings section), shared by offline runs and the node. Messages
+//! [`SessionLog`]: what a run records (docs/recordings.md), shared by offline runs and the node. Messages
 //! are serialized into a batch on the caller's thread (or copied in, already serialized, with
 //! [`SessionLog::push_cdr`]) and handed to the recorder thread, which compresses and writes them
 //! and hands the emptied batch back for reuse: no allocation on the caller's thread in steady

@@ -1,4 +1,4 @@
-//! Topic names (README, "The node: `quadsim run`") under a namespace, and a fleet's: one [`Topics`]
+//! Topic names (docs/node.md, Topics) under a namespace, and a fleet's: one [`Topics`]
 //! per vehicle, each under `<namespace>/<vehicle name>` (the global ones are the same in all).
 
 /// The node's default namespace.
@@ -36,7 +36,7 @@ pub fn find(fleet: &[Topics], name: &str) -> Option<(usize, Topic)> {
         .find_map(|(i, t)| t.topic(name).map(|topic| (i, topic)))
 }
 
-/// The node's topics (the README's table in "The node: `quadsim run`").
+/// The node's topics (the topic table of docs/node.md).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum Topic {
     Pose,

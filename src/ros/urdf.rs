@@ -1,6 +1,6 @@
 //! `robot_description`: a URDF of the airframe(s), as RViz's RobotModel display and Foxglove's
 //! URDF layer read it from the topic. One vehicle is one link named for its body frame
-//! (`base_link`), with the "+" layout (README, "The model") as visuals: a hub, two crossed arms of
+//! (`base_link`), with the "+" layout (docs/model.md) as visuals: a hub, two crossed arms of
 //! `airframe.arm_length` and a rotor disc over each motor, and its mass and inertia. A named
 //! fleet is one robot: a root link named for the world frame and each vehicle's link on a
 //! floating joint, so that every link is placed by the vehicle's own /tf.

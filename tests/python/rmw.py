@@ -1,7 +1,7 @@
 """The environment that runs a Python subprocess with rclpy (the Jazzy wheels of this venv) on a
 chosen RMW: ``rmw_fastrtps_cpp`` (the wheels' own) or ``rmw_cyclonedds_cpp`` (when a Jazzy build of
 it is in the venv: ``<venv>/lib/librmw_cyclonedds_cpp.so``; PyPI has no wheel of it and the suite
-does not build it, see the README's Tests). rclpy in one process uses one RMW, so a test that wants
+does not build it, see docs/testing.md). rclpy in one process uses one RMW, so a test that wants
 Cyclone DDS runs rclpy in a child process::
 
     from rmw import rmw_env
@@ -29,7 +29,7 @@ RMWS = ("rmw_fastrtps_cpp", "rmw_cyclonedds_cpp")
 
 WHERE = (
     "a Jazzy rmw_cyclonedds_cpp in <venv>/lib, with lib/rmw_cyclonedds_cpp/librmw_fastrtps_cpp.so "
-    "a link to it (not on PyPI, not built by the suite: README, Tests)"
+    "a link to it (not on PyPI, not built by the suite: docs/testing.md)"
 )
 
 RMW_WARNING = re.compile(

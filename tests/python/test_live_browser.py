@@ -3,7 +3,8 @@ three.js vendored by web/build), which connects to `quadsim run --live` over the
 WebSocket protocol and draws the vehicle; two screenshots a second apart, taken over the Chrome
 DevTools Protocol, show the vehicle (its orange front rotor) in two different places, where the
 page says it projected the received pose. The later screenshot is kept as
-``$QUADSIM_SCREENSHOT_DIR/live_view.png`` when that variable is set (the README's picture).
+``$QUADSIM_SCREENSHOT_DIR/live_view.png`` when that variable is set (the picture in the README
+and docs/live-view.md).
 
 tests/run installs chromium and runs web/build (outside the private network namespace, where
 the package mirrors are reachable); without them this test fails and says what to run."""

@@ -1,5 +1,5 @@
 """A default-config `quadsim sim` recording of the seed's yaw scenario opens with both independent
-readers that the README names ("Recordings (MCAP)": Python `mcap` + `mcap-ros2-support`, and
+readers that docs/recordings.md names ( Python `mcap` + `mcap-ros2-support`, and
 `rosbags`' AnyReader with the ROS2_JAZZY typestore) and is rosbag2-shaped: Jazzy type hashes on the
 channels, each channel's messages numbered 1, 2, 3, … in the order written, and no chunk without
 messages."""

@@ -71,7 +71,7 @@ def test_node_realtime_state_topics_reach_reliable_and_best_effort_readers(start
             assert plain_like(m, s) == plain(s), f"{topic} {kind} differs from the MCAP:\n{s}\n{m}"
     print("delivery:", report)
 
-    # Frames (README, "Recordings (MCAP)": the frame column).
+    # Frames (docs/recordings.md: the frame column).
     pose = readers[("pose", True)].values()
     assert {p.header.frame_id for p in pose} == {"world"}
     odom = readers[("odom", True)].latest()

@@ -31,7 +31,8 @@ MODULES = [
     ("test_rclpy_jazzy.py", None),
     ("test_sim_interfaces.py", None),
     ("test_mission_hover.py", "rclpy"),
-    # Every README `ros2` line and the other ros2 commands, on Cyclone (when ros2cli is here).
+    # Every `ros2` line of README.md and docs/*.md, and the other ros2 commands, on Cyclone
+    # (when ros2cli is here).
     ("test_ros2cli.py", None),
 ]
 # The child's own DDS domains, 20 for each module (the domains go up to 232): no node of this

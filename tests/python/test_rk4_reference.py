@@ -1,5 +1,5 @@
-"""quadsim's RK4 integrator against a high-accuracy independent solution of the full model (README,
-"The model": the seed's equations plus body-frame linear drag and first-order motor lag): scipy's
+"""quadsim's RK4 integrator against a high-accuracy independent solution of the full model
+(docs/model.md: the seed's equations plus body-frame linear drag and first-order motor lag): scipy's
 DOP853 at rtol = atol = 3e-14 (near its floor of 100 eps), integrated piecewise between command
 switches so that no step straddles a discontinuity.
 

@@ -248,7 +248,7 @@ def test_enforce_names_a_missing_file_before_dds_and_permissive_runs_unsecured(
     assert r.returncode != 0 and "ROS_SECURITY_ENABLE must be true or false" in r.stderr
 
 
-# The README's shortest path: no grants, so each enclave gets sros2's default policy.
+# docs/security.md's shortest path: no grants, so each enclave gets sros2's default policy.
 
 
 @pytest.fixture(scope="module")
@@ -405,7 +405,7 @@ def test_an_enclave_is_what_sros2_makes_of_it(default_keystore):
 def test_the_shortest_path_secures_the_node_and_a_peer_flies_it(
     default_keystore, start_node, fastdds_peer, monkeypatch
 ):
-    """README, "Security (SROS2)": create-keystore, create-enclave for the node and for a
+    """docs/security.md, the shortest path: create-keystore, create-enclave for the node and for a
     peer, both without grants; the node runs secured (Enforce) and the peer, with its enclave,
     gets the poses and its commands are taken."""
     ks = default_keystore

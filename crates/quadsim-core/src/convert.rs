@@ -1,5 +1,5 @@
-//! Simulator outputs → the state messages of the README's topic tables ("The node: `quadsim run`",
-//! "Recordings (MCAP)"): REP-103 frames, REP-145 IMU.
+//! Simulator outputs → the state messages of the topic tables of docs/node.md and
+//! docs/recordings.md: REP-103 frames, REP-145 IMU.
 //!
 //! The messages live in one [`StateMessages`] that is updated in place every tick, so a tick
 //! allocates nothing.

@@ -1,4 +1,4 @@
-//! Scenario files for offline runs (README, "Scenarios"): a duration, an optional initial state,
+//! Scenario files for offline runs (docs/scenarios.md): a duration, an optional initial state,
 //! and a list of timed commands, each held from its `t` until the next. A command is for every
 //! vehicle, or (`vehicle: quad3`) for one of a fleet. Parsed strictly, validated with errors that
 //! name the key.

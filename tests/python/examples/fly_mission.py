@@ -22,7 +22,7 @@ Run it against a node, in two terminals (same ``ROS_DOMAIN_ID``, same namespace)
 
 Options: ``--namespace /quad`` (the node's, ``-r __ns:=...``), ``--domain N`` (default
 ``ROS_DOMAIN_ID``), ``--backend auto|cyclonedds|rclpy`` (rclpy needs Jazzy's rclpy and
-quadsim_msgs built from msg/; see the README's "Python commander"; default
+quadsim_msgs built from msg/; see docs/commander.md; default
 ``$QUADSIM_COMMANDER_BACKEND``),
 ``--mission hover|square|both``, ``--control-hz 100``.
 

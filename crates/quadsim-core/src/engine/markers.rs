@@ -8,7 +8,7 @@ use crate::msg::{ColorRgba, Header, Marker, MarkerArray, Point, Time};
 /// Markers per vehicle: four rotor arrows, then the path.
 pub const PER_VEHICLE: usize = 5;
 
-/// The rotor positions of the "+" layout in the body frame (FLU), motors 1–4 (the README's model section), per
+/// The rotor positions of the "+" layout in the body frame (FLU), motors 1–4 (docs/model.md), per
 /// metre of arm.
 pub const ROTORS: [[f64; 2]; 4] = [[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]];
 
@@ -179,7 +179,7 @@ mod tests {
         m.update(0, Time::default(), p, [0.0, 1.0, 2.0, 4.0], 0.5, true);
         let a = &m.msg.markers;
         assert_eq!(a.len(), PER_VEHICLE);
-        // Motor 2 is on the left (+y), motor 4 on the right (−y) (the README's model section).
+        // Motor 2 is on the left (+y), motor 4 on the right (−y) (docs/model.md).
         assert_eq!((a[1].points[0].x, a[1].points[0].y), (0.0, 0.5));
         assert_eq!((a[3].points[0].x, a[3].points[0].y), (0.0, -0.5));
         assert_eq!(a[0].points[1].z, 0.0);
