@@ -1,19 +1,20 @@
-"""Jazzy's own ``ros2`` command (ros2cli) against the node: every ``ros2`` line of the README's
-```sh blocks, run verbatim, and the commands a person types at any ROS node (node, topic,
-service, param, interface, action).
+"""Jazzy's own ``ros2`` command (ros2cli) against the node: every ``ros2`` line of the ```sh
+blocks of README.md and docs/*.md, run verbatim, and the commands a person types at any ROS
+node (node, topic, service, param, interface, action).
 
-The README lines are data, read from README.md: ``\\`` continuations joined as sh joins them, a
-trailing ``# comment`` kept as what the line claims. Each block's lines run in order against one
-node started as the block's own ``quadsim run`` line says (the default node where the block has
-none), each exactly as written (through bash, the venv's ``bin`` first on PATH, the test's
+The doc lines are data, read from the files (doc_text.py): ``\\`` continuations joined as sh
+joins them, a trailing ``# comment`` kept as what the line claims. Each block's lines run in
+order against one node started as the block's own ``quadsim run`` line says (the default node
+where the block has none), each exactly as written (through bash, the venv's ``bin`` first on PATH, the test's
 ROS_DOMAIN_ID, AMENT_PREFIX_PATH the venv as ``source /opt/ros/jazzy/setup.bash`` would set it).
 A line that runs until stopped (``hz``, ``pub``) gets SIGINT a bounded time after it started
 working. What a line
 shows is checked by the entry of CHECKS its shape matches, with the values the line itself gives
 (the rate of ``-r``, the request's fields, the ``~N Hz`` of its comment):
-test_every_readme_ros2_line_has_a_check fails for a line no entry matches.
+test_every_doc_ros2_line_has_a_check fails for a line no entry matches (and test_docs.py's
+test_every_doc_command_is_known too).
 
-The README's lines use no daemon (hz, pub and service call make their own node); the other
+The docs' lines use no daemon (hz, pub and service call make their own node); the other
 commands here pass ``--no-daemon`` and a ``--spin-time`` long enough for discovery.
 
 Needs Jazzy's ros2cli (ros2cli, ros2node, ros2topic, ros2service, ros2param, ros2action,
@@ -44,18 +45,18 @@ import yaml
 
 from commander_testing import rclpy_missing
 from conftest import REPO
+from doc_text import Line, doc_sh_lines, sh_lines
 
 if TYPE_CHECKING:
     from quadsim_dds.launch import RunSummary
 
-README = REPO / "README.md"
 VENV_BIN = Path(sys.executable).parent
 ROS2 = VENV_BIN / "ros2"
 # How long a command that runs until stopped runs, from the line that shows it started (ros2
 # itself starts in a second or more).
 HZ_SECONDS = 3.0  # after its first rate report
 PUB_SECONDS = 2.5  # after "publisher: beginning loop"
-# Discovery time for the commands that are not README lines (--spin-time; the default 0.5 s
+# Discovery time for the commands that are not doc lines (--spin-time; the default 0.5 s
 # can miss the node's endpoints).
 SPIN = "--no-daemon --spin-time 2"
 RESULT_OK = 1  # simulation_interfaces/msg/Result.RESULT_OK
@@ -76,76 +77,20 @@ needs_ros2 = pytest.mark.skipif(WHY is not None, reason=f"Jazzy's ros2 command n
 
 
 # --------------------------------------------------------------------------------------------
-# The README's lines
+# The docs' lines
 # --------------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
-class Line:
-    """One logical line of a README ```sh block."""
-
-    lineno: int  # README line number of its first physical line
-    command: str  # continuations joined, the trailing comment stripped
-    comment: str  # the trailing `# comment` ('' if none)
-    block: int  # README line number of the block's opening fence
+def doc_ros2_lines() -> list[Line]:
+    """The ``ros2`` lines of the sh blocks of README.md and docs/*.md."""
+    return [ln for ln in doc_sh_lines() if ln.command.startswith("ros2 ")]
 
 
-def split_comment(line: str) -> tuple[str, str]:
-    """``cmd  # comment`` -> (``cmd``, ``comment``): the first ``#`` outside quotes that starts a
-    word, as sh reads it."""
-    quote = ""
-    i = 0
-    while i < len(line):
-        c = line[i]
-        if quote:
-            if c == quote:
-                quote = ""
-            elif c == "\\" and quote == '"':
-                i += 1
-        elif c in "'\"":
-            quote = c
-        elif c == "\\":
-            i += 1
-        elif c == "#" and (i == 0 or line[i - 1].isspace()):
-            return line[:i].rstrip(), line[i + 1 :].strip()
-        i += 1
-    return line.rstrip(), ""
-
-
-def readme_sh_lines(text: str) -> list[Line]:
-    """Every logical line of every ```sh block of ``text``."""
-    out: list[Line] = []
-    block = 0
-    pending: tuple[int, str] | None = None
-    for n, raw in enumerate(text.splitlines(), 1):
-        if not block:
-            if re.fullmatch(r"```sh\s*", raw):
-                block = n
-            continue
-        if pending is None and raw.startswith("```"):
-            block = 0
-            continue
-        start, acc = pending if pending is not None else (n, "")
-        # sh: a backslash that ends the physical line continues it.
-        if raw.endswith("\\"):
-            pending = (start, acc + raw[:-1])
-            continue
-        pending = None
-        command, comment = split_comment(acc + raw)
-        if command.strip():
-            out.append(Line(start, command.strip(), comment, block))
-    return out
-
-
-def readme_ros2_lines() -> list[Line]:
-    return [ln for ln in readme_sh_lines(README.read_text()) if ln.command.startswith("ros2 ")]
-
-
-def node_args_of_block(block: int) -> tuple[tuple[str, ...], tuple[str, ...]]:
+def node_args_of_block(doc: str, block: int) -> tuple[tuple[str, ...], tuple[str, ...]]:
     """(args before ``--ros-args``, args after it) of the block's ``quadsim run`` line (without a
     trailing ``&``); ((), ()) where the block has none."""
-    for ln in readme_sh_lines(README.read_text()):
-        if ln.block == block and ln.command.startswith("quadsim run"):
+    for ln in doc_sh_lines():
+        if (ln.doc, ln.block) == (doc, block) and ln.command.startswith("quadsim run"):
             args = shlex.split(ln.command)[2:]
             if args and args[-1] == "&":
                 args = args[:-1]
@@ -394,13 +339,13 @@ class Snapshot:
 
 
 # --------------------------------------------------------------------------------------------
-# The checks: a README line's shape -> how it runs and what its output must show
+# The checks: a doc line's shape -> how it runs and what its output must show
 # --------------------------------------------------------------------------------------------
 
 
 @dataclass
 class Block:
-    """What the lines of one README block share: the node, its domain, the probe, what a line
+    """What the lines of one doc block share: the node, its domain, the probe, what a line
     leaves for the next (pause state), checks of the exit summary, and the report."""
 
     domain: int
@@ -441,7 +386,7 @@ def check_topic_hz(b: Block, ln: Line, m: re.Match) -> None:
     expect = float(want[1]) if want else b.rate_hz
     b.say(
         f"average rate {rate} Hz over a window of {window} messages (min {mn} s, max {mx} s); "
-        f"expected ~{expect:g} Hz ({'the README comment' if want else 'the node rate_hz'})"
+        f"expected ~{expect:g} Hz ({'its comment' if want else 'the node rate_hz'})"
     )
     assert window >= expect / 2, run.describe()
     # hz counts what its Python subscriber received (best effort): on a busy 2-core machine it
@@ -480,7 +425,7 @@ def check_topic_pub(b: Block, ln: Line, m: re.Match) -> None:
         assert all(v < 1e-6 for v in moved.values()), moved
 
     def accepted(summary: RunSummary) -> None:
-        b.say(f"README:{ln.lineno}: the node accepted {summary.accepted} commands (sent {n})")
+        b.say(f"{ln.where()}: the node accepted {summary.accepted} commands (sent {n})")
         assert n - 2 <= summary.accepted <= n, summary.text
 
     b.after_stop.append(accepted)
@@ -529,7 +474,7 @@ def check_step_simulation(b: Block, ln: Line, m: re.Match) -> None:
     writer takes them: a keep-last-10 reader gets the newest 10, one tick apart)."""
     service, _ty, req = service_call_parts(ln.command)
     steps = int(req["steps"])
-    assert b.paused, f"{ln}: the README steps a paused simulation (a line before pauses it)"
+    assert b.paused, f"{ln}: the doc steps a paused simulation (a line before pauses it)"
     probe = b.probe
     assert probe is not None
     topic = pose_topic_of_service(service)
@@ -557,7 +502,7 @@ def check_send_goal(b: Block, ln: Line, m: re.Match) -> None:
     goal is accepted, feedback is printed, it finishes SUCCEEDED, and the pose the node
     published last is N ticks after the one it held."""
     steps = int(yaml.safe_load(m.group("goal"))["steps"])
-    assert b.paused, f"{ln}: the README steps a paused simulation (a line before pauses it)"
+    assert b.paused, f"{ln}: the doc steps a paused simulation (a line before pauses it)"
     probe = b.probe
     assert probe is not None
     topic = pose_topic_of_service(m.group("action"))
@@ -600,7 +545,7 @@ def check_set_entity_state(b: Block, ln: Line, m: re.Match) -> None:
         new = probe.poses(topic)[n0:]
         assert new, f"no pose of {entity} after the teleport"
         got = new[0][2]
-        b.say(f"README:{ln.lineno}: the next {topic} position is {got} (asked {want})")
+        b.say(f"{ln.where()}: the next {topic} position is {got} (asked {want})")
         # One tick of free fall from rest moves it by g dt^2/2 (5 um at 1 kHz).
         assert all(abs(g - w) < 1e-3 for g, w in zip(got, want)), (got, want)
 
@@ -651,7 +596,7 @@ CHECKS: list[tuple[str, Callable[[Block, Line, re.Match], None]]] = [
 
 def check_of(ln: Line) -> tuple[Callable[[Block, Line, re.Match], None], re.Match] | None:
     hits = [(fn, m) for pat, fn in CHECKS if (m := re.search(pat, ln.command))]
-    assert len(hits) <= 1, f"README:{ln.lineno} matches {len(hits)} checks: {ln.command}"
+    assert len(hits) <= 1, f"{ln.where()} matches {len(hits)} checks: {ln.command}"
     return hits[0] if hits else None
 
 
@@ -660,17 +605,17 @@ def check_of(ln: Line) -> tuple[Callable[[Block, Line, re.Match], None], re.Matc
 # --------------------------------------------------------------------------------------------
 
 
-def test_every_readme_ros2_line_has_a_check() -> None:
-    """Every ``ros2`` line of the README's sh blocks is run and checked by an entry of CHECKS (a
-    new line needs one), and the README has the lines these tests were written for."""
-    lines = readme_ros2_lines()
-    missing = [f"README:{ln.lineno}: {ln.command}" for ln in lines if check_of(ln) is None]
-    assert not missing, "README ros2 lines no check covers:\n" + "\n".join(missing)
+def test_every_doc_ros2_line_has_a_check() -> None:
+    """Every ``ros2`` line of the docs' sh blocks is run and checked by an entry of CHECKS (a
+    new line needs one), and the docs have the lines these tests were written for."""
+    lines = doc_ros2_lines()
+    missing = [f"{ln.where()}: {ln.command}" for ln in lines if check_of(ln) is None]
+    assert not missing, "doc ros2 lines no check covers:\n" + "\n".join(missing)
     used = {fn.__name__ for ln in lines if (c := check_of(ln)) for fn in [c[0]]}
-    assert used == {fn.__name__ for _, fn in CHECKS}, f"checks no README line uses: {used}"
+    assert used == {fn.__name__ for _, fn in CHECKS}, f"checks no doc line uses: {used}"
 
 
-def test_readme_parsing() -> None:
+def test_sh_line_parsing() -> None:
     """Continuations, comments and the block's ``quadsim run`` line are read as sh reads them."""
     text = """```sh
 quadsim run --ros-args -p fleet.count:=3 &   # three
@@ -682,7 +627,7 @@ ros2 outside a block
 ```python
 ros2 in python
 ```"""
-    lines = readme_sh_lines(text)
+    lines = sh_lines(text)
     assert [(ln.lineno, ln.command, ln.comment) for ln in lines] == [
         (2, "quadsim run --ros-args -p fleet.count:=3 &", "three"),
         (3, "ros2 service call /a/b x/srv/Y   \"{q: '#not', r: 1}\"", "a comment"),
@@ -691,22 +636,22 @@ ros2 in python
     assert service_call_parts(lines[1].command) == ("/a/b", "x/srv/Y", {"q": "#not", "r": 1})
 
 
-def readme_blocks() -> list[pytest.param]:
-    blocks: dict[int, list[Line]] = {}
-    for ln in readme_ros2_lines():
-        blocks.setdefault(ln.block, []).append(ln)
+def doc_blocks() -> list[pytest.param]:
+    blocks: dict[tuple[str, int], list[Line]] = {}
+    for ln in doc_ros2_lines():
+        blocks.setdefault((ln.doc, ln.block), []).append(ln)
     return [
-        pytest.param(lines, id=f"README:{lines[0].lineno}-{lines[-1].lineno}")
+        pytest.param(lines, id=f"{lines[0].doc}:{lines[0].lineno}-{lines[-1].lineno}")
         for lines in blocks.values()
     ]
 
 
 @needs_ros2
-@pytest.mark.parametrize("lines", readme_blocks())
-def test_readme_ros2_lines(lines: list[Line], start_node, dds_domain: int, capsys) -> None:
-    """One README block's ``ros2`` lines, in order, verbatim, against the node its ``quadsim
+@pytest.mark.parametrize("lines", doc_blocks())
+def test_doc_ros2_lines(lines: list[Line], start_node, dds_domain: int, capsys) -> None:
+    """One doc block's ``ros2`` lines, in order, verbatim, against the node its ``quadsim
     run`` line starts."""
-    extra, ros_args = node_args_of_block(lines[0].block)
+    extra, ros_args = node_args_of_block(lines[0].doc, lines[0].block)
     params = dict(
         a.split(":=", 1) for p, a in itertools.pairwise(ros_args) if p == "-p" and ":=" in a
     )
@@ -734,7 +679,7 @@ def test_readme_ros2_lines(lines: list[Line], start_node, dds_domain: int, capsy
     try:
         for ln in lines:
             fn, m = check_of(ln)  # type: ignore[misc]
-            block.report.append(f"  README:{ln.lineno} {ln.command}")
+            block.report.append(f"  {ln.where()} {ln.command}")
             t1 = time.monotonic()
             fn(block, ln, m)
             block.say(f"({time.monotonic() - t1:.1f} s)")
@@ -919,7 +864,7 @@ def test_ros2_commands_at_the_node(start_node, dds_domain: int, capsys) -> None:
 
 NODE = "/quad/quadsim"
 SIMULATE_STEPS = "simulation_interfaces/action/SimulateSteps"
-# The node's services and types (README "The node"): what `ros2 service list -t` shows and what
+# The node's services and types (docs/node.md, Services): what `ros2 service list -t` shows and what
 # `ros2 node info` should list as the node's service servers.
 SERVICES = {
     "/quad/quadsim/reset": "std_srvs/srv/Trigger",
