@@ -24,15 +24,7 @@
   must exist (an MCAP finalized).
 
 The node and replay open DDS participants: the module runs them only where test isolation
-allows it (tests/isolated; conftest.require_isolated_dds).
-
-The new CLI vocabulary (``run -o``, ``sim SCENARIO``, ``info --full``, ``salvage FILE -o OUT``,
-``--ros-args`` on ``sim`` and ``replay``, topic remapping) is what the docs use. Against a binary
-that predates it (no ``--output`` in ``quadsim run --help``), a line in that vocabulary is run in
-the old spelling where there is one (``--scenario``, ``--out``, ``--record``, salvage's second
-positional, info without ``--full``) and is not run where there is none; the test then ends as
-xfail listing those lines. Against a binary with the new vocabulary every line runs verbatim and
-any failure fails."""
+allows it (tests/isolated; conftest.require_isolated_dds)."""
 
 from __future__ import annotations
 
@@ -213,46 +205,6 @@ def help_text(binary: Path, *path: str) -> str:
     return r.stdout
 
 
-def has_new_cli(binary: Path) -> bool:
-    """Whether the binary speaks the new CLI vocabulary (``quadsim run -o FILE``, ...)."""
-    return re.search(r"(?<![\w-])--output\b", help_text(binary, "run")) is not None
-
-
-def old_spelling(argv: list[str]) -> tuple[list[str] | None, list[str]]:
-    """For a binary before the new vocabulary: (argv in the old spelling, or None where there
-    is none; what was changed, or why there is none). An argv the old binary takes as it is
-    comes back unchanged, with no notes."""
-    sub, args = argv[1], list(own_args(argv)[2:])
-    ros = argv[len(own_args(argv)) :]
-    if ros and sub in ("sim", "replay"):
-        return None, [f"`{sub} --ros-args` is new"]
-    remaps = [v for k, v in itertools.pairwise(ros) if k in ("-r", "--remap")]
-    if sub == "run" and any(not v.split(":=")[0].startswith("__") for v in remaps):
-        return None, ["topic remapping is new"]
-    notes: list[str] = []
-    if sub == "sim" and args and not args[0].startswith("-"):
-        args = ["--scenario", *args]
-        notes.append("sim SCENARIO -> --scenario SCENARIO")
-    if sub in ("run", "sim"):
-        old = {"run": "--record", "sim": "--out"}[sub]
-        for i, a in enumerate(args):
-            if a in ("-o", "--output"):
-                args[i] = old
-                notes.append(f"{a} -> {old}")
-    if sub == "salvage":
-        for i, a in enumerate(args):
-            if a in ("-o", "--output") and i + 1 < len(args):
-                out = args[i + 1]
-                del args[i : i + 2]
-                args.append(out)
-                notes.append(f"{a} OUT -> OUT (second positional)")
-                break
-    if sub == "info" and "--full" in args:
-        args.remove("--full")
-        notes.append("--full dropped (the old info prints the whole config)")
-    return ["quadsim", sub, *args, *ros], notes
-
-
 # --------------------------------------------------------------------------------------------
 # Running a doc's commands
 # --------------------------------------------------------------------------------------------
@@ -287,12 +239,9 @@ class Session:
     dir: Path
     binary: Path
     domain: int | None
-    new_cli: bool
     env: dict[str, str] = field(default_factory=dict)
     background: list[Proc] = field(default_factory=list)
     report: list[str] = field(default_factory=list)
-    pending: list[str] = field(default_factory=list)
-    unmade: set[str] = field(default_factory=set)  # what the lines not run would have written
     n: int = 0
 
     def __post_init__(self) -> None:
@@ -318,10 +267,12 @@ class Session:
             self.env[k] = re.sub(r"(^|:)~(?=/|$)", lambda m: m[1] + self.env["HOME"], v)
         self.say(ln, "set")
 
-    def spawn(self, ln: Line, argv: list[str], verbatim: bool) -> Proc:
+    def spawn(self, ln: Line, argv: list[str]) -> Proc:
+        """Runs the line as written (a trailing ``&`` aside); ``argv`` is its quadsim command
+        (``[]`` for a shell line)."""
         self.n += 1
         out, err = self.dir / f"cmd{self.n}.stdout", self.dir / f"cmd{self.n}.stderr"
-        command = ln.command.rstrip().removesuffix("&").rstrip() if verbatim else shlex.join(argv)
+        command = ln.command.rstrip().removesuffix("&").rstrip()
         with open(out, "wb") as o, open(err, "wb") as e:
             p = subprocess.Popen(
                 ["bash", "-c", f"exec {command}" if argv else command],
@@ -334,7 +285,7 @@ class Session:
         return Proc(ln, argv or [command], p, out, err, time.monotonic())
 
     def shell(self, ln: Line) -> None:
-        proc = self.spawn(ln, [], True)
+        proc = self.spawn(ln, [])
         self.wait(proc, FINITE_TIMEOUT)
         assert proc.popen.returncode == 0, proc.describe()
         self.say(ln, "ran")
@@ -349,26 +300,12 @@ class Session:
 
     def quadsim(self, ln: Line, background: bool) -> None:
         argv, _ = quadsim_argv(ln)
-        run_argv, notes = (argv, []) if self.new_cli else old_spelling(argv)
-        needs = [a for a in argv if a in self.unmade]
-        if run_argv is not None and needs:
-            run_argv, notes = None, [f"reads {', '.join(needs)}, which a line not run would write"]
-        if run_argv is None:
-            args = own_args(argv)
-            self.unmade.update(
-                args[i + 1] for i, a in enumerate(args[:-1]) if a in ("-o", "--output")
-            )
-            self.pending.append(f"{ln.where()}: {ln.command} ({'; '.join(notes)}): not run")
-            self.say(ln, "NOT RUN", f"(new CLI: {'; '.join(notes)})")
-            return
-        if notes:
-            self.pending.append(f"{ln.where()}: {ln.command} (ran as {shlex.join(run_argv)})")
-        proc = self.spawn(ln, run_argv, verbatim=not notes)
+        proc = self.spawn(ln, argv)
         if runs_until_stopped(argv):
             self.come_up(proc)
             if background:
                 self.background.append(proc)
-                self.say(ln, "up", self.spelling(notes))
+                self.say(ln, "up")
                 return
             self.stop(proc)
         else:
@@ -376,11 +313,7 @@ class Session:
             self.wait(proc, FINITE_TIMEOUT)
             assert proc.popen.returncode == 0, proc.describe()
             self.check_outputs(proc)
-        self.say(ln, "ok", f"({time.monotonic() - proc.t0:.1f} s){self.spelling(notes)}")
-
-    @staticmethod
-    def spelling(notes: list[str]) -> str:
-        return f" [old spelling: {'; '.join(notes)}]" if notes else ""
+        self.say(ln, "ok", f"({time.monotonic() - proc.t0:.1f} s)")
 
     def come_up(self, proc: Proc) -> None:
         sub, args = proc.argv[1], own_args(proc.argv)
@@ -503,9 +436,8 @@ def test_docs_hold_the_commands_they_teach() -> None:
     assert subs == set(SUBCOMMANDS), f"no runnable example of {set(SUBCOMMANDS) - subs}"
 
 
-def test_synopses_name_real_options(quadsim_bin: Path, capsys) -> None:
+def test_synopses_name_real_options(quadsim_bin: Path) -> None:
     """Every option a ```text synopsis names is in that command's ``--help``."""
-    new_cli = has_new_cli(quadsim_bin)
     bad: list[str] = []
     for path in DOCS:
         for n, text in synopses(path):
@@ -519,10 +451,6 @@ def test_synopses_name_real_options(quadsim_bin: Path, capsys) -> None:
                 bad.append(
                     f"{doc_text.rel(path)}:{n}: {missing} not in `quadsim {' '.join(sub)} --help`"
                 )
-    if bad and not new_cli:
-        with capsys.disabled():
-            print("\n[doc check: synopses in the new CLI vocabulary]\n" + "\n".join(bad))
-        pytest.xfail("the binary predates the new CLI vocabulary:\n" + "\n".join(bad))
     assert not bad, "\n".join(bad)
 
 
@@ -553,7 +481,7 @@ def test_doc_commands(path: Path, tmp_path: Path, capsys) -> None:
     lines = doc_text.sh_lines(path.read_text(), doc_text.rel(path))
     binary = find_quadsim_bin()
     domain = take_dds_domain() if opens_dds(lines) else None
-    s = Session(tmp_path / "session", binary, domain, has_new_cli(binary))
+    s = Session(tmp_path / "session", binary, domain)
     t0 = time.monotonic()
     block = None
     handlers: dict[str, Callable[[Line], None]] = {
@@ -581,11 +509,6 @@ def test_doc_commands(path: Path, tmp_path: Path, capsys) -> None:
         with capsys.disabled():
             print(f"\n[doc check {doc_text.rel(path)}: {time.monotonic() - t0:.1f} s]")
             print("\n".join(s.report))
-    if s.pending:
-        pytest.xfail(
-            "the binary predates the new CLI vocabulary; these lines could not run as "
-            "written:\n" + "\n".join(s.pending)
-        )
 
 
 # --------------------------------------------------------------------------------------------
@@ -627,19 +550,4 @@ See [b](b.md#the-node-quadsim-run), [gone](nope.md), [self](#a-page), [bad](#nop
     assert synopsis_parts("quadsim run [-o|--output FILE | --no-record] [--ros-args -p k:=v]") == (
         ["run"],
         ["-o", "--output", "--no-record"],
-    )
-    assert old_spelling(shlex.split("quadsim sim s.yaml -o x.mcap")) == (
-        ["quadsim", "sim", "--scenario", "s.yaml", "--out", "x.mcap"],
-        ["sim SCENARIO -> --scenario SCENARIO", "-o -> --out"],
-    )
-    assert old_spelling(shlex.split("quadsim salvage a.mcap -o b.mcap"))[0] == [
-        "quadsim",
-        "salvage",
-        "a.mcap",
-        "b.mcap",
-    ]
-    assert old_spelling(shlex.split("quadsim run --ros-args -r pose:=p"))[0] is None
-    assert old_spelling(shlex.split("quadsim run --ros-args -r __ns:=/x")) == (
-        ["quadsim", "run", "--ros-args", "-r", "__ns:=/x"],
-        [],
     )
