@@ -3,12 +3,14 @@
 //! name the key and the rule). Every key has a documented default; `config/default.yaml` spells
 //! them all out and is embedded in the binary.
 
+mod diff;
 mod fleet;
 mod number;
 mod overlay;
 mod params;
 mod validate;
 
+pub use diff::Difference;
 pub use fleet::{
     is_ros_token, vehicle_seed, AirframeOverride, FleetParams, InitialStateOverride, Member,
     VehicleOverride, COINCIDE, MAX_FLEET,

@@ -4,6 +4,7 @@
 //! invalid value names the key and the rule, and changes nothing).
 
 use ciborium::Value;
+use std::fmt;
 
 use super::overlay::merge;
 use super::{Config, ConfigError};
@@ -81,6 +82,27 @@ impl ParamValue {
             },
             _ => return None,
         })
+    }
+}
+
+/// As a params file writes it: `true`, `3`, `0.8`, `hover`, `[0.0, 0.0, 2.0]`.
+impl fmt::Display for ParamValue {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fn list<T>(f: &mut fmt::Formatter<'_>, xs: &[T], each: fn(&T) -> String) -> fmt::Result {
+            let each: Vec<String> = xs.iter().map(each).collect();
+            write!(f, "[{}]", each.join(", "))
+        }
+        match self {
+            ParamValue::Bool(b) => write!(f, "{b}"),
+            ParamValue::Integer(i) => write!(f, "{i}"),
+            ParamValue::Double(x) => write!(f, "{x:?}"),
+            ParamValue::String(s) if s.is_empty() => write!(f, "\"\""),
+            ParamValue::String(s) => write!(f, "{s}"),
+            ParamValue::BoolArray(xs) => list(f, xs, bool::to_string),
+            ParamValue::IntegerArray(xs) => list(f, xs, i64::to_string),
+            ParamValue::DoubleArray(xs) => list(f, xs, |x| format!("{x:?}")),
+            ParamValue::StringArray(xs) => list(f, xs, String::clone),
+        }
     }
 }
 
@@ -292,5 +314,24 @@ mod tests {
             ("rate_hz".into(), ParamValue::Double(500.0)),
         ]);
         assert!(matches!(e, Err(ParamError::ReadOnly(_))));
+    }
+
+    #[test]
+    fn values_read_as_a_params_file_writes_them() {
+        let shown = |v: ParamValue| v.to_string();
+        assert_eq!(shown(ParamValue::Double(0.8)), "0.8");
+        assert_eq!(shown(ParamValue::Double(1.0)), "1.0");
+        assert_eq!(shown(ParamValue::Integer(7)), "7");
+        assert_eq!(shown(ParamValue::Bool(false)), "false");
+        assert_eq!(shown(ParamValue::String("hover".into())), "hover");
+        assert_eq!(shown(ParamValue::String(String::new())), "\"\"");
+        assert_eq!(
+            shown(ParamValue::DoubleArray(vec![0.0, 0.0, 2.0])),
+            "[0.0, 0.0, 2.0]"
+        );
+        assert_eq!(
+            shown(ParamValue::StringArray(vec!["a".into(), "b".into()])),
+            "[a, b]"
+        );
     }
 }
