@@ -1,6 +1,8 @@
-//! `quadsim info FILE`: topics, types, counts, rates, duration, the recorded config, timing
-//! statistics, failsafe events and the input events (resets, teleports, spawns, deletions,
-//! parameter changes) from the recording's input stream. One linear pass over the records, so it reads finalized files
+//! `quadsim info FILE [--full]`: topics, types, counts, rates, duration; the session (which
+//! command made it, its node and clock; an offline run's scenario), the config keys it did not
+//! leave at their defaults (the whole recorded config with `--full`), timing statistics, failsafe
+//! events and the input events (resets, teleports, spawns, deletions, parameter changes) from
+//! the recording's input stream. One linear pass over the records, so it reads finalized files
 //! and files cut short (before or after `quadsim salvage`) alike; the pass streams from the file
 //! ([`LogInfo::read_from`]), one chunk resident at a time.
 
@@ -9,6 +11,7 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::io::Read;
 
+use super::meta::Meta;
 use crate::engine::Input;
 
 /// The type of the recording's input stream.
@@ -271,22 +274,24 @@ impl LogInfo {
         Ok(())
     }
 
+    /// The `quadsim` metadata record, if the recording has one.
+    fn meta(&self) -> Option<Meta<'_>> {
+        self.metadata.get("quadsim").map(Meta)
+    }
+
     fn write_session(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let Some(m) = self.metadata.get("quadsim") else {
+        let Some(m) = self.meta() else {
             return Ok(());
         };
-        let get = |k: &str| m.get(k).map_or("?", String::as_str);
-        writeln!(
-            f,
-            "session:   {} mode, node {}, clock {}, period {} ns, seed {}",
-            get("mode"),
-            get("node"),
-            get("clock"),
-            get("period_ns"),
-            get("seed")
-        )?;
-        let config = m
-            .get("config")
+        m.write_session(f)?;
+        if m.is_sim() {
+            m.write_scenario(f)?;
+        }
+        m.write_remaps(f)?;
+        let config = self
+            .metadata
+            .get("quadsim")
+            .and_then(|m| m.get("config"))
             .and_then(|c| crate::config::Config::from_yaml(c).ok());
         if let Some(c) = config.filter(|c| c.fleet.named()) {
             let names = c.fleet.names();
@@ -306,6 +311,9 @@ impl LogInfo {
                 f,
                 "timing:    no closing statistics (the session did not finish)"
             );
+        }
+        if self.meta().is_some_and(|m| m.is_sim()) {
+            return self.write_offline_stats(f);
         }
         let s = |k: &str| self.stat(k).unwrap_or("-");
         let us = |k: &str| {
@@ -346,21 +354,63 @@ impl LogInfo {
         }
         Ok(())
     }
-}
 
-impl fmt::Display for LogInfo {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        self.write_file(f)?;
-        self.write_session(f)?;
-        self.write_inputs(f)?;
-        self.write_stats(f)?;
-        if let Some(cfg) = self.metadata.get("quadsim").and_then(|m| m.get("config")) {
-            writeln!(f, "config:")?;
-            for line in cfg.lines() {
-                writeln!(f, "  {line}")?;
+    /// An offline run's closing statistics: its ticks, saturated and non-finite; it has no
+    /// lateness, skipped publications, command checks or failsafe.
+    fn write_offline_stats(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let mut parts = Vec::new();
+        if let Some(ticks) = self.stat("ticks") {
+            let sim = self.stat("sim_time_ns").and_then(|t| t.parse::<u64>().ok());
+            parts.push(match sim {
+                Some(t) => format!("{ticks} ticks ({:.3} s of sim time)", secs(t)),
+                None => format!("{ticks} ticks"),
+            });
+        }
+        for (key, what) in [
+            ("saturated_ticks", "saturated"),
+            ("non_finite", "non-finite"),
+        ] {
+            if let Some(n) = self.stat(key) {
+                parts.push(format!("{n} {what}"));
             }
         }
-        Ok(())
+        let counts = parts.join(", ");
+        writeln!(
+            f,
+            "timing:    {counts}; no real-time statistics (offline run)"
+        )
+    }
+
+    /// What `quadsim info` prints: `full` adds the whole recorded config.
+    pub fn report(&self, full: bool) -> Report<'_> {
+        Report { info: self, full }
+    }
+}
+
+/// [`LogInfo::report`]: the recording told for a reader.
+pub struct Report<'a> {
+    info: &'a LogInfo,
+    full: bool,
+}
+
+impl fmt::Display for Report<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let i = self.info;
+        i.write_file(f)?;
+        i.write_session(f)?;
+        i.write_inputs(f)?;
+        i.write_stats(f)?;
+        match i.meta() {
+            Some(m) => m.write_config(f, self.full),
+            None => Ok(()),
+        }
+    }
+}
+
+/// The report without the whole config.
+impl fmt::Display for LogInfo {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        self.report(false).fmt(f)
     }
 }
 
@@ -404,5 +454,198 @@ mod tests {
         assert!(info.messages > 0 && info.messages < 1001);
         assert!(info.to_string().contains("quadsim salvage"));
         assert!(LogInfo::read(b"garbage").is_err());
+    }
+
+    /// What `info` tells of a recording with this `quadsim` metadata and these closing
+    /// statistics (no messages).
+    fn told(meta: &[(&str, &str)], stats: &[(&str, &str)], full: bool) -> String {
+        let map = |kv: &[(&str, &str)]| -> BTreeMap<String, String> {
+            kv.iter()
+                .map(|(k, v)| (k.to_string(), v.to_string()))
+                .collect()
+        };
+        let mut info = LogInfo {
+            finalized: true,
+            ..LogInfo::default()
+        };
+        info.metadata.insert("quadsim".into(), map(meta));
+        if !stats.is_empty() {
+            info.metadata.insert("quadsim.stats".into(), map(stats));
+        }
+        info.report(full).to_string()
+    }
+
+    const HOVER: &str =
+        "duration: 0.5\ninitial_state: {position: [0, 0, 2], velocity: [1, 0, 0]}\n\
+                         commands:\n  - {t: 0.0, mode: rates, u: [9.81, 0, 0, 0]}\n  \
+                         - {t: 0.25, mode: rates, u: [9.81, 0, 0, 0.5]}\n";
+
+    fn sim_meta<'a>(config: &'a str, extra: &[(&'a str, &'a str)]) -> Vec<(&'a str, &'a str)> {
+        let mut m = vec![
+            ("version", "0.1.0"),
+            ("mode", "sim"),
+            ("config", config),
+            ("scenario", HOVER),
+            ("period_ns", "1000000"),
+            ("seed", "0"),
+        ];
+        m.extend_from_slice(extra);
+        m
+    }
+
+    const SIM_STATS: &[(&str, &str)] = &[
+        ("ticks", "500"),
+        ("sim_time_ns", "500000000"),
+        ("saturated_ticks", "3"),
+        ("non_finite", "0"),
+    ];
+
+    #[test]
+    fn a_sim_recording_reads_as_an_offline_run_of_its_scenario() {
+        let config = crate::config::Config::embedded_default().to_yaml();
+        let extra = [
+            ("node", "/quad/quadsim"),
+            ("clock", "offline"),
+            ("scenario_name", "hover"),
+            ("remaps", "/quad/cmd:=/ctl/cmd\n/quad/pose:=/ctl/pose\n"),
+        ];
+        let text = told(&sim_meta(&config, &extra), SIM_STATS, false);
+        let lines: Vec<&str> = text
+            .lines()
+            .skip_while(|l| !l.starts_with("session:"))
+            .collect();
+        assert_eq!(
+            lines,
+            [
+                "session:   `quadsim sim` (an offline run): node /quad/quadsim, clock: offline, \
+                 period 1000000 ns, seed 0",
+                "scenario:  hover: 0.5 s, 2 commands",
+                "initial:   position [0, 0, 2] m, attitude [1, 0, 0, 0] (w, x, y, z), \
+                 velocity [1, 0, 0] m/s, body rates [0, 0, 0] rad/s",
+                "remaps:    /quad/cmd:=/ctl/cmd",
+                "           /quad/pose:=/ctl/pose",
+                "timing:    500 ticks (0.500 s of sim time), 3 saturated, 0 non-finite; \
+                 no real-time statistics (offline run)",
+                "config:    the default",
+            ],
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn a_sim_recording_from_before_node_clock_and_scenario_name_reads() {
+        let config = crate::config::Config::embedded_default().to_yaml();
+        let text = told(&sim_meta(&config, &[]), SIM_STATS, false);
+        assert!(
+            text.contains(
+                "session:   `quadsim sim` (an offline run): clock: offline, period 1000000 ns, \
+                 seed 0\nscenario:  (no name recorded): 0.5 s, 2 commands\n"
+            ),
+            "{text}"
+        );
+        assert!(!text.contains("remaps:") && !text.contains(" - "), "{text}");
+        let text = told(&[("mode", "sim"), ("scenario", "duration: x")], &[], false);
+        assert!(text.contains("scenario:  (no name recorded): recorded, but it does not read"));
+        assert!(text.contains("config:    not recorded"), "{text}");
+    }
+
+    #[test]
+    fn only_the_config_keys_set_are_listed_and_full_adds_the_whole_config() {
+        let config = crate::config::Config::embedded_default()
+            .overlay_params(&[
+                ("airframe.mass".into(), "1.2".into()),
+                ("clock".into(), "lockstep".into()),
+            ])
+            .unwrap()
+            .to_yaml();
+        let meta = [
+            ("mode", "run"),
+            ("node", "/quad/quadsim"),
+            ("config", &config),
+        ];
+        let text = told(&meta, &[], false);
+        assert!(
+            text.ends_with(
+                "config:    2 keys differ from the default:\n  \
+                 airframe.mass: 1.2 (default 0.8)\n  clock: lockstep (default realtime)\n"
+            ),
+            "{text}"
+        );
+        assert!(!text.contains("rate_hz"), "{text}");
+        let full = told(&meta, &[], true);
+        let (summary, whole) = full
+            .split_once("recorded config:\n")
+            .expect("the whole config");
+        assert_eq!(summary, text);
+        let indented: Vec<String> = config.lines().map(|l| format!("  {l}")).collect();
+        assert_eq!(whole.lines().collect::<Vec<_>>(), indented);
+    }
+
+    #[test]
+    fn a_config_this_version_does_not_read_is_said_so() {
+        let meta = [
+            ("mode", "run"),
+            ("config", "quadsim: {ros__parameters: {mass: 1}}"),
+        ];
+        let text = told(&meta, &[], false);
+        assert!(
+            text.contains("config:    recorded, but this version does not read it (config: "),
+            "{text}"
+        );
+        assert!(told(&meta, &[], true).contains("\n  quadsim: {ros__parameters: {mass: 1}}\n"));
+    }
+
+    fn golden(name: &str) -> String {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/data/golden")
+            .join(name);
+        let bytes = std::fs::read(path).unwrap();
+        LogInfo::read(&bytes).unwrap().to_string()
+    }
+
+    /// The lines from `session:` on.
+    fn session_lines(text: &str) -> Vec<&str> {
+        text.lines()
+            .skip_while(|l| !l.starts_with("session:"))
+            .collect()
+    }
+
+    #[test]
+    fn the_golden_recordings_from_before_the_new_keys_still_read() {
+        let sim = golden("sim.mcap");
+        assert_eq!(
+            session_lines(&sim),
+            [
+                "session:   `quadsim sim` (an offline run): clock: offline, period 1000000 ns, \
+                 seed 0",
+                "scenario:  (no name recorded): 0.6 s, 4 commands",
+                "initial:   position [0, 0, 2] m, attitude [1, 0, 0, 0] (w, x, y, z), \
+                 velocity [0, 0, 0] m/s, body rates [0, 0, 0] rad/s",
+                "timing:    600 ticks (0.600 s of sim time), 0 saturated, 0 non-finite; \
+                 no real-time statistics (offline run)",
+                "config:    the default",
+            ],
+            "{sim}"
+        );
+        let lockstep = golden("node_lockstep.mcap");
+        let lines = session_lines(&lockstep);
+        assert_eq!(
+            lines[0],
+            "session:   `quadsim run`: node /quad/quadsim, clock: lockstep, period 1000000 ns, \
+             seed 0"
+        );
+        assert_eq!(
+            lines[lines.len() - 4..],
+            [
+                "config:    3 keys differ from the default:",
+                "  initial_state.position: [0.0, 0.0, 2.0] (default [0.0, 0.0, 0.0])",
+                "  clock: lockstep (default realtime)",
+                "  command.initial: hover (default idle)",
+            ],
+            "{lockstep}"
+        );
+        let realtime = golden("node_realtime.mcap");
+        assert!(realtime.contains("timing:    478 ticks; lateness p50 40.0 us"));
+        assert!(realtime.contains("\nconfig:    2 keys differ from the default:\n"));
     }
 }

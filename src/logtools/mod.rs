@@ -2,6 +2,7 @@
 
 pub mod info;
 mod legacy;
+mod meta;
 pub mod plot;
 #[cfg(feature = "dds")]
 pub mod replay;
