@@ -124,8 +124,9 @@ pub fn plot(
         )
     })?;
     let (f, len) = open(file)?;
-    let rows = plot::rows_from(f, len, vehicle).with_context(|| file.display().to_string())?;
-    let figure = plot::figure(&rows, w, h, format)?;
+    let plot::Flight { vehicle, rows } =
+        plot::flight_from(f, len, vehicle).with_context(|| file.display().to_string())?;
+    let figure = plot::figure(&rows, &plot::title(file, &vehicle), w, h, format)?;
     std::fs::write(output, figure).with_context(|| format!("cannot write {}", output.display()))?;
     if let Some(c) = &csv {
         std::fs::write(c, plot::csv(&rows))

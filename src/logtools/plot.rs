@@ -4,7 +4,7 @@
 //! ...).
 //!
 //! The figure is drawn with `plotters` into an SVG (text measured with the embedded DejaVu
-//! Sans): a title per panel, axis labels with units, a light grid and each panel's legend to
+//! Sans): a title naming the recording's file and the vehicle plotted, a title per panel, axis labels with units, a light grid and each panel's legend to
 //! the right of its data. `-o x.svg` writes that SVG; any other name gets it rasterized by
 //! `resvg` (anti-aliased, on white, the same font) into a PNG of exactly `--size`.
 
@@ -69,10 +69,32 @@ pub fn euler(q: [f64; 4]) -> [f64; 3] {
     ]
 }
 
+/// One vehicle's samples, and what the recording calls it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Flight {
+    /// Its name in a fleet (`quad3`), else its topics' namespace (`/quad`).
+    pub vehicle: String,
+    pub rows: Vec<Row>,
+}
+
 /// The plotted columns at every stamp that has a pose, a twist and an odometry message, of
 /// `vehicle` (its name in a fleet: `/<ns>/<vehicle>/pose`) or of the recording's first vehicle.
-pub fn rows(bytes: &[u8], vehicle: Option<&str>) -> Result<Vec<Row>, PlotError> {
-    rows_from(bytes, bytes.len() as u64, vehicle)
+pub fn flight(bytes: &[u8], vehicle: Option<&str>) -> Result<Flight, PlotError> {
+    flight_from(bytes, bytes.len() as u64, vehicle)
+}
+
+/// Whether the `quadsim` metadata `m` is of a fleet (whose vehicles go by their names).
+fn is_fleet(m: &BTreeMap<String, String>) -> bool {
+    let config = m.get("config").map(|c| crate::config::Config::from_yaml(c));
+    config.is_some_and(|c| c.is_ok_and(|c| c.fleet.named()))
+}
+
+/// What to call the vehicle whose topics are under `ns`: its name in a fleet, else `ns`.
+fn vehicle_label(ns: &str, fleet: bool) -> String {
+    match ns.rsplit('/').next() {
+        Some(name) if fleet => name.to_string(),
+        _ => ns.to_string(),
+    }
 }
 
 /// The namespace of a vehicle's pose topic `topic` (`/quad3` of `/quad3/pose`), if it is one
@@ -83,10 +105,11 @@ fn vehicle_prefix<'a>(topic: &'a str, vehicle: Option<&str>) -> Option<&'a str> 
     vehicle.is_none_or(|v| v == name).then_some(ns)
 }
 
-/// [`rows`] of the recording streamed from `file` (`len` bytes long): the records pass one
+/// [`flight`] of the recording streamed from `file` (`len` bytes long): the records pass one
 /// chunk at a time; what is kept is the three topics' plotted fields.
-pub fn rows_from<R: Read>(file: R, len: u64, vehicle: Option<&str>) -> Result<Vec<Row>, PlotError> {
+pub fn flight_from<R: Read>(file: R, len: u64, vehicle: Option<&str>) -> Result<Flight, PlotError> {
     let mut ch: BTreeMap<u16, u8> = BTreeMap::new();
+    let mut fleet = false;
     // The plotted vehicle's namespace, from the first of its pose channels.
     let mut prefix: Option<String> = None;
     let mut poses = BTreeMap::new();
@@ -125,6 +148,7 @@ pub fn rows_from<R: Read>(file: R, len: u64, vehicle: Option<&str>) -> Result<Ve
                 }
                 _ => {}
             },
+            Ok(Record::Metadata(m)) if m.name == "quadsim" => fleet = is_fleet(&m.metadata),
             Ok(Record::DataEnd(_)) | Err(_) => break,
             Ok(_) => {}
         }
@@ -155,7 +179,20 @@ pub fn rows_from<R: Read>(file: R, len: u64, vehicle: Option<&str>) -> Result<Ve
     if out.is_empty() {
         return Err(PlotError::Empty("matching pose, twist and odom".into()));
     }
-    Ok(out)
+    let ns = prefix.unwrap_or_default();
+    Ok(Flight {
+        vehicle: vehicle_label(&ns, fleet),
+        rows: out,
+    })
+}
+
+/// The figure's title: the recording's file name and the vehicle plotted (`sim.mcap: quad0`).
+pub fn title(file: &Path, vehicle: &str) -> String {
+    let name = file.file_name().map_or_else(
+        || file.display().to_string(),
+        |n| n.to_string_lossy().into(),
+    );
+    format!("{name}: {vehicle}")
 }
 
 /// The same columns as CSV (full precision).
@@ -197,14 +234,15 @@ impl Format {
     }
 }
 
-/// The figure of `width` × `height` pixels, encoded as `format`.
+/// The figure of `width` × `height` pixels under `title`, encoded as `format`.
 pub fn figure(
     rows: &[Row],
+    title: &str,
     width: usize,
     height: usize,
     format: Format,
 ) -> Result<Vec<u8>, PlotError> {
-    let svg = svg(rows, width, height)?;
+    let svg = svg(rows, title, width, height)?;
     match format {
         Format::Svg => Ok(svg.into_bytes()),
         Format::Png => png(&svg, width, height),
@@ -465,8 +503,8 @@ fn draw_err(e: impl std::fmt::Display) -> PlotError {
 
 type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
 
-/// The figure as an SVG document of `width` × `height` pixels.
-pub fn svg(rows: &[Row], width: usize, height: usize) -> Result<String, PlotError> {
+/// The figure as an SVG document of `width` × `height` pixels, under `title`.
+pub fn svg(rows: &[Row], title: &str, width: usize, height: usize) -> Result<String, PlotError> {
     if width < 300 || height < 300 {
         return Err(PlotError::TooSmall(width, height));
     }
@@ -479,7 +517,7 @@ pub fn svg(rows: &[Row], width: usize, height: usize) -> Result<String, PlotErro
         let size = (SUB * width as u32, SUB * height as u32);
         let root = SVGBackend::with_string(&mut out, size).into_drawing_area();
         root.fill(&WHITE).map_err(draw_err)?;
-        draw_figure(&root, rows, &Sizes::for_figure(width, height))?;
+        draw_figure(&root, rows, title, &Sizes::for_figure(width, height))?;
         root.present().map_err(draw_err)?;
     }
     // Shown at width x height: the view box keeps the finer units.
@@ -500,9 +538,9 @@ pub fn svg(rows: &[Row], width: usize, height: usize) -> Result<String, PlotErro
     ))
 }
 
-/// The figure title and the five panels, stacked, sharing the time axis (labelled at the
+/// The figure's `title` and the five panels, stacked, sharing the time axis (labelled at the
 /// bottom), each with its legend to the right of its data.
-fn draw_figure(root: &Area, rows: &[Row], s: &Sizes) -> Result<(), PlotError> {
+fn draw_figure(root: &Area, rows: &[Row], title: &str, s: &Sizes) -> Result<(), PlotError> {
     let (w, h) = root.dim_in_pixel();
     let (w, h) = (w as i32, h as i32);
     // Whole pixels, so that the panels' own units snap to pixels too.
@@ -513,11 +551,12 @@ fn draw_figure(root: &Area, rows: &[Row], s: &Sizes) -> Result<(), PlotError> {
     let breaks: Vec<i32> = (0..5).map(|k| title_h + k * panel_h).collect();
     let areas = root.split_by_breakpoints::<i32, i32, _, _>([], breaks);
     let centre = Pos::new(HPos::Center, VPos::Center);
+    let title_px = title_size(root, title, w - 2 * s.pad, s)?;
     areas[0]
         .draw(&Text::new(
-            "3D Quadcopter Simulation",
+            title,
             (w / 2, title_h / 2),
-            font(s.title, INK).pos(centre),
+            font(title_px, INK).pos(centre),
         ))
         .map_err(draw_err)?;
     let ts: Vec<f64> = rows.iter().map(|r| r.t).collect();
@@ -558,6 +597,15 @@ fn draw_figure(root: &Area, rows: &[Row], s: &Sizes) -> Result<(), PlotError> {
         draw_panel(area, p, y, &layout, s)?;
     }
     Ok(())
+}
+
+/// The title's font size: [`Sizes::title`], smaller where `title` would be wider than `room`.
+fn title_size(root: &Area, title: &str, room: i32, s: &Sizes) -> Result<f64, PlotError> {
+    let (len, _) = root
+        .estimate_text_size(title, &font(s.title, INK))
+        .map_err(draw_err)?;
+    let len = len.max(1) as f64;
+    Ok(s.title * (room as f64 / len).min(1.0))
 }
 
 /// What the panels share: the time axis, and the widths that line their plots up.
@@ -767,13 +815,60 @@ mod tests {
         let (_, out) =
             offline::run(&config, &scenario, text, &names, Some(out), |_, _| {}).unwrap();
         let bytes = out.unwrap().into_inner();
-        let x0 = |v: Option<&str>| rows(&bytes, v).map(|r| (r.len(), r[0].p[0]));
+        let x0 =
+            |v: Option<&str>| flight(&bytes, v).map(|f| (f.vehicle, f.rows.len(), f.rows[0].p[0]));
         // The 2 x 2 grid: quad0 at x = -1, quad1 at x = +1; the first by default.
-        assert_eq!(x0(None).unwrap(), (201, -1.0));
-        assert_eq!(x0(Some("quad1")).unwrap(), (201, 1.0));
+        assert_eq!(x0(None).unwrap(), ("quad0".into(), 201, -1.0));
+        assert_eq!(x0(Some("quad1")).unwrap(), ("quad1".into(), 201, 1.0));
         let e = x0(Some("quad7")).unwrap_err().to_string();
         assert!(e.contains("pose of a vehicle named \"quad7\""), "{e}");
     }
+
+    /// A one-vehicle offline run of `config` (its YAML), recorded.
+    fn sim_recording(config: &str) -> Vec<u8> {
+        use crate::config::Config;
+        use crate::scenario::Scenario;
+        let config = Config::from_yaml(config).unwrap();
+        let text = "duration: 0.2\ninitial_state: {position: [0, 0, 2]}\ncommands:\n\
+                    - {t: 0.0, mode: rates, u: [9.81, 0, 0, 0]}\n";
+        let scenario = Scenario::from_yaml(text).unwrap();
+        let out = std::io::Cursor::new(Vec::new());
+        let run = crate::runtime::offline::run(&config, &scenario, text, Some(out), |_, _| {});
+        run.unwrap().1.unwrap().into_inner()
+    }
+
+    #[test]
+    fn one_vehicle_goes_by_its_namespace_and_the_title_names_the_file() {
+        let bytes = sim_recording("quadsim:\n  ros__parameters:\n    seed: 1\n");
+        let f = flight(&bytes, None).unwrap();
+        assert_eq!((f.vehicle.as_str(), f.rows.len()), ("/quad", 201));
+        assert_eq!(flight(&bytes, Some("quad")).unwrap().vehicle, "/quad");
+        let title = title(Path::new("/tmp/runs/sim.mcap"), &f.vehicle);
+        assert_eq!(title, "sim.mcap: /quad");
+        let svg = svg(&f.rows, &title, 640, 720).unwrap();
+        assert!(svg.contains(">\nsim.mcap: /quad\n</text>"));
+    }
+
+    #[test]
+    fn a_long_title_is_shrunk_to_fit_the_figure() {
+        ensure_font().unwrap();
+        let (w, h) = (300, 400);
+        let mut out = String::new();
+        let root = SVGBackend::with_string(&mut out, (SUB * w, SUB * h)).into_drawing_area();
+        let s = Sizes::for_figure(w as usize, h as usize);
+        let room = (SUB * w) as i32 - 2 * s.pad;
+        assert_eq!(
+            title_size(&root, "a.mcap: /quad", room, &s).unwrap(),
+            s.title
+        );
+        let long = "a_recording_with_a_long_name_2026-12-24.mcap: quad17";
+        let px = title_size(&root, long, room, &s).unwrap();
+        assert!(px < 0.7 * s.title, "{px} vs {}", s.title);
+        let (len, _) = root.estimate_text_size(long, &font(px, INK)).unwrap();
+        assert!(len as i32 <= room + SUB as i32, "{len} > {room}");
+    }
+
+    const TITLE: &str = "yaw.mcap: /quad";
 
     /// A 10 s yaw manoeuvre, sampled at `n` points: yaw eases to 1 rad while the vehicle
     /// holds 2 m with small, decaying roll and pitch wobbles.
@@ -838,12 +933,9 @@ mod tests {
 
     #[test]
     fn the_svg_has_the_panel_titles_as_text() {
-        let svg = svg(&yaw_run(2001), 900, 800).expect("an SVG");
+        let svg = svg(&yaw_run(2001), TITLE, 900, 800).expect("an SVG");
         assert!(svg.starts_with("<svg"), "{}", &svg[..60]);
-        for t in PANEL_TITLES
-            .iter()
-            .chain(&["3D Quadcopter Simulation", "Time [s]", "psi"])
-        {
+        for t in PANEL_TITLES.iter().chain(&[TITLE, "Time [s]", "psi"]) {
             assert!(svg.contains(&format!(">\n{t}\n</text>")), "no text {t:?}");
         }
         assert!(svg.matches("<text").count() > 40);
@@ -860,12 +952,12 @@ mod tests {
         assert_eq!(Format::of_path(Path::new("b.PNG")), Some(Format::Png));
         assert_eq!(Format::of_path(Path::new("b")), None);
         assert_eq!(Format::of_path(Path::new("x.jpg")), None);
-        let svg = figure(&rows, 640, 480, Format::Svg).expect("an SVG");
+        let svg = figure(&rows, TITLE, 640, 480, Format::Svg).expect("an SVG");
         assert!(svg.starts_with(b"<svg"));
-        let png = figure(&rows, 640, 480, Format::Png).expect("a PNG");
+        let png = figure(&rows, TITLE, 640, 480, Format::Png).expect("a PNG");
         let img = tiny_skia::Pixmap::decode_png(&png).expect("the PNG decodes");
         assert_eq!((img.width(), img.height()), (640, 480));
-        let e = figure(&rows, 100, 480, Format::Png).expect_err("too small");
+        let e = figure(&rows, TITLE, 100, 480, Format::Png).expect_err("too small");
         assert!(e.to_string().contains("at least 300x300"), "{e}");
         let text = csv(&rows[..2]);
         assert!(text.starts_with(CSV_HEADER));
@@ -875,7 +967,7 @@ mod tests {
     #[test]
     fn the_png_is_exactly_the_asked_size_on_white() {
         for (w, h) in [(300, 300), (641, 719), (1200, 1400)] {
-            let img = raster(&svg(&yaw_run(300), w, h).expect("an SVG"), w, h);
+            let img = raster(&svg(&yaw_run(300), TITLE, w, h).expect("an SVG"), w, h);
             assert_eq!((img.width() as usize, img.height() as usize), (w, h));
             let corner = img.pixel(0, 0).expect("a corner pixel");
             assert_eq!(
@@ -887,7 +979,11 @@ mod tests {
 
     #[test]
     fn the_png_is_anti_aliased() {
-        let img = raster(&svg(&yaw_run(2001), 900, 800).expect("an SVG"), 900, 800);
+        let img = raster(
+            &svg(&yaw_run(2001), TITLE, 900, 800).expect("an SVG"),
+            900,
+            800,
+        );
         // Anti-aliased edges blend each series colour with white: many distinct colours, and
         // many grey levels between the text's ink and the background.
         let colours: std::collections::HashSet<[u8; 3]> = img
@@ -909,7 +1005,7 @@ mod tests {
     #[test]
     fn the_png_has_the_text_in_the_font() {
         let (w, h) = (900, 800);
-        let svg = svg(&yaw_run(500), w, h).expect("an SVG");
+        let svg = svg(&yaw_run(500), TITLE, w, h).expect("an SVG");
         let with = raster(&svg, w, h);
         let bare = raster(&without_text(&svg), w, h);
         // The figure title's band: dark ink with text, none without.
@@ -957,7 +1053,7 @@ mod tests {
             ("plot_check.svg", 1200, 1400, Format::Svg),
             ("plot_check_tiny.png", 300, 300, Format::Png),
         ] {
-            let bytes = figure(&rows, w, h, f).expect("a figure");
+            let bytes = figure(&rows, TITLE, w, h, f).expect("a figure");
             std::fs::write(std::env::temp_dir().join(name), bytes).expect("written");
         }
     }
