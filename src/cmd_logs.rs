@@ -25,15 +25,15 @@ fn open(file: &Path) -> Result<(BufReader<File>, u64)> {
 
 /// `quadsim info FILE [--full]` (`full`: the whole recorded config).
 pub fn info(file: &Path, full: bool) -> Result<ExitCode> {
-    let _ = full; // the summary of the config keys set comes with the next change
     let (f, len) = open(file)?;
     let info = quadsim::logtools::info::LogInfo::read_from(f, len)
         .with_context(|| file.display().to_string())?;
     // A closed pipe (`quadsim info f | head`) is not an error worth a panic.
     let _ = write!(
         std::io::stdout().lock(),
-        "file:      {}\n{info}",
-        file.display()
+        "file:      {}\n{}",
+        file.display(),
+        info.report(full)
     );
     Ok(ExitCode::SUCCESS)
 }
