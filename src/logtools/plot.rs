@@ -800,21 +800,25 @@ mod tests {
         assert!((e[0] - roll).abs() < 1e-15);
     }
 
-    #[test]
-    fn a_fleet_recording_plots_the_vehicle_asked_for() {
+    /// The recording of a 0.2 s offline run under `config` (its YAML), named as `run` would be.
+    fn sim_recording(config: &str) -> Vec<u8> {
         use crate::config::Config;
+        use crate::runtime::offline::{self, SimNames};
         use crate::scenario::Scenario;
-        let config =
-            Config::from_yaml("quadsim:\n  ros__parameters:\n    fleet: {count: 3}\n").unwrap();
+        let config = Config::from_yaml(config).unwrap();
         let text = "duration: 0.2\ninitial_state: {position: [0, 0, 2]}\ncommands:\n\
                     - {t: 0.0, mode: rates, u: [9.81, 0, 0, 0]}\n";
         let scenario = Scenario::from_yaml(text).unwrap();
         let out = std::io::Cursor::new(Vec::new());
-        use crate::runtime::offline::{self, SimNames};
         let names = SimNames::default_for(&config);
         let (_, out) =
             offline::run(&config, &scenario, text, &names, Some(out), |_, _| {}).unwrap();
-        let bytes = out.unwrap().into_inner();
+        out.unwrap().into_inner()
+    }
+
+    #[test]
+    fn a_fleet_recording_plots_the_vehicle_asked_for() {
+        let bytes = sim_recording("quadsim:\n  ros__parameters:\n    fleet: {count: 3}\n");
         let x0 =
             |v: Option<&str>| flight(&bytes, v).map(|f| (f.vehicle, f.rows.len(), f.rows[0].p[0]));
         // The 2 x 2 grid: quad0 at x = -1, quad1 at x = +1; the first by default.
@@ -822,19 +826,6 @@ mod tests {
         assert_eq!(x0(Some("quad1")).unwrap(), ("quad1".into(), 201, 1.0));
         let e = x0(Some("quad7")).unwrap_err().to_string();
         assert!(e.contains("pose of a vehicle named \"quad7\""), "{e}");
-    }
-
-    /// A one-vehicle offline run of `config` (its YAML), recorded.
-    fn sim_recording(config: &str) -> Vec<u8> {
-        use crate::config::Config;
-        use crate::scenario::Scenario;
-        let config = Config::from_yaml(config).unwrap();
-        let text = "duration: 0.2\ninitial_state: {position: [0, 0, 2]}\ncommands:\n\
-                    - {t: 0.0, mode: rates, u: [9.81, 0, 0, 0]}\n";
-        let scenario = Scenario::from_yaml(text).unwrap();
-        let out = std::io::Cursor::new(Vec::new());
-        let run = crate::runtime::offline::run(&config, &scenario, text, Some(out), |_, _| {});
-        run.unwrap().1.unwrap().into_inner()
     }
 
     #[test]
