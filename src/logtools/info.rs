@@ -203,7 +203,9 @@ impl LogInfo {
                 "inputs:    no resets, teleports, spawns, deletions or parameter changes ({from})"
             );
         }
-        writeln!(f, "inputs:    {} events ({from}):", self.inputs.len())?;
+        let n = self.inputs.len();
+        let events = if n == 1 { "event" } else { "events" };
+        writeln!(f, "inputs:    {n} {events} ({from}):")?;
         let names = self.vehicle_names();
         let name = |v: usize| {
             names
