@@ -4,6 +4,7 @@
 //   quadsim_fastdds_peer [--domain N] [--ns /quad] [--duration S] [--wait S] [--depth N]
 //                        [--cmd T0:T1:MODE:U0,U1,U2,U3]... [--cmd-rate HZ] [--cmd-frame ID]
 //                        [--cmd-best-effort] [--udp-only] [--dump DIR] [--security DIR]
+//   quadsim_fastdds_peer --fleet N [--domain N] [--duration S] [--wait S] [--depth N] [--udp-only]
 //
 // * Subscribes to rt<ns>/pose (geometry_msgs::msg::dds_::PoseStamped_) with a reliable and a
 //   best-effort reader, and to rt<ns>/imu (sensor_msgs::msg::dds_::Imu_) with a reliable one:
@@ -16,6 +17,13 @@
 //   at --cmd-rate Hz, stamped with CLOCK_REALTIME, header.frame_id = --cmd-frame.
 // * Prints one JSON line on stdout: per reader the counts, stamps, gaps, last sample and the
 //   stamp-to-arrival latency; the commands sent. --dump DIR writes every sample as CSV.
+//
+// --fleet N: a reader of the node's fleet instead. Subscribes to every vehicle's pose, twist,
+// odom and imu (rt/quad0/pose ... rt/quad{N-1}/imu; rt/quad/... for N = 1), reliable, volatile,
+// keep-last --depth; counts the samples of each topic over a window of --duration s that starts
+// once every reader has a sample; prints one JSON line: per topic the count in the window, the
+// matched writers, the window's first/last header stamps and stamps that did not increase;
+// totals, samples/s, and this process's CPU time over the window (getrusage).
 //
 // The domain is --domain, else $ROS_DOMAIN_ID, else 0. Exit status 0, 2 on bad arguments, 3 when
 // a reader got nothing within --wait s (the JSON line still comes, with "error").
@@ -33,6 +41,7 @@
 #include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
 #include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
+#include <sys/resource.h>
 
 #include <algorithm>
 #include <array>
@@ -54,6 +63,7 @@
 #include <vector>
 
 #include "geometry_msgsPubSubTypes.h"
+#include "nav_msgsPubSubTypes.h"
 #include "quadsim_msgsPubSubTypes.h"
 #include "sensor_msgsPubSubTypes.h"
 
@@ -203,6 +213,7 @@ struct Options {
     bool udp_only = false;
     std::string dump;
     std::string security;  // an SROS2 enclave directory: DDS Security with its six files
+    int fleet = 0;         // --fleet N: count every vehicle's state topics instead
 };
 
 [[noreturn]] void usage(const std::string& why) {
@@ -211,7 +222,9 @@ struct Options {
                  "usage: quadsim_fastdds_peer [--domain N] [--ns /quad] [--duration S] [--wait S]\n"
                  "       [--drain S] [--depth N] [--cmd T0:T1:MODE:U0,U1,U2,U3]...\n"
                  "       [--cmd-rate HZ] [--cmd-frame ID] [--cmd-best-effort] [--udp-only]\n"
-                 "       [--dump DIR] [--security ENCLAVE_DIR]\n",
+                 "       [--dump DIR] [--security ENCLAVE_DIR]\n"
+                 "       quadsim_fastdds_peer --fleet N [--domain N] [--duration S] [--wait S]\n"
+                 "       [--depth N] [--udp-only]\n",
                  why.c_str());
     std::exit(2);
 }
@@ -269,6 +282,10 @@ Options parse_args(int argc, char** argv) {
         else if (a == "--udp-only") o.udp_only = true;
         else if (a == "--dump") o.dump = next();
         else if (a == "--security") o.security = next();
+        else if (a == "--fleet") {
+            o.fleet = int(parse_double(next(), "--fleet"));
+            if (o.fleet < 1) usage("--fleet must be >= 1");
+        }
         else if (a == "-h" || a == "--help") usage("help");
         else usage("unknown argument '" + a + "'");
     }
@@ -376,6 +393,172 @@ bool dump_csv(const std::string& dir, Collected& c) {
     return std::fclose(f) == 0;
 }
 
+// ---- --fleet N: counting every vehicle's state topics -------------------------------------
+
+// 0 before the window, 1 in it, 2 after it: the listeners count a sample in the window when
+// this is 1 as they take it.
+std::atomic<int> g_window{0};
+
+// One topic's counts, filled in by Fast DDS's listener threads.
+struct TopicCount {
+    std::string topic;  // the ROS name, /quad0/pose
+    std::mutex lock;
+    std::atomic<int> matched{0};
+    std::atomic<int64_t> total{0};  // every sample taken, window or not
+    int64_t in_window = 0;
+    int64_t first_stamp = 0, last_stamp = 0;  // header stamps of the window's first/last sample
+    int64_t prev_stamp = 0;
+    int64_t non_increasing = 0;  // in the window: a stamp not above the one before it
+
+    void add(int64_t stamp) {
+        total.fetch_add(1, std::memory_order_relaxed);
+        if (g_window.load(std::memory_order_relaxed) != 1) return;
+        std::lock_guard<std::mutex> g(lock);
+        if (in_window == 0) first_stamp = stamp;
+        else if (stamp <= prev_stamp) ++non_increasing;
+        prev_stamp = last_stamp = stamp;
+        ++in_window;
+    }
+};
+
+template <class Msg>
+class CountListener : public DataReaderListener {
+  public:
+    explicit CountListener(TopicCount* c) : c_(c) {}
+    void on_data_available(DataReader* reader) override {
+        SampleInfo info;
+        while (reader->take_next_sample(&msg_, &info) == ReturnCode_t::RETCODE_OK)
+            if (info.valid_data) c_->add(stamp_ns(msg_.header().stamp()));
+    }
+    void on_subscription_matched(DataReader*, const SubscriptionMatchedStatus& s) override {
+        c_->matched = s.current_count;
+    }
+
+  private:
+    TopicCount* c_;
+    Msg msg_;
+};
+
+double rusage_s(const timeval& t) { return double(t.tv_sec) + double(t.tv_usec) / 1e6; }
+
+int run_fleet(DomainParticipant* dp, const Options& opt) {
+    TypeSupport types[4] = {
+        TypeSupport(new geometry_msgs::msg::dds_::PoseStamped_PubSubType()),
+        TypeSupport(new geometry_msgs::msg::dds_::TwistStamped_PubSubType()),
+        TypeSupport(new nav_msgs::msg::dds_::Odometry_PubSubType()),
+        TypeSupport(new sensor_msgs::msg::dds_::Imu_PubSubType()),
+    };
+    const char* names[4] = {"pose", "twist", "odom", "imu"};
+    for (auto& t : types) t.register_type(dp);
+
+    DataReaderQos q = DATAREADER_QOS_DEFAULT;  // rclcpp's default profile, as above
+    q.reliability().kind = RELIABLE_RELIABILITY_QOS;
+    q.durability().kind = VOLATILE_DURABILITY_QOS;
+    q.history().kind = KEEP_LAST_HISTORY_QOS;
+    q.history().depth = opt.depth;
+    q.endpoint().history_memory_policy =
+        eprosima::fastrtps::rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
+
+    Subscriber* sub = dp->create_subscriber(SUBSCRIBER_QOS_DEFAULT);
+    const int n = opt.fleet;
+    std::vector<std::unique_ptr<TopicCount>> counts;
+    std::vector<std::unique_ptr<DataReaderListener>> listeners;
+    std::vector<DataReader*> readers;
+    for (int v = 0; v < n; ++v) {
+        const std::string ns = n == 1 ? "/quad" : "/quad" + std::to_string(v);
+        for (int k = 0; k < 4; ++k) {
+            auto c = std::make_unique<TopicCount>();
+            c->topic = ns + "/" + names[k];
+            Topic* topic = dp->create_topic("rt" + c->topic, types[k].get_type_name(),
+                                            TOPIC_QOS_DEFAULT);
+            DataReaderListener* l = nullptr;
+            switch (k) {
+                case 0: l = new CountListener<geometry_msgs::msg::dds_::PoseStamped_>(c.get()); break;
+                case 1: l = new CountListener<geometry_msgs::msg::dds_::TwistStamped_>(c.get()); break;
+                case 2: l = new CountListener<nav_msgs::msg::dds_::Odometry_>(c.get()); break;
+                default: l = new CountListener<sensor_msgs::msg::dds_::Imu_>(c.get()); break;
+            }
+            listeners.emplace_back(l);
+            DataReader* r = topic ? sub->create_datareader(topic, q, l) : nullptr;
+            if (!r) {
+                std::fprintf(stderr, "quadsim_fastdds_peer: cannot create the reader of %s\n",
+                             c->topic.c_str());
+                return 1;
+            }
+            readers.push_back(r);
+            counts.push_back(std::move(c));
+        }
+    }
+    std::fprintf(stderr, "quadsim_fastdds_peer: domain %d, fleet of %d: %zu readers\n",
+                 opt.domain, n, readers.size());
+
+    const int64_t t_created = realtime_ns();
+    std::string error;
+    for (;;) {
+        bool all = true;
+        for (auto& c : counts) all = all && c->total.load() > 0;
+        if (all) break;
+        if (realtime_ns() - t_created > int64_t(opt.wait * NS_PER_S)) {
+            error = "no sample within --wait s on every reader";
+            break;
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    rusage ru0, ru1;
+    getrusage(RUSAGE_SELF, &ru0);
+    const int64_t w0 = realtime_ns();
+    g_window = 1;
+    if (error.empty())
+        std::this_thread::sleep_for(std::chrono::nanoseconds(int64_t(opt.duration * NS_PER_S)));
+    g_window = 2;
+    const int64_t w1 = realtime_ns();
+    getrusage(RUSAGE_SELF, &ru1);
+    const double window_s = double(w1 - w0) / NS_PER_S;
+    const double user_s = rusage_s(ru1.ru_utime) - rusage_s(ru0.ru_utime);
+    const double sys_s = rusage_s(ru1.ru_stime) - rusage_s(ru0.ru_stime);
+
+    for (auto* r : readers) sub->delete_datareader(r);
+
+    int64_t total = 0, with_samples = 0, non_increasing = 0;
+    std::ostringstream t;
+    t << "{";
+    for (size_t i = 0; i < counts.size(); ++i) {
+        TopicCount& c = *counts[i];
+        std::lock_guard<std::mutex> g(c.lock);
+        total += c.in_window;
+        with_samples += c.in_window > 0;
+        non_increasing += c.non_increasing;
+        t << (i ? "," : "") << json_string(c.topic) << ":{\"count\":" << c.in_window
+          << ",\"taken\":" << c.total.load() << ",\"matched_writers\":" << c.matched.load()
+          << ",\"non_increasing\":" << c.non_increasing;
+        if (c.in_window)
+            t << ",\"first_stamp_ns\":" << c.first_stamp << ",\"last_stamp_ns\":" << c.last_stamp;
+        t << "}";
+    }
+    t << "}";
+    std::ostringstream o;
+    o << "{\"peer\":\"fastdds\",\"fastdds\":\"2.9\",\"mode\":\"fleet\",\"fleet\":" << n
+      << ",\"domain\":" << opt.domain << ",\"depth\":" << opt.depth
+      << ",\"udp_only\":" << (opt.udp_only ? "true" : "false")
+      << ",\"discovery_s\":" << fmt_double(double(w0 - t_created) / NS_PER_S)
+      << ",\"window_start_ns\":" << w0 << ",\"window_end_ns\":" << w1
+      << ",\"window_s\":" << fmt_double(window_s) << ",\"readers\":" << counts.size()
+      << ",\"readers_with_samples\":" << with_samples << ",\"total\":" << total
+      << ",\"samples_per_s\":" << fmt_double(double(total) / window_s)
+      << ",\"per_topic_per_s\":" << fmt_double(double(total) / window_s / counts.size())
+      << ",\"non_increasing\":" << non_increasing << ",\"cpu_user_s\":" << fmt_double(user_s)
+      << ",\"cpu_sys_s\":" << fmt_double(sys_s)
+      << ",\"cpu_pct\":" << fmt_double(100.0 * (user_s + sys_s) / window_s)
+      << ",\"topics\":" << t.str();
+    if (!error.empty()) o << ",\"error\":" << json_string(error);
+    o << "}";
+    std::printf("%s\n", o.str().c_str());
+    std::fflush(stdout);
+    dp->delete_contained_entities();
+    DomainParticipantFactory::get_instance()->delete_participant(dp);
+    return error.empty() ? 0 : 3;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -411,6 +594,7 @@ int main(int argc, char** argv) {
                      opt.domain);
         return 1;
     }
+    if (opt.fleet > 0) return run_fleet(dp, opt);
 
     TypeSupport pose_type(new geometry_msgs::msg::dds_::PoseStamped_PubSubType());
     TypeSupport imu_type(new sensor_msgs::msg::dds_::Imu_PubSubType());
