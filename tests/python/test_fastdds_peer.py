@@ -13,6 +13,10 @@ rclcpp). One run checks both directions against the node's own recording:
   does what they say (yaw rate 1 rad/s, then a 12 m/s² climb), seen both in the recording and in
   the poses that came back to the peer.
 
+A second test runs the peer's fleet mode (``--fleet 3``) against a node flying three vehicles: it
+sees every vehicle's pose, twist, odom and imu, and what it counted agrees with the node's own
+recording and publication count. The rates are printed, never asserted (they depend on the load).
+
 The peer binary: ``$QUADSIM_FASTDDS_PEER``, else whatever ``tests/fastdds/build`` builds (fast
 when up to date; it cannot install packages inside ``tests/isolated``, so ``tests/run`` builds it
 first). A peer that cannot be built fails the test, never skips it.
@@ -23,6 +27,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import re
 import subprocess
 import time
 from pathlib import Path
@@ -282,3 +287,54 @@ def test_fastdds_peer_receives_state_at_1khz_and_commands_the_vehicle(
     assert dz_rec > 1.5 and dz_peer > 1.5, (dz_rec, dz_peer)
     assert 2.5 < vz[-1] < 3.5, vz[-1]
     assert np.all(np.diff(vz) > 0), "vertical speed did not rise throughout the climb"
+
+
+FLEET_N = 3
+FLEET_WINDOW_S = 3.0
+
+
+def test_fastdds_peer_fleet_mode_sees_every_vehicles_state(fastdds_peer, start_node):
+    node = start_node(params={**NOISE_OFF, "fleet.count": FLEET_N})
+    args = [str(fastdds_peer), "--fleet", str(FLEET_N), "--duration", str(FLEET_WINDOW_S)]
+    args += ["--wait", "15"]
+    env = dict(os.environ, ROS_DOMAIN_ID=str(node.domain_id))
+    res = subprocess.run(args, capture_output=True, text=True, timeout=60, env=env)
+    summary = node.stop()
+    what = f"$ {' '.join(args)}\n--- stdout\n{res.stdout}\n--- stderr\n{res.stderr[-4000:]}"
+    assert res.returncode == 0, f"Fast DDS peer exited {res.returncode}\n{what}\n{node.describe()}"
+    out = json.loads(res.stdout.strip().splitlines()[-1])
+    want = [f"/quad{v}/{t}" for v in range(FLEET_N) for t in ("pose", "twist", "odom", "imu")]
+    assert out["mode"] == "fleet" and out["fleet"] == FLEET_N, out
+    assert list(out["topics"]) == want, list(out["topics"])
+    assert out["readers"] == out["readers_with_samples"] == len(want), out
+    counts = {k: v["count"] for k, v in out["topics"].items()}
+    assert out["total"] == sum(counts.values()), out
+    assert out["non_increasing"] == 0, out
+
+    rec = read_recording(node.record)
+    published = re.search(r"DDS: (\d+) published", summary.text)
+    assert published, summary.text
+    taken = sum(v["taken"] for v in out["topics"].values())
+    # Everything the peer took was published by the node (its total also counts node topics).
+    assert taken <= int(published.group(1)), (taken, published.group(1))
+    rates = {}
+    for topic, st in out["topics"].items():
+        assert st["matched_writers"] == 1, (topic, st)
+        assert st["count"] > 0, (topic, st)
+        # Reliable, volatile, keep-last, one writer: in order, never a stamp twice.
+        assert st["non_increasing"] == 0, (topic, st)
+        # At most one sample per tick the node recorded (it records every tick) between the
+        # window's first and last stamps, and never more than the ticks spanned.
+        first, last = st["first_stamp_ns"], st["last_stamp_ns"]
+        recorded = sum(1 for _, m in rec.topic(topic) if first <= stamp_ns(m) <= last)
+        span = (last - first) // NS_PER_MS + 1
+        assert st["count"] <= recorded <= span, (topic, st, recorded, span)
+        assert st["taken"] >= st["count"], (topic, st)
+        rates[topic] = (st["count"] / out["window_s"], st["count"] / recorded)
+    print(
+        f"fleet of {FLEET_N} to Fast DDS: {out['samples_per_s']:.0f} samples/s in "
+        f"{out['window_s']:.2f} s ({out['per_topic_per_s']:.0f}/s per topic), discovery "
+        f"{out['discovery_s']:.2f} s, peer CPU {out['cpu_pct']:.1f} %"
+    )
+    for topic, (hz, share) in rates.items():
+        print(f"  {topic}: {hz:.0f}/s, {share:.1%} of the ticks the node recorded")
