@@ -29,7 +29,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests" / "python"))
 sys.path.insert(0, str(REPO / "benches"))
 
-from node_vs_bare import LATENESS, bare_loop, cpu_ticks, thread_ticks  # noqa: E402
+from node_vs_bare import LATENESS, bare_loop, cpu_ticks, thread_ticks
 
 SUBSCRIBER = """
 import sys, time

@@ -33,9 +33,10 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests" / "python"))
 sys.path.insert(0, str(REPO / "benches"))
 
-from foxglove_ws import LIVE, FoxgloveClient  # noqa: E402
-from websockets.exceptions import ConnectionClosed  # noqa: E402
-from node_vs_bare import LATENESS, cpu_ticks  # noqa: E402
+from foxglove_ws import LIVE, FoxgloveClient
+from websockets.exceptions import ConnectionClosed
+
+from node_vs_bare import LATENESS, cpu_ticks
 
 SERVED = re.compile(
     r"live view: (\d+) messages served, (\d+) dropped at the handoff, (\d+) dropped for slow clients"
@@ -51,8 +52,9 @@ def run(case: str, seconds: int, binary: Path, domain: int) -> dict:
         args = [str(binary), "run", "--record", str(Path(d) / "live.mcap")]
         if live:
             args += ["--live", "127.0.0.1:0"]
-        node = subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                text=True)
+        node = subprocess.Popen(
+            args, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        )
         url = None
         if live:
             err_lines: list[str] = []
@@ -73,12 +75,14 @@ def run(case: str, seconds: int, binary: Path, domain: int) -> dict:
         stop = threading.Event()
         readers = []
         if case == "view, 10 clients":
+
             def read(c: FoxgloveClient) -> None:
                 try:
                     while not stop.is_set():
                         c.pump(0.05)
                 except ConnectionClosed:  # the node stopped first
                     pass
+
             readers = [threading.Thread(target=read, args=(c,), daemon=True) for c in clients]
             for r in readers:
                 r.start()
@@ -100,9 +104,13 @@ def run(case: str, seconds: int, binary: Path, domain: int) -> dict:
     assert m and node.returncode == 0, out
     s = SERVED.search(out)
     return {
-        "p50": float(m.group(1)), "p99": float(m.group(2)), "cpu": (c1 - c0) / hz * 100,
-        "served": int(s.group(1)) if s else 0, "handoff": int(s.group(2)) if s else 0,
-        "slow": int(s.group(3)) if s else 0, "received": received if case != "view, 1 stalled client" else 0,
+        "p50": float(m.group(1)),
+        "p99": float(m.group(2)),
+        "cpu": (c1 - c0) / hz * 100,
+        "served": int(s.group(1)) if s else 0,
+        "handoff": int(s.group(2)) if s else 0,
+        "slow": int(s.group(3)) if s else 0,
+        "received": received if case != "view, 1 stalled client" else 0,
     }
 
 
@@ -128,13 +136,17 @@ def main() -> None:
     med = {c: {k: statistics.median(r[k] for r in rs) for k in rs[0]} for c, rs in results.items()}
     base = med["no view"]["p99"]
     print(f"{a.seconds} s per run, {a.rounds} rounds interleaved, medians; real time, recording on")
-    print(f"{'case':<24} {'p50 us':>7} {'p99 us':>7} {'p99/none':>8} {'CPU %':>6} "
-          f"{'served':>8} {'handoff drop':>12} {'slow drop':>9} {'clients got':>11}")
+    print(
+        f"{'case':<24} {'p50 us':>7} {'p99 us':>7} {'p99/none':>8} {'CPU %':>6} "
+        f"{'served':>8} {'handoff drop':>12} {'slow drop':>9} {'clients got':>11}"
+    )
     for c in CASES:
         r = med[c]
-        print(f"{c:<24} {r['p50']:>7.1f} {r['p99']:>7.1f} {r['p99'] / max(base, 1e-9):>8.2f} "
-              f"{r['cpu']:>6.1f} {r['served']:>8.0f} {r['handoff']:>12.0f} {r['slow']:>9.0f} "
-              f"{r['received']:>11.0f}")
+        print(
+            f"{c:<24} {r['p50']:>7.1f} {r['p99']:>7.1f} {r['p99'] / max(base, 1e-9):>8.2f} "
+            f"{r['cpu']:>6.1f} {r['served']:>8.0f} {r['handoff']:>12.0f} {r['slow']:>9.0f} "
+            f"{r['received']:>11.0f}"
+        )
     for c in CASES:
         print(f"  {c}: p99 per round " + ", ".join(f"{r['p99']:.0f}" for r in results[c]))
 

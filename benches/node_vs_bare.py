@@ -38,7 +38,10 @@ LATENESS = re.compile(
 def bare_loop(seconds: int) -> tuple[list[float], int]:
     out = subprocess.run(
         ["cargo", "bench", "--quiet", "--bench", "rt_loop", "--", str(seconds)],
-        cwd=REPO, check=True, capture_output=True, text=True,
+        cwd=REPO,
+        check=True,
+        capture_output=True,
+        text=True,
     ).stdout
     m = LATENESS.search(out)
     assert m, out
@@ -89,10 +92,9 @@ with Peer(domain_id=int(sys.argv[2])) as peer:
 def node_run(seconds: int, binary: Path) -> dict:
     from cyclonedds.core import Listener
     from cyclonedds.sub import DataReader
-
-    from quadsim_dds.peer import Peer
-    from quadsim_commander.backend_cyclonedds import best_effort_qos
     from quadsim_commander import dds_types as t
+    from quadsim_commander.backend_cyclonedds import best_effort_qos
+    from quadsim_dds.peer import Peer
 
     domain = 42
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
@@ -100,8 +102,10 @@ def node_run(seconds: int, binary: Path) -> dict:
         "initial_state.position": "[0.0,0.0,5.0]",
         "motors.time_constant": "0.0",
         "airframe.linear_drag": "[0.0,0.0,0.0]",
-        "imu.gyro_noise_density": "0.0", "imu.gyro_bias_random_walk": "0.0",
-        "imu.accel_noise_density": "0.0", "imu.accel_bias_random_walk": "0.0",
+        "imu.gyro_noise_density": "0.0",
+        "imu.gyro_bias_random_walk": "0.0",
+        "imu.accel_noise_density": "0.0",
+        "imu.accel_bias_random_walk": "0.0",
         "command.timeout": "5.0",
     }
     args = [a for k, v in params.items() for a in ("-p", f"{k}:={v}")]
@@ -109,14 +113,25 @@ def node_run(seconds: int, binary: Path) -> dict:
         rec = Path(d) / "bench.mcap"
         node = subprocess.Popen(
             [str(binary), "run", "--record", str(rec), "--ros-args", *args],
-            env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            text=True,
         )
         # Every topic is subscribed once: imu by the latency probe here, the rest by a separate
         # peer process, so its Python work does not delay the probe's callbacks (one GIL each).
         sub = subprocess.Popen(
-            [sys.executable, "-c", SUBSCRIBER, str(REPO / "tests" / "python"), str(domain),
-             str(seconds + 3)],
-            env=env, stdout=subprocess.PIPE, text=True,
+            [
+                sys.executable,
+                "-c",
+                SUBSCRIBER,
+                str(REPO / "tests" / "python"),
+                str(domain),
+                str(seconds + 3),
+            ],
+            env=env,
+            stdout=subprocess.PIPE,
+            text=True,
         )
         with Peer(domain_id=domain) as peer:
             # The latency probe: a listener timestamps IMU samples as they arrive.
@@ -139,8 +154,9 @@ def node_run(seconds: int, binary: Path) -> dict:
                                 lat.append(now - want["sent"])
                                 want["u"] = None
 
-            imu_reader = DataReader(peer.dp, peer._topic("rt/quad/imu", t.Imu_),
-                                    qos=best_effort_qos(), listener=OnImu())
+            imu_reader = DataReader(
+                peer.dp, peer._topic("rt/quad/imu", t.Imu_), qos=best_effort_qos(), listener=OnImu()
+            )
             seen = {"imu": 0}
             assert peer.wait_for(lambda: seen["imu"] > 100, timeout=15), "no IMU samples"
             peer.wait_command_matched(reliable=True, timeout=5)
@@ -171,9 +187,15 @@ def node_run(seconds: int, binary: Path) -> dict:
     lat_ms = sorted(x * 1000 for x in lat)
     q = lambda p: lat_ms[min(len(lat_ms) - 1, int(p * len(lat_ms)))]
     return {
-        "lateness": [float(m.group(i)) for i in range(1, 5)], "late": int(m.group(5)),
-        "due": int(drift.group(1)), "ran": int(drift.group(2)), "drift": int(drift.group(3)),
-        "dropped": int(dropped.group(1)), "cpu": cpu, "threads": threads, "rss": rss,
+        "lateness": [float(m.group(i)) for i in range(1, 5)],
+        "late": int(m.group(5)),
+        "due": int(drift.group(1)),
+        "ran": int(drift.group(2)),
+        "drift": int(drift.group(3)),
+        "dropped": int(dropped.group(1)),
+        "cpu": cpu,
+        "threads": threads,
+        "rss": rss,
         "received": received,
         "latency": (statistics.median(lat_ms), q(0.99), max(lat_ms), len(lat_ms), k),
         "imu": imu_count,
@@ -182,33 +204,52 @@ def node_run(seconds: int, binary: Path) -> dict:
 
 def main() -> None:
     if os.environ.get("QUADSIM_DDS_ISOLATED") != "1":
-        os.execv(str(REPO / "tests" / "isolated"), [str(REPO / "tests" / "isolated"), sys.executable, *sys.argv])
+        os.execv(
+            str(REPO / "tests" / "isolated"),
+            [str(REPO / "tests" / "isolated"), sys.executable, *sys.argv],
+        )
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=int, default=20)
     target = Path(os.environ.get("CARGO_TARGET_DIR", "target"))
-    default_bin = os.environ.get("QUADSIM_BIN") or (target if target.is_absolute() else REPO / target) / "release" / "quadsim"
-    ap.add_argument("--bin", type=Path, default=Path(default_bin),
-                    help="the node ($QUADSIM_BIN, else $CARGO_TARGET_DIR/release/quadsim)")
+    default_bin = (
+        os.environ.get("QUADSIM_BIN")
+        or (target if target.is_absolute() else REPO / target) / "release" / "quadsim"
+    )
+    ap.add_argument(
+        "--bin",
+        type=Path,
+        default=Path(default_bin),
+        help="the node ($QUADSIM_BIN, else $CARGO_TARGET_DIR/release/quadsim)",
+    )
     a = ap.parse_args()
 
     bare, bare_late = bare_loop(a.seconds)
     n = node_run(a.seconds, a.bin)
     print(f"{a.seconds} s each, one after the other, on this machine")
     print(f"{'lateness [us]':24} {'p50':>8} {'p99':>8} {'p99.9':>8} {'max':>9} {'late ticks':>11}")
-    for label, l, late in [("bare loop", bare, bare_late), ("quadsim run + peer + rec", n["lateness"], n["late"])]:
+    for label, l, late in [
+        ("bare loop", bare, bare_late),
+        ("quadsim run + peer + rec", n["lateness"], n["late"]),
+    ]:
         print(f"{label:24} {l[0]:8.1f} {l[1]:8.1f} {l[2]:8.1f} {l[3]:9.1f} {late:11d}")
     ratio = n["lateness"][1] / max(bare[1], 1e-9)
     p50, p99, mx, count, sent = n["latency"]
     print(f"p99 ratio node/bare: {ratio:.2f} (target <= 1.5)")
     print(f"drift: {n['ran']} ticks run, {n['due']} due ({n['drift']:+d}; target within 1)")
     print(f"recorder drops: {n['dropped']} (target 0)")
-    print(f"node CPU: {n['cpu']:.1f} % of a core (target <= 25); peak RSS {n['rss']:.1f} MB (target <= 50)")
+    print(
+        f"node CPU: {n['cpu']:.1f} % of a core (target <= 25); peak RSS {n['rss']:.1f} MB (target <= 50)"
+    )
     busy = sorted(n["threads"].items(), key=lambda kv: -kv[1])
     print("  by thread: " + ", ".join(f"{k} {v:.1f} %" for k, v in busy if v >= 0.1))
-    print(f"command -> state latency: p50 {p50:.2f} ms, p99 {p99:.2f} ms, max {mx:.2f} ms over {count}/{sent} steps "
-          f"(targets 1.5 / 3 ms)")
-    print(f"subscriber peer received (reliable readers, while the node ran): {n['received']}; "
-          f"the probe's best-effort imu reader: {n['imu']}")
+    print(
+        f"command -> state latency: p50 {p50:.2f} ms, p99 {p99:.2f} ms, max {mx:.2f} ms over {count}/{sent} steps "
+        f"(targets 1.5 / 3 ms)"
+    )
+    print(
+        f"subscriber peer received (reliable readers, while the node ran): {n['received']}; "
+        f"the probe's best-effort imu reader: {n['imu']}"
+    )
 
 
 if __name__ == "__main__":

@@ -95,13 +95,19 @@ def rt_loop_exe() -> Path:
     """Builds benches/rt_loop.rs if needed (in $CARGO_TARGET_DIR) and returns its executable."""
     r = subprocess.run(
         ["cargo", "bench", "--quiet", "--bench", "rt_loop", "--no-run", "--message-format=json"],
-        cwd=REPO, capture_output=True, text=True,
+        cwd=REPO,
+        capture_output=True,
+        text=True,
     )
     if r.returncode != 0:
         raise SystemExit(f"cannot build benches/rt_loop.rs:\n{r.stderr}")
     for line in r.stdout.splitlines():
         m = json.loads(line)
-        if m.get("reason") == "compiler-artifact" and m["target"]["name"] == "rt_loop" and m.get("executable"):
+        if (
+            m.get("reason") == "compiler-artifact"
+            and m["target"]["name"] == "rt_loop"
+            and m.get("executable")
+        ):
             return Path(m["executable"])
     raise SystemExit("cargo did not report the rt_loop executable")
 
@@ -124,17 +130,30 @@ def run(seconds: int, binary: Path, bare_exe: Path) -> dict:
         rec, lat_file = Path(d) / "bench.mcap", Path(d) / "lat.json"
         node = subprocess.Popen(
             [str(binary), "run", "--record", str(rec)],
-            env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            text=True,
         )
         sub = subprocess.Popen(
-            [sys.executable, "-c", SUBSCRIBER, str(REPO / "tests" / "python"), str(domain),
-             str(seconds), str(lat_file)],
-            env=env, stdout=subprocess.PIPE, text=True,
+            [
+                sys.executable,
+                "-c",
+                SUBSCRIBER,
+                str(REPO / "tests" / "python"),
+                str(domain),
+                str(seconds),
+                str(lat_file),
+            ],
+            env=env,
+            stdout=subprocess.PIPE,
+            text=True,
         )
         try:
             assert sub.stdout.readline().strip() == "ready", "the subscriber did not start"
-            bare = subprocess.run([str(bare_exe), str(seconds)], check=True, capture_output=True,
-                                  text=True).stdout
+            bare = subprocess.run(
+                [str(bare_exe), str(seconds)], check=True, capture_output=True, text=True
+            ).stdout
             assert sub.wait(timeout=60) == 0, "the subscriber failed"
         finally:
             node.send_signal(signal.SIGINT)
@@ -147,9 +166,11 @@ def run(seconds: int, binary: Path, bare_exe: Path) -> dict:
     n = BARE.search(out)
     assert n and node.returncode == 0, out
     return {
-        "bare": [float(m.group(i)) for i in range(1, 5)], "bare_late": int(m.group(5)),
+        "bare": [float(m.group(i)) for i in range(1, 5)],
+        "bare_late": int(m.group(5)),
         "bare_notes": bare.strip().rsplit("; ", 1)[-1],
-        "loop": [float(n.group(i)) for i in range(1, 5)], "loop_late": int(n.group(5)),
+        "loop": [float(n.group(i)) for i in range(1, 5)],
+        "loop_late": int(n.group(5)),
         "lat": {k: [v / 1000 for v in vs] for k, vs in lat.items()},
         "summary": out,
     }
@@ -161,9 +182,12 @@ def main() -> None:
         os.execv(iso, [iso, sys.executable, *sys.argv])
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=int, default=20)
-    ap.add_argument("--bin", type=Path,
-                    default=Path(os.environ.get("QUADSIM_BIN") or target_dir() / "release" / "quadsim"),
-                    help="the node ($QUADSIM_BIN, else $CARGO_TARGET_DIR/release/quadsim)")
+    ap.add_argument(
+        "--bin",
+        type=Path,
+        default=Path(os.environ.get("QUADSIM_BIN") or target_dir() / "release" / "quadsim"),
+        help="the node ($QUADSIM_BIN, else $CARGO_TARGET_DIR/release/quadsim)",
+    )
     ap.add_argument("--summary", action="store_true", help="also print the node's exit summary")
     a = ap.parse_args()
 
@@ -172,17 +196,23 @@ def main() -> None:
     r = run(a.seconds, a.bin, bare_exe)
     load1 = loadavg()
     allv = [x for vs in r["lat"].values() for x in vs]
-    print(f"{a.seconds} s, the bare loop and the node at the same time; load average {load0} before, "
-          f"{load1} after ({os.cpu_count()} CPUs)")
+    print(
+        f"{a.seconds} s, the bare loop and the node at the same time; load average {load0} before, "
+        f"{load1} after ({os.cpu_count()} CPUs)"
+    )
     print(f"{'[us]':34} {'p50':>8} {'p99':>8} {'p99.9':>8} {'max':>9} {'n':>7}")
-    row = lambda label, p, n: print(f"{label:34} {p[0]:8.1f} {p[1]:8.1f} {p[2]:8.1f} {p[3]:9.1f} {n:>7}")
+    row = lambda label, p, n: print(
+        f"{label:34} {p[0]:8.1f} {p[1]:8.1f} {p[2]:8.1f} {p[3]:9.1f} {n:>7}"
+    )
     row("bare loop wake-up lateness", r["bare"], f"{r['bare_late']} late")
     row("node loop lateness", r["loop"], f"{r['loop_late']} late")
     pub = pct(allv)
     row("publication lateness, all state", pub, len(allv))
     for k, vs in r["lat"].items():
         row(f"  {k}", pct(vs), len(vs))
-    print(f"p99 ratio publication / bare loop: {pub[1] / max(r['bare'][1], 1e-9):.2f} (target <= 2)")
+    print(
+        f"p99 ratio publication / bare loop: {pub[1] / max(r['bare'][1], 1e-9):.2f} (target <= 2)"
+    )
     print(f"bare loop: {r['bare_notes']}")
     for line in r["summary"].splitlines():
         if line.startswith("quadsim run:") or "handoff" in line or "recorder:" in line:

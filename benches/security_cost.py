@@ -32,19 +32,38 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests" / "python"))
 sys.path.insert(0, str(REPO / "benches"))
 
-from node_util import read_recording, stamp_ns  # noqa: E402
-from node_vs_bare import LATENESS, cpu_ticks  # noqa: E402
+from node_util import read_recording, stamp_ns
 
-NODE_GRANTS = ["--allow-publish", "/quad/*", "/tf", "/diagnostics", "/clock",
-               "--allow-subscribe", "/quad/cmd", "--allow-serve", "/quad/quadsim/*"]
+from node_vs_bare import LATENESS, cpu_ticks
+
+NODE_GRANTS = [
+    "--allow-publish",
+    "/quad/*",
+    "/tf",
+    "/diagnostics",
+    "/clock",
+    "--allow-subscribe",
+    "/quad/cmd",
+    "--allow-serve",
+    "/quad/quadsim/*",
+]
 
 
 def keystore(binary: Path, d: Path) -> Path:
     ks = d / "keystore"
-    for args in (["create-keystore", str(ks)],
-                 ["create-enclave", str(ks), "/quad/quadsim", *NODE_GRANTS],
-                 ["create-enclave", str(ks), "/peer", "--allow-publish", "/quad/cmd",
-                  "--allow-subscribe", "/quad/*"]):
+    for args in (
+        ["create-keystore", str(ks)],
+        ["create-enclave", str(ks), "/quad/quadsim", *NODE_GRANTS],
+        [
+            "create-enclave",
+            str(ks),
+            "/peer",
+            "--allow-publish",
+            "/quad/cmd",
+            "--allow-subscribe",
+            "/quad/*",
+        ],
+    ):
         subprocess.run([str(binary), "security", *args], check=True, capture_output=True)
     return ks
 
@@ -52,22 +71,53 @@ def keystore(binary: Path, d: Path) -> Path:
 def run(secured: bool, seconds: int, binary: Path, peer: Path, ks: Path, domain: int) -> dict:
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     if secured:
-        env |= {"ROS_SECURITY_ENABLE": "true", "ROS_SECURITY_STRATEGY": "Enforce",
-                "ROS_SECURITY_KEYSTORE": str(ks)}
+        env |= {
+            "ROS_SECURITY_ENABLE": "true",
+            "ROS_SECURITY_STRATEGY": "Enforce",
+            "ROS_SECURITY_KEYSTORE": str(ks),
+        }
     with tempfile.TemporaryDirectory() as d:
         record = Path(d) / "run.mcap"
         node = subprocess.Popen(
-            [str(binary), "run", "--record", str(record), "--ros-args",
-             "-p", "command.initial:=hover", "-p", "initial_state.position:=[0.0,0.0,2.0]"],
-            env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+            [
+                str(binary),
+                "run",
+                "--record",
+                str(record),
+                "--ros-args",
+                "-p",
+                "command.initial:=hover",
+                "-p",
+                "initial_state.position:=[0.0,0.0,2.0]",
+            ],
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            text=True,
+        )
         time.sleep(1.0)
-        args = [str(peer), "--domain", str(domain), "--duration", str(seconds), "--wait", "20",
-                "--cmd-rate", "100",
-                "--cmd", f"0:{seconds}:0:9.81,0.0,0.0,0.0"]
+        args = [
+            str(peer),
+            "--domain",
+            str(domain),
+            "--duration",
+            str(seconds),
+            "--wait",
+            "20",
+            "--cmd-rate",
+            "100",
+            "--cmd",
+            f"0:{seconds}:0:9.81,0.0,0.0,0.0",
+        ]
         if secured:
             args += ["--security", str(ks / "enclaves" / "peer")]
-        p = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
-                             env={"PATH": "/usr/bin:/bin"})
+        p = subprocess.Popen(
+            args,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            text=True,
+            env={"PATH": "/usr/bin:/bin"},
+        )
         time.sleep(2.0)
         t0, c0 = time.perf_counter(), cpu_ticks(node.pid)
         out = json.loads(p.communicate(timeout=seconds + 60)[0].strip().splitlines()[-1])
@@ -83,10 +133,14 @@ def run(secured: bool, seconds: int, binary: Path, peer: Path, ks: Path, domain:
     applied = np.array([t + period - stamp_ns(c) for t, c in rec.topic("/quad/cmd")]) / 1000.0
     pose = out["pose"]
     return {
-        "p50": float(m.group(1)), "p99": float(m.group(2)), "cpu": (c1 - c0) / hz * 100,
+        "p50": float(m.group(1)),
+        "p99": float(m.group(2)),
+        "cpu": (c1 - c0) / hz * 100,
         "delivered": pose["unique"] / max(pose["span_ticks"], 1),
-        "pose_p50": pose["latency_us"]["p50"], "pose_p99": pose["latency_us"]["p99"],
-        "cmd_p50": float(np.percentile(applied, 50)), "cmd_p99": float(np.percentile(applied, 99)),
+        "pose_p50": pose["latency_us"]["p50"],
+        "pose_p99": pose["latency_us"]["p99"],
+        "cmd_p50": float(np.percentile(applied, 50)),
+        "cmd_p99": float(np.percentile(applied, 99)),
     }
 
 
@@ -99,7 +153,8 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=3)
     target = Path(os.environ.get("CARGO_TARGET_DIR", "target"))
     default_bin = os.environ.get("QUADSIM_BIN") or (
-        (target if target.is_absolute() else REPO / target) / "release" / "quadsim")
+        (target if target.is_absolute() else REPO / target) / "release" / "quadsim"
+    )
     ap.add_argument("--bin", type=Path, default=Path(default_bin))
     ap.add_argument("--peer", type=Path, default=REPO / "target/fastdds-peer/quadsim_fastdds_peer")
     a = ap.parse_args()
@@ -108,19 +163,25 @@ def main() -> None:
         rows: dict[str, list[dict]] = {"unsecured": [], "secured": []}
         domain = 80
         for _ in range(a.rounds):
-            for case in rows:
-                rows[case].append(run(case == "secured", a.seconds, a.bin, a.peer, ks, domain))
+            for case, got in rows.items():
+                got.append(run(case == "secured", a.seconds, a.bin, a.peer, ks, domain))
                 domain += 1
     med = {c: {k: statistics.median(r[k] for r in rs) for k in rs[0]} for c, rs in rows.items()}
-    print(f"{a.seconds} s windows, {a.rounds} rounds interleaved, medians; real time, recording "
-          "on; Fast DDS peer: pose + imu, a command every 10 ms")
-    print(f"{'case':<10} {'p50 us':>7} {'p99 us':>7} {'p99 ratio':>9} {'CPU %':>6} "
-          f"{'poses':>7} {'pose p50/p99 us':>16} {'cmd->tick p50/p99 us':>21} {'cmd->state p50':>14}")
+    print(
+        f"{a.seconds} s windows, {a.rounds} rounds interleaved, medians; real time, recording "
+        "on; Fast DDS peer: pose + imu, a command every 10 ms"
+    )
+    print(
+        f"{'case':<10} {'p50 us':>7} {'p99 us':>7} {'p99 ratio':>9} {'CPU %':>6} "
+        f"{'poses':>7} {'pose p50/p99 us':>16} {'cmd->tick p50/p99 us':>21} {'cmd->state p50':>14}"
+    )
     for c, r in med.items():
         ratio = r["p99"] / med["unsecured"]["p99"]
-        print(f"{c:<10} {r['p50']:>7.1f} {r['p99']:>7.1f} {ratio:>9.2f} {r['cpu']:>6.1f} "
-              f"{r['delivered']:>7.1%} {r['pose_p50']:>7.0f}/{r['pose_p99']:<8.0f} "
-              f"{r['cmd_p50']:>10.0f}/{r['cmd_p99']:<10.0f} {r['cmd_p50'] + r['pose_p50']:>14.0f}")
+        print(
+            f"{c:<10} {r['p50']:>7.1f} {r['p99']:>7.1f} {ratio:>9.2f} {r['cpu']:>6.1f} "
+            f"{r['delivered']:>7.1%} {r['pose_p50']:>7.0f}/{r['pose_p99']:<8.0f} "
+            f"{r['cmd_p50']:>10.0f}/{r['cmd_p99']:<10.0f} {r['cmd_p50'] + r['pose_p50']:>14.0f}"
+        )
     for c, rs in rows.items():
         print(f"  {c}: p99 per round " + ", ".join(f"{r['p99']:.0f}" for r in rs))
 

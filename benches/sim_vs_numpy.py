@@ -19,7 +19,7 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests" / "python"))
-import seed_reference  # noqa: E402  (the seed's loop, independent of quadsim)
+import seed_reference
 
 DURATION = 60.0
 SCENARIO = f"""# The seed's yaw run, held for {DURATION:.0f} s.
@@ -60,8 +60,10 @@ def main() -> None:
         scenario.write_text(SCENARIO)
         out = Path(d) / "run.mcap"
         rows = []
-        for label, config in [("default config (RK4, extras, noisy IMU)", None),
-                              ("config/seed.yaml (Euler)", str(REPO / "config" / "seed.yaml"))]:
+        for label, config in [
+            ("default config (RK4, extras, noisy IMU)", None),
+            ("config/seed.yaml (Euler)", str(REPO / "config" / "seed.yaml")),
+        ]:
             ts = [time_quadsim(args.bin, scenario, out, config) for _ in range(args.runs)]
             rows.append((f"quadsim sim, {label}", ts, out.stat().st_size))
         nts = [time_numpy() for _ in range(args.numpy_runs)]
@@ -71,10 +73,14 @@ def main() -> None:
     print(f"{'what':48} {'median s':>9} {'steps/s':>11} {'x real time':>11} {'vs numpy':>9}")
     for label, ts, size in rows:
         med = statistics.median(ts)
-        print(f"{label:48} {med:9.3f} {steps / med:11.0f} {DURATION / med:11.0f} "
-              f"{numpy_med / med:8.1f}x   ({min(ts):.3f}..{max(ts):.3f} s, MCAP {size / 1e6:.1f} MB)")
-    print(f"{'seed numpy loop (Euler, no recording)':48} {numpy_med:9.3f} {steps / numpy_med:11.0f} "
-          f"{DURATION / numpy_med:11.1f} {1.0:8.1f}x   ({min(nts):.3f}..{max(nts):.3f} s)")
+        print(
+            f"{label:48} {med:9.3f} {steps / med:11.0f} {DURATION / med:11.0f} "
+            f"{numpy_med / med:8.1f}x   ({min(ts):.3f}..{max(ts):.3f} s, MCAP {size / 1e6:.1f} MB)"
+        )
+    print(
+        f"{'seed numpy loop (Euler, no recording)':48} {numpy_med:9.3f} {steps / numpy_med:11.0f} "
+        f"{DURATION / numpy_med:11.1f} {1.0:8.1f}x   ({min(nts):.3f}..{max(nts):.3f} s)"
+    )
 
 
 if __name__ == "__main__":

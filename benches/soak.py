@@ -85,8 +85,10 @@ def main() -> None:
     ap.add_argument("--binary", type=Path, default=REPO / "target" / "release" / "quadsim")
     args = ap.parse_args()
     if os.environ.get("QUADSIM_DDS_ISOLATED") != "1":
-        os.execvp(str(REPO / "tests" / "isolated"),
-                  [str(REPO / "tests" / "isolated"), sys.executable, *sys.argv])
+        os.execvp(
+            str(REPO / "tests" / "isolated"),
+            [str(REPO / "tests" / "isolated"), sys.executable, *sys.argv],
+        )
     seconds = args.minutes * 60
     domain = 77
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
@@ -95,18 +97,36 @@ def main() -> None:
         err_path = Path(tmp) / "node.stderr"
         with open(err_path, "wb") as err:
             node = subprocess.Popen(
-                [str(args.binary), "run", "--record", str(rec), "--ros-args",
-                 "-p", f"publish.diagnostics_rate_hz:={1 / 60!r}"],
-                stdout=subprocess.PIPE, stderr=err, text=True, env=env,
+                [
+                    str(args.binary),
+                    "run",
+                    "--record",
+                    str(rec),
+                    "--ros-args",
+                    "-p",
+                    f"publish.diagnostics_rate_hz:={1 / 60!r}",
+                ],
+                stdout=subprocess.PIPE,
+                stderr=err,
+                text=True,
+                env=env,
             )
         while not READY.search(err_path.read_text()):
             assert node.poll() is None, err_path.read_text()
             time.sleep(0.01)
         t0 = time.monotonic()
         peer = subprocess.Popen(
-            [sys.executable, "-c", PEER, str(REPO / "tests" / "python"), str(domain),
-             str(seconds - 2)],
-            stdout=subprocess.PIPE, text=True, env=env,
+            [
+                sys.executable,
+                "-c",
+                PEER,
+                str(REPO / "tests" / "python"),
+                str(domain),
+                str(seconds - 2),
+            ],
+            stdout=subprocess.PIPE,
+            text=True,
+            env=env,
         )
         rss: list[tuple[float, float]] = []
         while (now := time.monotonic() - t0) < seconds:
@@ -125,20 +145,26 @@ def main() -> None:
     base = after_first[0]
     growth_end = (after_first[-1] - base) / base * 100
     growth_max = (max(after_first) - base) / base * 100
-    print(f"RSS: {rss[0][1]:.1f} MB at start, {base:.1f} MB at 60 s, {after_first[-1]:.1f} MB at "
-          f"the end, max {max(after_first):.1f} MB: growth after the first minute "
-          f"{growth_end:+.2f} % (end), {growth_max:+.2f} % (max)")
+    print(
+        f"RSS: {rss[0][1]:.1f} MB at start, {base:.1f} MB at 60 s, {after_first[-1]:.1f} MB at "
+        f"the end, max {max(after_first):.1f} MB: growth after the first minute "
+        f"{growth_end:+.2f} % (end), {growth_max:+.2f} % (max)"
+    )
     p99 = [float(d["lateness p99 us"]) for d in diags]
     print("lateness per minute (p50 / p99 / max us, late ticks):")
     for i, d in enumerate(diags):
-        print(f"  minute {i + 1:2d}: {d['lateness p50 us']:>6} / {d['lateness p99 us']:>7} / "
-              f"{d['lateness max us']:>8}, {d['late ticks (window)']}")
+        print(
+            f"  minute {i + 1:2d}: {d['lateness p50 us']:>6} / {d['lateness p99 us']:>7} / "
+            f"{d['lateness max us']:>8}, {d['late ticks (window)']}"
+        )
     ratio = p99[-1] / p99[0]
     drops = int(re.search(r"recorder: (\d+) messages dropped", summary).group(1))
     print(f"recording: {size_mb:.1f} MB")
-    print(f"verdicts: RSS growth {growth_max:+.2f} % (< 5 %: {'ok' if growth_max < 5 else 'FAIL'}); "
-          f"recorder drops {drops} (0: {'ok' if drops == 0 else 'FAIL'}); last/first minute p99 "
-          f"{p99[-1]:.1f}/{p99[0]:.1f} us = {ratio:.2f} (<= 1.5: {'ok' if ratio <= 1.5 else 'FAIL'})")
+    print(
+        f"verdicts: RSS growth {growth_max:+.2f} % (< 5 %: {'ok' if growth_max < 5 else 'FAIL'}); "
+        f"recorder drops {drops} (0: {'ok' if drops == 0 else 'FAIL'}); last/first minute p99 "
+        f"{p99[-1]:.1f}/{p99[0]:.1f} us = {ratio:.2f} (<= 1.5: {'ok' if ratio <= 1.5 else 'FAIL'})"
+    )
 
 
 if __name__ == "__main__":

@@ -56,23 +56,32 @@ def main() -> None:
         results: dict[str, list[tuple[float, float]]] = {"cyclonedds": [], "rclpy": []}
         try:
             for r in range(args.rounds):
-                for backend in results:
+                for backend, got in results.items():
                     with Commander.connect("/quad", domain=domain, backend=backend) as c:
                         one = rate(c, 1, args.calls)
                         ten = rate(c, 10, args.calls // 10) * 10
-                    results[backend].append((one, ten))
-                    print(f"round {r + 1} {backend:10s}: step(1) {one:7.0f} calls/s, "
-                          f"step(10) {ten:7.0f} ticks/s", flush=True)
+                    got.append((one, ten))
+                    print(
+                        f"round {r + 1} {backend:10s}: step(1) {one:7.0f} calls/s, "
+                        f"step(10) {ten:7.0f} ticks/s",
+                        flush=True,
+                    )
         finally:
             print(node.stop().text)
-    med = {b: (statistics.median(x[0] for x in v), statistics.median(x[1] for x in v))
-           for b, v in results.items()}
+    med = {
+        b: (statistics.median(x[0] for x in v), statistics.median(x[1] for x in v))
+        for b, v in results.items()
+    }
     for b, (one, ten) in med.items():
         verdict = "meets" if one >= 1000 else "misses"
-        print(f"median {b:10s}: step(1) {one:7.0f} calls/s ({verdict} >= 1000), "
-              f"step(10) {ten:7.0f} ticks/s")
-    print(f"rclpy / cyclonedds: step(1) {med['rclpy'][0] / med['cyclonedds'][0]:.2f}x, "
-          f"step(10) {med['rclpy'][1] / med['cyclonedds'][1]:.2f}x")
+        print(
+            f"median {b:10s}: step(1) {one:7.0f} calls/s ({verdict} >= 1000), "
+            f"step(10) {ten:7.0f} ticks/s"
+        )
+    print(
+        f"rclpy / cyclonedds: step(1) {med['rclpy'][0] / med['cyclonedds'][0]:.2f}x, "
+        f"step(10) {med['rclpy'][1] / med['cyclonedds'][1]:.2f}x"
+    )
 
 
 if __name__ == "__main__":
