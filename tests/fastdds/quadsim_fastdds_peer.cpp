@@ -508,6 +508,9 @@ int run_fleet(DomainParticipant* dp, const Options& opt) {
     getrusage(RUSAGE_SELF, &ru0);
     const int64_t w0 = realtime_ns();
     g_window = 1;
+    // For a caller that measures something else over the same window (benches/fleet_scale.py).
+    if (error.empty()) std::fprintf(stderr, "quadsim_fastdds_peer: window starts\n");
+    std::fflush(stderr);
     if (error.empty())
         std::this_thread::sleep_for(std::chrono::nanoseconds(int64_t(opt.duration * NS_PER_S)));
     g_window = 2;
