@@ -74,7 +74,7 @@ with Peer(domain_id=int(sys.argv[2]), namespace="/", poll_interval=0.001) as pee
 
 def reader_cmd(a: argparse.Namespace, n: int, domain: int) -> list[str]:
     if a.reader == "cpp":
-        return [str(a.peer), "--fleet", str(n), "--duration", str(a.seconds), "--wait", "60"] + [
+        return [str(a.peer), "--fleet", str(n), "--duration", str(a.seconds), "--wait", "30"] + [
             "--depth",
             str(a.depth),
             "--domain",
@@ -132,11 +132,15 @@ def run_fleet(a: argparse.Namespace, n: int, binary: Path, domain: int) -> dict:
         hz = os.sysconf("SC_CLK_TCK") * (time.perf_counter() - t0)
         node.send_signal(signal.SIGINT)
         summary, _ = node.communicate(timeout=60)
-    assert sub.returncode == 0, f"reader exited {sub.returncode}: {''.join(err)}\n{out}"
+    readers = n * len(which.split(","))
     if a.reader == "cpp":
+        # Exit 3: some reader had no sample after --wait s; the peer counted all the same.
+        assert sub.returncode in (0, 3), f"reader exited {sub.returncode}: {''.join(err)}\n{out}"
         j = json.loads(out.strip().splitlines()[-1])
         got, span, reader_cpu = j["total"], j["window_s"], j["cpu_pct"]
+        readers = j["readers_with_samples"]
     else:
+        assert sub.returncode == 0, f"reader exited {sub.returncode}: {''.join(err)}\n{out}"
         got, span = out.split()
         got, span, reader_cpu = int(got), float(span), float("nan")
     m = LATENESS.search(summary)
@@ -154,6 +158,7 @@ def run_fleet(a: argparse.Namespace, n: int, binary: Path, domain: int) -> dict:
         "offered": n * len(which.split(",")) * rate,
         "delivered": got / span,
         "reader_cpu": reader_cpu,
+        "readers": f"{readers}/{n * len(which.split(','))}",
         "dropped": int(dropped.group(1)),
     }
 
@@ -209,14 +214,14 @@ def main() -> None:
     print(
         f"{'N':>4} {'binary':>6} {'state Hz':>8} {'p50 us':>8} {'p99 us':>8} {'p99/bare':>8} "
         f"{'late':>6} {'CPU %':>6} {'offered/s':>10} {'got/s':>10} {'got %':>6} "
-        f"{'reader CPU%':>11} {'rec drops':>9}"
+        f"{'reader CPU%':>11} {'readers':>9} {'rec drops':>9}"
     )
     for label, r in rows:
         print(
             f"{r['n']:>4} {label:>6} {r['rate']:>8} {r['p50']:>8.1f} {r['p99']:>8.1f} "
             f"{r['p99'] / max(bare[1], 1e-9):>8.2f} {r['late']:>6} {r['cpu']:>6.1f} "
             f"{r['offered']:>10} {r['delivered']:>10.0f} "
-            f"{100 * r['delivered'] / r['offered']:>6.1f} {r['reader_cpu']:>11.1f} "
+            f"{100 * r['delivered'] / r['offered']:>6.1f} {r['reader_cpu']:>11.1f} {r['readers']:>9} "
             f"{r['dropped']:>9}"
         )
     for label, r in rows:

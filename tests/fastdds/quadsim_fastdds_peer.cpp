@@ -23,7 +23,8 @@
 // keep-last --depth; counts the samples of each topic over a window of --duration s that starts
 // once every reader has a sample; prints one JSON line: per topic the count in the window, the
 // matched writers, the window's first/last header stamps and stamps that did not increase;
-// totals, samples/s, and this process's CPU time over the window (getrusage).
+// totals, samples/s, and this process's CPU time over the window (getrusage). When some reader
+// has no sample after --wait s, the window runs all the same ("error" says so; exit 3).
 //
 // The domain is --domain, else $ROS_DOMAIN_ID, else 0. Exit status 0, 2 on bad arguments, 3 when
 // a reader got nothing within --wait s (the JSON line still comes, with "error").
@@ -509,10 +510,11 @@ int run_fleet(DomainParticipant* dp, const Options& opt) {
     const int64_t w0 = realtime_ns();
     g_window = 1;
     // For a caller that measures something else over the same window (benches/fleet_scale.py).
-    if (error.empty()) std::fprintf(stderr, "quadsim_fastdds_peer: window starts\n");
+    // A reader still without a sample after --wait s does not stop the count: the window runs
+    // anyway (what the others got is the measurement of an overloaded node), and exit is 3.
+    std::fprintf(stderr, "quadsim_fastdds_peer: window starts\n");
     std::fflush(stderr);
-    if (error.empty())
-        std::this_thread::sleep_for(std::chrono::nanoseconds(int64_t(opt.duration * NS_PER_S)));
+    std::this_thread::sleep_for(std::chrono::nanoseconds(int64_t(opt.duration * NS_PER_S)));
     g_window = 2;
     const int64_t w1 = realtime_ns();
     getrusage(RUSAGE_SELF, &ru1);
