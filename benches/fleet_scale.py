@@ -2,7 +2,8 @@
 
 For each N, `quadsim run` (real time, recording on) flies N vehicles for the same number of
 seconds while a reader process subscribes to every vehicle's pose, twist, odom and imu (reliable,
-volatile, keep-last ``--depth``, 100 by default) and counts what arrives. The reader is the Fast
+volatile, keep-last ``--depth``, 100 by default; ``--best-effort`` for the C++ reader) and counts
+what arrives. The reader is the Fast
 DDS C++ peer in its fleet mode (``--reader cpp``, the default: ``tests/fastdds/build`` builds it)
 or a Cyclone DDS peer in Python (``--reader python``, ``--peer-topics`` to choose its topics),
 which cannot keep up with 400 k samples/s and so measures itself more than the node.
@@ -74,12 +75,16 @@ with Peer(domain_id=int(sys.argv[2]), namespace="/", poll_interval=0.001) as pee
 
 def reader_cmd(a: argparse.Namespace, n: int, domain: int) -> list[str]:
     if a.reader == "cpp":
-        return [str(a.peer), "--fleet", str(n), "--duration", str(a.seconds), "--wait", "30"] + [
-            "--depth",
-            str(a.depth),
-            "--domain",
-            str(domain),
-        ]
+        return (
+            [str(a.peer), "--fleet", str(n), "--duration", str(a.seconds), "--wait", "30"]
+            + [
+                "--depth",
+                str(a.depth),
+                "--domain",
+                str(domain),
+            ]
+            + (["--best-effort"] if a.best_effort else [])
+        )
     return [
         sys.executable,
         "-c",
@@ -171,6 +176,9 @@ def main() -> None:
     ap.add_argument("--peer", type=Path, default=PEER, help="the Fast DDS peer (--reader cpp)")
     ap.add_argument("--depth", type=int, default=100, help="the readers' keep-last depth")
     ap.add_argument(
+        "--best-effort", action="store_true", help="the C++ reader best-effort, not reliable"
+    )
+    ap.add_argument(
         "--peer-topics",
         default=",".join(STATE),
         help="what the Python reader subscribes to, of every vehicle (the C++ one: all four)",
@@ -206,7 +214,7 @@ def main() -> None:
     )
     print(
         f"{a.seconds} s each, one after the other, on this machine; bare loop first; {reader} of "
-        f"every vehicle (keep-last {a.depth})"
+        f"every vehicle ({'best-effort' if a.best_effort else 'reliable'}, keep-last {a.depth})"
     )
     for label, binary in bins:
         print(f"  {label}: {binary}")

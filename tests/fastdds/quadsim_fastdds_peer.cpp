@@ -215,6 +215,8 @@ struct Options {
     std::string dump;
     std::string security;  // an SROS2 enclave directory: DDS Security with its six files
     int fleet = 0;         // --fleet N: count every vehicle's state topics instead
+    bool best_effort = false;  // --best-effort: fleet readers best-effort instead of reliable
+    int socket_buffer = 0;  // --socket-buffer BYTES: UDP/SHM socket buffers (0: Fast DDS's default)
 };
 
 [[noreturn]] void usage(const std::string& why) {
@@ -225,7 +227,7 @@ struct Options {
                  "       [--cmd-rate HZ] [--cmd-frame ID] [--cmd-best-effort] [--udp-only]\n"
                  "       [--dump DIR] [--security ENCLAVE_DIR]\n"
                  "       quadsim_fastdds_peer --fleet N [--domain N] [--duration S] [--wait S]\n"
-                 "       [--depth N] [--udp-only]\n",
+                 "       [--depth N] [--best-effort] [--udp-only] [--socket-buffer BYTES]\n",
                  why.c_str());
     std::exit(2);
 }
@@ -283,6 +285,8 @@ Options parse_args(int argc, char** argv) {
         else if (a == "--udp-only") o.udp_only = true;
         else if (a == "--dump") o.dump = next();
         else if (a == "--security") o.security = next();
+        else if (a == "--best-effort") o.best_effort = true;
+        else if (a == "--socket-buffer") o.socket_buffer = int(parse_double(next(), "--socket-buffer"));
         else if (a == "--fleet") {
             o.fleet = int(parse_double(next(), "--fleet"));
             if (o.fleet < 1) usage("--fleet must be >= 1");
@@ -453,7 +457,7 @@ int run_fleet(DomainParticipant* dp, const Options& opt) {
     for (auto& t : types) t.register_type(dp);
 
     DataReaderQos q = DATAREADER_QOS_DEFAULT;  // rclcpp's default profile, as above
-    q.reliability().kind = RELIABLE_RELIABILITY_QOS;
+    q.reliability().kind = opt.best_effort ? BEST_EFFORT_RELIABILITY_QOS : RELIABLE_RELIABILITY_QOS;
     q.durability().kind = VOLATILE_DURABILITY_QOS;
     q.history().kind = KEEP_LAST_HISTORY_QOS;
     q.history().depth = opt.depth;
@@ -545,6 +549,8 @@ int run_fleet(DomainParticipant* dp, const Options& opt) {
     o << "{\"peer\":\"fastdds\",\"fastdds\":\"2.9\",\"mode\":\"fleet\",\"fleet\":" << n
       << ",\"domain\":" << opt.domain << ",\"depth\":" << opt.depth
       << ",\"udp_only\":" << (opt.udp_only ? "true" : "false")
+      << ",\"reliable\":" << (opt.best_effort ? "false" : "true")
+      << ",\"socket_buffer\":" << opt.socket_buffer
       << ",\"discovery_s\":" << fmt_double(double(w0 - t_created) / NS_PER_S)
       << ",\"window_start_ns\":" << w0 << ",\"window_end_ns\":" << w1
       << ",\"window_s\":" << fmt_double(window_s) << ",\"readers\":" << counts.size()
@@ -576,6 +582,10 @@ int main(int argc, char** argv) {
         pqos.transport().use_builtin_transports = false;
         pqos.transport().user_transports.push_back(
             std::make_shared<eprosima::fastdds::rtps::UDPv4TransportDescriptor>());
+    }
+    if (opt.socket_buffer > 0) {
+        pqos.transport().listen_socket_buffer_size = uint32_t(opt.socket_buffer);
+        pqos.transport().send_socket_buffer_size = uint32_t(opt.socket_buffer);
     }
     if (!opt.security.empty()) {
         // Fast DDS's builtin plugins from an SROS2 enclave, as rmw_fastrtps_cpp sets them.
