@@ -312,7 +312,7 @@ fn main() {
     std::fs::remove_dir_all(&dir).unwrap();
 
     println!(
-        "{:<36} | (t) writer thread, as the node: {:>9} {:>7} {:>6} {:>7} | (1) one thread: {:>9} {:>7} | {:>7} {:>6}",
+        "{:<40} | (t) writer thread, as the node: {:>9} {:>7} {:>6} {:>7} | (1) one thread: {:>9} {:>7} | {:>7} {:>6}",
         "setting", "msgs/CPU-s", "ns/msg", "core %", "wall s", "msgs/CPU-s", "ns/msg", "file MB", "ratio"
     );
     for ((name, _), r) in settings.iter().zip(&runs) {
@@ -321,7 +321,7 @@ fn main() {
         let cpu_1 = median(r[1].iter().map(|x| x.writer_cpu).collect());
         let bytes = r[0][0].bytes as f64;
         println!(
-            "{name:<36} | {:>41.0} {:>7.0} {:>6.1} {:>7.2} | {:>25.0} {:>7.0} | {:>7.1} {:>6.2}",
+            "{name:<40} | {:>41.0} {:>7.0} {:>6.1} {:>7.2} | {:>25.0} {:>7.0} | {:>7.1} {:>6.2}",
             count as f64 / cpu_t,
             cpu_t * 1e9 / count as f64,
             // Of one core, at the real-time rate (400 k/s for 100 vehicles).
