@@ -105,6 +105,9 @@ pub(super) struct Entities {
     pub sim: Vec<(SimService, DualServer)>,
     /// The Simulation Interfaces `SimulateSteps` action (`~/simulate_steps`).
     pub action: StepsAction,
+    /// The participant, whose event loop a frame's writes wake once
+    /// ([`FramePublisher`](super::frames::FramePublisher)).
+    pub dp: DomainParticipant,
 }
 
 /// Makes a writer of the loop's CDR: (topic name, type, QoS) → the writer.
@@ -220,6 +223,7 @@ pub(super) fn create(
             .map(|s| Ok((s, service(s.name(), s.srv_type())?)))
             .collect::<Result<_, NodeError>>()?,
         action,
+        dp: dp.clone(),
     };
     list_servers(node, e.node_servers());
     Ok(e)

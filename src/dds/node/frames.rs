@@ -31,8 +31,13 @@ impl FramePublisher {
     }
 
     /// Publishes one frame (`publish()` takes its message: the copies of the bytes are made
-    /// here, and the box goes back to the loop to be refilled).
+    /// here, and the box goes back to the loop to be refilled). The frame's writes wake
+    /// RustDDS's event loop once, when the frame is written (vendor/rustdds patch 8), so the
+    /// loop sends the whole frame in one pass: one datagram per destination, not one per
+    /// message. Each writer writes at most one sample of a frame, so a write that waits for a
+    /// reliable window waits only for earlier frames' samples, which are already on their way.
     fn publish(&self, e: &Entities, b: &TickFrame, r: &mut DdsReport) {
+        let _one_wake = e.dp.hold_writer_wakes();
         let taken = os::monotonic_ns();
         if b.state {
             self.time_handoff(b, taken, r);
