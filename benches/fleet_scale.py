@@ -5,7 +5,8 @@ seconds while a peer process (Cyclone DDS, Python) subscribes to every vehicle's
 odom and imu (reliable, keep-last 100; ``--peer-topics`` to choose) and counts what arrives. N = 100 publishes its state at
 100 Hz (`publish.rate_hz.*`), physics at 1 kHz. Prints per N: loop lateness p50/p99 (and the
 ratio to the bare loop's p99, measured first in the same run), node CPU (and its busiest
-threads), state messages offered per second, delivered per second to the peer, recorder drops.
+threads), state messages offered per second, delivered per second to the peer, recorder drops,
+UDP datagrams sent per second in the namespace (node and peer: /proc/net/snmp OutDatagrams).
 The engine's compute per tick is `cargo bench --bench fleet_tick`.
 
 Opens DDS participants: it re-runs itself inside tests/isolated (a private network namespace).
@@ -55,6 +56,13 @@ with Peer(domain_id=int(sys.argv[2]), namespace="/", poll_interval=0.001) as pee
 """
 
 
+def out_datagrams() -> int:
+    """UDP datagrams sent in this network namespace so far (the node's and the peer's)."""
+    with open("/proc/net/snmp") as f:
+        head, values = [line.split() for line in f if line.startswith("Udp:")][:2]
+    return int(values[head.index("OutDatagrams")])
+
+
 def run_fleet(n: int, seconds: int, binary: Path, domain: int, which: str) -> dict:
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     rate = 100 if n >= 100 else 1000
@@ -77,10 +85,11 @@ def run_fleet(n: int, seconds: int, binary: Path, domain: int, which: str) -> di
         # The node's CPU over the peer's counting window (after its discovery).
         time.sleep(min(10.0, 2.0 + n * 0.1))
         t0 = time.perf_counter()
-        c0, th0 = cpu_ticks(node.pid), thread_ticks(node.pid)
+        c0, th0, d0 = cpu_ticks(node.pid), thread_ticks(node.pid), out_datagrams()
         got, span = sub.communicate(timeout=seconds + 120)[0].split()
-        c1, th1 = cpu_ticks(node.pid), thread_ticks(node.pid)
-        hz = os.sysconf("SC_CLK_TCK") * (time.perf_counter() - t0)
+        c1, th1, d1 = cpu_ticks(node.pid), thread_ticks(node.pid), out_datagrams()
+        wall = time.perf_counter() - t0
+        hz = os.sysconf("SC_CLK_TCK") * wall
         node.send_signal(signal.SIGINT)
         out, _ = node.communicate(timeout=30)
     m = LATENESS.search(out)
@@ -91,7 +100,7 @@ def run_fleet(n: int, seconds: int, binary: Path, domain: int, which: str) -> di
         "n": n, "rate": rate, "p50": float(m.group(1)), "p99": float(m.group(2)),
         "late": int(m.group(5)), "cpu": (c1 - c0) / hz * 100, "threads": threads,
         "offered": n * len(which.split(",")) * rate, "delivered": int(got) / float(span),
-        "dropped": int(dropped.group(1)),
+        "dropped": int(dropped.group(1)), "datagrams": (d1 - d0) / wall,
     }
 
 
@@ -119,11 +128,11 @@ def main() -> None:
           f"the peer reads {a.peer_topics} of every vehicle")
     print(f"bare loop lateness p50 {bare[0]:.1f} us, p99 {bare[1]:.1f} us, {bare_late} late ticks")
     print(f"{'N':>4} {'state Hz':>8} {'p50 us':>8} {'p99 us':>8} {'p99/bare':>8} {'late':>6} "
-          f"{'CPU %':>6} {'offered/s':>10} {'peer got/s':>10} {'rec drops':>9}")
+          f"{'CPU %':>6} {'offered/s':>10} {'peer got/s':>10} {'rec drops':>9} {'UDP out/s':>9}")
     for r in rows:
         print(f"{r['n']:>4} {r['rate']:>8} {r['p50']:>8.1f} {r['p99']:>8.1f} "
               f"{r['p99'] / max(bare[1], 1e-9):>8.2f} {r['late']:>6} {r['cpu']:>6.1f} "
-              f"{r['offered']:>10} {r['delivered']:>10.0f} {r['dropped']:>9}")
+              f"{r['offered']:>10} {r['delivered']:>10.0f} {r['dropped']:>9} {r['datagrams']:>9.0f}")
     for r in rows:
         busy = sorted(r["threads"].items(), key=lambda kv: -kv[1])
         print(f"  N={r['n']} by thread: " + ", ".join(f"{k} {v:.1f} %" for k, v in busy if v >= 0.5))
