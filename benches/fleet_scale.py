@@ -14,7 +14,8 @@ N = 100 publishes its state at 100 Hz (`publish.rate_hz.*`), physics at 1 kHz, u
 Prints per N and binary: loop lateness p50/p99 (and the ratio to the bare loop's p99, measured
 first in the same run), node CPU (and its busiest threads), state messages offered per second,
 delivered per second to the reader (and its CPU), recorder drops. ``--before PATH`` runs a second
-binary (the one before a change) right before this one at each N, and prints both side by side.
+binary (the one before a change) right before this one at each N, and prints both side by side,
+with the UDP datagrams sent per second in the namespace (node and reader: /proc/net/snmp).
 The engine's compute per tick is `cargo bench --bench fleet_tick`; the recorder alone at the
 N = 100 message rate is `cargo bench --bench recorder_fleet`.
 
@@ -98,6 +99,13 @@ def reader_cmd(a: argparse.Namespace, n: int, domain: int) -> list[str]:
     ]
 
 
+def out_datagrams() -> int:
+    """UDP datagrams sent in this network namespace so far (the node's and the reader's)."""
+    with open("/proc/net/snmp") as f:
+        head, values = [line.split() for line in f if line.startswith("Udp:")][:2]
+    return int(values[head.index("OutDatagrams")])
+
+
 def run_fleet(a: argparse.Namespace, n: int, binary: Path, domain: int) -> dict:
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     rate = 100 if n >= 100 and not a.full_rate else 1000
@@ -131,10 +139,11 @@ def run_fleet(a: argparse.Namespace, n: int, binary: Path, domain: int) -> dict:
             if "window starts" in line:
                 break
         t0 = time.perf_counter()
-        c0, th0 = cpu_ticks(node.pid), thread_ticks(node.pid)
+        c0, th0, d0 = cpu_ticks(node.pid), thread_ticks(node.pid), out_datagrams()
         out = sub.communicate(timeout=a.seconds + 120)[0]
-        c1, th1 = cpu_ticks(node.pid), thread_ticks(node.pid)
-        hz = os.sysconf("SC_CLK_TCK") * (time.perf_counter() - t0)
+        c1, th1, d1 = cpu_ticks(node.pid), thread_ticks(node.pid), out_datagrams()
+        wall = time.perf_counter() - t0
+        hz = os.sysconf("SC_CLK_TCK") * wall
         node.send_signal(signal.SIGINT)
         summary, _ = node.communicate(timeout=60)
     readers = n * len(which.split(","))
@@ -165,6 +174,7 @@ def run_fleet(a: argparse.Namespace, n: int, binary: Path, domain: int) -> dict:
         "reader_cpu": reader_cpu,
         "readers": f"{readers}/{n * len(which.split(','))}",
         "dropped": int(dropped.group(1)),
+        "datagrams": (d1 - d0) / wall,
     }
 
 
@@ -222,7 +232,7 @@ def main() -> None:
     print(
         f"{'N':>4} {'binary':>6} {'state Hz':>8} {'p50 us':>8} {'p99 us':>8} {'p99/bare':>8} "
         f"{'late':>6} {'CPU %':>6} {'offered/s':>10} {'got/s':>10} {'got %':>6} "
-        f"{'reader CPU%':>11} {'readers':>9} {'rec drops':>9}"
+        f"{'reader CPU%':>11} {'readers':>9} {'rec drops':>9} {'UDP out/s':>9}"
     )
     for label, r in rows:
         print(
@@ -230,7 +240,7 @@ def main() -> None:
             f"{r['p99'] / max(bare[1], 1e-9):>8.2f} {r['late']:>6} {r['cpu']:>6.1f} "
             f"{r['offered']:>10} {r['delivered']:>10.0f} "
             f"{100 * r['delivered'] / r['offered']:>6.1f} {r['reader_cpu']:>11.1f} {r['readers']:>9} "
-            f"{r['dropped']:>9}"
+            f"{r['dropped']:>9} {r['datagrams']:>9.0f}"
         )
     for label, r in rows:
         busy = sorted(r["threads"].items(), key=lambda kv: -kv[1])
