@@ -65,7 +65,7 @@ fuzz_target!(|data: &[u8]| {
     let Ok(ros) = RosArgs::parse(&args) else {
         return;
     };
-    if let Ok(c) = config.overlay_params(&ros.params) {
+    if let Ok(c) = config.overlay_params(&ros.params_for(quadsim::config::NODE_NAME)) {
         usable(&c);
     }
 });
