@@ -8,12 +8,14 @@
 
 #![allow(clippy::unwrap_used)] // a test (or bench) helper may unwrap
 
+#[path = "common/fleet_commands.rs"]
+mod fleet_commands;
+use fleet_commands::fleet_commands;
 use std::time::Instant;
 
 use quadsim::config::{Config, StateRates};
-use quadsim::engine::{Engine, EngineSpec, Input, Inputs, Tick, VehicleCommand, VehicleSpec};
+use quadsim::engine::{Engine, EngineSpec, Inputs, Tick, VehicleSpec};
 use quadsim::ros::encoded::Encoded;
-use quadsim::ros::msgs::Command;
 
 fn run(n: usize, ticks: usize, decimated: bool) -> Vec<u64> {
     let mut c = Config::default();
@@ -36,20 +38,7 @@ fn run(n: usize, ticks: usize, decimated: bool) -> Vec<u64> {
     let mut inputs = Inputs::default();
     let mut out = Vec::with_capacity(ticks);
     for k in 0..ticks + 100 {
-        inputs.clear();
-        // Every vehicle gets a command every 10 ticks (a 100 Hz controller each).
-        if k % 10 == 0 {
-            for v in 0..n {
-                inputs.push(Input::Command(VehicleCommand {
-                    vehicle: v,
-                    msg: Command {
-                        mode: 0,
-                        u: [9.81 + 0.01 * v as f64, 0.1, -0.1, 0.2],
-                        ..Command::default()
-                    },
-                }));
-            }
-        }
+        fleet_commands(&mut inputs, k, n);
         let t0 = Instant::now();
         let Tick::Stepped(o) = e.tick(&inputs) else {
             panic!("halted")

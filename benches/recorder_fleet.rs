@@ -20,6 +20,9 @@
 
 #![allow(clippy::unwrap_used)] // a test (or bench) helper may unwrap
 
+#[path = "common/fleet_commands.rs"]
+mod fleet_commands;
+use fleet_commands::fleet_commands;
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
@@ -27,10 +30,9 @@ use std::path::Path;
 use std::time::Instant;
 
 use quadsim::config::Config;
-use quadsim::engine::{Engine, EngineSpec, Input, Inputs, Tick, VehicleCommand, VehicleSpec};
+use quadsim::engine::{Engine, EngineSpec, Inputs, Tick, VehicleSpec};
 use quadsim::record::{Extras, RecordOptions, Recorder, SessionLog};
 use quadsim::ros::encoded::Encoded;
-use quadsim::ros::msgs::Command;
 use quadsim::ros::schema;
 use quadsim::ros::topics::{fleet_topics, Topic};
 use quadsim::time::Stamp;
@@ -90,19 +92,7 @@ fn encode(c: &Config, n: usize, ticks: usize) -> Messages {
         data: Vec::new(),
     };
     for k in 0..ticks {
-        inputs.clear();
-        if k % 10 == 0 {
-            for v in 0..n {
-                inputs.push(Input::Command(VehicleCommand {
-                    vehicle: v,
-                    msg: Command {
-                        mode: 0,
-                        u: [9.81 + 0.01 * v as f64, 0.1, -0.1, 0.2],
-                        ..Command::default()
-                    },
-                }));
-            }
-        }
+        fleet_commands(&mut inputs, k, n);
         let Tick::Stepped(o) = e.tick(&inputs) else {
             panic!("halted")
         };
