@@ -69,7 +69,8 @@ pub fn replay(
         topics,
         clock,
         domain_id: quadsim::dds::node::domain_from_env()?,
-        // Its node is /quadsim_replay: the enclave of that name (ROS_SECURITY_* as for `run`).
+        // Its node (/quadsim_replay unless -r __ns:=/__node:= say otherwise): the enclave of that
+        // name or --enclave (ROS_SECURITY_* as for `run`).
         enclave: crate::cmd_run::secure(
             &fully_qualified(&namespace, &name),
             ros.enclave.as_deref(),
