@@ -15,11 +15,22 @@ impl RawCdr {
 }
 
 impl serde::Serialize for RawCdr {
+    /// The body as a tuple, written without a length: eight bytes at a time as little-endian
+    /// `u64`s, then the last few bytes one by one. The body was aligned from offset 0 when
+    /// encoded and is written from offset 0 here, so every `u64` falls on a multiple of 8 and
+    /// no padding goes in. This holds for little-endian CDR only, which is what ros2-client's
+    /// writers (`DataWriterCdr`: `CDRSerializerAdapter<_, LittleEndian>`) and
+    /// [`crate::ros::msgs::to_cdr`] write. One element per byte cost the DDS thread about a
+    /// quarter of its time at 400 k messages a second.
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        // A tuple of bytes is written byte by byte, without a length: the body itself. It was
-        // aligned from offset 0 when encoded and is written from offset 0 here.
-        let mut t = s.serialize_tuple(self.0.len())?;
-        for b in &self.0 {
+        let words = self.0.chunks_exact(8);
+        let tail = words.remainder();
+        let mut t = s.serialize_tuple(words.len() + tail.len())?;
+        for w in words {
+            let w: [u8; 8] = w.try_into().expect("chunks_exact(8)");
+            t.serialize_element(&u64::from_le_bytes(w))?;
+        }
+        for b in tail {
             t.serialize_element(b)?;
         }
         t.end()
@@ -65,5 +76,20 @@ mod tests {
         let mut b = Vec::new();
         to_cdr(&pose, &mut b);
         assert_eq!(from_cdr::<PoseStamped>(&b).ok(), Some(pose));
+    }
+
+    // What a ros2-client writer puts on the wire (RustDDS's little-endian CDR adapter) is the
+    // body, byte for byte, whatever its length modulo 8.
+    #[test]
+    fn a_writer_serializes_a_body_to_exactly_its_bytes() {
+        use ros2_client::dds::rustdds::no_key::SerializerAdapter;
+        use ros2_client::dds::rustdds::serialization::CDRSerializerAdapter;
+        for len in [0, 1, 7, 8, 9, 15, 16, 17, 301] {
+            let body: Vec<u8> = (0..len).map(|i| (i * 37 % 251) as u8).collect();
+            let out = CDRSerializerAdapter::<RawCdr, byteorder::LittleEndian>::to_bytes(&RawCdr(
+                body.clone(),
+            ));
+            assert_eq!(out.expect("serializes").as_ref(), &body[..], "length {len}");
+        }
     }
 }
