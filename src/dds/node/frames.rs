@@ -3,6 +3,7 @@
 //! on state ticks; /clock, /diagnostics and /parameter_events whenever they come), times the
 //! handoff, and hands the box back to the loop to be refilled.
 
+use ros2_client::dds::rustdds::Timestamp;
 use ros2_client::Publisher;
 
 use crate::dds::link::{DdsEnd, TickFrame};
@@ -36,8 +37,13 @@ impl FramePublisher {
     /// loop sends the whole frame in one pass: one datagram per destination, not one per
     /// message. Each writer writes at most one sample of a frame, so a write that waits for a
     /// reliable window waits only for earlier frames' samples, which are already on their way.
+    ///
+    /// Every message of the frame carries one source timestamp, taken here (vendor/ros2-client
+    /// patch 3), so a datagram holding the frame holds one INFO_TS (vendor/rustdds patch 8
+    /// writes a repeated one once), not one per message, and the clock is read once a frame.
     fn publish(&self, e: &Entities, b: &TickFrame, r: &mut DdsReport) {
         let _one_wake = e.dp.hold_writer_wakes();
+        let at = Timestamp::now();
         let taken = os::monotonic_ns();
         if b.state {
             self.time_handoff(b, taken, r);
@@ -46,25 +52,31 @@ impl FramePublisher {
                 let writers = Topic::STATE.map(|t| v.writers.get(t));
                 for ((w, cdr), due) in writers.into_iter().zip(s.each()).zip(b.cdr.due) {
                     if due {
-                        raw(w, cdr, r);
+                        raw(w, cdr, at, r);
                     }
                 }
             }
-            Self::node_messages(e, b, true, r);
+            Self::node_messages(e, b, true, at, r);
             r.handoff
                 .publish
                 .record(os::monotonic_ns().saturating_sub(taken));
         }
-        Self::node_messages(e, b, false, r);
+        Self::node_messages(e, b, false, at, r);
     }
 
     /// The node's messages of `b` that go with its state (`with_state`: /tf, markers, /clock)
     /// or those that do not (/diagnostics, /parameter_events), in the outputs table's order.
-    fn node_messages(e: &Entities, b: &TickFrame, with_state: bool, r: &mut DdsReport) {
+    fn node_messages(
+        e: &Entities,
+        b: &TickFrame,
+        with_state: bool,
+        at: Timestamp,
+        r: &mut DdsReport,
+    ) {
         for o in outputs::each(Scope::Node, |o| o.published) {
             if o.with_state == with_state {
                 if let Some(cdr) = b.cdr.node(o.topic) {
-                    raw(e.node.get(o.topic), cdr, r);
+                    raw(e.node.get(o.topic), cdr, at, r);
                 }
             }
         }
@@ -84,10 +96,10 @@ impl FramePublisher {
     }
 }
 
-/// Publishes `cdr` (a whole message) on `p`, counting it.
-/// Publishes `cdr` on `p` (a topic the node has no writer of is not published).
-fn raw(p: Option<&Publisher<RawCdr>>, cdr: &[u8], r: &mut DdsReport) {
+/// Publishes `cdr` (a whole message) on `p` with source timestamp `at`, counting it (a topic
+/// the node has no writer of is not published).
+fn raw(p: Option<&Publisher<RawCdr>>, cdr: &[u8], at: Timestamp, r: &mut DdsReport) {
     if let Some(p) = p {
-        r.count(p.publish(RawCdr::of(cdr)).is_ok());
+        r.count(p.publish_at(RawCdr::of(cdr), at).is_ok());
     }
 }
