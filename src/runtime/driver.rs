@@ -42,7 +42,8 @@ pub struct ThreadPlan {
     pub dds_priority: Option<u32>,
     pub event_loop_priority: Option<u32>,
     pub recorder_priority: Option<u32>,
-    /// The highest CPU this process may run on; `None` if that cannot be read.
+    /// The loop's CPU: the highest this process may run on; `None` if that cannot be read. The
+    /// other threads run on any CPU (`dds::node::realtime`).
     pub cpu: Option<usize>,
 }
 
@@ -332,7 +333,7 @@ mod tests {
     }
 
     #[test]
-    fn the_other_threads_run_below_the_loop_on_its_cpu() {
+    fn the_other_threads_run_below_the_loop() {
         let p = thread_plan(ClockMode::Realtime, &rt(80)).unwrap();
         assert_eq!(
             (

@@ -339,12 +339,12 @@ fn endpoints(
     }
 }
 
-/// The DDS thread's real-time scheduling under `plan`, if it has a priority.
+/// The DDS thread's real-time scheduling under `plan`, if it has a priority: below the loop, on
+/// any CPU (see `dds::node::realtime`).
 fn dds_realtime(plan: Option<&ThreadPlan>) -> Option<node::DdsRealtime> {
     plan.and_then(|p| {
         Some(node::DdsRealtime {
             priority: p.dds_priority?,
-            cpu: p.cpu,
             event_loop_priority: p.event_loop_priority,
         })
     })
