@@ -4,9 +4,11 @@ For each N, `quadsim run` (real time, recording on) flies N vehicles for the sam
 seconds while a reader process subscribes to every vehicle's pose, twist, odom and imu (reliable,
 volatile, keep-last ``--depth``, 100 by default; ``--best-effort`` for the C++ reader) and counts
 what arrives. The reader is the Fast
-DDS C++ peer in its fleet mode (``--reader cpp``, the default: ``tests/fastdds/build`` builds it)
-or a Cyclone DDS peer in Python (``--reader python``, ``--peer-topics`` to choose its topics),
-which cannot keep up with 400 k samples/s and so measures itself more than the node.
+DDS C++ peer in its fleet mode (``--reader cpp``, the default: ``tests/fastdds/build`` builds it),
+the Cyclone DDS C reader with the same options and output (``--reader cyclone``:
+``tests/cyclone/build``, or ``$QUADSIM_CYCLONE_READER``), or a Cyclone DDS peer in Python
+(``--reader python``, ``--peer-topics`` to choose its topics), which cannot keep up with 400 k
+samples/s and so measures itself more than the node.
 
 N = 100 publishes its state at 100 Hz (`publish.rate_hz.*`), physics at 1 kHz, unless
 ``--full-rate``: every N at 1 kHz (the issue's target: 400 k messages/s at N = 100).
@@ -22,7 +24,7 @@ N = 100 message rate is `cargo bench --bench recorder_fleet`.
 Opens DDS participants: it re-runs itself inside tests/isolated (a private network namespace).
 
     .venv/bin/python benches/fleet_scale.py [--seconds 10] [--sizes 1,10,30,100] [--full-rate]
-        [--reader cpp|python] [--depth 100] [--before PATH] [--bin PATH]
+        [--reader cpp|cyclone|python] [--depth 100] [--before PATH] [--bin PATH]
 """
 
 from __future__ import annotations
@@ -48,6 +50,11 @@ STATE = ("pose", "twist", "odom", "imu")
 PEER = Path(
     os.environ.get("QUADSIM_FASTDDS_PEER", REPO / "target/fastdds-peer/quadsim_fastdds_peer")
 )
+CYCLONE_READER = Path(
+    os.environ.get("QUADSIM_CYCLONE_READER", REPO / "target/cyclone-reader/fleet_reader")
+)
+#: The C/C++ readers: the same options and the same JSON line (fleet mode).
+NATIVE = ("cpp", "cyclone")
 
 SUBSCRIBER = """
 import sys, time
@@ -75,9 +82,10 @@ with Peer(domain_id=int(sys.argv[2]), namespace="/", poll_interval=0.001) as pee
 
 
 def reader_cmd(a: argparse.Namespace, n: int, domain: int) -> list[str]:
-    if a.reader == "cpp":
+    if a.reader in NATIVE:
+        peer = a.peer if a.reader == "cpp" else a.cyclone_reader
         return (
-            [str(a.peer), "--fleet", str(n), "--duration", str(a.seconds), "--wait", "30"]
+            [str(peer), "--fleet", str(n), "--duration", str(a.seconds), "--wait", "30"]
             + [
                 "--depth",
                 str(a.depth),
@@ -109,7 +117,7 @@ def out_datagrams() -> int:
 def run_fleet(a: argparse.Namespace, n: int, binary: Path, domain: int) -> dict:
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     rate = 100 if n >= 100 and not a.full_rate else 1000
-    which = ",".join(STATE) if a.reader == "cpp" else a.peer_topics
+    which = ",".join(STATE) if a.reader in NATIVE else a.peer_topics
     params = {"fleet.count": str(n)}
     if rate != 1000:
         for t in STATE:
@@ -147,7 +155,7 @@ def run_fleet(a: argparse.Namespace, n: int, binary: Path, domain: int) -> dict:
         node.send_signal(signal.SIGINT)
         summary, _ = node.communicate(timeout=60)
     readers = n * len(which.split(","))
-    if a.reader == "cpp":
+    if a.reader in NATIVE:
         # Exit 3: some reader had no sample after --wait s; the peer counted all the same.
         assert sub.returncode in (0, 3), f"reader exited {sub.returncode}: {''.join(err)}\n{out}"
         j = json.loads(out.strip().splitlines()[-1])
@@ -182,8 +190,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=int, default=10)
     ap.add_argument("--sizes", default="1,10,30,100")
-    ap.add_argument("--reader", choices=("cpp", "python"), default="cpp")
+    ap.add_argument("--reader", choices=("cpp", "cyclone", "python"), default="cpp")
     ap.add_argument("--peer", type=Path, default=PEER, help="the Fast DDS peer (--reader cpp)")
+    ap.add_argument(
+        "--cyclone-reader",
+        type=Path,
+        default=CYCLONE_READER,
+        help="the Cyclone DDS fleet reader (--reader cyclone)",
+    )
     ap.add_argument("--depth", type=int, default=100, help="the readers' keep-last depth")
     ap.add_argument(
         "--best-effort", action="store_true", help="the C++ reader best-effort, not reliable"
@@ -204,9 +218,11 @@ def main() -> None:
     ap.add_argument("--before", type=Path, default=None, help="a second binary, run first")
     a = ap.parse_args()
     if os.environ.get("QUADSIM_DDS_ISOLATED") != "1":
+        # Outside the namespace: the build may install its packages.
         if a.reader == "cpp" and "QUADSIM_FASTDDS_PEER" not in os.environ:
-            # Outside the namespace: the build may install its packages.
             subprocess.run([str(REPO / "tests" / "fastdds" / "build")], check=True)
+        if a.reader == "cyclone" and "QUADSIM_CYCLONE_READER" not in os.environ:
+            subprocess.run([str(REPO / "tests" / "cyclone" / "build")], check=True)
         iso = str(REPO / "tests" / "isolated")
         os.execv(iso, [iso, sys.executable, *sys.argv])
     bins = [("this", a.bin)] if a.before is None else [("before", a.before), ("this", a.bin)]
@@ -217,11 +233,10 @@ def main() -> None:
         for label, binary in bins:
             rows.append((label, run_fleet(a, int(n), binary, domain)))
             domain += 1
-    reader = (
-        f"the Fast DDS C++ peer reads {','.join(STATE)}"
-        if a.reader == "cpp"
-        else f"a Python Cyclone DDS peer reads {a.peer_topics}"
-    )
+    reader = {
+        "cpp": f"the Fast DDS C++ peer reads {','.join(STATE)}",
+        "cyclone": f"the Cyclone DDS C reader reads {','.join(STATE)}",
+    }.get(a.reader, f"a Python Cyclone DDS peer reads {a.peer_topics}")
     print(
         f"{a.seconds} s each, one after the other, on this machine; bare loop first; {reader} of "
         f"every vehicle ({'best-effort' if a.best_effort else 'reliable'}, keep-last {a.depth})"
