@@ -2,13 +2,15 @@
 
 For each N, `quadsim run` (real time, recording on) flies N vehicles for the same number of
 seconds while a reader process subscribes to every vehicle's pose, twist, odom and imu (reliable,
-volatile, keep-last ``--depth``, 100 by default; ``--best-effort`` for the C++ reader) and counts
+volatile, keep-last ``--depth``, 100 by default; ``--best-effort`` for the C/C++ ones) and counts
 what arrives. The reader is the Fast
 DDS C++ peer in its fleet mode (``--reader cpp``, the default: ``tests/fastdds/build`` builds it),
 the Cyclone DDS C reader with the same options and output (``--reader cyclone``:
-``tests/cyclone/build``, or ``$QUADSIM_CYCLONE_READER``), or a Cyclone DDS peer in Python
-(``--reader python``, ``--peer-topics`` to choose its topics), which cannot keep up with 400 k
-samples/s and so measures itself more than the node.
+``tests/cyclone/build``, or ``$QUADSIM_CYCLONE_READER``; 2.5-4.5 times less CPU per sample than
+the Fast DDS peer, and it gets 93 % at N = 30 at 1 kHz where that one gets a quarter; at N = 100
+at 1 kHz neither gets samples from the node yet, so ``cpp`` stays the default), or a Cyclone DDS
+peer in Python (``--reader python``, ``--peer-topics`` to choose its topics), which cannot keep
+up with 400 k samples/s and so measures itself more than the node.
 
 N = 100 publishes its state at 100 Hz (`publish.rate_hz.*`), physics at 1 kHz, unless
 ``--full-rate``: every N at 1 kHz (the issue's target: 400 k messages/s at N = 100).
@@ -200,12 +202,12 @@ def main() -> None:
     )
     ap.add_argument("--depth", type=int, default=100, help="the readers' keep-last depth")
     ap.add_argument(
-        "--best-effort", action="store_true", help="the C++ reader best-effort, not reliable"
+        "--best-effort", action="store_true", help="the C/C++ reader best-effort, not reliable"
     )
     ap.add_argument(
         "--peer-topics",
         default=",".join(STATE),
-        help="what the Python reader subscribes to, of every vehicle (the C++ one: all four)",
+        help="what the Python reader subscribes to, of every vehicle (the C/C++ ones: all four)",
     )
     ap.add_argument(
         "--full-rate", action="store_true", help="state at 1 kHz for every N (also N = 100)"
