@@ -10,8 +10,8 @@
 //   ::TwistStamped_, nav_msgs::msg::dds_::Odometry_, sensor_msgs::msg::dds_::Imu_), reliable
 //   (--best-effort: best-effort), volatile, keep-last --depth (10, rclcpp's default profile).
 // * Each reader's on_data_available listener (run by Cyclone's receive thread that delivers the
-//   sample) takes everything there is, in loaned batches, and counts it there: no lock, no
-//   copy, one atomic add per batch.
+//   sample) takes everything there is, in batches into samples that thread keeps, and counts it
+//   there: no lock, one atomic add per batch.
 // * Counts the samples of each topic over a window of --duration s that starts once every reader
 //   has a sample ("window starts" on stderr); prints one JSON line: per topic the count in the
 //   window, all taken, the matched writers, the window's first/last header stamps and the
@@ -72,6 +72,7 @@ static atomic_int g_window;
 // the plain fields; main reads them after deleting the readers (which waits for listeners).
 struct topic_count {
     char topic[48];  // the ROS name, /quad0/pose
+    int kind;        // index into NAMES/TYPES
     atomic_int matched;
     atomic_int_fast64_t total;  // every sample taken, window or not
     int64_t in_window;
@@ -162,12 +163,31 @@ static struct options parse_args(int argc, char **argv) {
     return o;
 }
 
+// Samples to take into: BATCH of each type per Cyclone thread that runs listeners, allocated on
+// its first call and reused (strings too). Not a loan: returning a loan zeroes the reader's whole
+// loan buffer (BATCH samples, 700 B each for odom) at every take, which cost more than all the
+// rest of the reader.
+static _Thread_local void *tl_samples[4][BATCH];
+
+static void **samples_of(int kind) {
+    void **s = tl_samples[kind];
+    if (s[0] == NULL) {
+        const size_t size = TYPES[kind]->m_size;
+        char *block = calloc(BATCH, size);
+        if (!block) {
+            fprintf(stderr, "fleet_reader: out of memory\n");
+            abort();
+        }
+        for (int i = 0; i < BATCH; ++i) s[i] = block + (size_t)i * size;
+    }
+    return s;
+}
+
 static void on_data_available(dds_entity_t rd, void *arg) {
     struct topic_count *c = arg;
-    void *samples[BATCH];
+    void **samples = samples_of(c->kind);
     dds_sample_info_t infos[BATCH];
     for (;;) {
-        samples[0] = NULL;  // a loan: Cyclone's own buffer, no copy out
         dds_return_t n = dds_take(rd, samples, infos, BATCH, BATCH);
         if (n <= 0) return;
         int64_t valid = 0;
@@ -184,7 +204,6 @@ static void on_data_available(dds_entity_t rd, void *arg) {
             ++c->in_window;
         }
         atomic_fetch_add_explicit(&c->total, valid, memory_order_relaxed);
-        dds_return_loan(rd, samples, n);
         if (n < BATCH) return;
     }
 }
@@ -265,6 +284,7 @@ int main(int argc, char **argv) {
     for (int v = 0; v < n; ++v) {
         for (int k = 0; k < 4; ++k) {
             struct topic_count *c = &counts[v * 4 + k];
+            c->kind = k;
             if (n == 1) snprintf(c->topic, sizeof c->topic, "/quad/%s", NAMES[k]);
             else snprintf(c->topic, sizeof c->topic, "/quad%d/%s", v, NAMES[k]);
             char name[64];
