@@ -6,11 +6,11 @@ volatile, keep-last ``--depth``, 100 by default; ``--best-effort`` for the C/C++
 what arrives. The reader is the Fast
 DDS C++ peer in its fleet mode (``--reader cpp``, the default: ``tests/fastdds/build`` builds it),
 the Cyclone DDS C reader with the same options and output (``--reader cyclone``:
-``tests/cyclone/build``, or ``$QUADSIM_CYCLONE_READER``; 4-7 times less CPU per sample than the
+``tests/cyclone/build``, or ``$QUADSIM_CYCLONE_READER``; 6-8 times less CPU per sample than the
 Fast DDS peer, and it gets 93-99 % at N = 30 at 1 kHz where that one gets a fifth to a quarter; at
 N = 100 at 1 kHz neither gets samples from the node yet, so ``cpp`` stays the default), or a
-Cyclone DDS peer in Python (``--reader python``, ``--peer-topics`` to choose its topics), which cannot keep
-up with 400 k samples/s and so measures itself more than the node.
+Cyclone DDS peer in Python (``--reader python``, ``--peer-topics`` to choose its topics), which
+cannot keep up with 400 k samples/s and so measures itself more than the node.
 
 N = 100 publishes its state at 100 Hz (`publish.rate_hz.*`), physics at 1 kHz, unless
 ``--full-rate``: every N at 1 kHz (the issue's target: 400 k messages/s at N = 100).
