@@ -36,27 +36,31 @@ pub struct RealtimeSetup {
 /// loop's priority is not preempted by it (the recorder used to inherit the loop's 80, and its
 /// chunk compression held back the DDS thread). Priorities that would reach 0 are left out
 /// (normal scheduling).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub struct ThreadPlan {
     pub loop_priority: u32,
     pub dds_priority: Option<u32>,
     pub event_loop_priority: Option<u32>,
     pub recorder_priority: Option<u32>,
-    /// The loop's CPU: the highest this process may run on; `None` if that cannot be read. The
-    /// other threads run on any CPU (`dds::node::realtime`).
+    /// The loop's CPU: the highest this process may run on; `None` if that cannot be read.
     pub cpu: Option<usize>,
+    /// Where the DDS thread and RustDDS's event loop run: the other CPUs this process may use
+    /// (`dds::node::realtime`); empty (any) when there is no other.
+    pub other_cpus: Vec<usize>,
 }
 
 /// The plan in `realtime` with `rt.priority` > 0; `None` otherwise (nothing is changed).
 pub fn thread_plan(mode: ClockMode, rt: &RealtimeParams) -> Option<ThreadPlan> {
     (mode == ClockMode::Realtime && rt.priority > 0).then(|| {
         let below = |n: u32| rt.priority.checked_sub(n).filter(|p| *p > 0);
+        let allowed = os::allowed_cpus();
         ThreadPlan {
             loop_priority: rt.priority,
             dds_priority: below(1),
             event_loop_priority: below(2),
             recorder_priority: below(3),
-            cpu: os::allowed_cpus().last().copied(),
+            cpu: allowed.last().copied(),
+            other_cpus: allowed[..allowed.len().saturating_sub(1)].to_vec(),
         }
     })
 }
@@ -344,7 +348,11 @@ mod tests {
             ),
             (80, Some(79), Some(78), Some(77))
         );
-        assert_eq!(p.cpu, os::allowed_cpus().last().copied());
+        let cpus = os::allowed_cpus();
+        assert_eq!(p.cpu, cpus.last().copied());
+        // The DDS thread and RustDDS's event loop: every other CPU, never the loop's.
+        assert_eq!(p.other_cpus.len(), cpus.len().saturating_sub(1));
+        assert!(p.cpu.is_none_or(|c| !p.other_cpus.contains(&c)));
         // Never at or above the loop: what would reach 0 stays under normal scheduling.
         let p = thread_plan(ClockMode::Realtime, &rt(2)).unwrap();
         assert_eq!(

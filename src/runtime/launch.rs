@@ -340,12 +340,13 @@ fn endpoints(
 }
 
 /// The DDS thread's real-time scheduling under `plan`, if it has a priority: below the loop, on
-/// any CPU (see `dds::node::realtime`).
+/// the CPUs other than the loop's (see `dds::node::realtime`).
 fn dds_realtime(plan: Option<&ThreadPlan>) -> Option<node::DdsRealtime> {
     plan.and_then(|p| {
         Some(node::DdsRealtime {
             priority: p.dds_priority?,
             event_loop_priority: p.event_loop_priority,
+            cpus: p.other_cpus.clone(),
         })
     })
 }
