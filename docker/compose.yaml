@@ -46,8 +46,8 @@ services:
       - sim
     environment:
       ROS_DOMAIN_ID: ${ROS_DOMAIN_ID:-0}
-      # the node's ~/reset and ~/step speak rmw_cyclonedds's request/reply form
-      RMW_IMPLEMENTATION: rmw_cyclonedds_cpp
+      # rclpy on Jazzy's default RMW, rmw_fastrtps_cpp (the image has no other); the node's
+      # ~/reset and ~/step answer it in that RMW's request/reply form
       QUADSIM_COMMANDER_BACKEND: rclpy
     command: ["python3", "tests/python/examples/fly_mission.py", "--backend", "rclpy"]
 

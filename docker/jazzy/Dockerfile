@@ -1,83 +1,87 @@
 # syntax=docker/dockerfile:1
-# ROS 2 Jazzy with quadsim_msgs built by colcon and the quadsim binary: the rclpy side of the test
-# suite, and a ros2 bag check of quadsim's recordings. The build context is the repo root:
+# ROS 2 Jazzy as the test suite has it (tests/run), on debian:bookworm-slim (Python 3.11): a venv
+# with the PyPI wheels at the pins of tests/python/requirements-jazzy.txt (rclpy on
+# rmw_fastrtps_cpp), quadsim_msgs and simulation_interfaces built into it by Jazzy's rosidl
+# (tests/jazzy/build-msgs), the commander package (python/), the mission example, and the quadsim
+# binary from the quadsim image. No ros2cli and no rmw_cyclonedds_cpp: no package index has
+# Jazzy's (docker/README.md says how to start from ros:jazzy instead). The build context is the
+# repo root:
 #
 #   docker build -f docker/Dockerfile -t quadsim .                # the image the binary comes from
 #   docker build -f docker/jazzy/Dockerfile -t quadsim-jazzy .
 #   docker run --rm --network none --cap-add NET_ADMIN quadsim-jazzy    # runs jazzy/run-tests.sh
 #
-# (compose.yaml passes the sim service's image as the named context `quadsim` instead; with plain
-# docker build, --build-arg QUADSIM_IMAGE=... picks another tag.)
-# Needs BuildKit, which reads docker/jazzy/Dockerfile.dockerignore.
+# Offline (what tests/containers does): `pip download` into docker/offline/wheelhouse on the
+# host, then --build-arg PIP_OFFLINE=1: pip installs from there only (PIP_NO_INDEX, also for
+# the build backend of the commander package).
+# compose.yaml passes the sim service's image as the named context `quadsim` instead; with plain
+# docker build, --build-arg QUADSIM_IMAGE=... picks another tag.
 
 ARG QUADSIM_IMAGE=quadsim:latest
 FROM ${QUADSIM_IMAGE} AS quadsim
 
-# ros:jazzy is this image: Jazzy ros-base on Ubuntu 24.04 (Noble).
-FROM ros:jazzy-ros-base-noble
+# ------------------------------------------------------------------------------------------------
+# build: the venv, as tests/run makes it (compilers and CMake only here)
+# ------------------------------------------------------------------------------------------------
+FROM debian:bookworm-slim AS build
 SHELL ["/bin/bash", "-o", "pipefail", "-c"]
-
-# ros-base already brings rclpy, rosidl_default_generators, the common_interfaces messages,
-# tf2_msgs and rosbag2; they are named here so that the image says what the tests use. Not in
-# ros-base: rmw_cyclonedds_cpp (the node's services speak the rmw_cyclonedds request/reply form).
-# iproute2: run-tests.sh gives a --network none container's loopback multicast for DDS discovery.
-# Versions are not pinned: the ROS apt repository keeps only the current build of each package.
+ARG PIP_OFFLINE=0
+# python3-dev, gcc, g++, make: build-msgs compiles the rosidl C/C++ typesupport and the Python
+# extension of each interface package (CMake itself is the pinned `cmake` wheel).
 # hadolint ignore=DL3008
 RUN apt-get update \
     && apt-get install -y --no-install-recommends \
-        ros-jazzy-rclpy \
-        ros-jazzy-rosidl-default-generators \
-        ros-jazzy-rmw-cyclonedds-cpp \
-        ros-jazzy-rmw-fastrtps-cpp \
-        ros-jazzy-ros2bag \
-        ros-jazzy-rosbag2-storage-mcap \
-        ros-jazzy-std-msgs \
-        ros-jazzy-std-srvs \
-        ros-jazzy-geometry-msgs \
-        ros-jazzy-nav-msgs \
-        ros-jazzy-sensor-msgs \
-        ros-jazzy-tf2-msgs \
-        ros-jazzy-diagnostic-msgs \
-        ros-jazzy-rosgraph-msgs \
-        python3-pytest \
-        python3-numpy \
-        python3-pip \
-        iproute2 \
+        python3 python3-venv python3-dev gcc g++ make \
     && rm -rf /var/lib/apt/lists/*
-
-# From tests/python/requirements.txt, at its pinned versions: conftest.py's MCAP readers, and
-# Cyclone DDS Python (tests/python/quadsim_dds, which conftest's start_node imports, and the
-# commander's cyclonedds backend need it; its wheel bundles its own libddsc, apart from ROS's). Noble's Python is externally managed (hence
-# --break-system-packages); numpy stays Debian's, the one ROS's compiled modules are built against.
-COPY tests/python/requirements.txt /tmp/requirements.txt
-RUN grep -E '^(mcap|mcap-ros2-support|cyclonedds)==' /tmp/requirements.txt \
-        > /tmp/requirements-jazzy.txt \
-    && pip install --no-cache-dir --break-system-packages -r /tmp/requirements-jazzy.txt \
-    && rm /tmp/requirements.txt /tmp/requirements-jazzy.txt
-
-# The commander package (python/: quadsim_commander), which the commander tests and the example
-# mission import. --no-deps: rclpy and the messages are ROS's (apt), cyclonedds is pinned above.
+WORKDIR /opt/quadsim
+# The pins: requirements-jazzy.txt whole, and of requirements.txt the modules this image's Python
+# imports (conftest.py's numpy, pytest and MCAP readers; Cyclone DDS Python for quadsim_dds and
+# the commander's cyclonedds backend).
+COPY tests/python/requirements.txt tests/python/requirements-jazzy.txt tests/python/
+RUN --mount=type=bind,source=docker/offline,target=/offline \
+    grep -E '^(numpy|pytest|mcap|mcap-ros2-support|cyclonedds)==' tests/python/requirements.txt \
+        > /tmp/tools.txt \
+    && if [ "$PIP_OFFLINE" = 1 ]; then \
+        export PIP_NO_INDEX=1 PIP_FIND_LINKS=/offline/wheelhouse; fi \
+    && python3 -m venv /opt/quadsim/venv \
+    && venv/bin/pip install --no-cache-dir --disable-pip-version-check \
+        -r /tmp/tools.txt -r tests/python/requirements-jazzy.txt \
+    && rm /tmp/tools.txt
+# msg/ (quadsim_msgs) and the Simulation Interfaces standard, with Jazzy's rosidl from the wheels.
+COPY msg/ msg/
+COPY tests/jazzy/ tests/jazzy/
+RUN tests/jazzy/build-msgs /opt/quadsim/venv
+# The commander package (python/: quadsim_commander). --no-deps: its extras' pins are installed
+# above. Its build backend (hatchling) comes from the same index or wheelhouse.
 COPY python/ /tmp/quadsim-commander/
-RUN pip install --no-cache-dir --break-system-packages --no-deps /tmp/quadsim-commander \
-    && rm -rf /tmp/quadsim-commander
+RUN --mount=type=bind,source=docker/offline,target=/offline \
+    if [ "$PIP_OFFLINE" = 1 ]; then \
+        export PIP_NO_INDEX=1 PIP_FIND_LINKS=/offline/wheelhouse; fi \
+    && venv/bin/pip install --no-cache-dir --disable-pip-version-check --no-deps \
+        /tmp/quadsim-commander \
+    && find venv -name __pycache__ -prune -exec rm -rf {} +
 
-# msg/ as a colcon workspace: rclpy (and ros2 bag play) get quadsim_msgs/msg/Command and
-# quadsim_msgs/srv/Step.
-WORKDIR /opt/quadsim_ws
-COPY msg/ src/quadsim_msgs/
-RUN source /opt/ros/jazzy/setup.bash \
-    && colcon build --cmake-args -DBUILD_TESTING=OFF \
-    && rm -rf build log
-
+# ------------------------------------------------------------------------------------------------
+# runtime: Python and the venv, no compilers
+# ------------------------------------------------------------------------------------------------
+FROM debian:bookworm-slim
+SHELL ["/bin/bash", "-o", "pipefail", "-c"]
+# libpython3.11: the interface packages' Python extensions link it. iproute2: run-tests.sh gives
+# a --network none container's loopback multicast for DDS discovery.
+# hadolint ignore=DL3008
+RUN apt-get update \
+    && apt-get install -y --no-install-recommends python3 libpython3.11 iproute2 \
+    && rm -rf /var/lib/apt/lists/*
+COPY --from=build /opt/quadsim/venv /opt/quadsim/venv
 COPY --from=quadsim /usr/local/bin/quadsim /usr/local/bin/quadsim
-
-# The pytest suite's files as in the repo (conftest.py finds config/ beside tests/).
+# The pytest suite's files and the mission example as in the repo (conftest.py finds config/
+# beside tests/).
 WORKDIR /opt/quadsim
 COPY config/ config/
 COPY tests/python/ tests/python/
 COPY docker/jazzy/entrypoint.sh docker/jazzy/run-tests.sh docker/jazzy/
-ENV QUADSIM_BIN=/usr/local/bin/quadsim \
-    RMW_IMPLEMENTATION=rmw_cyclonedds_cpp \
+ENV PATH=/opt/quadsim/venv/bin:/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin \
+    QUADSIM_BIN=/usr/local/bin/quadsim \
     PYTHONDONTWRITEBYTECODE=1
 ENTRYPOINT ["/opt/quadsim/docker/jazzy/entrypoint.sh"]
 CMD ["/opt/quadsim/docker/jazzy/run-tests.sh"]

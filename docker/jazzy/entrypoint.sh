@@ -1,9 +1,7 @@
 #!/bin/bash
-# Entry point of the quadsim-jazzy image: ROS 2 Jazzy and the colcon workspace with quadsim_msgs,
-# then the command (default: run-tests.sh).
+# Entry point of the quadsim-jazzy image: the command (default: run-tests.sh) in /opt/quadsim.
+# Nothing to source: Jazzy is the venv /opt/quadsim/venv (PyPI wheels, which find their own
+# libraries), first on PATH, and quadsim_msgs and simulation_interfaces are built into it.
 set -e
-# shellcheck source=/dev/null
-source /opt/ros/jazzy/setup.bash
-# shellcheck source=/dev/null
-source /opt/quadsim_ws/install/setup.bash
+cd /opt/quadsim
 exec "$@"

@@ -1,20 +1,11 @@
 #!/bin/bash
-# The quadsim-jazzy image's checks (its default command):
+# The quadsim-jazzy image's checks (its default command), with Jazzy as tests/run has it (rclpy
+# on rmw_fastrtps_cpp from PyPI; no ros2cli, no rmw_cyclonedds_cpp in this image):
 #   1. pytest: the commander tests (test_commander_*.py, test_mission_*.py) with the rclpy
 #      backend (-k rclpy: the [rclpy] case of the backend-parametrized tests) against
-#      `quadsim run`, under rmw_cyclonedds_cpp;
-#   2. live topics: `ros2 topic echo` (rclpy) receives /quad/pose from the node under both
-#      rmw_fastrtps_cpp (Jazzy's default) and rmw_cyclonedds_cpp, while `ros2 topic pub` sends it
-#      commands and the node records the session;
-#   3. that recording: `ros2 bag info` reads it and `ros2 bag play` plays it (including
-#      quadsim_msgs/msg/Command, from the colcon workspace) to `ros2 topic echo`, under both RMWs.
-#
-# Why Cyclone for pytest: topics interoperate with either RMW, but the node serves ~/reset and
-# ~/step in the rmw_cyclonedds request/reply form (rq/...Request, rr/...Reply with a 16-byte
-# request header: docs/node.md, Services, and src/dds/service.rs). Every commander
-# mission uses them (lockstep), and tests/python/commander_testing.py skips the rclpy case under
-# any other RMW, so a second pytest
-# pass under Fast DDS would skip everything; steps 2 and 3 cover Fast DDS on topics instead.
+#      `quadsim run`;
+#   2. the mission example (tests/python/examples/fly_mission.py --spawn --lockstep) with the
+#      node recording, then `quadsim info` on that recording.
 #
 # DDS stays inside the container: run it with `--network none --cap-add NET_ADMIN`. With only
 # loopback, this script gives lo multicast (DDS discovery multicasts), as tests/isolated does, and
@@ -22,14 +13,8 @@
 # says that DDS traffic on that network is meant.
 #
 # Environment: QUADSIM_COMMANDER_TESTS (test files, space-separated), QUADSIM_PYTEST_K (pytest -k,
-# default rclpy), PYTEST_ADDOPTS (more pytest options), QUADSIM_SKIP_PYTEST=1, QUADSIM_SKIP_BAG=1,
-# QUADSIM_BAG_DOMAIN (ROS_DOMAIN_ID of steps 2 and 3, default 17).
-
-# ROS's setup scripts read unset variables: source them before `set -u`.
-# shellcheck source=/dev/null
-source /opt/ros/jazzy/setup.bash
-# shellcheck source=/dev/null
-source /opt/quadsim_ws/install/setup.bash
+# default rclpy), PYTEST_ADDOPTS (more pytest options), QUADSIM_SKIP_PYTEST=1,
+# QUADSIM_SKIP_MISSION=1.
 set -euo pipefail
 
 cd /opt/quadsim
@@ -68,18 +53,8 @@ else
   QUADSIM_ALLOW_HOST_DDS=1 to put DDS traffic on that network on purpose"
 fi
 
-pids=()
-cleanup() {
-    local pid
-    for pid in "${pids[@]}"; do
-        kill "$pid" 2>/dev/null || true
-    done
-    ros2 daemon stop >/dev/null 2>&1 || true
-}
-trap cleanup EXIT
-
 # ------------------------------------------------------------------------------------------------
-# 1. pytest: the commander with the rclpy backend, under rmw_cyclonedds_cpp
+# 1. pytest: the commander with the rclpy backend
 # ------------------------------------------------------------------------------------------------
 if [ "${QUADSIM_SKIP_PYTEST:-}" != 1 ]; then
     if [ -n "${QUADSIM_COMMANDER_TESTS:-}" ]; then
@@ -93,10 +68,10 @@ if [ "${QUADSIM_SKIP_PYTEST:-}" != 1 ]; then
     for t in "${tests[@]}"; do
         [ -e "$t" ] || die "no such test file: $t"
     done
-    say "pytest -k ${QUADSIM_PYTEST_K:-rclpy}, RMW_IMPLEMENTATION=rmw_cyclonedds_cpp: ${tests[*]}"
+    say "pytest -k ${QUADSIM_PYTEST_K:-rclpy}: ${tests[*]}"
     # -rs: the reason of every skip (a skipped rclpy case means this image is broken);
     # -p no:cacheprovider: no .pytest_cache in the image's tree.
-    RMW_IMPLEMENTATION=rmw_cyclonedds_cpp python3 -m pytest -q -rs -p no:cacheprovider \
+    python3 -m pytest -q -rs -p no:cacheprovider \
         -k "${QUADSIM_PYTEST_K:-rclpy}" "${tests[@]}" | tee /tmp/pytest.log
     if grep -q '^SKIPPED' /tmp/pytest.log; then
         die "rclpy tests were skipped (see the reasons above)"
@@ -104,69 +79,18 @@ if [ "${QUADSIM_SKIP_PYTEST:-}" != 1 ]; then
 fi
 
 # ------------------------------------------------------------------------------------------------
-# 2. live topics under both RMWs, and a recording with commands in it
+# 2. the mission example, recorded, and the recording read back
 # ------------------------------------------------------------------------------------------------
-if [ "${QUADSIM_SKIP_BAG:-}" != 1 ]; then
-    work=$(mktemp -d /tmp/quadsim-bag.XXXXXX)
-    rec=$work/session.mcap
-    export ROS_DOMAIN_ID=${QUADSIM_BAG_DOMAIN:-17}
-    rmws=(rmw_fastrtps_cpp rmw_cyclonedds_cpp)
-
-    say "quadsim run --duration 6 --output $rec (ROS_DOMAIN_ID=$ROS_DOMAIN_ID)"
-    "$QUADSIM_BIN" run --duration 6 --output "$rec" > "$work/node.log" 2>&1 &
-    node=$!
-    pids+=("$node")
-    live=()
-    for rmw in "${rmws[@]}"; do
-        # best effort: matches whatever reliability the writer offers
-        RMW_IMPLEMENTATION=$rmw timeout 30 ros2 topic echo --once --qos-reliability best_effort \
-            /quad/pose geometry_msgs/msg/PoseStamped > "$work/live.$rmw.txt" &
-        live+=($!)
-        pids+=($!)
-    done
-    # Publish once the node's subscription matched: 100 commands at 100 Hz (mixer mode, hover).
-    RMW_IMPLEMENTATION=rmw_cyclonedds_cpp timeout 30 ros2 topic pub \
-        --wait-matching-subscriptions 1 --rate 100 --times 100 \
-        /quad/cmd quadsim_msgs/msg/Command "{mode: 1, u: [9.81, 0.0, 0.0, 0.0]}" > /dev/null \
-        || { cat "$work/node.log"; die "ros2 topic pub to /quad/cmd failed"; }
-    for i in "${!rmws[@]}"; do
-        wait "${live[$i]}" || { cat "$work/node.log"; die "no live /quad/pose under ${rmws[$i]}"; }
-        grep -q "frame_id: world" "$work/live.${rmws[$i]}.txt" \
-            || die "unexpected live /quad/pose: $(cat "$work/live.${rmws[$i]}.txt")"
-        say "live /quad/pose reached rclpy under ${rmws[$i]}"
-    done
-    wait "$node" || { cat "$work/node.log"; die "quadsim run exited non-zero"; }
-    [ -s "$rec" ] || die "no recording at $rec"
-
-    # --------------------------------------------------------------------------------------------
-    # 3. ros2 bag info and ros2 bag play
-    # --------------------------------------------------------------------------------------------
-    say "ros2 bag info $rec"
-    ros2 bag info "$rec" | tee "$work/info.txt"
-    for topic in /quad/pose /quad/twist /quad/odom /quad/imu /quad/cmd; do
-        grep -Eq "Topic: $topic \| Type: [^|]+ \| Count: [1-9]" "$work/info.txt" \
-            || die "ros2 bag info: no messages on $topic"
-    done
-
-    for rmw in "${rmws[@]}"; do
-        say "ros2 bag play under $rmw, received by ros2 topic echo (rclpy)"
-        export RMW_IMPLEMENTATION=$rmw
-        timeout 60 ros2 topic echo --once --qos-reliability best_effort \
-            /quad/pose geometry_msgs/msg/PoseStamped > "$work/pose.$rmw.txt" &
-        pose=$!
-        timeout 60 ros2 topic echo --once --qos-reliability best_effort \
-            /quad/cmd quadsim_msgs/msg/Command > "$work/cmd.$rmw.txt" &
-        cmd=$!
-        pids+=("$pose" "$cmd")
-        # --delay: the subscribers and the player discover each other before the first message.
-        timeout 60 ros2 bag play --delay 2 "$rec"
-        wait "$pose" || die "no /quad/pose from ros2 bag play under $rmw"
-        wait "$cmd" || die "no /quad/cmd from ros2 bag play under $rmw"
-        grep -q "frame_id: world" "$work/pose.$rmw.txt" \
-            || die "unexpected /quad/pose from ros2 bag play: $(cat "$work/pose.$rmw.txt")"
-        grep -q "mode: 1" "$work/cmd.$rmw.txt" \
-            || die "unexpected /quad/cmd from ros2 bag play: $(cat "$work/cmd.$rmw.txt")"
-    done
+if [ "${QUADSIM_SKIP_MISSION:-}" != 1 ]; then
+    work=$(mktemp -d /tmp/quadsim-mission.XXXXXX)
+    say "fly_mission.py --spawn --lockstep --backend rclpy --record $work/mission.mcap"
+    python3 tests/python/examples/fly_mission.py --spawn --lockstep --backend rclpy \
+        --record "$work/mission.mcap" | tee "$work/mission.txt"
+    grep -q "0 rejected; failsafe engaged 0 times" "$work/mission.txt" \
+        || die "the node rejected commands or engaged its failsafe"
+    [ "$(grep -c "landed: True" "$work/mission.txt")" = 2 ] || die "the mission did not land twice"
+    say "quadsim info $work/mission.mcap"
+    "$QUADSIM_BIN" info "$work/mission.mcap"
     rm -rf "$work"
 fi
 say "all checks passed"
