@@ -74,7 +74,15 @@ NOT_RUN: list[tuple[str, str]] = [
     (r"^fuzz/run\b", "tests/run runs fuzz/run (20 s a target); longer runs by hand"),
     (
         r"^docker ",
-        "no Docker engine on this project's machines; test_docker_files.py checks the files",
+        (
+            "no Docker engine on this project's machines: tests/containers builds the same "
+            "Dockerfiles with podman and test_containers.py runs the images' files"
+        ),
+    ),
+    (r"^tests/containers\b", "tests/run runs it (both images, minutes)"),
+    (
+        r"^(sudo )?podman ",
+        "builds or mounts the images: tests/containers and test_containers.py do, in the suite",
     ),
     (
         r"^(mkdir -p ~/qs_ws/src|source /opt/ros/jazzy/setup\.bash)",
