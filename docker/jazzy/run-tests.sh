@@ -34,12 +34,13 @@ while read -r _ name _; do
     [ "$name" = lo ] || others+=("$name")
 done < <(ip -o link show)
 if [ "${#others[@]}" -eq 0 ]; then
-    if ! ip link show lo | grep -q MULTICAST; then
+    # (grep -q on a here-string: in a pipe under pipefail, its early exit fails ip with SIGPIPE)
+    if ! grep -q MULTICAST <<< "$(ip link show lo)"; then
         if ! { ip link set lo up && ip link set lo multicast on; }; then
             die "cannot enable multicast on lo: run the container with --cap-add NET_ADMIN"
         fi
     fi
-    if ! ip route show table all | grep -q '224.0.0.0/4 dev lo'; then
+    if ! grep -q '224.0.0.0/4 dev lo' <<< "$(ip route show table all)"; then
         ip route add 224.0.0.0/4 dev lo \
             || die "cannot route multicast to lo: run the container with --cap-add NET_ADMIN"
     fi
