@@ -35,11 +35,12 @@ RUN apt-get update \
     && rm -rf /var/lib/apt/lists/*
 WORKDIR /opt/quadsim
 # The pins: requirements-jazzy.txt whole, and of requirements.txt the modules this image's Python
-# imports (conftest.py's numpy, pytest and MCAP readers; Cyclone DDS Python for quadsim_dds and
-# the commander's cyclonedds backend).
+# imports (conftest.py's numpy, pytest and MCAP readers; rosbags, which the commander's fault
+# tests read recordings with; Cyclone DDS Python for quadsim_dds and the commander's cyclonedds
+# backend).
 COPY tests/python/requirements.txt tests/python/requirements-jazzy.txt tests/python/
 RUN --mount=type=bind,source=docker/offline,target=/offline \
-    grep -E '^(numpy|pytest|mcap|mcap-ros2-support|cyclonedds)==' tests/python/requirements.txt \
+    grep -E '^(numpy|pytest|mcap|mcap-ros2-support|rosbags|cyclonedds)==' tests/python/requirements.txt \
         > /tmp/tools.txt \
     && if [ "$PIP_OFFLINE" = 1 ]; then \
         export PIP_NO_INDEX=1 PIP_FIND_LINKS=/offline/wheelhouse; fi \
@@ -75,9 +76,10 @@ RUN apt-get update \
 COPY --from=build /opt/quadsim/venv /opt/quadsim/venv
 COPY --from=quadsim /usr/local/bin/quadsim /usr/local/bin/quadsim
 # The pytest suite's files and the mission example as in the repo (conftest.py finds config/
-# beside tests/).
+# beside tests/; the commander's fault tests read msg/msg/Command.msg).
 WORKDIR /opt/quadsim
 COPY config/ config/
+COPY msg/ msg/
 COPY tests/python/ tests/python/
 COPY docker/jazzy/entrypoint.sh docker/jazzy/run-tests.sh docker/jazzy/
 ENV PATH=/opt/quadsim/venv/bin:/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin \

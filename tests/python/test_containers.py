@@ -17,6 +17,8 @@ container's.
   mission: the figures test_mission_example.py checks, and the node's recording, finalized in
   the quadsim container's /data/recordings on SIGTERM (docker stop), reads with the host's
   ``quadsim info``.
+* the Jazzy image's own command (run-tests.sh: the commander tests, the recorded mission)
+  passes.
 
 When tests/run ran tests/containers it sets QUADSIM_CONTAINER_TESTS=1: then missing images fail
 these tests; otherwise they skip, saying why."""
@@ -326,3 +328,28 @@ def test_node_and_mission_run_from_the_images(container, quadsim_bin, dds_domain
     for topic in ("/quad/pose", "/quad/odom", "/quad/cmd"):
         assert topic in info.stdout, f"{topic} not in the recording\n{info.stdout}"
     assert recs[0].stat().st_uid == 10001, "the recording is not the runtime user's"
+
+
+# ------------------------------------------------------------------------------------------------
+# the Jazzy image's own command
+# ------------------------------------------------------------------------------------------------
+
+
+def test_jazzy_image_default_command_passes(container) -> None:
+    """The image's ENTRYPOINT and CMD (docker/jazzy/run-tests.sh): the commander tests with the
+    rclpy backend, none skipped, then the recorded mission and ``quadsim info`` on it. Here the
+    network is the suite's private namespace, which the script accepts as --network none."""
+    root = container(JAZZY_IMAGE)
+    t0 = time.monotonic()
+    res = subprocess.run(
+        root.command(),
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env=_env(root),
+        check=False,
+    )
+    print(res.stdout[-6000:], res.stderr[-3000:])
+    print(f"run-tests.sh in the Jazzy image: {time.monotonic() - t0:.1f} s")
+    assert res.returncode == 0, f"run-tests.sh exited {res.returncode}\n{res.stderr[-3000:]}"
+    assert "== all checks passed" in res.stdout

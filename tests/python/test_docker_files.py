@@ -616,6 +616,7 @@ PIP_MODULES = {
     "pytest": "pytest",
     "mcap": "mcap",
     "mcap_ros2": "mcap-ros2-support",
+    "rosbags": "rosbags",
     "cyclonedds": "cyclonedds",
 }
 
