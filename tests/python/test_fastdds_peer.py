@@ -27,7 +27,6 @@ from __future__ import annotations
 import csv
 import json
 import os
-import re
 import subprocess
 import time
 from pathlib import Path
@@ -36,6 +35,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from fleet_reader import built_binary, run_fleet_reader
 from node_util import (
     NOISE_OFF,
     NS_PER_MS,
@@ -68,30 +68,9 @@ TYPES = {
 @pytest.fixture(scope="session")
 def fastdds_peer() -> Path:
     """The Fast DDS peer binary; fails (never skips) when it is missing or does not build."""
-    env = os.environ.get(PEER_ENV)
-    if env:
-        path = Path(env)
-        if not (path.is_file() and os.access(path, os.X_OK)):
-            pytest.fail(f"${PEER_ENV}={env} is not an executable file", pytrace=False)
-        return path
-    try:
-        res = subprocess.run(
-            [str(BUILD_SCRIPT)], capture_output=True, text=True, timeout=600, cwd=REPO
-        )
-    except (OSError, subprocess.TimeoutExpired) as e:
-        pytest.fail(f"could not run {BUILD_SCRIPT}: {e}", pytrace=False)
-    lines = res.stdout.strip().splitlines()
-    if res.returncode != 0 or not lines:
-        pytest.fail(
-            f"the Fast DDS peer did not build: {BUILD_SCRIPT} exited {res.returncode} (run it "
-            f"outside tests/isolated first: it installs libfastrtps-dev and fastddsgen, or set "
-            f"${PEER_ENV})\n--- stdout\n{res.stdout}\n--- stderr\n{res.stderr[-6000:]}",
-            pytrace=False,
-        )
-    path = Path(lines[-1])
-    if not (path.is_file() and os.access(path, os.X_OK)):
-        pytest.fail(f"{BUILD_SCRIPT} printed {path}, which is not an executable", pytrace=False)
-    return path
+    return built_binary(
+        BUILD_SCRIPT, PEER_ENV, "the Fast DDS peer", "libfastrtps-dev and fastddsgen"
+    )
 
 
 def _read_dump(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -294,47 +273,5 @@ FLEET_WINDOW_S = 3.0
 
 
 def test_fastdds_peer_fleet_mode_sees_every_vehicles_state(fastdds_peer, start_node):
-    node = start_node(params={**NOISE_OFF, "fleet.count": FLEET_N})
-    args = [str(fastdds_peer), "--fleet", str(FLEET_N), "--duration", str(FLEET_WINDOW_S)]
-    args += ["--wait", "15"]
-    env = dict(os.environ, ROS_DOMAIN_ID=str(node.domain_id))
-    res = subprocess.run(args, capture_output=True, text=True, timeout=60, env=env)
-    summary = node.stop()
-    what = f"$ {' '.join(args)}\n--- stdout\n{res.stdout}\n--- stderr\n{res.stderr[-4000:]}"
-    assert res.returncode == 0, f"Fast DDS peer exited {res.returncode}\n{what}\n{node.describe()}"
-    out = json.loads(res.stdout.strip().splitlines()[-1])
-    want = [f"/quad{v}/{t}" for v in range(FLEET_N) for t in ("pose", "twist", "odom", "imu")]
-    assert out["mode"] == "fleet" and out["fleet"] == FLEET_N, out
-    assert list(out["topics"]) == want, list(out["topics"])
-    assert out["readers"] == out["readers_with_samples"] == len(want), out
-    counts = {k: v["count"] for k, v in out["topics"].items()}
-    assert out["total"] == sum(counts.values()), out
-    assert out["non_increasing"] == 0, out
-
-    rec = read_recording(node.record)
-    published = re.search(r"DDS: (\d+) published", summary.text)
-    assert published, summary.text
-    taken = sum(v["taken"] for v in out["topics"].values())
-    # Everything the peer took was published by the node (its total also counts node topics).
-    assert taken <= int(published.group(1)), (taken, published.group(1))
-    rates = {}
-    for topic, st in out["topics"].items():
-        assert st["matched_writers"] == 1, (topic, st)
-        assert st["count"] > 0, (topic, st)
-        # Reliable, volatile, keep-last, one writer: in order, never a stamp twice.
-        assert st["non_increasing"] == 0, (topic, st)
-        # At most one sample per tick the node recorded (it records every tick) between the
-        # window's first and last stamps, and never more than the ticks spanned.
-        first, last = st["first_stamp_ns"], st["last_stamp_ns"]
-        recorded = sum(1 for _, m in rec.topic(topic) if first <= stamp_ns(m) <= last)
-        span = (last - first) // NS_PER_MS + 1
-        assert st["count"] <= recorded <= span, (topic, st, recorded, span)
-        assert st["taken"] >= st["count"], (topic, st)
-        rates[topic] = (st["count"] / out["window_s"], st["count"] / recorded)
-    print(
-        f"fleet of {FLEET_N} to Fast DDS: {out['samples_per_s']:.0f} samples/s in "
-        f"{out['window_s']:.2f} s ({out['per_topic_per_s']:.0f}/s per topic), discovery "
-        f"{out['discovery_s']:.2f} s, peer CPU {out['cpu_pct']:.1f} %"
-    )
-    for topic, (hz, share) in rates.items():
-        print(f"  {topic}: {hz:.0f}/s, {share:.1%} of the ticks the node recorded")
+    out = run_fleet_reader(fastdds_peer, start_node, FLEET_N, FLEET_WINDOW_S, "Fast DDS")
+    assert out["peer"] == "fastdds", out
