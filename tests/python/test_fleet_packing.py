@@ -70,11 +70,17 @@ def test_a_packed_fleet_reaches_cyclone_and_fast_dds_sample_for_sample(
     assert rate < sent / 2, f"{rate:.0f} datagrams/s for {sent} samples/s: not packed"
 
     # Cyclone: every vehicle's pose, every tick of what it received (reliable, depth 20000).
+    # When a reader matched depends on the machine's load (under a parallel build one matched
+    # 3 s late), so its span does not say whether the node stalled; that each one still
+    # received poses stamped in the second half of the Fast DDS peer's window does.
+    out = json.loads(res.stdout.strip().splitlines()[-1])
+    late = out["window_start_ns"] + int(0.5 * WINDOW_S * 1e9)
     report = {}
     for n, c in poses.items():
-        got, span, _ = delivery([stamp_ns(p) for p in c.values()])
+        stamps = [stamp_ns(p) for p in c.values()]
+        got, span, _ = delivery(stamps)
         report[n] = f"{got}/{span}"
-        assert span >= 0.5 * WINDOW_S * 1000, f"{n}: stamps span {span} ticks (a stall)"
+        assert max(stamps) >= late, f"{n}: no pose after {late} (a stall): {got}/{span}"
         assert got >= span - skipped, f"{n}: {got} of {span} ticks, {skipped} skipped"
     print("Cyclone:", report)
 
@@ -82,7 +88,6 @@ def test_a_packed_fleet_reaches_cyclone_and_fast_dds_sample_for_sample(
     # node published; stamps strictly increasing on the 1 ms grid. What the best-effort one loses
     # is what its socket dropped (the reader's share of this machine), so it is only printed,
     # with a floor for a stall.
-    out = json.loads(res.stdout.strip().splitlines()[-1])
     for reader, reliable in (("pose", True), ("pose_best_effort", False), ("imu", True)):
         stats = out[reader]
         stamps, _, _ = _read_dump(dump / f"{reader}.csv")
